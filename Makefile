@@ -1,0 +1,36 @@
+# QuavWind: `make run` (main job) and `make test` (the test suite) work on a fresh machine.
+PY ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: venv run test lint type bench clean
+
+$(STAMP): pyproject.toml
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+	# CPU torch first and pinned: a bare `torch` requirement would pull a multi-GB CUDA build.
+	$(BIN)/pip install -q torch==2.13.0
+	$(BIN)/pip install -q -e ".[train,dev]"
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+# Main job: fly the baselines on the default task and write metrics, logs and figures to runs/.
+run: $(STAMP)
+	$(BIN)/python train.py fly --scenario default --controllers st-pid-ismc mstftsmc ranftsmc --out runs/fly
+
+lint: $(STAMP)
+	$(BIN)/ruff check quav_gym baselines agents tests scripts train.py
+
+test: lint
+	$(BIN)/python -m pytest -q -m "not slow"
+
+type: $(STAMP)
+	$(BIN)/mypy quav_gym baselines agents
+
+bench: $(STAMP)
+	$(BIN)/python -m quav_gym.bench
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache .ruff_cache .mypy_cache

@@ -1,0 +1,441 @@
+"""The comparison controllers of Ch. 4-7 (SMC, B-SMC, IB-SMC, SMC-2) and the cascade shared with Ch. 4-5.
+
+The book names its comparators but gives neither equations nor gains (``ch4_ch5.md`` section 5, Remarks 4.3
+and 5.3; ``ch6_ch7.md`` sections 6 and 7.7). The forms and gains here are the spec's representative ones;
+controllers of the same structure share one registry id with per-chapter gain sets (ERRATA C.12).
+
+:class:`ChannelCascade` is the cascade of ``ch4_ch5.md`` sections 1.4-1.8 that every controller of this module
+and of :mod:`baselines.backstepping` and :mod:`baselines.global_smc` runs. Each step:
+
+1. The position law returns commanded accelerations a = (a_x, a_y, a_z) [m/s^2] of the model
+   X8' = rho_X X8 + V_x + d_x (likewise y, z); the virtual control V = a - (rho_X x', rho_Y y', rho_Z z')
+   excludes g.
+2. :func:`baselines.common.extract` turns V into (u1, phi_d, theta_d) with the chapter scope's limits
+   (ERRATA B.8), using the raw psi_d.
+3. :class:`baselines.common.CommandFilter` (omega_n = 40 rad/s) gives the attitude references and their first
+   two derivatives; psi_d is filtered too in the Ch. 4-5 scope, analytic in the Ch. 6-7 scope (ERRATA B.9).
+4. The attitude law returns commanded angular accelerations, and :meth:`baselines.common.BookModel.torques`
+   turns them into (u2, u3, u4) by cancelling the drift f_i with Omega_r of the measured rotor speeds
+   (ERRATA A.1).
+5. Controller states are advanced with forward Euler **after** the output is computed, and frozen
+   (anti-windup) while the extraction was limited (position channels; z also while the mixer cut thrust) or
+   the nominal mixer saturated that torque (attitude channels).
+
+When the reference carries direct roll/pitch references (``RefPoint.att``, Ch. 7 scenarios), steps 2-3 are
+replaced as in ``ch6_ch7.md`` section 7.3: phi_d, theta_d and their derivatives come from the reference, x
+and y are left free, and u1 = m (V_z + g) / (cos phi cos theta) with the measured angles (cos product floored
+at 0.2).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+import numpy.typing as npt
+
+from baselines.base import ControllerBase
+from baselines.common import (
+    SAT_PITCH,
+    SAT_ROLL,
+    SAT_THRUST,
+    SAT_YAW,
+    BookModel,
+    CommandFilter,
+    book_vector,
+    extract,
+    extract_limits,
+    omega_r,
+    saturation_flags,
+    sig,
+    switch,
+    wrap,
+)
+from quav_gym.dynamics import State
+from quav_gym.reference import RefPoint
+
+Array = npt.NDArray[np.float64]
+
+#: Options every gain set may carry besides its gains: extraction scope ("ch4" or "ch6"), whether psi_d goes
+#: through the command filter, switching function kind and boundary-layer width.
+_OPTION_KEYS = ("scope", "filter_yaw", "sw", "xi")
+
+#: Natural frequency of the attitude command filter of Ch. 3-7 [rad/s] (ERRATA B.9).
+FILTER_OMEGA_N = 40.0
+
+#: Floor of cos(phi) cos(theta) in the direct-attitude (Ch. 7) thrust law (``ch6_ch7.md`` section 7.3 guard).
+COS_FLOOR = 0.2
+
+#: Optional wrench clip of ``ch4_ch5.md`` section 1.6, eq. (4.35): u1 in [0, 3 m g] N, |u2|, |u3| <= 1 N m,
+#: |u4| <= 0.5 N m. Off by default (ERRATA A.3).
+CLIP_THRUST_FACTOR = 3.0  # times m g
+CLIP_TORQUE = (1.0, 1.0, 0.5)  # N m
+
+
+class ChannelCascade(ControllerBase):
+    """Position -> extraction -> command filter -> attitude cascade of ``ch4_ch5.md`` sections 1.4-1.8.
+
+    Subclasses define ``GAIN_SETS`` (name -> gains and options), ``DEFAULT_SET``, and implement
+    :meth:`_position_law`, :meth:`_attitude_law` and :meth:`_advance`. Gains of a set are scalars (same for
+    the three channels of the loop) or 3-tuples (x, y, z or phi, theta, psi).
+
+    Args:
+        gains: Gain-set name; ``"book"`` (the spec's defaults including its fixes) and ``"realistic"`` (no
+            separate realistic set exists for these controllers, ERRATA D.15) both select ``DEFAULT_SET``.
+        sw: Switching function ``"sign"``, ``"tanh"`` or ``"sat"`` (None: the gain set's).
+        xi: Boundary-layer width of ``tanh``/``sat``, in the units of the sliding variable (None: the set's).
+        clip_wrench: Apply the optional wrench clip of ``ch4_ch5.md`` section 1.6 (off by default).
+        **overrides: Individual gains or options (``scope``, ``filter_yaw``) of the chosen set, by name.
+    """
+
+    GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {}
+    DEFAULT_SET: ClassVar[str] = "book"
+
+    def __init__(self, gains: str = "book", sw: str | None = None, xi: float | None = None,
+                 clip_wrench: bool = False, **overrides: Any) -> None:
+        super().__init__(gains=gains, sw=sw, xi=xi, clip_wrench=clip_wrench, **overrides)
+        set_name = self.DEFAULT_SET if gains in ("book", "realistic") else gains
+        if set_name not in self.GAIN_SETS:
+            known = ", ".join(["book", "realistic", *self.GAIN_SETS])
+            raise ValueError(f"{self.name}: unknown gain set {gains!r}; known: {known}")
+        cfg = dict(self.GAIN_SETS[set_name])
+        unknown = set(overrides) - set(cfg)
+        if unknown:
+            raise TypeError(f"{self.name}: unknown gain(s) {sorted(unknown)}; gains of set {set_name!r}: "
+                            f"{', '.join(sorted(cfg))}")
+        cfg.update(overrides)
+        if sw is not None:
+            cfg["sw"] = sw
+        if xi is not None:
+            cfg["xi"] = xi
+        switch(0.0, cfg["sw"], cfg["xi"])  # validates the kind now rather than at the first call
+        if cfg["scope"] not in ("ch4", "ch6"):
+            raise ValueError(f"{self.name}: scope must be 'ch4' or 'ch6', got {cfg['scope']!r}")
+        self.gain_set = set_name
+        self.scope: str = cfg["scope"]
+        self.filter_yaw: bool = bool(cfg["filter_yaw"])
+        self.sw_kind: str = cfg["sw"]
+        self.xi: float = float(cfg["xi"])
+        self.clip_wrench = bool(clip_wrench)
+        self.gains: dict[str, Array] = {k: np.broadcast_to(np.asarray(v, dtype=np.float64), (3,)).copy()
+                                        for k, v in cfg.items() if k not in _OPTION_KEYS}
+
+    # ------------------------------------------------------------------ plumbing
+    def _reset(self) -> None:
+        p = self.params
+        assert p is not None
+        self.model = BookModel.from_params(p)
+        self.limits = extract_limits(p, self.scope)
+        self._filters = [CommandFilter(FILTER_OMEGA_N, self.dt) for _ in range(3)]
+        self._first = True
+        self._reset_states()
+
+    def _sw(self, s: Array) -> Array:
+        return np.asarray(switch(s, self.sw_kind, self.xi))
+
+    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
+        p, mdl = self.params, self.model
+        assert p is not None
+        x = book_vector(state)
+        om_r = float(omega_r(state.rotor_speeds))
+        e_p = state.pos - ref.pos
+        ed_p = state.vel - ref.vel
+        a_p = self._position_law(t, e_p, ed_p, np.asarray(ref.acc, dtype=np.float64), x)
+        v = a_p - mdl.position_drift(x)
+        if ref.att is None:
+            u1, phi_raw, theta_raw, limited = extract(v, ref.yaw, p.m, p.g, self.limits)
+            f_phi, f_theta = self._filters[0](phi_raw), self._filters[1](theta_raw)
+            r = [f_phi[0], f_theta[0]]
+            rd = [f_phi[1], f_theta[1]]
+            rdd = [f_phi[2], f_theta[2]]
+        else:
+            att = ref.att
+            phi_raw, theta_raw = float(att[0]), float(att[1])
+            r, rd, rdd = [att[0], att[1]], [att[2], att[3]], [att[4], att[5]]
+            cc = max(math.cos(state.euler[0]) * math.cos(state.euler[1]), COS_FLOOR)
+            w = float(v[2]) + p.g
+            limited = w < 0.0
+            u1 = p.m * max(w, 0.0) / cc
+        if self.filter_yaw:
+            f_psi = self._filters[2](ref.yaw)
+        else:
+            f_psi = (ref.yaw, ref.yaw_rate, ref.yaw_acc)
+        r_att = np.array([r[0], r[1], f_psi[0]])
+        rd_att = np.array([rd[0], rd[1], f_psi[1]])
+        rdd_att = np.array([rdd[0], rdd[1], f_psi[2]])
+        e_a = state.euler - r_att
+        e_a[2] = wrap(float(e_a[2]))
+        ed_a = state.euler_rate - rd_att
+        a_a = self._attitude_law(t, e_a, ed_a, rdd_att, x)
+        tau = mdl.torques(a_a, x, om_r)
+        u = np.array([u1, tau[0], tau[1], tau[2]])
+        flags = saturation_flags(u, p)
+        if self.clip_wrench:
+            u, clip_flags = _clip_wrench(u, p.m * p.g)
+            flags |= clip_flags
+        frozen_p = np.array([limited, limited, limited or bool(flags & SAT_THRUST)])
+        frozen_a = np.array([bool(flags & SAT_ROLL), bool(flags & SAT_PITCH), bool(flags & SAT_YAW)])
+        self._advance(t, frozen_p, frozen_a)
+        self._first = False
+        self.diagnostics = {"att_ref_raw": np.array([phi_raw, theta_raw, ref.yaw]), "att_ref": r_att,
+                            "limited": bool(limited), "sat_flags": int(flags), **self._diag()}
+        return u
+
+    def internal_state(self) -> Array:
+        """Controller memory: the subclass's integrators/adaptive gains, then the three filters' (x, x')."""
+        filt = np.concatenate([f.state for f in self._filters]) if hasattr(self, "_filters") else np.zeros(6)
+        return np.concatenate([self._memory(), filt])
+
+    # ------------------------------------------------------------------ subclass hooks
+    def _reset_states(self) -> None:
+        """Clear the integrators and adaptive gains."""
+
+    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        """Commanded accelerations (a_x, a_y, a_z) [m/s^2] from position errors e [m] and rates ed [m/s]."""
+        raise NotImplementedError
+
+    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        """Commanded angular accelerations [rad/s^2] from attitude errors e [rad] and rates ed [rad/s]."""
+        raise NotImplementedError
+
+    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
+        """Forward-Euler update of the states, skipping frozen channels (masks over x/y/z, phi/theta/psi)."""
+
+    def _memory(self) -> Array:
+        return np.zeros(0)
+
+    def _diag(self) -> dict[str, Any]:
+        return {}
+
+
+def _clip_wrench(u: Array, mg: float) -> tuple[Array, int]:
+    """Clip a wrench to the limits suggested in ``ch4_ch5.md`` section 1.6; return it and the clip flags."""
+    lo = np.array([0.0, -CLIP_TORQUE[0], -CLIP_TORQUE[1], -CLIP_TORQUE[2]])
+    hi = np.array([CLIP_THRUST_FACTOR * mg, *CLIP_TORQUE])
+    c = np.clip(u, lo, hi)
+    flags = 0
+    for i, bit in enumerate((SAT_THRUST, SAT_ROLL, SAT_PITCH, SAT_YAW)):
+        if c[i] != u[i]:
+            flags |= bit
+    return c, flags
+
+
+def _ch4(**gains: Any) -> dict[str, Any]:
+    """A Ch. 4-5 gain set: ch4 extraction scope, psi_d filtered, sign switching unless stated."""
+    return {"scope": "ch4", "filter_yaw": True, "sw": "sign", "xi": 0.05, **gains}
+
+
+def _ch6(**gains: Any) -> dict[str, Any]:
+    """A Ch. 6-7 gain set: ch6 extraction scope, analytic psi_d, tanh(s / 0.01) switching unless stated."""
+    return {"scope": "ch6", "filter_yaw": False, "sw": "tanh", "xi": 0.01, **gains}
+
+
+class SMC(ChannelCascade):
+    """First-order sliding-mode control, "SMC" of Ch. 4.3 and Ch. 5, and Xiong & Zheng's SMC of Ch. 7.
+
+    Per channel (``ch4_ch5.md`` section 5.1; ``ch6_ch7.md`` section 7.7, the same form with c <-> lam,
+    k <-> eta, eps <-> k, ERRATA C.12)::
+
+        s = e' + lam e,      a_cmd = r'' - lam e' - eta s - k sw(s)
+
+    which gives s' = -eta s - k sw(s) + d on the nominal model.
+
+    Gain sets:
+        ``ch4`` (default): position lam = 2, eta = 2, k = 0.5; attitude lam = 15, eta = 10, k = 2; ``sign``,
+        to reproduce the chattering the book criticises; Ch. 4-5 cascade (psi_d filtered, W >= 1 m/s^2,
+        tilt 0.6 rad).
+        ``ch7``: altitude (c, k, eps) = (5, 10, 1), attitude (10, 10, 1) (``ch6_ch7.md`` section 7.7);
+        x and y (free in the Ch. 7 scenarios) get lam = eta = 2, k = 0, i.e. the PD a = -4 e' - 4 e of ERRATA
+        D.16 so the controller can hover and fly the default task; Ch. 6-7 cascade; tanh(s / 0.01).
+
+    Deviations from the book:
+        * The book gives no equations or gains for this comparator (Remarks 4.3, 5.3); everything is the
+          spec's [ASSUMED] representative law.
+        * ``ch7`` switching is tanh(s / 0.01), as in the spec's Ch. 7 checks, not the printed sign.
+        * ``ch7`` x/y loop is ours (ERRATA D.16).
+    """
+
+    name = "smc"
+    DEFAULT_SET = "ch4"
+    GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
+        "ch4": _ch4(lam_pos=2.0, eta_pos=2.0, k_pos=0.5, lam_att=15.0, eta_att=10.0, k_att=2.0),
+        "ch7": _ch6(lam_pos=(2.0, 2.0, 5.0), eta_pos=(2.0, 2.0, 10.0), k_pos=(0.0, 0.0, 1.0),
+                    lam_att=10.0, eta_att=10.0, k_att=1.0),
+    }
+
+    def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
+        g = self.gains
+        s = ed + g["lam_" + loop] * e
+        setattr(self, "_s_" + loop, s)
+        return rdd - g["lam_" + loop] * ed - g["eta_" + loop] * s - g["k_" + loop] * self._sw(s)
+
+    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "pos")
+
+    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "att")
+
+    def _diag(self) -> dict[str, Any]:
+        return {"s_pos": self._s_pos, "s_att": self._s_att}
+
+
+class BSMC(ChannelCascade):
+    """Backstepping sliding-mode control, "B-SMC" of Ch. 4.3 / 5.3.1 and "BSMC" of Ch. 6-8.
+
+    Per channel (``ch4_ch5.md`` s. 5.2 = ``ch6_ch7.md`` s. 6 = ``ch8_ch10.md`` s. 6, ERRATA C.12)::
+
+        z1 = e,  z2 = e' + c1 z1,      a_cmd = r'' - c1 e' - z1 - c2 z2 - k sw(z2)
+
+    which gives z2' = -z1 - c2 z2 - k sw(z2) + d.
+
+    Gain sets:
+        ``ch6`` (default): (c1, c2, k) = (2, 2, 1.5) position, (10, 10, 1.5) attitude, sw = tanh(z2 / 0.01);
+        Ch. 6 cascade (W >= 0.1 g, no tilt limit, analytic psi_d). Also the Ch. 7-8 BSMC (ERRATA C.13).
+        ``ch4``: (2, 2, 0.5) position, (15, 10, 2) attitude, sw = sign; Ch. 4-5 cascade.
+
+    Deviations from the book:
+        * No equations or gains in the book; the spec's [OURS]/[ASSUMED] representative law and gains.
+    """
+
+    name = "b-smc"
+    DEFAULT_SET = "ch6"
+    GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
+        "ch6": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, c1_att=10.0, c2_att=10.0, k_att=1.5),
+        "ch4": _ch4(c1_pos=2.0, c2_pos=2.0, k_pos=0.5, c1_att=15.0, c2_att=10.0, k_att=2.0),
+    }
+
+    def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
+        g = self.gains
+        z2 = ed + g["c1_" + loop] * e
+        setattr(self, "_s_" + loop, z2)
+        return rdd - g["c1_" + loop] * ed - e - g["c2_" + loop] * z2 - g["k_" + loop] * self._sw(z2)
+
+    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "pos")
+
+    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "att")
+
+    def _diag(self) -> dict[str, Any]:
+        return {"s_pos": self._s_pos, "s_att": self._s_att}
+
+
+class IBSMC(ChannelCascade):
+    """Integral backstepping (sliding-mode) control: "IB-SMC" of Ch. 6 and 8, "full backstepping" of Ch. 5.
+
+    Per channel (``ch6_ch7.md`` section 6; ``ch4_ch5.md`` section 5.3 written with e = -z1, ERRATA C.12)::
+
+        chi = int e dt,  z2 = e' + c1 e + lam chi,
+        a_cmd = r'' - c1 e' - (1 + lam) e - c2 z2 - k sw(z2)
+              = r'' - (c1 + c2) e' - (1 + lam + c1 c2) e - c2 lam chi - k sw(z2)
+
+    from V = e^2/2 + lam chi^2/2 + z2^2/2, V' = -c1 e^2 - c2 z2^2 - k |z2|. Bouabdallah & Siegwart's (2007)
+    law of ``ch4_ch5.md`` section 5.3 is this one with k = 0.
+
+    Gain sets:
+        ``ch6`` (default): (c1, c2, k, lam) = (2, 2, 1.5, 0.5) position, (10, 10, 1.5, 0.5) attitude,
+        sw = tanh(z2 / 0.01); Ch. 6 cascade.
+        ``ch4``: (c1, c2, lam) = (2, 2, 0.5) position, (15, 10, 2) attitude, k = 0; Ch. 4-5 cascade.
+
+    Deviations from the book:
+        * No equations or gains in the book; the spec's representative law and gains.
+        * The integrals chi are frozen while the extraction is limited or the torque saturates (anti-windup).
+    """
+
+    name = "ib-smc"
+    DEFAULT_SET = "ch6"
+    GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
+        "ch6": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, lam_pos=0.5, c1_att=10.0, c2_att=10.0, k_att=1.5,
+                    lam_att=0.5),
+        "ch4": _ch4(c1_pos=2.0, c2_pos=2.0, k_pos=0.0, lam_pos=0.5, c1_att=15.0, c2_att=10.0, k_att=0.0,
+                    lam_att=2.0),
+    }
+
+    def _reset_states(self) -> None:
+        self.chi_pos = np.zeros(3)  # m s, integral of the position error
+        self.chi_att = np.zeros(3)  # rad s, integral of the attitude error
+
+    def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
+        g = self.gains
+        chi = getattr(self, "chi_" + loop)
+        z2 = ed + g["c1_" + loop] * e + g["lam_" + loop] * chi
+        setattr(self, "_s_" + loop, z2)
+        setattr(self, "_e_" + loop, e)
+        return (rdd - g["c1_" + loop] * ed - (1.0 + g["lam_" + loop]) * e - g["c2_" + loop] * z2
+                - g["k_" + loop] * self._sw(z2))
+
+    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "pos")
+
+    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "att")
+
+    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
+        self.chi_pos = self.chi_pos + self.dt * np.where(frozen_p, 0.0, self._e_pos)
+        self.chi_att = self.chi_att + self.dt * np.where(frozen_a, 0.0, self._e_att)
+
+    def _memory(self) -> Array:
+        return np.concatenate([self.chi_pos, self.chi_att])
+
+    def _diag(self) -> dict[str, Any]:
+        return {"s_pos": self._s_pos, "s_att": self._s_att}
+
+
+class SMC2(ChannelCascade):
+    """Second-order SMC comparator "SMC-2" of Ch. 5.3.2 (``ch4_ch5.md`` section 5.4).
+
+    Ref. [7] of Ch. 5 is Zheng, Xiong & Luo (2014); this is a super-twisting stand-in inside the same cascade.
+
+    Per channel::
+
+        s = e' + lam e,   a_cmd = r'' - lam e' - k1 sig^0.5(s) - w,   w' = k2 sign(s),  w(0) = 0
+
+    so s' = -k1 sig^0.5(s) - w + d: the super-twisting algorithm at the sliding-surface level.
+
+    Gains: position lam = 2, k1 = 1.5, k2 = 1.1; attitude lam = 15, k1 = 6, k2 = 20 (one set, ``ch4``).
+
+    Deviations from the book:
+        * The original uses hierarchical surfaces for the under-actuated pairs, not reproducible from the
+          book; this super-twisting stand-in and its gains are the spec's [ASSUMED] substitute.
+        * w is frozen while the extraction is limited or the torque saturates (anti-windup).
+    """
+
+    name = "smc2"
+    DEFAULT_SET = "ch4"
+    GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
+        "ch4": _ch4(lam_pos=2.0, k1_pos=1.5, k2_pos=1.1, lam_att=15.0, k1_att=6.0, k2_att=20.0),
+    }
+
+    def _reset_states(self) -> None:
+        self.w_pos = np.zeros(3)  # m/s^2, super-twisting integral state of x, y, z
+        self.w_att = np.zeros(3)  # rad/s^2, super-twisting integral state of phi, theta, psi
+
+    def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
+        g = self.gains
+        s = ed + g["lam_" + loop] * e
+        setattr(self, "_s_" + loop, s)
+        w = getattr(self, "w_" + loop)
+        return rdd - g["lam_" + loop] * ed - g["k1_" + loop] * np.asarray(sig(s, 0.5)) - w
+
+    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "pos")
+
+    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(e, ed, rdd, "att")
+
+    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
+        g = self.gains
+        self.w_pos = self.w_pos + self.dt * np.where(frozen_p, 0.0, g["k2_pos"] * np.sign(self._s_pos))
+        self.w_att = self.w_att + self.dt * np.where(frozen_a, 0.0, g["k2_att"] * np.sign(self._s_att))
+
+    def _memory(self) -> Array:
+        return np.concatenate([self.w_pos, self.w_att])
+
+    def _diag(self) -> dict[str, Any]:
+        return {"s_pos": self._s_pos, "s_att": self._s_att}
+
+
+CONTROLLERS: dict[str, type] = {"smc": SMC, "b-smc": BSMC, "ib-smc": IBSMC, "smc2": SMC2}
+
+__all__ = ["BSMC", "CONTROLLERS", "IBSMC", "SMC", "SMC2", "ChannelCascade"]

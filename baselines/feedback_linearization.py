@@ -1,0 +1,108 @@
+"""Feedback linearisation (FL), the Chapter 6 comparison controller (``ch6_ch7.md`` section 6).
+
+The book names FL (after Voos 2009) but gives neither its equations nor its gains. The representative form of
+the spec is a cascade of per-axis linearising PD laws on the control-oriented model:
+
+    V_i = x_i,d'' - rho_i x_i' - k_d,p e_i' - k_p,p e_i                  (position, i = x, y, z)
+    u_j = (1 / b_j) (-f_j(X) + r_j'' - k_d,a e_j' - k_p,a e_j)            (attitude, j = phi, theta, psi)
+
+with e = actual - desired, the inversion V -> (u1, phi_d, theta_d) of :func:`~baselines.common.extract` and the
+attitude command filter in between. ERRATA C.13 reuses these gains for the Ch. 8-10 FL comparator.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from baselines.base import ControllerBase
+from baselines.common import (
+    BookModel,
+    CommandFilter,
+    book_vector,
+    extract,
+    extract_limits,
+    omega_r,
+    saturation_flags,
+    wrap,
+)
+from quav_gym.dynamics import State
+from quav_gym.reference import RefPoint
+
+Array = npt.NDArray[np.float64]
+
+#: ch6 section 6 gains: (k_p, k_d) of the position axes [1/s^2, 1/s] and of the attitude axes.
+FL_POS_GAINS = (4.0, 4.0)
+FL_ATT_GAINS = (100.0, 20.0)
+
+
+class FeedbackLinearization(ControllerBase):
+    """Feedback-linearising PD cascade, the FL comparator of Ch. 6 (Tables 6.1; ``ch6_ch7.md`` section 6).
+
+    Args:
+        gains: ``"book"`` (default) or ``"realistic"``; only the spec's set exists, so both are the same.
+        kp_pos: Position proportional gain [1/s^2] (critically damped with the default kd_pos).
+        kd_pos: Position derivative gain [1/s].
+        kp_att: Attitude proportional gain [1/s^2].
+        kd_att: Attitude derivative gain [1/s].
+        scope: Inversion limits of :func:`~baselines.common.extract_limits` (``"ch6"`` for Ch. 6-10).
+        omega_n: Command filter natural frequency [rad/s] (40 for Ch. 6-7, 50 for Ch. 8-10, ERRATA B.9).
+        filter_init: ``"ref"`` (default) or ``"zero"``.
+
+    Deviations from the book:
+        * The whole law is [ours] (spec section 6, A24): the book gives no FL equations or gains. Gains
+          (k_p, k_d) = (4, 4) position and (100, 20) attitude are the spec's.
+        * The inversion and the command filter of the derivatives of phi_d, theta_d are the shared
+          reconstructions (spec 4.1-4.2, ERRATA B.8-B.9); f_phi, f_theta use the measured Omega_r (ERRATA A.1).
+    """
+
+    name = "fl"
+
+    def __init__(self, gains: str = "book", kp_pos: float = FL_POS_GAINS[0], kd_pos: float = FL_POS_GAINS[1],
+                 kp_att: float = FL_ATT_GAINS[0], kd_att: float = FL_ATT_GAINS[1], scope: str = "ch6",
+                 omega_n: float = 40.0, filter_init: str = "ref") -> None:
+        if gains not in ("book", "realistic"):
+            raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
+        if min(kp_pos, kd_pos, kp_att, kd_att) <= 0:
+            raise ValueError(f"{self.name}: all gains must be > 0")
+        super().__init__(gains=gains, kp_pos=kp_pos, kd_pos=kd_pos, kp_att=kp_att, kd_att=kd_att, scope=scope,
+                         omega_n=omega_n, filter_init=filter_init)
+        self.kp_pos, self.kd_pos = float(kp_pos), float(kd_pos)
+        self.kp_att, self.kd_att = float(kp_att), float(kd_att)
+        self.scope, self.omega_n, self.filter_init = scope, float(omega_n), filter_init
+
+    def _reset(self) -> None:
+        assert self.params is not None
+        self.model = BookModel.from_params(self.params)
+        self.limits = extract_limits(self.params, self.scope)
+        self.filters = (CommandFilter(self.omega_n, self.dt, init=self.filter_init),
+                        CommandFilter(self.omega_n, self.dt, init=self.filter_init))
+
+    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
+        x = book_vector(state)
+        m = self.model
+        e_p, de_p = state.pos - ref.pos, state.vel - ref.vel
+        v = ref.acc - m.position_drift(x) - self.kd_pos * de_p - self.kp_pos * e_p
+        u1, phi_d, theta_d, limited = extract(v, ref.yaw, m.m, m.g, self.limits)
+        phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
+        theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
+        e_a = np.array([x[0] - phi_c, x[2] - theta_c, wrap(x[4] - ref.yaw)])
+        de_a = np.array([x[1] - dphi_c, x[3] - dtheta_c, x[5] - ref.yaw_rate])
+        a_cmd = np.array([ddphi_c, ddtheta_c, ref.yaw_acc]) - self.kd_att * de_a - self.kp_att * e_a
+        tau = m.torques(a_cmd, x, float(omega_r(state.rotor_speeds)))
+        u = np.array([u1, tau[0], tau[1], tau[2]])
+        self.diagnostics = {"att_ref_raw": np.array([phi_d, theta_d, ref.yaw]),
+                            "att_ref": np.array([phi_c, theta_c, ref.yaw]), "limited": bool(limited),
+                            "sat_flags": saturation_flags(u, self.params), "v": v}  # type: ignore[arg-type]
+        return u
+
+    def internal_state(self) -> Array:
+        """The two command filter states (phi_c, phi_c', theta_c, theta_c'): 4 floats."""
+        if self.params is None:
+            return np.zeros(4)
+        return np.concatenate([self.filters[0].state, self.filters[1].state])
+
+
+CONTROLLERS: dict[str, type] = {"fl": FeedbackLinearization}
+
+__all__ = ["CONTROLLERS", "FL_ATT_GAINS", "FL_POS_GAINS", "FeedbackLinearization"]

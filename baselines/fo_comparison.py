@@ -1,0 +1,236 @@
+"""Comparison controllers of Chapters 8-10 that the book names but does not specify: FO-BSMC and NLIMC.
+
+The book cites them (Ch. 8 refs. [2], [6]; Ch. 9 ref. [9]; Ch. 10 ref. [11]) and says only that their gains were
+tuned with MATLAB's optimisation toolbox. The forms are the spec's [ASSUMED] minimal versions of the cited papers
+(``ch8_ch10.md`` section 6) and the gains are ERRATA C.13's [ours]; both run the Ch. 8-10 cascade of
+:class:`baselines.fractional_smc.FOCascade` (inversion W >= 0.1 g, command filter omega_n = 50 rad/s, this
+step's phi_d in the attitude errors, Omega_r from the measured rotor speeds).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from baselines.common import switch
+from baselines.fractional_smc import OMEGA_N, OPS_CH8_CH10, FOBank, FOCascade, OperatorSettings
+
+Array = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FOBSMCGains:
+    """Gains of one FO-BSMC loop (ERRATA C.13 [ours]).
+
+    Attributes:
+        c1: Backstepping gain of z2 = e' + c1 e [1/s].
+        lam: Weight of the fractional term D^(alpha-1) z1 = I^(1-alpha) e [1/s^alpha].
+        k1: Linear reaching gain [1/s].
+        k2: Switching gain [m/s^2 or rad/s^2].
+        alpha: Fractional order (0 < alpha < 1).
+        xi: Width of tanh(s/xi).
+    """
+
+    c1: float
+    lam: float
+    k1: float
+    k2: float
+    alpha: float = 0.9
+    xi: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not 0 < self.alpha < 1 or self.xi <= 0 or min(self.c1, self.lam, self.k1, self.k2) < 0:
+            raise ValueError("FO-BSMC needs 0 < alpha < 1, xi > 0 and non-negative gains")
+
+
+#: ERRATA C.13, position loop.
+FOBSMC_POS = FOBSMCGains(c1=2.0, lam=0.5, k1=2.0, k2=1.5)
+#: ERRATA C.13, attitude loop.
+FOBSMC_ATT = FOBSMCGains(c1=10.0, lam=0.5, k1=10.0, k2=1.5)
+
+
+class _FOBSMCLoop:
+    def __init__(self, g: FOBSMCGains, dt: float, ops: OperatorSettings, sw: str) -> None:
+        self.g, self.sw = g, sw
+        self.i_e = FOBank(-(1.0 - g.alpha), dt, ops)  # D^(alpha-1) z1 = I^(1-alpha) e
+        self.i_de = FOBank(-(1.0 - g.alpha), dt, ops)  # D^alpha z1 = I^(1-alpha) e' (Caputo composition)
+        self.s = np.zeros(3)
+
+    def __call__(self, e: Array, de: Array) -> Array:
+        g = self.g
+        s = de + g.c1 * e + g.lam * self.i_e(e)
+        self.s = s
+        return -g.c1 * de - g.lam * self.i_de(de) - g.k1 * s - g.k2 * np.asarray(switch(s, self.sw, g.xi))
+
+
+class FOBSMC(FOCascade):
+    """Fractional-order backstepping sliding-mode control, the Ch. 8-10 comparator (``ch8_ch10.md`` section 6).
+
+    Per axis: z1 = e, z2 = e' + c1 z1, s = z2 + lam D^(alpha-1) z1, and the input chosen so that
+    s' = -k1 s - k2 sw(s) on the control-oriented model:
+
+        w   = -c1 e' - lam D^alpha z1 - k1 s - k2 tanh(s/xi),     D^alpha z1 = I^(1-alpha) e'
+        V_i = r_i'' - rho_i x_i' + w_i ;   u_j = I_j (-f_j(X) + r_j'' + w_j)
+
+    Args:
+        gains: ``"book"`` (default) or ``"realistic"``; both are ERRATA C.13's set (no other exists).
+        sw: Switching function ``"tanh"`` (default), ``"sign"`` or ``"sat"``.
+        pos_gains: Replacement position-loop gains.
+        att_gains: Replacement attitude-loop gains.
+        operators: Fractional operator settings (default band (0.01, 100) rad/s, N = 5).
+        omega_n: Command filter natural frequency [rad/s].
+
+    Deviations from the book:
+        * The structure is the spec's [ASSUMED] stand-in for Shi et al. (Asian J. Control 21(1), 2019): the
+          book gives neither the law nor its gains. Gains are ERRATA C.13 [ours], untuned: position c1 = 2,
+          lam = 0.5, k1 = 2, k2 = 1.5; attitude c1 = 10, lam = 0.5, k1 = 10, k2 = 1.5; tanh(s/0.05); alpha = 0.9.
+        * The book tuned every comparator with one optimiser; these gains were not tuned (ERRATA C.13).
+        * Cascade pieces as :class:`~baselines.fractional_smc.FOSTPIDSMC` (no integrators to freeze here).
+    """
+
+    name = "fo-bsmc"
+
+    def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOBSMCGains | None = None,
+                 att_gains: FOBSMCGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
+                 omega_n: float = OMEGA_N) -> None:
+        if gains not in ("book", "realistic"):
+            raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
+        switch(0.0, sw, 1.0)
+        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
+                         operators=operators)
+        self.pos_gains, self.att_gains = pos_gains or FOBSMC_POS, att_gains or FOBSMC_ATT
+        self.sw, self.operators = sw, operators
+
+    def _make_loops(self) -> None:
+        self.pos = _FOBSMCLoop(self.pos_gains, self.dt, self.operators, self.sw)
+        self.att = _FOBSMCLoop(self.att_gains, self.dt, self.operators, self.sw)
+
+    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.pos(e, de)
+
+    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.att(e, de)
+
+    def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+
+    def internal_state(self) -> Array:
+        """Sliding variables of both loops and the command filter states: 10 floats."""
+        if self.params is None:
+            return np.zeros(10)
+        return np.concatenate([self.pos.s, self.att.s, self._filter_state()])
+
+
+@dataclass(frozen=True)
+class NLIMCGains:
+    """Gains of one NLIMC loop (ERRATA C.13 [ours]: k_p, k_d as ``fl``, tau = 0.1 s).
+
+    Attributes:
+        kp: Proportional gain [1/s^2].
+        kd: Derivative gain [1/s].
+        tau: Time constant of the disturbance-estimate filter F(s) = 1/(tau s + 1) [s].
+    """
+
+    kp: float
+    kd: float
+    tau: float = 0.1
+
+    def __post_init__(self) -> None:
+        if min(self.kp, self.kd) < 0 or self.tau <= 0:
+            raise ValueError("NLIMC needs kp, kd >= 0 and tau > 0")
+
+
+#: ERRATA C.13, position loop (the ``fl`` gains).
+NLIMC_POS = NLIMCGains(kp=4.0, kd=4.0)
+#: ERRATA C.13, attitude loop (the ``fl`` gains).
+NLIMC_ATT = NLIMCGains(kp=100.0, kd=20.0)
+
+
+class _NLIMCLoop:
+    def __init__(self, g: NLIMCGains, dt: float) -> None:
+        self.g, self.dt = g, dt
+        self.a = 1.0 - math.exp(-dt / g.tau)  # exact ZOH discretisation of F(s)
+        self.dhat = np.zeros(3)
+        self.rate_prev: Array | None = None
+        self.acc_cmd_prev = np.zeros(3)
+        self.acc_cmd = np.zeros(3)
+
+    def __call__(self, e: Array, de: Array, rate: Array, ref_acc: Array, freeze: Array) -> Array:
+        g = self.g
+        if self.rate_prev is not None:
+            # Model mismatch over the last step: measured acceleration (velocity difference) minus the
+            # acceleration the inverted model promised, low-passed by F(s).
+            raw = (rate - self.rate_prev) / self.dt - self.acc_cmd_prev
+            self.dhat = np.where(freeze, self.dhat, self.dhat + self.a * (raw - self.dhat))
+        self.rate_prev = rate.copy()
+        w = -g.kd * de - g.kp * e - self.dhat
+        self.acc_cmd = ref_acc + w
+        return w
+
+    def commit(self) -> None:
+        self.acc_cmd_prev = self.acc_cmd.copy()
+
+
+class NLIMC(FOCascade):
+    """Nonlinear internal-model control, the Ch. 8 comparator (Bouzid et al., Mechatronics 47, 2017).
+
+    Model inversion plus a filtered model-mismatch estimate, per axis (``ch8_ch10.md`` section 6):
+
+        a_cmd = r'' - kd e' - kp e - d^ ,   V_i = a_cmd,i - rho_i x_i' ;   u_j = I_j (a_cmd,j - f_j(X))
+        d^    = F(s)[y''_meas - a_cmd(previous step)],   F(s) = 1/(tau s + 1)
+
+    where y''_meas is the difference of the measured velocity (or Euler rate) over the last control step.
+
+    Args:
+        gains: ``"book"`` (default) or ``"realistic"``; both are ERRATA C.13's set.
+        pos_gains: Replacement position-loop gains.
+        att_gains: Replacement attitude-loop gains.
+        omega_n: Command filter natural frequency [rad/s].
+
+    Deviations from the book:
+        * The book gives neither the law nor gains; this is the spec's minimal [ASSUMED] version with ERRATA
+          C.13's [ours] gains (kp, kd) = (4, 4) position, (100, 20) attitude, tau = 0.1 s, untuned.
+        * The estimate compares with the acceleration the inverted model commanded at the previous step
+          (drift cancelled: V + rho x' = a_cmd, f + b u = a_cmd), so d^ also absorbs the attitude-loop lag.
+        * d^ starts at 0 and is frozen while the inversion is limited or the channel saturates (ERRATA B.8).
+        * Cascade pieces as :class:`~baselines.fractional_smc.FOSTPIDSMC`.
+    """
+
+    name = "nlimc"
+
+    def __init__(self, gains: str = "book", pos_gains: NLIMCGains | None = None,
+                 att_gains: NLIMCGains | None = None, omega_n: float = OMEGA_N) -> None:
+        if gains not in ("book", "realistic"):
+            raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
+        super().__init__(omega_n=omega_n, gains=gains, pos_gains=pos_gains, att_gains=att_gains)
+        self.pos_gains, self.att_gains = pos_gains or NLIMC_POS, att_gains or NLIMC_ATT
+
+    def _make_loops(self) -> None:
+        self.pos = _NLIMCLoop(self.pos_gains, self.dt)
+        self.att = _NLIMCLoop(self.att_gains, self.dt)
+
+    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.pos(e, de, rate, racc, hold)
+
+    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.att(e, de, rate, racc, hold)
+
+    def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
+        self.pos.commit()
+        self.att.commit()
+        self.diagnostics["dhat"] = np.concatenate([self.pos.dhat, self.att.dhat])
+
+    def internal_state(self) -> Array:
+        """Disturbance estimates of both loops and the command filter states: 10 floats."""
+        if self.params is None:
+            return np.zeros(10)
+        return np.concatenate([self.pos.dhat, self.att.dhat, self._filter_state()])
+
+
+CONTROLLERS: dict[str, type] = {"fo-bsmc": FOBSMC, "nlimc": NLIMC}
+
+__all__ = ["CONTROLLERS", "FOBSMC", "FOBSMC_ATT", "FOBSMC_POS", "NLIMC", "NLIMC_ATT", "NLIMC_POS", "FOBSMCGains",
+           "NLIMCGains"]

@@ -1,0 +1,595 @@
+"""Streaming fractional-order operators at a fixed step: Oustaloup/CRONE filters (online) and Grünwald–Letnikov.
+
+Specification: ``ch8_ch10.md`` section 2 (book section 2.7, eqs. 2.59-2.69) and ERRATA G.26, G.28.
+
+* :class:`FractionalDerivative` ``D^alpha`` and :class:`FractionalIntegral` ``I^alpha``, ``alpha`` in (0, 2), lower
+  terminal ``t = 0`` (the first call after :meth:`~FractionalDerivative.reset`), zero initial state. Each call
+  advances one sample of period ``dt`` and returns the operator output at that sample.
+* ``method="oustaloup"`` (default, the one controllers use): the recursive pole-zero approximation of ``s^r``,
+  ``-1 < r < 1``, on a frequency band, as a cascade of first-order sections ``(s + z) / (s + p)``, each one
+  discretised with Tustin (bilinear). O(number of sections) per call.
+* ``method="gl"``: the Grünwald–Letnikov sum with recursive binomial weights and the short-memory principle
+  (a ring buffer of ``memory`` seconds or samples; ``memory=None`` keeps the full history, O(k) per call). It
+  approximates the Riemann–Liouville operator to first order in ``dt``; use it as a test reference (spec 2.2, 2.6).
+* :class:`CaputoDerivative`: ``cD^alpha x = I^(n - alpha)[x^(n)]``, fed with a known derivative of the signal, the
+  composition spec section 2.5 prescribes instead of a direct ``D^alpha`` filter on a signal with ``x(0) != 0``.
+* :func:`fractional_operator`: ``D^q`` for any signed order ``q`` in (-2, 2) (``q < 0`` is ``I^|q|``, ``q = 0`` the
+  identity), for expressions such as the book's ``D^(alpha - 1) e_dot`` (eq. 8.4).
+* :func:`oustaloup_zpk`: the continuous-time corner frequencies and gain of the approximation.
+
+Orders above one (ERRATA G.28, spec 2.3, book line 360): ``D^alpha = s * D^(alpha - 1)`` and
+``I^alpha = (1/s) * I^(alpha - 1)``, where only the fractional part is approximated. The integer factor is
+discretised with the Grünwald–Letnikov rule of that integer order, the backward difference ``(1 - z^-1)/dt`` and
+the running sum ``dt / (1 - z^-1)``. A Tustin ``s`` would put a pole at ``z = -1`` (an undamped alternating mode);
+the backward difference is that Tustin differentiator times the half-sample average ``(1 + z^-1)/2``, which removes
+the pole at the price of a phase lag of ``w dt / 2`` (2.9 deg at 100 rad/s and 1 ms). Using the same rule for both
+makes ``D^alpha I^alpha = 1`` exactly, as it already is for the fractional parts (their zeros and poles cancel).
+
+Typical use (a controller step of 1 ms, the Ch. 8/10 settings of ERRATA G.28)::
+
+    d = FractionalDerivative(0.5, 1e-3, band=(0.01, 100.0), order=5)
+    i = FractionalIntegral(0.9, 1e-3, band=(0.02, 50.0), order=2)      # Ch. 9 settings
+    y = d(x_k)                       # once per control step
+    cd = CaputoDerivative(0.99, 1e-3)
+    v = cd(c1 * p * abs(e) ** (p - 1) * e_dot)   # = D^0.99 [c1 sig^p(e)] with the Caputo lower terminal
+"""
+
+from __future__ import annotations
+
+import math
+from numbers import Integral, Real
+
+import numpy as np
+import numpy.typing as npt
+
+Array = npt.NDArray[np.float64]
+ComplexArray = npt.NDArray[np.complex128]
+
+__all__ = [
+    "FORMS",
+    "METHODS",
+    "CaputoDerivative",
+    "FractionalDerivative",
+    "FractionalIntegral",
+    "IdentityOperator",
+    "fractional_operator",
+    "gl_weights",
+    "oustaloup_zpk",
+]
+
+#: Accepted values of ``method``.
+METHODS: tuple[str, ...] = ("oustaloup", "gl")
+#: Accepted values of ``form`` (how ``order`` is read, ERRATA G.28).
+FORMS: tuple[str, ...] = ("standard", "crone")
+
+# Full-memory GL buffers start with this many samples and double when full.
+_GL_INITIAL_CAPACITY = 4096
+
+
+def _check_band(band: tuple[float, float], sigma: float) -> tuple[float, float]:
+    """Validate ``band`` and ``sigma`` and return the widened band (wb, wh) [rad/s]."""
+    try:
+        lo, hi = (float(v) for v in band)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"band must be a pair (w_low, w_high) of frequencies in rad/s, got {band!r}") from exc
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
+        raise ValueError(f"band must satisfy 0 < band[0] < band[1] < inf (rad/s), got {band!r}")
+    if isinstance(sigma, bool) or not isinstance(sigma, Real) or not (math.isfinite(sigma) and sigma >= 1.0):
+        raise ValueError(f"sigma must be a finite number >= 1, got {sigma!r}")
+    return lo / float(sigma), hi * float(sigma)
+
+
+def _check_order(order: int, form: str) -> int:
+    """Validate ``form`` and ``order`` (N of the standard form, or Ns CRONE cells)."""
+    if form not in FORMS:
+        raise ValueError(f"form must be one of {FORMS}, got {form!r}")
+    smallest = 0 if form == "standard" else 1
+    if isinstance(order, bool) or not isinstance(order, Integral) or order < smallest:
+        raise ValueError(f"order must be an integer >= {smallest} for form={form!r}, got {order!r}")
+    return int(order)
+
+
+def oustaloup_zpk(
+    r: float,
+    band: tuple[float, float] = (0.01, 100.0),
+    order: int = 5,
+    form: str = "standard",
+    sigma: float = 1.0,
+) -> tuple[Array, Array, float]:
+    """Corner frequencies and gain of the Oustaloup/CRONE approximation of ``s^r`` (spec 2.3, book eqs. 2.64-2.69).
+
+    ``s^r ~ K * prod_k (s + z_k) / (s + p_k)`` on ``[wb, wh] = [band[0] / sigma, sigma * band[1]]``.
+
+    * ``form="standard"`` (FOMCON ``oustapp``): ``2 * order + 1`` sections,
+      ``z_k = wb (wh/wb)^((k + N + (1 - r)/2) / (2N + 1))``, ``p_k = wb (wh/wb)^((k + N + (1 + r)/2) / (2N + 1))``,
+      ``k = -N..N``.
+    * ``form="crone"`` (book eqs. 2.67-2.69): ``order`` = Ns cells, ``beta = (wh/wb)^(r/Ns)``,
+      ``eta = (wh/wb)^((1 - r)/Ns)``, ``z_1 = wb sqrt(eta)``, ``p_k = beta z_k``, ``z_(k+1) = eta p_k``.
+
+    Both distributions are symmetric in log-frequency about ``wc = sqrt(wb wh)``, so the approximations of ``s^r``
+    and ``s^-r`` on the same band and order have swapped zeros and poles.
+
+    Args:
+        r: Order, ``-1 < r < 1`` (negative: integral). ``r = 0`` gives no sections and ``K = 1``.
+        band: ``(w_A, w_B)``, the band where the approximation should hold [rad/s].
+        order: N of the standard form, or Ns of the CRONE form (ERRATA G.28).
+        form: ``"standard"`` or ``"crone"``.
+        sigma: Band widening factor of book eq. 2.66 (the book's "generally 10"); 1 (default, spec 2.4) uses the
+            band as given.
+
+    Returns:
+        ``(zeros, poles, gain)``: the corner frequencies z_k and p_k [rad/s] of the factors ``(s + z)`` and
+        ``(s + p)``, ascending, and ``K`` [(rad/s)^r], set so that ``|H(j wc)| = wc^r`` exactly (spec 2.3). The
+        phase at ``wc`` is not adjustable by a real gain; its error there is the recursive-distribution ripple.
+
+    Raises:
+        ValueError: On an order ``r`` outside (-1, 1), a bad band, form, order or sigma.
+    """
+    if isinstance(r, bool) or not isinstance(r, Real) or not (math.isfinite(r) and -1.0 < r < 1.0):
+        raise ValueError(f"r (the fractional order) must be in (-1, 1), got {r!r}")
+    wb, wh = _check_band(band, sigma)
+    n = _check_order(order, form)
+    r = float(r)
+    if r == 0.0:
+        return np.zeros(0), np.zeros(0), 1.0
+    ratio = wh / wb
+    if form == "standard":
+        m = 2 * n + 1
+        idx = np.arange(m, dtype=np.float64)
+        zeros = wb * ratio ** ((idx + 0.5 * (1.0 - r)) / m)
+        poles = wb * ratio ** ((idx + 0.5 * (1.0 + r)) / m)
+    else:
+        beta = ratio ** (r / n)
+        eta = ratio ** ((1.0 - r) / n)
+        zeros = wb * math.sqrt(eta) * (beta * eta) ** np.arange(n, dtype=np.float64)
+        poles = beta * zeros
+    wc = math.sqrt(wb * wh)
+    shape = np.prod((1j * wc + zeros) / (1j * wc + poles))
+    gain = wc**r / float(abs(shape))
+    return zeros, poles, gain
+
+
+def gl_weights(q: float, n: int) -> Array:
+    """Grünwald–Letnikov weights ``w_j = (-1)^j C(q, j)``, ``j = 0..n-1``, by ``w_j = w_(j-1) (1 - (q + 1)/j)``.
+
+    Args:
+        q: Signed order (negative for an integral).
+        n: Number of weights.
+
+    Returns:
+        The weights, shape (n,).
+    """
+    w = np.empty(n, dtype=np.float64)
+    if n == 0:
+        return w
+    w[0] = 1.0
+    if n > 1:
+        j = np.arange(1, n, dtype=np.float64)
+        w[1:] = np.cumprod(1.0 - (q + 1.0) / j)
+    return w
+
+
+class _FractionalOperator:
+    """Shared implementation of ``D^q``, ``q = sign * alpha``, streaming at a fixed step ``dt``."""
+
+    _sign: float = 1.0
+    _name: str = "operator"
+
+    def __init__(
+        self,
+        alpha: float,
+        dt: float,
+        method: str = "oustaloup",
+        band: tuple[float, float] = (0.01, 100.0),
+        order: int = 5,
+        form: str = "standard",
+        memory: float | int | None = None,
+        *,
+        prewarp: bool = False,
+        sigma: float = 1.0,
+    ) -> None:
+        if isinstance(alpha, bool) or not isinstance(alpha, Real) or not (math.isfinite(alpha) and 0 < alpha < 2):
+            raise ValueError(f"{self._name}: alpha must be in the open interval (0, 2), got {alpha!r}")
+        if isinstance(dt, bool) or not isinstance(dt, Real) or not (math.isfinite(dt) and dt > 0):
+            raise ValueError(f"{self._name}: dt must be a positive finite step in seconds, got {dt!r}")
+        if method not in METHODS:
+            raise ValueError(f"{self._name}: method must be one of {METHODS}, got {method!r}")
+        wb, wh = _check_band(band, sigma)
+        self.order_n = _check_order(order, form)
+        self.alpha = float(alpha)
+        self.dt = float(dt)
+        self.method = method
+        self.band = (float(band[0]), float(band[1]))
+        self.form = form
+        self.sigma = float(sigma)
+        self.prewarp = bool(prewarp)
+        #: Signed order q (negative for an integral).
+        self.q = self._sign * self.alpha
+        # Integer part n_int in {-1, 0, 1} and fractional part r in (-1, 1): q = n_int + r (spec 2.3).
+        n_int = 1 if self.alpha >= 1.0 else 0
+        self.n_int = int(self._sign) * n_int
+        self.r = self.q - self.n_int
+        self.memory_samples: int | None = None
+        if method == "gl":
+            self._init_gl(memory)
+        else:
+            if wh >= math.pi / self.dt:
+                raise ValueError(
+                    f"{self._name}: band upper edge {wh:g} rad/s (after sigma) must lie below the Nyquist "
+                    f"frequency pi/dt = {math.pi / self.dt:g} rad/s"
+                )
+            self._init_oustaloup()
+        self.reset()
+
+    # ------------------------------------------------------------------ construction
+    def _init_oustaloup(self) -> None:
+        self.zeros, self.poles, self.gain = oustaloup_zpk(self.r, self.band, self.order_n, self.form, self.sigma)
+        c = 2.0 / self.dt
+        z, p = self.zeros, self.poles
+        if self.prewarp:
+            # Map each corner so that the discrete corner lands exactly on the continuous one.
+            z = c * np.tan(z * self.dt / 2.0)
+            p = c * np.tan(p * self.dt / 2.0)
+        den = c + p
+        self._b0 = (c + z) / den
+        self._b1 = (z - c) / den
+        self._a1 = (p - c) / den
+        # Python floats: a plain loop over ~11 sections is faster than numpy calls on arrays this small.
+        self._coeffs = list(zip(self._b0.tolist(), self._b1.tolist(), self._a1.tolist(), strict=True))
+        self._m = len(self._coeffs)
+        self._step = self._step_oustaloup
+
+    def _init_gl(self, memory: float | int | None) -> None:
+        if memory is None:
+            self.memory_samples = None
+            self._step = self._step_gl_full
+        else:
+            if isinstance(memory, bool) or not isinstance(memory, Real) or not math.isfinite(memory):
+                raise ValueError(f"{self._name}: memory must be seconds (float), samples (int) or None")
+            n = int(memory) if isinstance(memory, Integral) else round(float(memory) / self.dt)
+            if n < 1:
+                raise ValueError(f"{self._name}: memory must be at least one sample, got {memory!r}")
+            self.memory_samples = n
+            # Weights already scaled by dt^-q and reversed (oldest sample first) for the ring-buffer window.
+            self._wrev = (gl_weights(self.q, n + 1) * self.dt ** (-self.q))[::-1].copy()
+            self._step = self._step_gl_short
+        self.zeros, self.poles, self.gain = np.zeros(0), np.zeros(0), 1.0
+
+    # ------------------------------------------------------------------ streaming
+    def reset(self) -> None:
+        """Return to the zero initial state; the next call is ``t = 0`` (the lower terminal)."""
+        self._k = 0
+        self._x_last = 0.0
+        self._y_last = 0.0
+        if self.method == "gl":
+            if self.memory_samples is None:
+                cap = _GL_INITIAL_CAPACITY
+                self._w = gl_weights(self.q, cap) * self.dt ** (-self.q)
+                # Samples are written right to left, so buf[cap - k - 1:] is newest-first, matching w[:k + 1].
+                self._buf = np.zeros(cap)
+            else:
+                n = self.memory_samples + 1
+                # Each sample is written twice, so buf[pos + 1:pos + 1 + n] is always the contiguous window.
+                self._buf = np.zeros(2 * n)
+                self._pos = 0
+        else:
+            self._s = [0.0] * self._m
+            self._v_prev = 0.0
+            self._acc = 0.0
+
+    def __call__(self, x: float) -> float:
+        """Advance one sample.
+
+        Args:
+            x: Input sample at ``t_k = k dt`` (the k-th call since reset), in the signal's unit ``[u]``.
+
+        Returns:
+            The operator output at ``t_k`` [u / s^alpha] for a derivative, [u s^alpha] for an integral.
+        """
+        y = self._step(float(x))
+        self._k += 1
+        self._x_last = float(x)
+        self._y_last = y
+        return y
+
+    def process(self, x: npt.ArrayLike) -> Array:
+        """Feed a whole sequence sample by sample (continuing from the current state) and return the outputs."""
+        xs = np.asarray(x, dtype=np.float64).ravel()
+        return np.array([self(v) for v in xs.tolist()], dtype=np.float64)
+
+    def _step_oustaloup(self, x: float) -> float:
+        s = self._s
+        i = 0
+        # Transposed direct form II per section: y = b0 x + s, s <- b1 x - a1 y.
+        for b0, b1, a1 in self._coeffs:
+            y = b0 * x + s[i]
+            s[i] = b1 * x - a1 * y
+            x = y
+            i += 1
+        v = self.gain * x
+        if self.n_int == 1:
+            y = (v - self._v_prev) / self.dt
+            self._v_prev = v
+            return y
+        if self.n_int == -1:
+            self._acc += self.dt * v
+            return self._acc
+        return v
+
+    def _step_gl_short(self, x: float) -> float:
+        n = self.memory_samples + 1  # type: ignore[operator]
+        p = self._pos
+        buf = self._buf
+        buf[p] = x
+        buf[p + n] = x
+        y = float(np.dot(self._wrev, buf[p + 1 : p + 1 + n]))
+        self._pos = p + 1 if p + 1 < n else 0
+        return y
+
+    def _step_gl_full(self, x: float) -> float:
+        k = self._k
+        cap = self._buf.shape[0]
+        if k == cap:
+            new = np.zeros(2 * cap)
+            new[cap:] = self._buf
+            self._buf = new
+            self._w = gl_weights(self.q, 2 * cap) * self.dt ** (-self.q)
+            cap *= 2
+        self._buf[cap - k - 1] = x
+        return float(np.dot(self._w[: k + 1], self._buf[cap - k - 1 :]))
+
+    # ------------------------------------------------------------------ analysis
+    def frequency_response(self, w: npt.ArrayLike, discrete: bool = False) -> ComplexArray:
+        """Complex frequency response of the approximation.
+
+        Args:
+            w: Angular frequencies [rad/s].
+            discrete: False: the continuous-time approximation (``K prod (jw + z)/(jw + p)`` times ``(jw)^n_int``
+                for Oustaloup; the exact ``(jw)^q`` for GL, which has no continuous realisation of its own).
+                True: the implemented discrete filter at ``z = exp(j w dt)`` (same as :meth:`discrete_response`).
+
+        Returns:
+            ``H`` at each ``w``, complex, same shape as ``w``.
+        """
+        if discrete:
+            return self.discrete_response(w)
+        wa = np.asarray(w, dtype=np.float64)
+        jw = 1j * wa
+        if self.method == "gl":
+            return np.asarray(jw**self.q, dtype=np.complex128)
+        h = self.gain * np.prod((jw[..., None] + self.zeros) / (jw[..., None] + self.poles), axis=-1)
+        return np.asarray(h * jw ** float(self.n_int), dtype=np.complex128)
+
+    def discrete_response(self, w: npt.ArrayLike) -> ComplexArray:
+        """Frequency response of the implemented discrete operator, ``H(exp(j w dt))``, at ``w`` [rad/s]."""
+        wa = np.asarray(w, dtype=np.float64)
+        zi = np.exp(-1j * wa * self.dt)  # z^-1
+        if self.method == "gl":
+            if self.memory_samples is None:
+                return np.asarray(((1.0 - zi) / self.dt) ** self.q, dtype=np.complex128)
+            weights = self._wrev[::-1]
+            powers = zi[..., None] ** np.arange(weights.size)
+            return np.asarray(powers @ weights, dtype=np.complex128)
+        h = self.gain * np.prod((self._b0 + self._b1 * zi[..., None]) / (1.0 + self._a1 * zi[..., None]), axis=-1)
+        if self.n_int == 1:
+            h = h * (1.0 - zi) / self.dt
+        elif self.n_int == -1:
+            h = h * self.dt / (1.0 - zi)
+        return np.asarray(h, dtype=np.complex128)
+
+    @property
+    def n_sections(self) -> int:
+        """Number of first-order sections of the Oustaloup cascade (0 for GL or a zero fractional part)."""
+        return int(self.zeros.size)
+
+    def internal_state(self) -> Array:
+        """Fixed-size summary of the memory: the section states and integer-part state (Oustaloup), or the last
+        input and output (GL, whose buffer is too long to expose)."""
+        if self.method == "gl":
+            return np.array([self._x_last, self._y_last])
+        extra = self._v_prev if self.n_int == 1 else self._acc
+        return np.array([*self._s, extra], dtype=np.float64)
+
+    def __repr__(self) -> str:
+        extra = (
+            f"memory_samples={self.memory_samples}"
+            if self.method == "gl"
+            else f"band={self.band}, order={self.order_n}, form={self.form!r}, sigma={self.sigma:g}"
+        )
+        return f"{type(self).__name__}(alpha={self.alpha:g}, dt={self.dt:g}, method={self.method!r}, {extra})"
+
+
+class FractionalDerivative(_FractionalOperator):
+    """Streaming fractional derivative ``D^alpha``, ``0 < alpha < 2``, lower terminal at the first call after reset.
+
+    Implements ``ch8_ch10.md`` section 2 (book section 2.7, eqs. 2.61, 2.63-2.69). With zero initial state both
+    methods approximate the Riemann–Liouville derivative of the signal extended by zero before ``t = 0`` (the book's
+    Simulink/CRONE blocks); for a Caputo derivative of a signal with ``x(0) != 0`` use :class:`CaputoDerivative`
+    (spec 2.5).
+
+    Args:
+        alpha: Order, in (0, 2). ``alpha >= 1`` is computed as ``s * D^(alpha - 1)`` (ERRATA G.28); ``alpha = 1``
+            is exactly the backward difference.
+        dt: Sample period [s].
+        method: ``"oustaloup"`` (Tustin-discretised pole-zero cascade, O(sections) per call) or ``"gl"``
+            (Grünwald–Letnikov, O(memory) per call, a reference).
+        band: ``(w_A, w_B)`` [rad/s], the band of the Oustaloup approximation (Ch. 8/10: (0.01, 100); Ch. 9:
+            (0.02, 50)). ``sigma * w_B`` must be below the Nyquist frequency ``pi / dt``.
+        order: N of the standard form (2N + 1 sections; Ch. 8/10: 5, Ch. 9: 2), or Ns with ``form="crone"``.
+        form: ``"standard"`` or ``"crone"`` (ERRATA G.28).
+        memory: GL memory length: seconds if a float, samples if an int, ``None`` = full history. Ignored by
+            Oustaloup.
+        prewarp: Oustaloup only: pre-warp every corner frequency, ``w -> (2/dt) tan(w dt/2)``, so that the
+            discrete corners land exactly on the continuous ones. Off by default (spec 2.3 uses plain Tustin).
+        sigma: Oustaloup band widening of book eq. 2.66 (``wb = w_A / sigma``, ``wh = sigma w_B``); 1 = none
+            (spec 2.4).
+
+    Raises:
+        ValueError: Naming the argument, for alpha outside (0, 2), dt <= 0, a reversed or non-positive band,
+            a band above Nyquist, an unknown method or form, a bad order, memory or sigma.
+
+    Accuracy (spec 2.3, checked in ``tests/test_fractional.py``): inside ``[10 w_A, w_B / 10]`` the standard form's
+    phase error is at most ``r (atan(w_A/w) + atan(w/w_B))`` plus a ripple under 1 deg, its gain error under 0.2 dB;
+    at the band edges the phase error reaches about ``45 deg * r``. Below ``w_A`` the gain stays finite.
+
+    Deviations from the book:
+        * The book's CRONE block with "order 10" is replaced by the standard form with N = 5 (ERRATA G.28); the
+          book's "modified" Oustaloup filter is not implemented (spec 2.4).
+        * ``alpha >= 1`` uses the backward difference for the integer factor (see the module docstring).
+        * The gain is set numerically so that ``|H(j wc)| = wc^r`` at ``wc = sqrt(wb wh)`` rather than
+          ``K = wh^r``; the two differ by the ripple only.
+    """
+
+    _sign = 1.0
+    _name = "FractionalDerivative"
+
+
+class FractionalIntegral(_FractionalOperator):
+    """Streaming Riemann–Liouville fractional integral ``I^alpha``, ``0 < alpha < 2`` (book eq. 2.60).
+
+    Same arguments, methods and accuracy statements as :class:`FractionalDerivative` with ``r = -alpha``:
+    ``alpha >= 1`` is computed as ``(1/s) * I^(alpha - 1)`` with the running sum ``dt / (1 - z^-1)`` for ``1/s``,
+    and with equal settings ``FractionalDerivative(alpha, ...)`` is its exact inverse. The Oustaloup integral is
+    leaky below ``w_A``: its DC gain is about ``w_A^-alpha`` (spec 2.6).
+
+    Deviations from the book:
+        See :class:`FractionalDerivative`.
+    """
+
+    _sign = -1.0
+    _name = "FractionalIntegral"
+
+
+class IdentityOperator:
+    """``D^0``: passes the input through, with the streaming interface of the fractional operators."""
+
+    q: float = 0.0
+
+    def __call__(self, x: float) -> float:
+        """Return ``x``."""
+        return float(x)
+
+    def reset(self) -> None:
+        """Nothing to clear."""
+
+    def process(self, x: npt.ArrayLike) -> Array:
+        """Return the sequence ``x`` as floats."""
+        return np.asarray(x, dtype=np.float64).ravel().copy()
+
+    def frequency_response(self, w: npt.ArrayLike, discrete: bool = False) -> ComplexArray:
+        """Unit response at every ``w`` [rad/s]."""
+        return np.ones(np.shape(w), dtype=np.complex128)
+
+    def discrete_response(self, w: npt.ArrayLike) -> ComplexArray:
+        """Unit response at every ``w`` [rad/s]."""
+        return np.ones(np.shape(w), dtype=np.complex128)
+
+    def internal_state(self) -> Array:
+        """No memory."""
+        return np.zeros(0)
+
+
+def fractional_operator(
+    q: float,
+    dt: float,
+    method: str = "oustaloup",
+    band: tuple[float, float] = (0.01, 100.0),
+    order: int = 5,
+    form: str = "standard",
+    memory: float | int | None = None,
+    *,
+    prewarp: bool = False,
+    sigma: float = 1.0,
+) -> FractionalDerivative | FractionalIntegral | IdentityOperator:
+    """``D^q`` for a signed order ``q`` in (-2, 2): a derivative for ``q > 0``, ``I^|q|`` for ``q < 0``, identity at 0.
+
+    For the book's ``D^(alpha - 1) e_dot`` (eq. 8.4) and similar terms whose order may have either sign. The
+    other arguments are those of :class:`FractionalDerivative`.
+
+    Raises:
+        ValueError: For ``|q| >= 2`` (named ``q``) or any invalid other argument.
+    """
+    if isinstance(q, bool) or not isinstance(q, Real) or not (math.isfinite(q) and -2.0 < q < 2.0):
+        raise ValueError(f"fractional_operator: q must be in (-2, 2), got {q!r}")
+    if q == 0:
+        return IdentityOperator()
+    cls = FractionalDerivative if q > 0 else FractionalIntegral
+    return cls(abs(float(q)), dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma)
+
+
+class CaputoDerivative:
+    """Caputo derivative ``cD^alpha x = I^(n - alpha)[x^(n)]``, ``n = ceil(alpha)``, fed with ``x^(n)`` (spec 2.5).
+
+    Spec 2.5: never differentiate a signal numerically inside an FO operator when its derivative is known.
+    ``D^r g(e)``, 0 < r < 1, is ``I^(1 - r)[g'(e) e_dot]``, for example
+    ``D^0.99 [c1 sig^(p/q)(e)] = I^0.01 [c1 (p/q) |e|^(p/q - 1) e_dot]``, and ``D^alpha e = D^(alpha - 1) e_dot``
+    (book eq. 8.4). Unlike a direct ``D^alpha`` filter, this has no ``x(0) t^-alpha / Gamma(1 - alpha)`` start-up term
+    (the Riemann–Liouville derivative is the Caputo one plus that term), so ``e(0) != 0`` causes no spike; the
+    direct ``D^0.99`` filter's high-frequency gain ``~ wh^0.99`` produced 28 N m torque spikes in spec section 11.
+
+    Args:
+        alpha: Order in (0, 2); ``n = 1`` for ``alpha <= 1`` (feed ``x_dot``), ``n = 2`` above (feed ``x_ddot``).
+            ``alpha = 1`` returns the fed derivative unchanged.
+        dt: Sample period [s].
+        method, band, order, form, memory, prewarp, sigma: As for :class:`FractionalIntegral` (of order
+            ``n - alpha``).
+
+    Raises:
+        ValueError: As :class:`FractionalIntegral`, naming ``alpha`` when it is outside (0, 2).
+    """
+
+    def __init__(
+        self,
+        alpha: float,
+        dt: float,
+        method: str = "oustaloup",
+        band: tuple[float, float] = (0.01, 100.0),
+        order: int = 5,
+        form: str = "standard",
+        memory: float | int | None = None,
+        *,
+        prewarp: bool = False,
+        sigma: float = 1.0,
+    ) -> None:
+        if isinstance(alpha, bool) or not isinstance(alpha, Real) or not (math.isfinite(alpha) and 0 < alpha < 2):
+            raise ValueError(f"CaputoDerivative: alpha must be in the open interval (0, 2), got {alpha!r}")
+        self.alpha = float(alpha)
+        #: Which derivative of the signal must be fed (1 or 2).
+        self.n = math.ceil(self.alpha)
+        self._op: FractionalIntegral | IdentityOperator
+        if self.n - self.alpha > 0:
+            self._op = FractionalIntegral(
+                self.n - self.alpha, dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma
+            )
+        else:
+            # Validate dt and the rest even though D^1 needs no filter.
+            FractionalIntegral(0.5, dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma)
+            self._op = IdentityOperator()
+
+    def __call__(self, dnx: float) -> float:
+        """Advance one sample.
+
+        Args:
+            dnx: The n-th time derivative of the signal at this sample [u / s^n] (``n`` = :attr:`n`).
+
+        Returns:
+            ``cD^alpha x`` at this sample [u / s^alpha].
+        """
+        return self._op(dnx)
+
+    def reset(self) -> None:
+        """Zero initial state; the next call is the lower terminal ``t = 0``."""
+        self._op.reset()
+
+    def process(self, dnx: npt.ArrayLike) -> Array:
+        """Feed a whole sequence of n-th derivatives and return the outputs."""
+        return self._op.process(dnx)
+
+    def frequency_response(self, w: npt.ArrayLike, discrete: bool = False) -> ComplexArray:
+        """Response from ``x`` to the output, i.e. ``(jw)^n`` times that of ``I^(n - alpha)``, at ``w`` [rad/s]."""
+        wa = np.asarray(w, dtype=np.float64)
+        return np.asarray((1j * wa) ** self.n * self._op.frequency_response(wa, discrete), dtype=np.complex128)
+
+    def internal_state(self) -> Array:
+        """The inner integral's state summary."""
+        return self._op.internal_state()

@@ -1,0 +1,762 @@
+"""The book's fractional-order sliding-mode controllers, Chapters 8-10 (``ch8_ch10.md`` sections 1-5).
+
+* :class:`FOSTPIDSMC` (``fo-st-pid-smc``), Ch. 8: a PI^lambda D^alpha sliding surface with an equivalent
+  control, a fractional reaching law and a super-twisting term (eqs. 8.1-8.30).
+* :class:`FOGSMC` (``fogsmc``), Ch. 9: global SMC on a "bended" error that starts at rest, with a fractional
+  PID-type surface and a power-rate reaching law (eqs. 9.3-9.27).
+* :class:`AFONFTSMC` (``afonftsmc``), Ch. 10: a fractional nonsingular fast terminal surface with adaptive
+  disturbance-bound estimates (eqs. 10.1-10.30).
+
+All three are cascades, written once in :class:`FOCascade` (``ch8_ch10.md`` section 1.6): the position errors
+feed the position loop's fractional operators and law, which gives the virtual acceleration V (gravity
+excluded); :func:`~baselines.common.extract` (scope ``"ch6"``, W >= 0.1 g) turns V into u1 and the raw roll and
+pitch demands; a :class:`~baselines.common.CommandFilter` (omega_n = 50 rad/s, ERRATA B.9) gives phi_d, theta_d
+and their first two derivatives **at this step**; the attitude errors feed the attitude loop, whose commanded
+angular accelerations become torques through the control-oriented model's drift and input gains
+(:class:`~baselines.common.BookModel`). Integrators and adaptive laws advance by forward Euler at the end of the
+step. psi_d and its derivatives come from the reference, unfiltered.
+
+Fractional operators are the online Oustaloup filters of :mod:`baselines.fractional` (standard form, Tustin,
+zero initial state). Following ``ch8_ch10.md`` section 2.5, a derivative of a signal whose derivative is known
+is computed as an integral of that derivative ("Caputo composition", e.g. D^alpha e = I^(1 - alpha) e'); direct
+D^r filters are used only where the book's law has no analytic derivative.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from baselines.base import ControllerBase
+from baselines.common import (
+    SAT_PITCH,
+    SAT_ROLL,
+    SAT_THRUST,
+    SAT_YAW,
+    BookModel,
+    CommandFilter,
+    book_vector,
+    extract,
+    extract_limits,
+    omega_r,
+    saturation_flags,
+    sig,
+    switch,
+    wrap,
+)
+from baselines.fractional import FractionalDerivative, FractionalIntegral
+from quav_gym.dynamics import State
+from quav_gym.reference import RefPoint
+
+Array = npt.NDArray[np.float64]
+
+_ATT_BITS = (SAT_ROLL, SAT_PITCH, SAT_YAW)
+
+#: Command filter natural frequency of Ch. 8-10 [rad/s] (ERRATA B.9).
+OMEGA_N = 50.0
+
+
+@dataclass(frozen=True)
+class OperatorSettings:
+    """How the fractional operators of one controller are approximated (ERRATA G.28).
+
+    Attributes:
+        method: ``"oustaloup"`` (online default) or ``"gl"`` (Grunwald-Letnikov, slow; for checks).
+        band: Approximation band (w_low, w_high) [rad/s].
+        order: N of the standard Oustaloup form (2N + 1 sections), or the CRONE cell count with
+            ``form="crone"``.
+        form: ``"standard"`` or ``"crone"``.
+        memory: Grunwald-Letnikov memory length [s] (None: full memory).
+    """
+
+    method: str = "oustaloup"
+    band: tuple[float, float] = (0.01, 100.0)
+    order: int = 5
+    form: str = "standard"
+    memory: float | None = None
+
+    def make(self, r: float, dt: float) -> Any:
+        """An operator of real order ``r`` (r > 0 derivative D^r, r < 0 integral I^|r|) at period ``dt`` [s]."""
+        kw: dict[str, Any] = {"method": self.method, "band": tuple(self.band), "order": int(self.order),
+                              "form": self.form, "memory": self.memory}
+        if r > 0:
+            return FractionalDerivative(float(r), dt, **kw)
+        if r < 0:
+            return FractionalIntegral(float(-r), dt, **kw)
+        raise ValueError("a fractional operator of order 0 is the identity; do not build one")
+
+
+#: Ch. 8 and Ch. 10 settings (book: "order 10, 0.01-100 rad/s"; ERRATA G.28 standard N = 5).
+OPS_CH8_CH10 = OperatorSettings(band=(0.01, 100.0), order=5)
+#: Ch. 9 settings (book: "2-order Oustaloup modified filter, 0.02-50 rad/s"; ERRATA G.28 N = 2).
+OPS_CH9 = OperatorSettings(band=(0.02, 50.0), order=2)
+
+
+class FOBank:
+    """One fractional operator applied to three signals (the three axes of a loop), with an optional hold.
+
+    Args:
+        r: Order (> 0 derivative, < 0 integral).
+        dt: Control period [s].
+        settings: Approximation settings.
+        n: Number of independent signals.
+    """
+
+    def __init__(self, r: float, dt: float, settings: OperatorSettings, n: int = 3) -> None:
+        self.r = float(r)
+        self.ops = [settings.make(r, dt) for _ in range(n)]
+        self.y = np.zeros(n)
+
+    def reset(self) -> None:
+        """Return every operator to its zero initial state."""
+        for op in self.ops:
+            op.reset()
+        self.y = np.zeros(len(self.ops))
+
+    def __call__(self, x: Array, hold: Array | None = None) -> Array:
+        """Feed one sample per signal and return the outputs; where ``hold`` is True the operator is not
+        advanced and keeps its last output (a frozen integrator)."""
+        for i, op in enumerate(self.ops):
+            if hold is None or not hold[i]:
+                self.y[i] = float(op(float(x[i])))
+        return self.y.copy()
+
+
+class FOCascade(ControllerBase):
+    """Cascade plumbing shared by the Ch. 8-10 controllers and their FO comparators (``ch8_ch10.md`` 1.4-1.6).
+
+    Subclasses implement :meth:`_make_loops` (build operators and states), :meth:`_position` and
+    :meth:`_attitude`, which return the commanded acceleration of their loop minus the drift and reference
+    terms handled here, plus the rates of their integrators; freezing follows ERRATA B.8.
+
+    Args:
+        omega_n: Attitude command filter natural frequency [rad/s].
+        scope: Inversion limits of :func:`~baselines.common.extract_limits` (``"ch6"``: Ch. 6-10).
+        **config: Recorded in :attr:`config`.
+    """
+
+    name = "fo-cascade"
+
+    def __init__(self, omega_n: float = OMEGA_N, scope: str = "ch6", **config: Any) -> None:
+        super().__init__(omega_n=omega_n, scope=scope, **config)
+        if not omega_n > 0:
+            raise ValueError(f"{self.name}: omega_n must be > 0 rad/s, got {omega_n!r}")
+        self.omega_n, self.scope = float(omega_n), scope
+
+    # -- to implement -------------------------------------------------------------------------------------
+    def _make_loops(self) -> None:
+        raise NotImplementedError
+
+    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        """Position-loop part w of V = r'' - rho x' + w (3,) [m/s^2].
+
+        Args:
+            t: Time since reset [s].
+            e: Position errors (actual - desired) [m].
+            de: Their rates [m/s].
+            hold: Per axis, True while the previous step was limited (hold integrator-like operators).
+            racc: Reference accelerations [m/s^2].
+            rate: Measured velocity [m/s].
+        """
+        raise NotImplementedError
+
+    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        """Attitude-loop part w of the commanded angular acceleration r'' + w (3,) [rad/s^2].
+
+        Same arguments as :meth:`_position` for (phi, theta, psi), with the filtered references' accelerations
+        and the measured Euler rates.
+        """
+        raise NotImplementedError
+
+    def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
+        """Advance the loops' integrators and adaptive laws over one period (forward Euler)."""
+
+    # -- shared ---------------------------------------------------------------------------------------------
+    def _reset(self) -> None:
+        assert self.params is not None
+        self.model = BookModel.from_params(self.params)
+        self.limits = extract_limits(self.params, self.scope)
+        self.filters = (CommandFilter(self.omega_n, self.dt), CommandFilter(self.omega_n, self.dt))
+        # The position loop cannot know whether this step's inversion will be limited before it runs; it
+        # uses the previous step's flag for the operators it holds and the current one for the Euler updates.
+        self._limited_prev = False
+        self._sat_prev = 0
+        self._make_loops()
+
+    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
+        x = book_vector(state)
+        m = self.model
+        om_r = float(omega_r(state.rotor_speeds))
+        hold_p = np.full(3, self._limited_prev or bool(self._sat_prev & SAT_THRUST))
+        hold_a = np.array([bool(self._sat_prev & b) for b in _ATT_BITS])
+        # 1. position loop -> V (gravity excluded).
+        e_p, de_p = state.pos - ref.pos, state.vel - ref.vel
+        v = ref.acc - m.position_drift(x) + self._position(t, e_p, de_p, hold_p, ref.acc, state.vel)
+        # 2. inversion and command filter.
+        u1, phi_raw, theta_raw, limited = extract(v, ref.yaw, m.m, m.g, self.limits)
+        phi_d, dphi_d, ddphi_d = self.filters[0](phi_raw)
+        theta_d, dtheta_d, ddtheta_d = self.filters[1](theta_raw)
+        # 3. attitude loop with this step's phi_d, theta_d (ch8_ch10.md section 1.6).
+        e_a = np.array([x[0] - phi_d, x[2] - theta_d, wrap(x[4] - ref.yaw)])
+        de_a = np.array([x[1] - dphi_d, x[3] - dtheta_d, x[5] - ref.yaw_rate])
+        dd_a = np.array([ddphi_d, ddtheta_d, ref.yaw_acc])
+        a_cmd = dd_a + self._attitude(t, e_a, de_a, hold_a, dd_a, state.euler_rate)
+        tau = m.torques(a_cmd, x, om_r)
+        u = np.array([u1, tau[0], tau[1], tau[2]])
+        sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
+        # 4. integrators and adaptive laws, frozen while limited (ERRATA B.8).
+        freeze_p = np.full(3, limited or bool(sat & SAT_THRUST))
+        freeze_a = np.array([bool(sat & b) for b in _ATT_BITS])
+        self._commit(freeze_p, freeze_a)
+        self._limited_prev, self._sat_prev = limited, sat
+        self.diagnostics.update({"phi_d_raw": phi_raw, "theta_d_raw": theta_raw, "phi_d": phi_d,
+                                 "theta_d": theta_d, "v": v, "limited": limited, "sat": sat})
+        return u
+
+    def _filter_state(self) -> Array:
+        return np.concatenate([self.filters[0].state, self.filters[1].state])
+
+
+# ================================================================================================ Chapter 8
+
+@dataclass(frozen=True)
+class FOSTPIDGains:
+    """Gains of one loop (three axes) of FO-ST-PID-SMC (Table 8.1 = Table A.4; ``ch8_ch10.md`` section 3.5).
+
+    Attributes:
+        k0: Proportional weight of the surface.
+        k1: Weight of I^lambda e [1/s^lambda].
+        k2: Weight of D^alpha e [s^alpha].
+        eps1: Fractional reaching gain (on D^q sw(s)).
+        eps2: Linear reaching gain (on s) [1/s].
+        alpha: Order of the surface's derivative term.
+        lam: Order of the surface's integral term.
+        q: Order of the reaching law's derivative D^q sw(s).
+        b1: Super-twisting gain on sig^(1/2)(s).
+        b2: Super-twisting gain on the integral of sw(s).
+        xi: Width of the tanh switching function, in the units of s.
+    """
+
+    k0: float
+    k1: float
+    k2: float
+    eps1: float
+    eps2: float
+    alpha: float
+    lam: float
+    q: float
+    b1: float
+    b2: float
+    xi: float
+
+    def __post_init__(self) -> None:
+        if not (0 < self.alpha < 1 and 0 < self.lam < 1 and 0 < self.q < 1):
+            raise ValueError("FO-ST-PID-SMC orders alpha, lambda, q must lie in (0, 1)")
+        if min(self.k2, self.xi) <= 0 or min(self.k0, self.k1, self.eps1, self.eps2, self.b1, self.b2) < 0:
+            raise ValueError("FO-ST-PID-SMC needs k2, xi > 0 and the other gains >= 0")
+
+
+#: Table 8.1, position loop i = x, y, z (tanh width 0.05 [ASSUMED], spec 3.4).
+FOSTPID_POS = FOSTPIDGains(k0=0.7474, k1=0.0144, k2=0.1374, eps1=0.6617, eps2=1.0, alpha=0.9, lam=0.9, q=0.1,
+                           b1=0.6617, b2=1.0, xi=0.05)
+#: Table 8.1, attitude loop j = phi, theta, psi (tanh width 0.5 [ASSUMED], spec 3.4).
+FOSTPID_ATT = FOSTPIDGains(k0=7.6041, k1=0.0375, k2=0.2133, eps1=71.2189, eps2=1.0, alpha=0.9, lam=0.9, q=0.1,
+                           b1=0.11, b2=0.1, xi=0.5)
+#: ``gains="realistic"`` for 10 ms control on the realistic plant (ERRATA D.15) [ours]: see the class docstring.
+FOSTPID_POS_REALISTIC = replace(FOSTPID_POS, xi=0.5)
+FOSTPID_ATT_REALISTIC = replace(FOSTPID_ATT, eps1=12.0, xi=6.0)
+
+
+class _FOSTPIDLoop:
+    """Operators and integrators of one FO-ST-PID-SMC loop (``ch8_ch10.md`` section 3.6)."""
+
+    def __init__(self, g: FOSTPIDGains, dt: float, ops: OperatorSettings, sw: str) -> None:
+        self.g, self.dt, self.sw = g, dt, sw
+        self.i_lam_e = FOBank(-g.lam, dt, ops)  # I^lambda e
+        self.d_alpha_e = FOBank(-(1.0 - g.alpha), dt, ops)  # D^alpha e = I^(1 - alpha) e'
+        self.d_1ml_e = FOBank(-g.lam, dt, ops)  # D^(1 - lambda) e = I^lambda e'
+        self.d_1ma = FOBank(1.0 - g.alpha, dt, ops)  # D^(1 - alpha)[k0 e' + k1 D^(1 - lambda) e], direct
+        self.d_q_sw = FOBank(g.q, dt, ops)  # D^q sw(s), direct
+        self.ist = np.zeros(3)  # integral of sw(s)
+        self.s = np.zeros(3)
+        self._sw = np.zeros(3)
+
+    def __call__(self, e: Array, de: Array, hold: Array) -> Array:
+        g = self.g
+        a = self.i_lam_e(e, hold)
+        b = self.d_alpha_e(de)
+        c = self.d_1ml_e(de, hold)
+        s = g.k0 * e + g.k1 * a + g.k2 * b
+        sw = np.asarray(switch(s, self.sw, g.xi))
+        eq = self.d_1ma(g.k0 * de + g.k1 * c)
+        dq = self.d_q_sw(sw)
+        self.s, self._sw = s, sw
+        # (8.6), (8.8), (8.14): equivalent part, fractional reaching law, super-twisting.
+        return -(eq + g.eps2 * s + g.eps1 * dq + g.b1 * np.asarray(sig(s, 0.5)) + g.b2 * self.ist) / g.k2
+
+    def commit(self, freeze: Array) -> None:
+        self.ist = np.where(freeze, self.ist, self.ist + self.dt * self._sw)
+
+    def reset(self) -> None:
+        for bank in (self.i_lam_e, self.d_alpha_e, self.d_1ml_e, self.d_1ma, self.d_q_sw):
+            bank.reset()
+        self.ist = np.zeros(3)
+
+    def state(self) -> Array:
+        return np.concatenate([self.s, self.ist, self.i_lam_e.y])
+
+
+class FOSTPIDSMC(FOCascade):
+    """Fractional-order super-twisting PID sliding-mode control, Chapter 8 (eqs. 8.1-8.30, Theorem 8.3).
+
+    Per axis (position i = x, y, z with e = e7, e9, e11; attitude j = phi, theta, psi with e = e1, e3, e5):
+
+        s    = k0 e + k1 I^lambda e + k2 D^alpha e                                       (8.1)-(8.4), (8.19)-(8.21)
+        w    = -(1/k2) [ D^(1-alpha)(k0 e' + k1 D^(1-lambda) e) + eps2 s + eps1 D^q sw(s)
+                         + b1 sig^(1/2)(s) + b2 int sw(s) dt ]                          (8.6), (8.8), (8.14)
+        V_i  = r_i'' - rho_i x_i' + w_i ;   u_j = I_j (-f_j(X) + r_j'' + w_j)          (8.16)-(8.18), (8.28)-(8.30)
+
+    so that, on the control-oriented model, s' = k2 I^(1 - alpha)[w_st + d] (section 3.4): the equivalent
+    part cancels k0 e' + k1 D^(1 - lambda) e exactly. Operators (section 3.6): I^lambda e, D^alpha e =
+    I^(1-alpha) e', D^(1-lambda) e = I^lambda e', and the direct filters D^(1-alpha)[...] and D^q sw(s).
+
+    Args:
+        gains: ``"book"`` (default, Table 8.1 with the spec's tanh widths) or ``"realistic"`` (10 ms control;
+            see Deviations).
+        sw: Switching function ``"tanh"`` (default), ``"sign"`` or ``"sat"``.
+        pos_gains: Replacement position-loop gains.
+        att_gains: Replacement attitude-loop gains.
+        operators: Fractional operator settings (default: band (0.01, 100) rad/s, N = 5).
+        omega_n: Command filter natural frequency [rad/s] (50, ERRATA B.9).
+
+    Deviations from the book:
+        * The book replaces sign by tanh without a width: tanh(s/0.05) position, tanh(s/0.5) attitude
+          [ASSUMED, spec 3.4].
+        * "10-order Oustaloup filter on [0.01, 100] rad/s" is the standard form with N = 5 (11 sections),
+          Tustin, zero initial state (ERRATA G.28, spec 2.4-2.6); derivatives of signals with a known
+          derivative are Caputo compositions (D^alpha e = I^(1-alpha) e', D^(1-lambda) e = I^lambda e').
+        * The book prints rho_X X12 in (8.18) (read rho_Z) and +rho_X X8 in (8.7) (read -rho_X X8); the
+          position/attitude gain rows of Table 8.1 are assigned by magnitude (spec 3.2, A7).
+        * Position -> attitude inversion with W >= 0.1 g and no tilt clip, command filter omega_n = 50 rad/s
+          initialised at (phi_d(0), 0), psi_d analytic, this step's phi_d in the attitude errors
+          (spec 1.4-1.6, ERRATA B.8-B.9). f_phi, f_theta use the measured Omega_r (ERRATA A.1).
+        * Anti-windup [ours, ERRATA B.8]: while the inversion is limited (or the nominal mixer saturates
+          thrust), the position loop's I^lambda channels are held (not advanced) and the super-twisting
+          integral is frozen; likewise per attitude channel when its torque saturates (realistic preset only).
+        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms the attitude tanh width is 6.0 and
+          eps1_att 12.0 (the discrete loop gain (eps1/k2) 1.6 dt / xi of spec 3.4 drops from ~11 to ~0.9 at
+          10 ms), and the position width is 0.5 (the position loop's tanh gain (eps1/k2)/xi = 96 1/s^2 would
+          otherwise exceed the slower attitude loop's bandwidth). Table 8.1 otherwise unchanged.
+    """
+
+    name = "fo-st-pid-smc"
+
+    def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOSTPIDGains | None = None,
+                 att_gains: FOSTPIDGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
+                 omega_n: float = OMEGA_N) -> None:
+        if gains not in ("book", "realistic"):
+            raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
+        switch(0.0, sw, 1.0)
+        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
+                         operators=operators)
+        book = gains == "book"
+        self.pos_gains = pos_gains or (FOSTPID_POS if book else FOSTPID_POS_REALISTIC)
+        self.att_gains = att_gains or (FOSTPID_ATT if book else FOSTPID_ATT_REALISTIC)
+        self.sw, self.operators = sw, operators
+
+    def _make_loops(self) -> None:
+        self.pos = _FOSTPIDLoop(self.pos_gains, self.dt, self.operators, self.sw)
+        self.att = _FOSTPIDLoop(self.att_gains, self.dt, self.operators, self.sw)
+
+    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.pos(e, de, hold)
+
+    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.att(e, de, hold)
+
+    def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
+        self.pos.commit(freeze_pos)
+        self.att.commit(freeze_att)
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+
+    def internal_state(self) -> Array:
+        """Sliding variables, super-twisting integrals and I^lambda e of both loops, then the command filter
+        states: 22 floats."""
+        if self.params is None:
+            return np.zeros(22)
+        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
+
+
+# ================================================================================================ Chapter 9
+
+@dataclass(frozen=True)
+class FOGSMCGains:
+    """Gains of one FOGSMC loop (Tables A.5 and A.10; ``ch8_ch10.md`` section 4.5).
+
+    Attributes:
+        gamma: Fractional order of the surface (A.5's "alpha").
+        beta: Weight of I^gamma Z [1/s^2 in the D^gamma s equation].
+        kappa: Weight of D^(1-gamma) Z (A.5/A.10's gain "gamma") [1/s].
+        sigma: Linear reaching gain [1/s].
+        eps: Power-rate reaching gain.
+        q: Power of the reaching law, 0 < q < 1.
+        mu: Width of tanh(s/mu) (Remark 9.2).
+        delta: Disturbance-bound gain delta_d (not given: 0) [ASSUMED].
+        ts: Duration of the bending polynomial [s] (not given: 2 s) [ASSUMED].
+    """
+
+    gamma: float
+    beta: float
+    kappa: float
+    sigma: float
+    eps: float
+    q: float
+    mu: float = 0.05
+    delta: float = 0.0
+    ts: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not (0 < self.gamma < 1 and 0 < self.q < 1):
+            raise ValueError("FOGSMC needs 0 < gamma < 1 and 0 < q < 1")
+        if min(self.mu, self.ts) <= 0 or min(self.beta, self.kappa, self.sigma, self.eps, self.delta) < 0:
+            raise ValueError("FOGSMC needs mu, ts > 0 and non-negative gains")
+
+
+#: Table A.10 / A.5, position loop x, y, z.
+FOGSMC_POS = FOGSMCGains(gamma=0.99, beta=0.0171, kappa=16.3958, sigma=0.6, eps=3.3689, q=0.3640)
+#: Table A.10 / A.5, attitude loop phi, theta, psi.
+FOGSMC_ATT = FOGSMCGains(gamma=0.99, beta=0.1124, kappa=39.1590, sigma=0.8, eps=35.6089, q=0.7)
+
+
+def bending(t: float, e0: Array, de0: Array, ts: float) -> tuple[Array, Array, Array]:
+    """The bending polynomial Upsilon(t) of eqs. 9.3-9.5 and its first two derivatives.
+
+    Upsilon = b0 + b1 t + b2 t^2 + b3 t^3 on [0, ts] with b0 = e(0), b1 = e'(0), b2 = -3 e(0)/ts^2 - 2 e'(0)/ts,
+    b3 = 2 e(0)/ts^3 + e'(0)/ts^2, and 0 after ts, so Z = e - Upsilon starts at rest and Upsilon(ts) =
+    Upsilon'(ts) = 0.
+
+    Args:
+        t: Time since the controller started [s].
+        e0: Errors at t = 0.
+        de0: Error rates at t = 0.
+        ts: Bending duration [s].
+
+    Returns:
+        (Upsilon, Upsilon', Upsilon'').
+    """
+    if t > ts:
+        z = np.zeros_like(e0)
+        return z, z.copy(), z.copy()
+    b2 = -3.0 * e0 / ts**2 - 2.0 * de0 / ts
+    b3 = 2.0 * e0 / ts**3 + de0 / ts**2
+    return (e0 + de0 * t + b2 * t**2 + b3 * t**3, de0 + 2.0 * b2 * t + 3.0 * b3 * t**2, 2.0 * b2 + 6.0 * b3 * t)
+
+
+class _FOGSMCLoop:
+    """Operators of one FOGSMC loop (``ch8_ch10.md`` section 4.6)."""
+
+    def __init__(self, g: FOGSMCGains, dt: float, ops: OperatorSettings, sw: str) -> None:
+        self.g, self.sw = g, sw
+        self.i_z = FOBank(-g.gamma, dt, ops)  # I^gamma Z
+        self.d_z = FOBank(-g.gamma, dt, ops)  # D^(1-gamma) Z = I^gamma Z' (Z(0) = 0)
+        self.d_z2 = FOBank(1.0 - g.gamma, dt, ops)  # D^(1-gamma) Z_{i+1}, direct (Z_{i+1}(0) = 0)
+        self.i_reach = FOBank(-(1.0 - g.gamma), dt, ops)  # I^(1-gamma)[eps sw |s|^q + delta sw + sigma s]
+        self.e0: Array | None = None
+        self.de0 = np.zeros(3)
+        self.s = np.zeros(3)
+
+    def __call__(self, t: float, e: Array, de: Array, hold: Array) -> Array:
+        g = self.g
+        if self.e0 is None:  # latch on the first call after reset (ERRATA F.24)
+            self.e0, self.de0 = e.copy(), de.copy()
+        y, dy, ddy = bending(t, self.e0, self.de0, g.ts)
+        z, z2 = e - y, de - dy
+        s = g.beta * self.i_z(z, hold) + g.kappa * self.d_z(z2) + self.d_z2(z2)
+        sw = np.asarray(switch(s, self.sw, g.mu))
+        reach = self.i_reach(g.eps * sw * np.abs(s) ** g.q + g.delta * sw + g.sigma * s)
+        self.s = s
+        # (9.27): D^gamma s = beta Z + kappa Z_{i+1} + Z_{i+1}' is set to -I^(1-gamma)[reaching law].
+        return ddy - g.beta * z - g.kappa * z2 - reach
+
+    def reset(self) -> None:
+        for bank in (self.i_z, self.d_z, self.d_z2, self.i_reach):
+            bank.reset()
+        self.e0 = None
+
+    def state(self) -> Array:
+        return np.concatenate([self.s, self.i_z.y])
+
+
+class FOGSMC(FOCascade):
+    """Fractional-order global sliding-mode control, Chapter 9 (eqs. 9.3-9.12, 9.27; Theorems 9.1-9.2).
+
+    Per axis, with the bended error Z = e - Upsilon(t) and Z_{i+1} = e' - Upsilon'(t) (eqs. 9.3-9.5; Z and Z'
+    start at 0, so there is no reaching phase):
+
+        s           = beta I^gamma Z + kappa D^(1-gamma) Z + D^(1-gamma) Z_{i+1}                 (9.6)-(9.8)
+        D^gamma s   = beta Z + kappa Z_{i+1} + Z_{i+1}'
+        V_x         = -[beta Z7 + kappa Z8 + rho_X X8 - x_d'' - Upsilon7''] - I^(1-gamma)[eps tanh(s/mu)|s|^q
+                      + delta tanh(s/mu)] - sigma I^(1-gamma) s                                  (9.27a)
+        V_z         likewise with "- g" inside the bracket (9.27c): V_z includes gravity; the inversion gets
+                    V_z - g (ERRATA B.8)
+        u_phi       = -Ixx {beta Z1 + kappa Z2 + f_phi - phi_d'' - Upsilon1'' + I^(1-gamma)[...] }  (9.27d-f)
+
+    so that s' = -eps tanh(s/mu)|s|^q - sigma s - delta tanh(s/mu) + D^(1-gamma) d.
+
+    Args:
+        gains: ``"book"`` (default, Table A.10) or ``"realistic"`` (no realistic set is given: same as book).
+        sw: Switching function ``"tanh"`` (default, Remark 9.2), ``"sign"`` or ``"sat"``.
+        pos_gains: Replacement position-loop gains.
+        att_gains: Replacement attitude-loop gains.
+        operators: Fractional operator settings (default: band (0.02, 50) rad/s, N = 2; ERRATA G.28).
+        omega_n: Command filter natural frequency [rad/s].
+
+    Deviations from the book:
+        * The book uses gamma both for the order and for a gain; the gain is called kappa here (spec 4.2, A9).
+        * ts = 2 s and delta = 0 are [ASSUMED] (not given; spec 4.1, 4.3, A10); the Upsilon'' feedforward
+          omitted by the book (zero after ts) is included [RECON].
+        * Typos fixed: (9.11d) gamma7 Z8 read kappa7 Z2; (9.11e)/(9.27e) beta10, Z9, sigma3 read beta9, Z3, sigma9.
+        * Upsilon's initial values are latched on the first call after reset (ERRATA F.24): the attitude ones
+          use the filtered phi_d(0) = raw phi_d(0).
+        * The two I^(1-gamma) channels of the reaching law are linear, so one operator realises their sum.
+        * Operators: standard Oustaloup N = 2 on [0.02, 50] rad/s, Tustin, zero state (the book's "2-order
+          modified Oustaloup", spec 2.4, ERRATA G.28). D^(1-gamma) Z = I^gamma Z' (Caputo; Z(0) = 0).
+        * Inversion, command filter (omega_n = 50), Omega_r and anti-windup as :class:`FOSTPIDSMC` (the held
+          channel is I^gamma Z of the position loop, or of a saturated attitude channel).
+    """
+
+    name = "fogsmc"
+
+    def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOGSMCGains | None = None,
+                 att_gains: FOGSMCGains | None = None, operators: OperatorSettings = OPS_CH9,
+                 omega_n: float = OMEGA_N) -> None:
+        if gains not in ("book", "realistic"):
+            raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
+        switch(0.0, sw, 1.0)
+        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
+                         operators=operators)
+        self.pos_gains = pos_gains or FOGSMC_POS
+        self.att_gains = att_gains or FOGSMC_ATT
+        self.sw, self.operators = sw, operators
+
+    def _make_loops(self) -> None:
+        self.pos = _FOGSMCLoop(self.pos_gains, self.dt, self.operators, self.sw)
+        self.att = _FOGSMCLoop(self.att_gains, self.dt, self.operators, self.sw)
+
+    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        # The book's V_z contains +g (9.27c); the cascade adds the remaining terms and passes V_z - g on, which
+        # is the same as returning w unchanged here.
+        return self.pos(t, e, de, hold)
+
+    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.att(t, e, de, hold)
+
+    def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+
+    def internal_state(self) -> Array:
+        """Sliding variables and I^gamma Z of both loops, then the command filter states: 16 floats."""
+        if self.params is None:
+            return np.zeros(16)
+        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
+
+
+# =============================================================================================== Chapter 10
+
+@dataclass(frozen=True)
+class AFONFTSMCGains:
+    """Gains of one AFONFTSMC loop (Remark 10.3; ``ch8_ch10.md`` section 5.5), one value per axis.
+
+    Attributes:
+        c1: Weight of D^(gamma1 - 1)[sig^(p/q)(e)] in the surface, per axis.
+        c2: Weight of I^gamma2[sig^phi(e)], per axis.
+        kappa1: Switching gain, per axis.
+        kappa2: Linear reaching gain [1/s], per axis.
+        phi: Power of the second surface term (> 1).
+        pq: p/q of the first surface term (1 < p/q < 2: nonsingular, Remark 10.1).
+        eta: Adaptation rates (eta0, eta1, eta2).
+        gamma1: Order gamma1 (the surface uses D^(gamma1 - 1) = I^(1 - gamma1)).
+        gamma2: Order gamma2 of the integral term.
+        mu: Constant margin mu of the switching gain [ASSUMED 0.01].
+        xi: Width of tanh(s/xi) [ASSUMED].
+    """
+
+    c1: tuple[float, float, float]
+    c2: tuple[float, float, float]
+    kappa1: tuple[float, float, float]
+    kappa2: tuple[float, float, float]
+    phi: float = 3.0
+    pq: float = 11.0 / 10.0
+    eta: tuple[float, float, float] = (0.01, 0.01, 0.01)
+    gamma1: float = 0.99
+    gamma2: float = 0.01
+    mu: float = 0.01
+    xi: float = 0.05
+
+    def __post_init__(self) -> None:
+        if not (1.0 < self.pq < 2.0 and self.phi > 1.0 and 0 < self.gamma1 < 1 and 0 < self.gamma2 < 1):
+            raise ValueError("AFONFTSMC needs 1 < p/q < 2, phi > 1 and orders in (0, 1)")
+        if self.xi <= 0 or min(*self.c1, *self.c2, *self.kappa1, *self.kappa2, *self.eta, self.mu) < 0:
+            raise ValueError("AFONFTSMC needs xi > 0 and non-negative gains")
+
+
+def _three(a: float, b: float | None = None) -> tuple[float, float, float]:
+    return (a, a, a if b is None else b)
+
+
+#: Remark 10.3, position loop (x, y share a row; z its own), tanh width 0.05 [ASSUMED, spec 5.6].
+AFONFTSMC_POS = AFONFTSMCGains(c1=_three(0.1797, 4.4265), c2=_three(0.1769, 3.7049),
+                               kappa1=_three(2.6044, 16.1251), kappa2=_three(0.2204, 0.8876), xi=0.05)
+#: Remark 10.3, attitude loop phi, theta, psi, tanh width 0.1 [ASSUMED, spec 5.6].
+AFONFTSMC_ATT = AFONFTSMCGains(c1=_three(35.5118), c2=_three(3.9926), kappa1=_three(156.4373),
+                               kappa2=_three(5.8670), xi=0.1)
+#: ``gains="realistic"`` for 10 ms control (ERRATA D.15) [ours]: see the class docstring.
+AFONFTSMC_POS_REALISTIC = replace(AFONFTSMC_POS, xi=0.5)
+AFONFTSMC_ATT_REALISTIC = replace(AFONFTSMC_ATT, c1=_three(12.0), kappa1=_three(20.0), xi=1.0)
+
+
+class _AFONFTSMCLoop:
+    """Operators and adaptive estimates of one AFONFTSMC loop (``ch8_ch10.md`` section 5.7)."""
+
+    def __init__(self, g: AFONFTSMCGains, dt: float, ops: OperatorSettings, sw: str) -> None:
+        self.g, self.dt, self.sw = g, dt, sw
+        self.c1, self.c2 = np.asarray(g.c1), np.asarray(g.c2)
+        self.k1, self.k2 = np.asarray(g.kappa1), np.asarray(g.kappa2)
+        self.op_a = FOBank(-(1.0 - g.gamma1), dt, ops)  # I^(1-gamma1)[c1 sig^(p/q)(e)]
+        self.op_b = FOBank(-g.gamma2, dt, ops)  # I^gamma2[c2 sig^phi(e)]
+        self.op_c = FOBank(-(1.0 - g.gamma1), dt, ops)  # D^gamma1[c1 sig^(p/q)(e)] = I^(1-gamma1)[c1 p/q |e|^(p/q-1) e']
+        self.op_e = FOBank(-g.gamma2, dt, ops)  # I^gamma2[c2 phi |e|^(phi-1) e']
+        self.bhat = np.zeros((3, 3))  # rows: axes; columns: (b0, b1, b2)
+        self.s = np.zeros(3)
+        self._rate = np.zeros((3, 3))
+
+    def __call__(self, e: Array, de: Array) -> Array:
+        g = self.g
+        ae, ade = np.abs(e), np.abs(de)
+        a = self.op_a(self.c1 * np.asarray(sig(e, g.pq)))
+        b = self.op_b(self.c2 * np.asarray(sig(e, g.phi)))
+        # |e|^(p/q - 1) and |e|^(phi - 1) have positive exponents: no singularity at e = 0 (Remark 10.1).
+        c = self.op_c(self.c1 * g.pq * ae ** (g.pq - 1.0) * de)
+        ee = self.op_e(self.c2 * g.phi * ae ** (g.phi - 1.0) * de)
+        s = de + a + b
+        sw = np.asarray(switch(s, self.sw, g.xi))
+        k = self.bhat[:, 0] + self.bhat[:, 1] * ae + self.bhat[:, 2] * ade + g.mu
+        self.s = s
+        abs_s = np.abs(s)
+        eta = np.asarray(g.eta)
+        self._rate = np.stack([eta[0] * abs_s, eta[1] * ae * abs_s, eta[2] * ade * abs_s], axis=1)
+        # (10.8)-(10.9), (10.25)-(10.27).
+        return -c - ee - self.k1 * sw - self.k2 * s - k * sw
+
+    def commit(self, freeze: Array) -> None:
+        self.bhat = np.where(freeze[:, None], self.bhat, self.bhat + self.dt * self._rate)
+
+    def reset(self) -> None:
+        for bank in (self.op_a, self.op_b, self.op_c, self.op_e):
+            bank.reset()
+        self.bhat = np.zeros((3, 3))
+
+    def state(self) -> Array:
+        return np.concatenate([self.s, self.bhat.ravel()])
+
+
+class AFONFTSMC(FOCascade):
+    """Adaptive fractional-order nonsingular fast terminal SMC, Chapter 10 (eqs. 10.1-10.30, Theorems 10.1-10.4).
+
+    Per axis (position i = x, y, z; attitude j = phi, theta, psi), with sig^a(e) = |e|^a sign(e):
+
+        s    = e' + D^(gamma1-1)[c1 sig^(p/q)(e)] + I^gamma2[c2 sig^phi(e)]                 (10.1)-(10.4)
+        w    = -D^gamma1[c1 sig^(p/q)(e)] - I^gamma2[c2 phi |e|^(phi-1) e'] - kappa1 sw(s) - kappa2 s
+               - (b0^ + b1^ |e| + b2^ |e'| + mu) sw(s)                                       (10.8)-(10.9)
+        b0^' = eta0 |s|,  b1^' = eta1 |e| |s|,  b2^' = eta2 |e'| |s|                          (10.10)-(10.12)
+        V_i  = r_i'' - rho_i x_i' + w_i ;   u_j = I_j (-f_j(X) + r_j'' + w_j)               (10.13), (10.25)-(10.30)
+
+    With gamma1 = 0.99 and gamma2 = 0.01 every operator is an integral of order 0.01 (spec 5.5, 5.7).
+
+    Args:
+        gains: ``"book"`` (default, Remark 10.3 with the spec's tanh widths) or ``"realistic"`` (10 ms).
+        sw: Switching function ``"tanh"`` (default), ``"sign"`` or ``"sat"``.
+        pos_gains: Replacement position-loop gains.
+        att_gains: Replacement attitude-loop gains.
+        operators: Fractional operator settings (default: band (0.01, 100) rad/s, N = 5).
+        omega_n: Command filter natural frequency [rad/s].
+
+    Deviations from the book:
+        * The book prints sgn and no width; tanh(s/0.05) position and tanh(s/0.1) attitude [ASSUMED, spec 5.6].
+        * mu = 0.01 and b^(0) = 0 [ASSUMED]; the absolute values in the adaptive laws and in the bound are
+          restored (spec 5.2, A11); (10.25)'s "+(b01 + ...) sgn", "cx1", "b21 e2^2" and (10.27)'s "1/rho2" are
+          read as "-", c_phi1, |e2| and Izz. Signed powers of e use sig (p/q = 11/10 of a negative number).
+        * D^gamma1[c1 sig^(p/q)(e)] = I^(1-gamma1)[c1 (p/q) |e|^(p/q-1) e'] and d/dt I^gamma2 sig^phi(e) =
+          I^gamma2[phi |e|^(phi-1) e'] (Caputo composition, spec 2.5); a direct D^0.99 filter on e(0) != 0
+          gives torque spikes of ~28 N m.
+        * "CRONE, order 10, 0.01-100 rad/s" is the standard Oustaloup form with N = 5 (ERRATA G.28).
+        * Inversion, command filter (omega_n = 50), Omega_r as :class:`FOSTPIDSMC`; the adaptive laws are frozen
+          while the inversion is limited or the channel saturates (ERRATA B.8).
+        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms the attitude surface gain c1 = 12
+          (book 35.5), kappa1 = 20 (book 156.4) and tanh width 1.0 (>= 0.6 kappa1 dt), and the position tanh
+          width 0.5 (the book's kappa1/xi = 52 1/s on x, y would exceed the slower attitude loop's bandwidth).
+    """
+
+    name = "afonftsmc"
+
+    def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: AFONFTSMCGains | None = None,
+                 att_gains: AFONFTSMCGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
+                 omega_n: float = OMEGA_N) -> None:
+        if gains not in ("book", "realistic"):
+            raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
+        switch(0.0, sw, 1.0)
+        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
+                         operators=operators)
+        book = gains == "book"
+        self.pos_gains = pos_gains or (AFONFTSMC_POS if book else AFONFTSMC_POS_REALISTIC)
+        self.att_gains = att_gains or (AFONFTSMC_ATT if book else AFONFTSMC_ATT_REALISTIC)
+        self.sw, self.operators = sw, operators
+
+    def _make_loops(self) -> None:
+        self.pos = _AFONFTSMCLoop(self.pos_gains, self.dt, self.operators, self.sw)
+        self.att = _AFONFTSMCLoop(self.att_gains, self.dt, self.operators, self.sw)
+
+    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.pos(e, de)
+
+    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        return self.att(e, de)
+
+    def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
+        self.pos.commit(freeze_pos)
+        self.att.commit(freeze_att)
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+        self.diagnostics["bhat_pos"] = self.pos.bhat.copy()
+        self.diagnostics["bhat_att"] = self.att.bhat.copy()
+
+    def internal_state(self) -> Array:
+        """Sliding variables and adaptive estimates (b0, b1, b2 per axis) of both loops, then the command
+        filter states: 28 floats."""
+        if self.params is None:
+            return np.zeros(28)
+        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
+
+
+CONTROLLERS: dict[str, type] = {"fo-st-pid-smc": FOSTPIDSMC, "fogsmc": FOGSMC, "afonftsmc": AFONFTSMC}
+
+__all__ = [
+    "AFONFTSMC",
+    "AFONFTSMC_ATT",
+    "AFONFTSMC_POS",
+    "CONTROLLERS",
+    "FOGSMC",
+    "FOGSMC_ATT",
+    "FOGSMC_POS",
+    "FOSTPIDSMC",
+    "FOSTPID_ATT",
+    "FOSTPID_POS",
+    "OPS_CH8_CH10",
+    "OPS_CH9",
+    "FOBank",
+    "FOCascade",
+    "OperatorSettings",
+    "bending",
+]

@@ -1,0 +1,97 @@
+"""Global sliding-mode designs: AGNSMC, the adaptive global nonlinear SMC of Ch. 4.4 (``ch4_ch5.md`` s. 3).
+
+A global surface subtracts its own initial value, decaying exponentially, so s(0) = 0 for any initial state
+and there is no reaching phase at the start (Mobayen, Tchier & Ragoub 2017, Ref. [7] of Ch. 4).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+
+from baselines.comparison import Array, ChannelCascade
+
+
+class AGNSMC(ChannelCascade):
+    """AGNSMC of Ch. 4.4 (eqs. 4.22-4.34, Table A.9), the same structure on all six channels.
+
+    For channel i in (x, y, z, phi, theta, psi), with e the tracking error (state - reference)::
+
+        g_i = e_i' + lambda_i e_i,  s_i = H_i (g_i - g_i(0) exp(-beta_i t))                 (4.22)-(4.23)
+        a_i = r_i'' - lambda_i e_i' - beta_i g_i(0) exp(-beta_i t) - Gamma_i s_i - K_i_hat sw(s_i)
+                                                                                            (4.29)-(4.34)
+        K_i_hat' = xi_i |H_i s_i|,   K_i_hat(0) = 0                                         (4.28)
+
+    so s_i' = H_i (-Gamma_i s_i - K_i_hat sw(s_i) + d_i). g_i(0) is latched on the first call after
+    :meth:`reset` (ERRATA F.24); for the attitude channels it uses the desired angles of that first call.
+    The position laws give V = a - rho chi' with V_z excluding g; the attitude laws give torques
+    (a_i - f_i) / b_i.
+
+    Gains (Table A.9): attitude lambda = 30, beta = 10, xi = 3, H = 1.9, Gamma = 0.001; position
+    lambda = 4, beta = 5, xi = 1, H = 1.1, Gamma = 0.1. sw = tanh(s / eps), literal eps = 1 (Remark 4.5);
+    the constructor's ``xi=0.1`` (boundary layer, not the adaptation rate) is the spec's tighter option.
+
+    Deviations from the book:
+        * The printed switching term -sign(s)[Gamma s + K_hat sign(H s)] = -Gamma |s| - K_hat carries no sign
+          information; it is read as -Gamma s - K_hat sw(s), which matches the Lyapunov proof (4.36)-(4.39)
+          (spec A10). The name Gamma stands for a lost Greek letter (A12).
+        * Pitch law (4.33) typos ddphi_d and lambda3 e_dot5 corrected to ddtheta_d and lambda3 e_dot3 (A11).
+        * K_hat(0) = 0 is not given (A14). K_hat only grows (no leakage, A15); it is frozen while the
+          extraction is limited (position channels) or the nominal mixer saturates the torque (attitude).
+        * The common extraction (W >= 1 m/s^2, tilt <= 0.6 rad) replaces the book's
+          u1 = m (V_z + g) / (cos phi cos theta) (ERRATA B.8).
+    """
+
+    name = "agnsmc"
+    DEFAULT_SET = "book"
+    GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
+        "book": {"scope": "ch4", "filter_yaw": True, "sw": "tanh", "xi": 1.0,
+                 "lam_pos": 4.0, "beta_pos": 5.0, "xi_pos": 1.0, "h_pos": 1.1, "gamma_pos": 0.1,
+                 "lam_att": 30.0, "beta_att": 10.0, "xi_att": 3.0, "h_att": 1.9, "gamma_att": 0.001},
+    }
+
+    def _reset_states(self) -> None:
+        self.k_hat_pos = np.zeros(3)  # m/s^2, adaptive switching gains of x, y, z
+        self.k_hat_att = np.zeros(3)  # rad/s^2, adaptive switching gains of phi, theta, psi
+        self.g0_pos = np.zeros(3)  # m/s, latched g_i(0) of x, y, z
+        self.g0_att = np.zeros(3)  # rad/s, latched g_i(0) of phi, theta, psi
+
+    def _law(self, t: float, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
+        g = self.gains
+        lam, beta, h = g["lam_" + loop], g["beta_" + loop], g["h_" + loop]
+        gi = ed + lam * e
+        if self._first:
+            setattr(self, "g0_" + loop, gi.copy())
+        g0 = getattr(self, "g0_" + loop)
+        decay = g0 * np.exp(-beta * t)
+        s = h * (gi - decay)
+        setattr(self, "_s_" + loop, s)
+        return (rdd - lam * ed - beta * decay - g["gamma_" + loop] * s
+                - getattr(self, "k_hat_" + loop) * self._sw(s))
+
+    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(t, e, ed, rdd, "pos")
+
+    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        return self._law(t, e, ed, rdd, "att")
+
+    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
+        g = self.gains
+        # (4.28): K_hat' = xi |H s| with s already containing H (what the Lyapunov function (4.36) needs).
+        dk_pos = g["xi_pos"] * np.abs(g["h_pos"] * self._s_pos)
+        dk_att = g["xi_att"] * np.abs(g["h_att"] * self._s_att)
+        self.k_hat_pos = self.k_hat_pos + self.dt * np.where(frozen_p, 0.0, dk_pos)
+        self.k_hat_att = self.k_hat_att + self.dt * np.where(frozen_a, 0.0, dk_att)
+
+    def _memory(self) -> Array:
+        return np.concatenate([self.k_hat_pos, self.k_hat_att, self.g0_pos, self.g0_att])
+
+    def _diag(self) -> dict[str, Any]:
+        return {"s_pos": self._s_pos, "s_att": self._s_att,
+                "k_hat": np.concatenate([self.k_hat_pos, self.k_hat_att])}
+
+
+CONTROLLERS: dict[str, type] = {"agnsmc": AGNSMC}
+
+__all__ = ["AGNSMC", "CONTROLLERS"]

@@ -1,0 +1,282 @@
+"""Chapter 7: global time-varying sliding-mode control, non-adaptive (GTVSMC) and adaptive (RAGTVSMC).
+
+Chapter 7 controls only altitude and attitude (channels phi, theta, psi, z; ``ch6_ch7.md`` section 7). Each
+channel has the global time-varying surface (7.2)-(7.3), with the sign fix of spec 7.2,
+
+    s = e' + lambda(t) e - Upsilon(t),   lambda = n / (t_f - t),   Upsilon = A ((t_f - t) / t_f)^p  (t <= t_f),
+
+whose A is latched on the first call so that s(0) = 0 (no reaching phase), and the law (7.5)-(7.9), (7.14)-(7.15)
+
+    v = r'' - lambda e' - lambda' e + Upsilon' - K s - (a0 + a1 |e| + a2 |e'| + eta) sw(s),
+
+with u_j = (v - f_j(X)) / b_j for the angles and u_m = m (g - rho_Z z' + v_z) / (cos phi cos theta) for the
+thrust. The adaptive laws (7.16)-(7.18) of RAGTVSMC are a0' = mu0 |s|, a1' = mu1 |s| |e|, a2' = mu2 |s| |e'|.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from baselines.base import ControllerBase
+from baselines.common import (
+    SAT_PITCH,
+    SAT_ROLL,
+    SAT_THRUST,
+    SAT_YAW,
+    BookModel,
+    CommandFilter,
+    book_vector,
+    extract,
+    extract_limits,
+    omega_r,
+    saturation_flags,
+    switch,
+    wrap,
+)
+from quav_gym.dynamics import State
+from quav_gym.reference import RefPoint
+
+Array = npt.NDArray[np.float64]
+
+#: Channel order of every per-channel array of this module.
+CHANNELS = ("phi", "theta", "psi", "z")
+#: The book's gains (``ch6_ch7.md`` section 7.5, line 1475); t_f is not given (2 s [ours]).
+BOOK_GAINS = {"K": 120.0, "eta": 0.5, "n": 5.0, "p": 5.0, "mu": (0.0118, 6.2942e-4, 0.01), "tf": 2.0}
+
+
+def _per_channel(value: float | Sequence[float], what: str) -> Array:
+    arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (4,)).copy()
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {value!r}")
+    return arr
+
+
+class GTVSMC(ControllerBase):
+    """Global time-varying SMC with known bounds ("RTVGSMC"), Chapter 7 eqs. (7.2)-(7.9).
+
+    In the Ch. 7 scenarios the reference carries phi_d, theta_d directly (``RefPoint.att``, ERRATA F.24) and
+    x, y are left free, as printed. Without ``RefPoint.att`` (hover, the default task) an [ours] x/y outer loop
+    V = r'' - rho x' - 4 e' - 4 e gives phi_d, theta_d through :func:`~baselines.common.extract` (W from the
+    z law), filtered by the command filter (ERRATA D.16); u1 is still the z law's u_m.
+
+    Args:
+        gains: ``"book"`` (default) or ``"realistic"``; the spec has only the book set, so both are the same.
+        tf: Predefined convergence time t_f [s], one value or one per channel (phi, theta, psi, z).
+        n: Exponent n of the gain lambda = n / (t_f - t) (one or per channel; n > 2).
+        p: Exponent p of Upsilon (one or per channel; p > 1, p - n + 1 != 0).
+        K: Linear reaching gain [1/s] (one or per channel).
+        eta: Constant switching gain eta [rad/s^2 or m/s^2] (one or per channel).
+        mu: Adaptation rates (mu0, mu1, mu2) of RAGTVSMC.
+        a_known: Known bound coefficients (a0, a1, a2) when not adapting (default 0: switching gain = eta).
+        adapt: Integrate the adaptive laws (default: False for ``gtvsmc``, True for ``ragtvsmc``).
+        delta_frac: lambda is held at n / delta from t_f - delta on, delta = delta_frac t_f (spec 7.4; 0.1
+            without noise, 0.5 recommended with measurement noise).
+        sw: Switching function ``"tanh"`` (default, width ``xi``), ``"sign"`` (as printed) or ``"sat"``.
+        xi: Boundary-layer width of ``tanh``/``sat`` [units of s].
+        surface_sign: ``"fixed"`` (default, lambda = n / (t_f - t)) or ``"printed"`` (n / (t - t_f), diverges).
+        xy_loop: ``"auto"`` (x/y loop only when the reference has no ``att``), ``"on"`` or ``"off"``.
+        kp_xy: Proportional gain of the x/y loop [1/s^2].
+        kd_xy: Derivative gain of the x/y loop [1/s].
+        omega_n: Command filter natural frequency of the x/y loop's phi_d, theta_d [rad/s].
+        filter_init: ``"ref"`` (default) or ``"zero"``.
+        cos_min: Floor of cos(phi) cos(theta) in the thrust law.
+
+    Deviations from the book:
+        * lambda = n / (t_f - t) instead of the printed n / (t - t_f) (spec 7.2, A18): the book's own derivative
+          (7.4) and analytic solution need it; the printed sign diverges (``surface_sign="printed"``).
+        * A_j latched at the first call so that s_j(0) = 0 (spec 7.2, A20; ERRATA F.24); A_j may be negative.
+        * lambda and its rate are clipped from t_f - delta on (spec 7.4, A21): lambda = n / delta, lambda' = 0.
+          The book's Remark 7.2 form is garbled.
+        * t_f = 2 s (not given, A19). The typos of (7.14)-(7.18) are fixed as in A22: each channel uses its own
+          rate error, the a2 laws use mu2, the thrust law's drag term is rho_Z z' (not "k6").
+        * sign(s) -> tanh(s / 0.01) by default (spec 7.3 [ours]); ``sw="sign"`` gives the printed law.
+        * Non-adaptive bounds default to a = 0 (switching gain eta; not given in the book).
+        * cos(phi) cos(theta) >= 0.2 in the thrust law [ours].
+        * The x/y outer loop for hover and the default task is [ours] (ERRATA D.16); Ch. 7 has none.
+        * Adaptive estimates start at 0 and are frozen while the channel saturates (realistic preset only).
+        * f_phi, f_theta use the measured Omega_r (ERRATA A.1).
+    """
+
+    name = "gtvsmc"
+    _adaptive_default = False
+
+    def __init__(self, gains: str = "book", tf: float | Sequence[float] = BOOK_GAINS["tf"],
+                 n: float | Sequence[float] = BOOK_GAINS["n"], p: float | Sequence[float] = BOOK_GAINS["p"],
+                 K: float | Sequence[float] = BOOK_GAINS["K"], eta: float | Sequence[float] = BOOK_GAINS["eta"],
+                 mu: tuple[float, float, float] = BOOK_GAINS["mu"],
+                 a_known: tuple[float, float, float] = (0.0, 0.0, 0.0), adapt: bool | None = None,
+                 delta_frac: float = 0.1, sw: str = "tanh", xi: float = 0.01, surface_sign: str = "fixed",
+                 xy_loop: str = "auto", kp_xy: float = 4.0, kd_xy: float = 4.0, omega_n: float = 40.0,
+                 filter_init: str = "ref", cos_min: float = 0.2) -> None:
+        if gains not in ("book", "realistic"):
+            raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
+        if surface_sign not in ("fixed", "printed"):
+            raise ValueError(f"{self.name}: surface_sign must be 'fixed' or 'printed', got {surface_sign!r}")
+        if xy_loop not in ("auto", "on", "off"):
+            raise ValueError(f"{self.name}: xy_loop must be 'auto', 'on' or 'off', got {xy_loop!r}")
+        if not 0.0 < delta_frac < 1.0:
+            raise ValueError(f"{self.name}: delta_frac must be in (0, 1), got {delta_frac}")
+        switch(0.0, sw, 1.0)  # validates the kind
+        super().__init__(gains=gains, tf=tf, n=n, p=p, K=K, eta=eta, mu=mu, a_known=a_known, adapt=adapt,
+                         delta_frac=delta_frac, sw=sw, xi=xi, surface_sign=surface_sign, xy_loop=xy_loop,
+                         kp_xy=kp_xy, kd_xy=kd_xy, omega_n=omega_n, filter_init=filter_init, cos_min=cos_min)
+        self.tf, self.n, self.p = _per_channel(tf, "tf"), _per_channel(n, "n"), _per_channel(p, "p")
+        self.K, self.eta = _per_channel(K, "K"), _per_channel(eta, "eta")
+        if np.any(self.tf <= 0) or np.any(self.n <= 0) or np.any(self.p <= 0):
+            raise ValueError(f"{self.name}: tf, n and p must be > 0")
+        if np.any(np.abs(self.p - self.n + 1.0) < 1e-12):
+            raise ValueError(f"{self.name}: p - n + 1 must not be 0 (analytic solution of spec 7.2)")
+        self.mu = np.asarray(mu, dtype=np.float64)
+        self.a_known = np.asarray(a_known, dtype=np.float64)
+        self.adapt = self._adaptive_default if adapt is None else bool(adapt)
+        self.delta = float(delta_frac) * self.tf
+        self.sw, self.xi = sw, float(xi)
+        self.printed = surface_sign == "printed"
+        self.xy_loop = xy_loop
+        self.kp_xy, self.kd_xy = float(kp_xy), float(kd_xy)
+        self.omega_n, self.filter_init, self.cos_min = float(omega_n), filter_init, float(cos_min)
+
+    def _reset(self) -> None:
+        assert self.params is not None
+        self.model = BookModel.from_params(self.params)
+        self.limits = extract_limits(self.params, "ch6")
+        self.ahat = np.tile(np.zeros(3) if self.adapt else self.a_known, (4, 1))
+        self.A = np.zeros(4)
+        self._latched = False
+        self.filters = (CommandFilter(self.omega_n, self.dt, init=self.filter_init),
+                        CommandFilter(self.omega_n, self.dt, init=self.filter_init))
+
+    def gain(self, t: float) -> tuple[Array, Array]:
+        """lambda(t) [1/s] and its rate [1/s^2] per channel, clipped from t_f - delta on (spec 7.4)."""
+        rem = self.tf - t
+        active = rem > self.delta
+        safe = np.where(active, rem, self.delta)
+        sgn = -1.0 if self.printed else 1.0
+        lam = sgn * self.n / safe
+        # d/dt n/(t_f - t) = n/(t_f - t)^2; d/dt n/(t - t_f) = -n/(t - t_f)^2.
+        dlam = np.where(active, sgn * self.n / safe**2, 0.0)
+        return lam, dlam
+
+    def upsilon(self, t: float) -> tuple[Array, Array]:
+        """Upsilon(t) and its rate per channel (zero after t_f), with the latched A (eq. 7.3)."""
+        r = np.clip((self.tf - t) / self.tf, 0.0, None)
+        ups = self.A * r**self.p
+        dups = -self.A * self.p / self.tf * r ** (self.p - 1.0)
+        return ups, dups
+
+    def nominal_error(self, t: float, e0: Array) -> Array:
+        """The error on s = 0 at t <= t_f (spec 7.2): C (t_f - t)^n - A (t_f - t)^(p+1) / (t_f^p (p - n + 1)).
+
+        Uses the unclipped gain, so it is the exact solution only for t < t_f - delta.
+        """
+        n, p, tf = self.n, self.p, self.tf
+        c = (e0 + self.A * tf / (p - n + 1.0)) / tf**n
+        r = np.clip(tf - t, 0.0, None)
+        return c * r**n - self.A * r ** (p + 1.0) / (tf**p * (p - n + 1.0))
+
+    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
+        x = book_vector(state)
+        m = self.model
+        use_xy = self.xy_loop == "on" or (self.xy_loop == "auto" and ref.att is None)
+        lam, dlam = self.gain(t)
+        e, de, dd = np.zeros(4), np.zeros(4), np.zeros(4)
+        e[2], de[2], dd[2] = wrap(x[4] - ref.yaw), x[5] - ref.yaw_rate, ref.yaw_acc
+        e[3], de[3], dd[3] = x[10] - ref.pos[2], x[11] - ref.vel[2], ref.acc[2]
+        first = not self._latched
+        limited = False
+        if not use_xy:
+            if ref.att is None:
+                raise ValueError(f"{self.name}: xy_loop='off' needs a reference with direct attitude (RefPoint.att)")
+            att = np.asarray(ref.att, dtype=np.float64)  # (phi, theta, phi', theta', phi'', theta'')
+            phi_raw, theta_raw = float(att[0]), float(att[1])
+            phi_d, theta_d = phi_raw, theta_raw
+            e[:2] = x[0] - att[0], x[2] - att[1]
+            de[:2] = x[1] - att[2], x[3] - att[3]
+            dd[:2] = att[4], att[5]
+        # A_j makes s_j(0) = 0 (spec 7.2): A = e'(0) + lambda(0) e(0), latched on the first call (ERRATA F.24).
+        # The x/y loop's phi/theta references exist only once the z law has given W, so they latch below.
+        if first:
+            self.A[2:] = de[2:] + lam[2:] * e[2:]
+            if not use_xy:
+                self.A[:2] = de[:2] + lam[:2] * e[:2]
+        v = np.zeros(4)
+        ups, dups = self.upsilon(t)
+        v[2:] = self._law(e[2:], de[2:], dd[2:], lam[2:], dlam[2:], ups[2:], dups[2:], slice(2, 4))
+        # z law (7.15d): W = g - rho_Z z' + v_z is the vertical specific thrust the channel asks for.
+        w = m.g - m.rho_z * x[11] + v[3]
+        if use_xy:
+            # [ours] x/y outer loop (ERRATA D.16), inverted with W of the z law; u1 stays the z law's u_m.
+            vxy = (ref.acc[:2] - np.array([m.rho_x * x[7], m.rho_y * x[9]])
+                   - self.kd_xy * (np.array([x[7], x[9]]) - ref.vel[:2])
+                   - self.kp_xy * (np.array([x[6], x[8]]) - ref.pos[:2]))
+            _, phi_raw, theta_raw, limited = extract(np.array([vxy[0], vxy[1], w - m.g]), ref.yaw, m.m, m.g,
+                                                     self.limits)
+            phi_d, dphi_d, ddphi_d = self.filters[0](phi_raw)
+            theta_d, dtheta_d, ddtheta_d = self.filters[1](theta_raw)
+            e[:2] = x[0] - phi_d, x[2] - theta_d
+            de[:2] = x[1] - dphi_d, x[3] - dtheta_d
+            dd[:2] = ddphi_d, ddtheta_d
+            if first:
+                self.A[:2] = de[:2] + lam[:2] * e[:2]
+                ups, dups = self.upsilon(t)
+        self._latched = True
+        v[:2] = self._law(e[:2], de[:2], dd[:2], lam[:2], dlam[:2], ups[:2], dups[:2], slice(0, 2))
+        cc = max(math.cos(x[0]) * math.cos(x[2]), self.cos_min)
+        u1 = m.m * w / cc
+        tau = m.torques(v[:3], x, float(omega_r(state.rotor_speeds)))
+        u = np.array([u1, tau[0], tau[1], tau[2]])
+        s = de + lam * e - ups
+        sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
+        if self.adapt:
+            abs_s = np.abs(s)
+            adot = np.stack([self.mu[0] * abs_s, self.mu[1] * abs_s * np.abs(e), self.mu[2] * abs_s * np.abs(de)],
+                            axis=1)
+            frozen = (sat & SAT_ROLL, sat & SAT_PITCH, sat & SAT_YAW, (sat & SAT_THRUST) or limited)
+            for j in range(4):
+                if not frozen[j]:
+                    self.ahat[j] += self.dt * adot[j]
+        self.diagnostics = {"att_ref_raw": np.array([phi_raw, theta_raw, ref.yaw]),
+                            "att_ref": np.array([phi_d, theta_d, ref.yaw]), "limited": bool(limited),
+                            "sat_flags": int(sat), "s": s, "e": e, "lambda": lam, "upsilon": ups,
+                            "A": self.A.copy(), "ahat": self.ahat.copy(), "xy_loop": use_xy}
+        return u
+
+    def _law(self, e: Array, de: Array, dd: Array, lam: Array, dlam: Array, ups: Array, dups: Array,
+             ch: slice) -> Array:
+        """The commanded acceleration v of channels ``ch`` (eqs. 7.5-7.9 / 7.14-7.15, drift excluded)."""
+        s = de + lam * e - ups
+        a = self.ahat[ch]
+        bound = a[:, 0] + a[:, 1] * np.abs(e) + a[:, 2] * np.abs(de) + self.eta[ch]
+        return dd - lam * de - dlam * e + dups - self.K[ch] * s - bound * switch(s, self.sw, self.xi)
+
+    def internal_state(self) -> Array:
+        """Bound estimates (phi, theta, psi, z; (a0, a1, a2) each), the latched A_j and the x/y loop's filter
+        states (phi_c, phi_c', theta_c, theta_c'): 20 floats."""
+        if self.params is None:
+            return np.zeros(20)
+        return np.concatenate([self.ahat.ravel(), self.A, self.filters[0].state, self.filters[1].state])
+
+
+class RAGTVSMC(GTVSMC):
+    """Robust adaptive global time-varying SMC, Chapter 7 eqs. (7.14)-(7.18) (Theorem 7.2).
+
+    :class:`GTVSMC` with the bound coefficients adapted: a0' = mu0 |s|, a1' = mu1 |s| |e|, a2' = mu2 |s| |e'|
+    (mu = 0.0118, 6.2942e-4, 0.01), pure integrators from 0. Same arguments as :class:`GTVSMC`.
+
+    Deviations from the book:
+        * All those of :class:`GTVSMC`; the a2 laws use mu2 and each channel's own rate error (A22).
+        * With K = 120 the estimates stay below ~1e-3, so RAGTVSMC and GTVSMC are practically identical
+          (spec 10.2): the book's claim that adaptation improves on RTVGSMC is not reproducible.
+    """
+
+    name = "ragtvsmc"
+    _adaptive_default = True
+
+
+CONTROLLERS: dict[str, type] = {"gtvsmc": GTVSMC, "ragtvsmc": RAGTVSMC}
+
+__all__ = ["BOOK_GAINS", "CHANNELS", "CONTROLLERS", "GTVSMC", "RAGTVSMC"]

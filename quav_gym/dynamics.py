@@ -1,0 +1,286 @@
+"""The full wind-disturbed quadrotor model: one implementation for the env, the vector env and the tests.
+
+State vector x (17 entries, ERRATA A.4), in the world frame E (East-North-Up) unless stated:
+
+====== ============================================ =========
+index  quantity                                     unit
+====== ============================================ =========
+0:3    position chi = (x, y, z)                     m
+3:6    velocity chi_dot                             m/s
+6:10   attitude quaternion (w, x, y, z), body->E    -
+10:13  body rates omega = (p, q, r)                 rad/s
+13:17  rotor speeds Omega_1..4 (front, left, rear,  rad/s
+       right)
+====== ============================================ =========
+
+Equations (``model_ch2_ch3.md`` section 1.5, ERRATA A.5):
+
+    m chi_ddot = R [0, 0, u1] - m g e_z - R K R^T (chi_dot - v_w) - 1/2 rho C_D A |v_rel| v_rel + m d_chi
+    I omega_dot = -omega x I omega + M_gyro + M_drag + (u2, u3, u4) + I d_eta
+    M_gyro = (-I_r q Omega_r, +I_r p Omega_r, 0),   Omega_r = Omega1 - Omega2 + Omega3 - Omega4
+    M_drag = -diag(k4, k5, k6) eta_dot^2  (book)   or   -diag(k4, k5, k6) omega|omega|  (realistic)
+    q_dot = 1/2 q * (0, omega)
+    Omega_dot = (clip(Omega_cmd, 0, Omega_max) - Omega) / tau_m
+
+The input ``u`` (4,) is the rotor speed command [rad/s] with real actuators, or the wrench
+(u1 [N], u2, u3, u4 [N m]) applied directly with ideal actuators (``p[P_IDEAL] = 1``, ERRATA A.3); in that
+case, and when tau_m = 0, the rotor speeds are set algebraically at the start of each control step. The
+disturbance ``dist`` (6,) holds accelerations (d_x, d_y, d_z) [m/s^2] added to chi_ddot in E and
+(d_phi, d_theta, d_psi) [rad/s^2] added to omega_dot (spec section 1.7). The wind ``v_w`` [m/s] is in E.
+
+Integration is fixed-step RK4 with the input, disturbance and wind held over each step (ZOH); the quaternion
+is renormalised after every step. The kernels are compiled with numba (cached) and operate on flat float
+arrays; :func:`step_batch` loops the same single-vehicle kernel over a leading batch axis.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from numba import njit
+
+from quav_gym.motors import ideal_rotor_speeds_1, mix_1
+from quav_gym.params import (
+    P_CDA,
+    P_G,
+    P_IDEAL,
+    P_IR,
+    P_IXX,
+    P_IYY,
+    P_IZZ,
+    P_K1,
+    P_K4,
+    P_M,
+    P_OMEGA_MAX,
+    P_RHO,
+    P_ROTDRAG_BOOK,
+    P_TAU_M,
+    QuadParams,
+)
+from quav_gym.rotation import (
+    body_to_euler_rates_1,
+    quat_to_euler_1,
+    quat_to_rotmat_1,
+)
+
+Array = npt.NDArray[np.float64]
+Vec3 = npt.NDArray[np.float64]
+
+N_STATE = 17
+POS, VEL, QUAT, OMEGA, ROTORS = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
+
+#: Divergence thresholds (ERRATA A.4): tilt of b_z from e_z [rad] and distance from the origin [m].
+MAX_TILT = 1.5
+MAX_DISTANCE = 1e3
+
+
+@dataclass(frozen=True)
+class State:
+    """What a controller is told about the vehicle (all SI, world frame ENU unless stated).
+
+    Attributes:
+        pos: Position (x, y, z) [m].
+        vel: Velocity [m/s].
+        euler: ZYX Euler angles (phi, theta, psi) [rad].
+        euler_rate: Euler angle rates [rad/s] (the book's X2, X4, X6).
+        body_rate: Body rates (p, q, r) [rad/s].
+        rotor_speeds: Measured rotor speeds Omega_1..4 [rad/s].
+    """
+
+    pos: Vec3
+    vel: Vec3
+    euler: Vec3
+    euler_rate: Vec3
+    body_rate: Vec3
+    rotor_speeds: Array
+
+    @classmethod
+    def from_vector(cls, x: npt.ArrayLike) -> State:
+        """Build the observed state of a 17-entry dynamics state vector."""
+        v = np.ascontiguousarray(x, dtype=np.float64)
+        eta, eta_dot = np.empty(3), np.empty(3)
+        quat_to_euler_1(v[QUAT], eta)
+        body_to_euler_rates_1(eta, v[OMEGA], eta_dot)
+        return cls(pos=v[POS].copy(), vel=v[VEL].copy(), euler=eta, euler_rate=eta_dot,
+                   body_rate=v[OMEGA].copy(), rotor_speeds=v[ROTORS].copy())
+
+
+@njit(cache=True)
+def derivative_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Array) -> None:
+    """Write dx/dt of one vehicle into ``dx`` (see the module docstring for every argument)."""
+    rot = np.empty((3, 3))
+    quat_to_rotmat_1(x[6:10], rot)
+    m = p[P_M]
+    # Wrench actually acting on the body.
+    wrench = np.empty(4)
+    if p[P_IDEAL] > 0.5:
+        for i in range(4):
+            wrench[i] = u[i]
+    else:
+        mix_1(x[13:17], p, wrench)
+    # Translational: thrust along b_z, gravity, linear drag in body axes on the air-relative velocity.
+    vr0, vr1, vr2 = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
+    fb0 = -p[P_K1] * (rot[0, 0] * vr0 + rot[1, 0] * vr1 + rot[2, 0] * vr2)
+    fb1 = -p[P_K1 + 1] * (rot[0, 1] * vr0 + rot[1, 1] * vr1 + rot[2, 1] * vr2)
+    fb2 = -p[P_K1 + 2] * (rot[0, 2] * vr0 + rot[1, 2] * vr1 + rot[2, 2] * vr2) + wrench[0]
+    quad = 0.5 * p[P_RHO] * p[P_CDA] * math.sqrt(vr0 * vr0 + vr1 * vr1 + vr2 * vr2)
+    for i in range(3):
+        dx[i] = x[3 + i]
+    dx[3] = (rot[0, 0] * fb0 + rot[0, 1] * fb1 + rot[0, 2] * fb2 - quad * vr0) / m + dist[0]
+    dx[4] = (rot[1, 0] * fb0 + rot[1, 1] * fb1 + rot[1, 2] * fb2 - quad * vr1) / m + dist[1]
+    dx[5] = (rot[2, 0] * fb0 + rot[2, 1] * fb1 + rot[2, 2] * fb2 - quad * vr2) / m - p[P_G] + dist[2]
+    # Quaternion kinematics q_dot = 1/2 q (x) (0, omega).
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    wp, wq, wr = x[10], x[11], x[12]
+    dx[6] = 0.5 * (-qx * wp - qy * wq - qz * wr)
+    dx[7] = 0.5 * (qw * wp + qy * wr - qz * wq)
+    dx[8] = 0.5 * (qw * wq - qx * wr + qz * wp)
+    dx[9] = 0.5 * (qw * wr + qx * wq - qy * wp)
+    # Rotational: Euler's equation with gyroscopic and drag moments.
+    ixx, iyy, izz, ir = p[P_IXX], p[P_IYY], p[P_IZZ], p[P_IR]
+    om_r = x[13] - x[14] + x[15] - x[16]
+    if p[P_ROTDRAG_BOOK] > 0.5:
+        eta, eta_dot = np.empty(3), np.empty(3)
+        quat_to_euler_1(x[6:10], eta)
+        body_to_euler_rates_1(eta, x[10:13], eta_dot)
+        d0, d1, d2 = eta_dot[0] ** 2, eta_dot[1] ** 2, eta_dot[2] ** 2
+    else:
+        d0, d1, d2 = wp * abs(wp), wq * abs(wq), wr * abs(wr)
+    dx[10] = ((iyy - izz) * wq * wr - ir * wq * om_r - p[P_K4] * d0 + wrench[1]) / ixx + dist[3]
+    dx[11] = ((izz - ixx) * wp * wr + ir * wp * om_r - p[P_K4 + 1] * d1 + wrench[2]) / iyy + dist[4]
+    dx[12] = ((ixx - iyy) * wp * wq - p[P_K4 + 2] * d2 + wrench[3]) / izz + dist[5]
+    # First-order motors; rotor speeds are algebraic with ideal actuators or tau_m = 0.
+    tau = p[P_TAU_M]
+    if p[P_IDEAL] > 0.5 or tau <= 0.0:
+        for i in range(4):
+            dx[13 + i] = 0.0
+    else:
+        om_max = p[P_OMEGA_MAX]
+        for i in range(4):
+            dx[13 + i] = (min(max(u[i], 0.0), om_max) - x[13 + i]) / tau
+
+
+@njit(cache=True)
+def rk4_step_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float) -> None:
+    """Advance one vehicle's state ``x`` in place by one RK4 step of ``dt`` [s], quaternion renormalised."""
+    n = x.shape[0]
+    k1, k2, k3, k4, xt = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    derivative_1(x, u, wind, dist, p, k1)
+    for i in range(n):
+        xt[i] = x[i] + 0.5 * dt * k1[i]
+    derivative_1(xt, u, wind, dist, p, k2)
+    for i in range(n):
+        xt[i] = x[i] + 0.5 * dt * k2[i]
+    derivative_1(xt, u, wind, dist, p, k3)
+    for i in range(n):
+        xt[i] = x[i] + dt * k3[i]
+    derivative_1(xt, u, wind, dist, p, k4)
+    for i in range(n):
+        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    qn = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
+    if qn > 0.0:
+        for i in range(6, 10):
+            x[i] /= qn
+
+
+@njit(cache=True)
+def step_1(x: Array, u: Array, wind_seq: Array, dist: Array, p: Array, dt: float) -> None:
+    """Advance one vehicle over one control step: ``wind_seq.shape[0]`` RK4 sub-steps of ``dt`` [s].
+
+    Args:
+        x: State (17,), advanced in place.
+        u: Rotor speed command [rad/s] or, with ideal actuators, the wrench [N, N m]; held over the step.
+        wind_seq: Wind velocity in E at each sub-step [m/s], shape (n_sub, 3).
+        dist: Additive disturbance accelerations (6,), held over the step.
+        p: Flat parameter vector.
+        dt: Integration step [s].
+    """
+    if p[P_IDEAL] > 0.5:
+        ideal_rotor_speeds_1(u, p, x[13:17])
+    elif p[P_TAU_M] <= 0.0:
+        for i in range(4):
+            x[13 + i] = min(max(u[i], 0.0), p[P_OMEGA_MAX])
+    for k in range(wind_seq.shape[0]):
+        rk4_step_1(x, u, wind_seq[k], dist, p, dt)
+
+
+@njit(cache=True)
+def step_batch(xs: Array, us: Array, winds: Array, dists: Array, ps: Array, dt: float) -> None:
+    """Run :func:`step_1` over a leading batch axis.
+
+    Shapes: xs (B, 17), us (B, 4), winds (B, n_sub, 3), dists (B, 6), ps (B, N_PARAMS).
+    """
+    for b in range(xs.shape[0]):
+        step_1(xs[b], us[b], winds[b], dists[b], ps[b], dt)
+
+
+def _param_array(p: QuadParams | npt.ArrayLike) -> Array:
+    return p.to_array() if isinstance(p, QuadParams) else np.ascontiguousarray(p, dtype=np.float64)
+
+
+def derivative(x: npt.ArrayLike, u: npt.ArrayLike, wind: npt.ArrayLike, dist: npt.ArrayLike,
+               p: QuadParams | npt.ArrayLike) -> Array:
+    """State derivative dx/dt for one vehicle (x (17,)) or a batch (x (B, 17), other inputs broadcast).
+
+    Args:
+        x: State vector(s), see the module docstring.
+        u: Rotor speed commands [rad/s], or the wrench with ideal actuators.
+        wind: Wind velocity in E [m/s].
+        dist: Disturbance accelerations (d_x, d_y, d_z [m/s^2], d_phi, d_theta, d_psi [rad/s^2]).
+        p: Parameters (a QuadParams or its flat vector).
+
+    Returns:
+        dx/dt with the shape of ``x``.
+    """
+    xa = np.asarray(x, dtype=np.float64)
+    batch = xa.shape[:-1]
+    xb = np.ascontiguousarray(xa.reshape(-1, N_STATE))
+    n = xb.shape[0]
+    ub = np.ascontiguousarray(np.broadcast_to(np.asarray(u, dtype=np.float64), (*batch, 4)).reshape(n, 4))
+    wb = np.ascontiguousarray(np.broadcast_to(np.asarray(wind, dtype=np.float64), (*batch, 3)).reshape(n, 3))
+    db = np.ascontiguousarray(np.broadcast_to(np.asarray(dist, dtype=np.float64), (*batch, 6)).reshape(n, 6))
+    pa = _param_array(p)
+    out = np.empty_like(xb)
+    for i in range(n):
+        derivative_1(xb[i], ub[i], wb[i], db[i], pa, out[i])
+    return out.reshape(xa.shape)
+
+
+def rk4_step(x: npt.ArrayLike, u: npt.ArrayLike, wind: npt.ArrayLike, dist: npt.ArrayLike,
+             p: QuadParams | npt.ArrayLike, dt: float) -> Array:
+    """One control step of one RK4 sub-step of ``dt`` [s]; returns the new state (input unchanged)."""
+    xs = np.array(x, dtype=np.float64)
+    step_1(xs, np.ascontiguousarray(u, dtype=np.float64), np.ascontiguousarray(wind, dtype=np.float64).reshape(1, 3),
+           np.ascontiguousarray(dist, dtype=np.float64), _param_array(p), float(dt))
+    return xs
+
+
+def initial_state(pos: npt.ArrayLike = (0.0, 0.0, 0.0), euler: npt.ArrayLike = (0.0, 0.0, 0.0),
+                  vel: npt.ArrayLike = (0.0, 0.0, 0.0), body_rate: npt.ArrayLike = (0.0, 0.0, 0.0),
+                  rotor_speeds: npt.ArrayLike = (0.0, 0.0, 0.0, 0.0)) -> Array:
+    """Assemble a 17-entry state vector.
+
+    Inputs: position [m], ZYX Euler angles [rad], velocity [m/s], body rates [rad/s], rotor speeds [rad/s].
+    """
+    from quav_gym.rotation import euler_to_quat
+
+    x = np.zeros(N_STATE)
+    x[POS], x[VEL], x[OMEGA], x[ROTORS] = pos, vel, body_rate, rotor_speeds
+    x[QUAT] = euler_to_quat(euler)
+    return x
+
+
+def divergence(x: Array) -> str | None:
+    """Why the state has diverged (ERRATA A.4), or None: ``"non_finite"``, ``"tilt"`` or ``"out_of_bounds"``."""
+    total = float(x.sum())
+    if not math.isfinite(total):  # a NaN or inf anywhere makes the sum non-finite
+        return "non_finite"
+    # cos(tilt) = R[2, 2] = 1 - 2 (qx^2 + qy^2)
+    if 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8]) < math.cos(MAX_TILT):
+        return "tilt"
+    if x[0] * x[0] + x[1] * x[1] + x[2] * x[2] > MAX_DISTANCE**2:
+        return "out_of_bounds"
+    return None

@@ -1,0 +1,162 @@
+"""The only place that knows the observation and action layouts of ``QuavWind-v0``.
+
+Observation (``float32``, fixed scaling so a value of order 1 is a typical magnitude; ``decode_obs`` inverts
+``encode_obs`` up to float32 rounding):
+
+=========  ==========================================  ==============
+slice      quantity                                    scale (divide)
+=========  ==========================================  ==============
+0:3        position (x, y, z) [m]                      10
+3:6        velocity [m/s]                              5
+6:9        Euler angles (phi, theta, psi) [rad]        pi
+9:12       Euler rates [rad/s]                         10
+12:15      body rates (p, q, r) [rad/s]                10
+15:19      measured rotor speeds Omega_1..4 [rad/s]    500
+19:22      reference position [m]                      10
+22:25      reference velocity [m/s]                    5
+25:28      reference acceleration [m/s^2]              10
+28:31      reference yaw [rad], rate, acceleration     pi, 5, 10
+31:37      direct attitude reference (phi_d, theta_d,  1, 5, 50
+           rates, accelerations) or zeros
+37         1 if a direct attitude reference is given   1
+38:41      position error (pos - ref) [m]              1   (redundant, for learning)
+41:41+3K   reference position preview at t + k*dt_p    10
+=========  ==========================================  ==============
+
+The true wind and the true (randomised) parameters are never observed; they are reported in ``info``.
+
+Actions (``"wrench"`` mode, a in [-1, 1]^4, a = 0 is hover with the **nominal** parameters, ERRATA F.25):
+thrust u1 = T_h (1 + a0) for a0 < 0 and T_h + a0 (T_max - T_h) for a0 >= 0, so the box spans exactly
+0..T_max; torques u_i = a_i tau_max_i. With real actuators T_max and tau_max are the rotors' limits; with ideal
+actuators (``book`` preset) the box spans 0..60 N and +-10 N m so no book scenario is clipped.
+``"rotor_speeds"`` mode maps each a_i the same piecewise-linear way to 0..Omega_h..Omega_max.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from quav_gym.dynamics import State
+from quav_gym.motors import wrench_limits
+from quav_gym.params import QuadParams, hover_rotor_speed, hover_thrust
+from quav_gym.reference import RefPoint
+
+Array = npt.NDArray[np.float64]
+
+#: Number of preview points and their spacing [s].
+PREVIEW_N = 3
+PREVIEW_DT = 0.25
+
+_SCALES = np.concatenate([
+    np.full(3, 10.0), np.full(3, 5.0), np.full(3, math.pi), np.full(3, 10.0), np.full(3, 10.0), np.full(4, 500.0),
+    np.full(3, 10.0), np.full(3, 5.0), np.full(3, 10.0), [math.pi, 5.0, 10.0],
+    [1.0, 1.0, 5.0, 5.0, 50.0, 50.0], [1.0], np.full(3, 1.0), np.full(3 * PREVIEW_N, 10.0),
+])
+OBS_DIM = _SCALES.size
+(S_POS, S_VEL, S_EULER, S_EULER_RATE, S_BODY_RATE, S_ROTORS, S_REF_POS, S_REF_VEL, S_REF_ACC, S_REF_YAW,
+ S_ATT, S_ATT_FLAG, S_POS_ERR, S_PREVIEW) = (
+    slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12), slice(12, 15), slice(15, 19), slice(19, 22),
+    slice(22, 25), slice(25, 28), slice(28, 31), slice(31, 37), slice(37, 38), slice(38, 41),
+    slice(41, 41 + 3 * PREVIEW_N))
+
+#: Box of the ideal-actuator (book) action mapping: thrust 0..BOOK_T_MAX [N], torques +-BOOK_TAU_MAX [N m].
+BOOK_T_MAX = 60.0
+BOOK_TAU_MAX = 10.0
+#: Rotor speed of a = +1 in rotor_speeds mode with ideal actuators [rad/s] (about 50 N of total thrust).
+BOOK_OMEGA_MAX = 700.0
+
+
+@dataclass(frozen=True)
+class Observation:
+    """A decoded observation: what the vehicle measures, the reference and its preview."""
+
+    state: State
+    ref: RefPoint
+    preview: Array  # (PREVIEW_N, 3) reference positions at t + k * PREVIEW_DT [m]
+
+
+def encode_obs(state: State, ref: RefPoint, preview: Array) -> npt.NDArray[np.float32]:
+    """Pack a state, reference and preview (PREVIEW_N, 3) [m] into the scaled float32 observation."""
+    raw = np.empty(OBS_DIM)
+    raw[S_POS], raw[S_VEL], raw[S_EULER] = state.pos, state.vel, state.euler
+    raw[S_EULER_RATE], raw[S_BODY_RATE], raw[S_ROTORS] = state.euler_rate, state.body_rate, state.rotor_speeds
+    raw[S_REF_POS], raw[S_REF_VEL], raw[S_REF_ACC] = ref.pos, ref.vel, ref.acc
+    raw[S_REF_YAW] = (ref.yaw, ref.yaw_rate, ref.yaw_acc)
+    if ref.att is None:
+        raw[S_ATT], raw[S_ATT_FLAG] = 0.0, 0.0
+    else:
+        raw[S_ATT], raw[S_ATT_FLAG] = ref.att, 1.0
+    raw[S_POS_ERR] = state.pos - ref.pos
+    raw[S_PREVIEW] = np.asarray(preview, dtype=np.float64).ravel()
+    return (raw / _SCALES).astype(np.float32)
+
+
+def decode_obs(obs: npt.ArrayLike) -> Observation:
+    """Exact inverse of :func:`encode_obs` (up to float32 rounding); accepts a single observation."""
+    o = np.asarray(obs, dtype=np.float64)
+    if o.shape != (OBS_DIM,):
+        raise ValueError(f"decode_obs expects one observation of shape ({OBS_DIM},), got {o.shape}")
+    raw = o * _SCALES
+    state = State(pos=raw[S_POS].copy(), vel=raw[S_VEL].copy(), euler=raw[S_EULER].copy(),
+                  euler_rate=raw[S_EULER_RATE].copy(), body_rate=raw[S_BODY_RATE].copy(),
+                  rotor_speeds=raw[S_ROTORS].copy())
+    yaw = raw[S_REF_YAW]
+    ref = RefPoint(pos=raw[S_REF_POS].copy(), vel=raw[S_REF_VEL].copy(), acc=raw[S_REF_ACC].copy(),
+                   yaw=float(yaw[0]), yaw_rate=float(yaw[1]), yaw_acc=float(yaw[2]),
+                   att=raw[S_ATT].copy() if raw[S_ATT_FLAG][0] > 0.5 else None)
+    return Observation(state=state, ref=ref, preview=raw[S_PREVIEW].reshape(PREVIEW_N, 3).copy())
+
+
+def wrench_scale(p: QuadParams) -> tuple[float, float, Array]:
+    """(hover thrust T_h [N], largest thrust T_max [N], torque scales (3,) [N m]) of the action box."""
+    if p.ideal_actuators:
+        return hover_thrust(p), BOOK_T_MAX, np.full(3, BOOK_TAU_MAX)
+    t_max, tau_rp, tau_y = wrench_limits(p)
+    return hover_thrust(p), t_max, np.array([tau_rp, tau_rp, tau_y])
+
+
+def _pw_forward(a: Array, mid: float, top: float) -> Array:
+    """Piecewise-linear map [-1, 0, 1] -> [0, mid, top]."""
+    return np.where(a < 0.0, mid * (1.0 + a), mid + a * (top - mid))
+
+
+def _pw_inverse(v: Array, mid: float, top: float) -> Array:
+    return np.where(v < mid, v / mid - 1.0, (v - mid) / (top - mid))
+
+
+def action_to_wrench(a: npt.ArrayLike, p: QuadParams) -> Array:
+    """Normalised action [-1, 1]^4 -> wrench (u1 [N], u2, u3, u4 [N m]) with nominal parameters ``p``."""
+    x = np.asarray(a, dtype=np.float64)
+    t_h, t_max, tau = wrench_scale(p)
+    out = np.empty(x.shape)
+    out[..., 0] = _pw_forward(x[..., 0], t_h, t_max)
+    out[..., 1:] = x[..., 1:] * tau
+    return out
+
+
+def wrench_to_action(u: npt.ArrayLike, p: QuadParams) -> Array:
+    """Inverse of :func:`action_to_wrench` (not clipped: values beyond the box map outside [-1, 1])."""
+    x = np.asarray(u, dtype=np.float64)
+    t_h, t_max, tau = wrench_scale(p)
+    out = np.empty(x.shape)
+    out[..., 0] = _pw_inverse(x[..., 0], t_h, t_max)
+    out[..., 1:] = x[..., 1:] / tau
+    return out
+
+
+def _omega_top(p: QuadParams) -> float:
+    return BOOK_OMEGA_MAX if p.ideal_actuators else p.omega_max
+
+
+def action_to_rotor_speeds(a: npt.ArrayLike, p: QuadParams) -> Array:
+    """Normalised action [-1, 1]^4 -> rotor speed commands [rad/s]: -1 -> 0, 0 -> hover, +1 -> Omega_max."""
+    return _pw_forward(np.asarray(a, dtype=np.float64), hover_rotor_speed(p), _omega_top(p))
+
+
+def rotor_speeds_to_action(omega: npt.ArrayLike, p: QuadParams) -> Array:
+    """Inverse of :func:`action_to_rotor_speeds`."""
+    return _pw_inverse(np.asarray(omega, dtype=np.float64), hover_rotor_speed(p), _omega_top(p))

@@ -1,0 +1,39 @@
+"""Shared test helpers: fly a controller in a scenario through the public env + ControllerPolicy path."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import quav_gym  # noqa: F401  (registers QuavWind-v0)
+from agents.policies import ControllerPolicy
+from agents.rollout import rollout
+
+#: Env kwargs of calm air on the nominal plant.
+CALM = {"wind_mean": 0.0, "turbulence": "none", "gusts": [], "randomize": False}
+
+
+def fly(controller: Any, scenario: str = "default", seed: int = 0, controller_kwargs: dict[str, Any] | None = None,
+        options: dict[str, Any] | None = None, **env_kwargs: Any) -> dict[str, Any]:
+    """Fly ``controller`` (registry id or instance) in ``scenario`` and return the episode log of
+    :func:`agents.rollout.rollout` (arrays ``t, pos, ref_pos, euler, euler_ref, wrench, action, ...`` and
+    ``termination``), plus ``"pos_err"`` = ||pos - ref_pos|| per sample."""
+    env = gym.make("QuavWind-v0", scenario=scenario, **env_kwargs)
+    policy = ControllerPolicy(controller, env, **(controller_kwargs or {}))
+    log = rollout(env, policy, seed=seed, options=options)
+    log["pos_err"] = np.linalg.norm(log["pos"] - log["ref_pos"], axis=1)
+    log["policy"] = policy
+    env.close()
+    return log
+
+
+def hover_offset_log(controller: Any, seconds: float = 10.0, ctrl_dt: float = 0.01, offset: float = 0.5,
+                     tilt: float = 0.2, controller_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Hover at (0, 0, 5) m in calm air on the full (realistic) model, starting ``offset`` m away (along
+    (1, -1, 1)/sqrt(3)) with a ``tilt`` rad tilt (split over roll and pitch) and a ``tilt`` rad yaw error."""
+    d = offset / np.sqrt(3.0)
+    a = tilt / np.sqrt(2.0)
+    return fly(controller, "hover", episode_s=seconds, ctrl_dt=ctrl_dt, controller_kwargs=controller_kwargs,
+               options={"init_pos": [d, -d, 5.0 + d], "init_euler": [a, -a, tilt]}, **CALM)

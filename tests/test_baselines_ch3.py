@@ -1,0 +1,317 @@
+"""Tests of the Chapter 3 controllers (baselines/ismc.py) and scenarios (quav_gym/scenarios/ch3.py).
+
+Algebraic checks substitute the control law into the control-oriented model (``model_ch2_ch3.md`` section 2.2)
+and compare the closed-loop s' with the reaching law written out independently from the spec's tables.
+Closed-loop checks fly the public env + ControllerPolicy path (tests/helpers.py). The book runs are 40-80 s at
+1 kHz; the default tests fly shortened windows, the full reproductions of spec section 8.2 are ``slow``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import baselines
+from baselines.ismc import CONTROLLERS
+from quav_gym import metrics as M
+from quav_gym import scenarios
+from quav_gym.dynamics import State
+from quav_gym.params import BOOK_QUAV, apply_preset
+from quav_gym.reference import Const, RefPoint, steps
+from quav_gym.rotation import euler_to_rotmat
+from quav_gym.scenarios.ch3 import book_piecewise_reference
+from tests.helpers import fly, hover_offset_log
+
+IDS = ("ismc", "st-pid-ismc", "nsmc", "mstftsmc", "st-smc")
+BOOK_SCENARIO = {"ismc": "ch3-s2", "st-pid-ismc": "ch3-s2", "nsmc": "ch3-s3", "mstftsmc": "ch3-s3",
+                 "st-smc": "ch3-s3"}
+REALISTIC = apply_preset(BOOK_QUAV, "realistic").replace(k_trans=BOOK_QUAV.k_trans)
+
+# Gains written out from spec section 4.6 (Tables A.2, A.8) and 4.4 (reconstructed MSTFTSMC position loop),
+# independently of the module: (Kp, Ki, Kd, Ks, K1, K2, C1, C2, C3, C4, gamma, mu, e_nl).
+_T = {
+    ("ismc", "att"): (6.89, 0.003, 0.32, 6.6037, 0, 0, 0, 0, 0, 0, 0, 2, math.inf),
+    ("ismc", "pos"): (2.47, 0.002, 0.53, 1.1894, 0, 0, 0, 0, 0, 0, 0, 2, math.inf),
+    ("st-pid-ismc", "att"): (6.89, 0.003, 0.32, 6.6037, 6.92, 42.16, 0, 0, 0, 0, 0, 2, math.inf),
+    ("st-pid-ismc", "pos"): (2.47, 0.002, 0.53, 1.1894, 1.134, 1.2059, 0, 0, 0, 0, 0, 2, math.inf),
+    ("nsmc", "att"): (6.89, 0, 0.32, 6.6037, 0, 0, 0, 0, 0, 0, 10, 2, math.inf),
+    ("nsmc", "pos"): (2.47, 0, 0.53, 1.1894, 0, 0, 0, 0, 0, 0, 5, 2, 0.5),
+    ("mstftsmc", "att"): (6.89, 0, 0.32, 6.6037, 0, 0, 26, 26, 0.5, 0.5, 10, 2, math.inf),
+    ("mstftsmc", "pos"): (2.47, 0, 0.53, 1.1894, 0, 0, 1.0, 1.0, 0.5, 0.5, 5, 2, 0.5),
+    ("st-smc", "att"): (6.89, 0, 0.32, 0, 6.92, 42.16, 0, 0, 0, 0, 0, 2, math.inf),
+    ("st-smc", "pos"): (2.47, 0, 0.53, 0, 1.134, 1.2059, 0, 0, 0, 0, 0, 2, math.inf),
+}
+_SURFACE = {"ismc": "pid", "st-pid-ismc": "pid", "nsmc": "nsmv", "mstftsmc": "nsmv", "st-smc": "pd"}
+
+
+def _state(rng: np.random.Generator, pos_scale: float = 0.3, ang_scale: float = 0.2) -> State:
+    euler = rng.uniform(-ang_scale, ang_scale, 3) + np.array([0.0, 0.0, 0.3])
+    return State(pos=np.array([0.0, 0.0, 5.0]) + rng.uniform(-pos_scale, pos_scale, 3),
+                 vel=rng.uniform(-0.3, 0.3, 3), euler=euler, euler_rate=rng.uniform(-0.5, 0.5, 3),
+                 body_rate=np.zeros(3), rotor_speeds=rng.uniform(150.0, 250.0, 4))
+
+
+def _ref(t: float) -> RefPoint:
+    return RefPoint(pos=np.array([0.1 * t, 0.2, 5.0 + 0.05 * t]), vel=np.array([0.1, 0.0, 0.05]),
+                    acc=np.array([0.02 * math.sin(t), -0.03, 0.01]), yaw=0.3 + 0.1 * math.sin(t),
+                    yaw_rate=0.1 * math.cos(t), yaw_acc=-0.1 * math.sin(t))
+
+
+def _expected_sdot(cid: str, loop: str, e: float, ed: float, edd: float, ie: float, ist: float, imst: float,
+                   sw: str) -> tuple[float, float]:
+    """(s, s' the law must produce, -R(s)) from the spec's formulas; returns (s, -R(s)) and s' separately."""
+    kp, ki, kd, ks, k1, k2, c1, c2, _c3, _c4, gam, mu, e_nl = _T[(cid, loop)]
+    surf = _SURFACE[cid]
+    if surf == "pid":
+        s, sdot = kp * e + ki * ie + kd * ed, kp * ed + ki * e + kd * edd
+    elif surf == "pd":
+        s, sdot = kp * e + kd * ed, kp * ed + kd * edd
+    else:
+        ec = max(-e_nl, min(e_nl, e))
+        s = kp * e + kd * ed + gam * abs(ec) ** mu * np.sign(ec)
+        sdot = kp * ed + kd * edd + (gam * mu * abs(e) ** (mu - 1) * ed if abs(e) <= e_nl else 0.0)
+    w = np.sign(s) if sw == "sign" else math.tanh(s / 0.05)
+    r = ks * w + (k1 + c1) * math.sqrt(abs(s)) * np.sign(s) + k2 * ist + c2 * s + imst
+    return s, sdot, -r
+
+
+# ------------------------------------------------------------------------------------------ registry
+
+
+def test_registry_ids():
+    assert set(IDS) <= set(baselines.names())
+    for cid in IDS:
+        assert baselines.REGISTRY[cid] is CONTROLLERS[cid]
+        assert baselines.make(cid).name == cid
+
+
+def test_config_validation():
+    with pytest.raises(TypeError):
+        baselines.make("st-pid-ismc", gain="book")
+    with pytest.raises(ValueError):
+        baselines.make("mstftsmc", gains="sharp")
+    with pytest.raises(ValueError):
+        baselines.make("ismc", sw="signum")
+    with pytest.raises(ValueError):
+        baselines.make("st-smc", st_placement="outside")
+    with pytest.raises(RuntimeError):
+        baselines.make("ismc")(0.0, _state(np.random.default_rng(0)), _ref(0.0))
+
+
+def test_gain_sets():
+    m = baselines.make("mstftsmc")
+    assert (m.pos_gains.c1, m.pos_gains.c2, m.pos_gains.e_nl) == (1.0, 1.0, 0.5)
+    assert (m.att_gains.c1, m.att_gains.c2, m.att_gains.c3, m.att_gains.c4) == (26.0, 26.0, 0.5, 0.5)
+    lit = baselines.make("mstftsmc", literal=True)
+    assert (lit.pos_gains.c1, lit.pos_gains.c2, lit.pos_gains.e_nl) == (26.0, 26.0, math.inf)
+    real = baselines.make("mstftsmc", gains="realistic")
+    assert (real.att_gains.c1, real.att_gains.c2) == (5.0, 5.0)
+    assert real.pos_gains == m.pos_gains
+    # Realistic equals book for the controllers the spec gives no realistic set.
+    for cid in ("ismc", "st-pid-ismc", "nsmc", "st-smc"):
+        a, b = baselines.make(cid), baselines.make(cid, gains="realistic")
+        assert a.pos_gains == b.pos_gains and a.att_gains == b.att_gains
+    assert baselines.make("ismc").att_gains.sw == "sign"
+    assert baselines.make("ismc", sw="tanh").att_gains.sw == "tanh"
+    assert baselines.make("st-pid-ismc").att_gains.sw == "tanh"
+    ctl = baselines.make("st-pid-ismc", st_placement="control")
+    assert ctl.pos_gains.k1 == pytest.approx(1.134 * 0.53) and ctl.att_gains.k2 == pytest.approx(42.16 * 0.32)
+    assert baselines.make("nsmc", literal=True).pos_gains.e_nl == math.inf
+    assert baselines.make("st-smc", att_gains={"k1": 3.0}).att_gains.k1 == 3.0
+
+
+# ----------------------------------------------------------------- the law substituted into the model
+
+
+@pytest.mark.parametrize("sw", ["default", "sign"])
+@pytest.mark.parametrize("cid", IDS)
+def test_closed_loop_sliding_dynamics(cid, sw):
+    """On the control-oriented model, every channel obeys s' = -R(s) (spec section 4.0)."""
+    cfg = {} if sw == "default" else {"sw": "sign"}
+    law_sw = sw if sw == "sign" else ("sign" if cid == "ismc" else "tanh")
+    rng = np.random.default_rng(7)
+    ctrl = baselines.make(cid, BOOK_QUAV, 0.001, **cfg)
+    model = ctrl.model
+    for k in range(4):  # warm-up calls make the integrators and the command filter non-trivial
+        ctrl(k * 0.001, _state(rng), _ref(k * 0.001))
+    st, t = _state(rng), 0.004
+    r = _ref(t)
+    mem = ctrl.internal_state()
+    u = ctrl(t, st, r)
+    d = ctrl.diagnostics
+    # Position: X8' = rho_X X8 + V with V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3 (spec section 2.2).
+    phi_d, theta_d, psi_d = d["att_ref_raw"]
+    v = u[0] / model.m * euler_to_rotmat([phi_d, theta_d, psi_d])[:, 2] - np.array([0.0, 0.0, model.g])
+    acc = np.array([model.rho_x * st.vel[0], model.rho_y * st.vel[1], model.rho_z * st.vel[2]]) + v
+    for i in range(3):
+        e, ed, edd = st.pos[i] - r.pos[i], st.vel[i] - r.vel[i], acc[i] - r.acc[i]
+        s, sdot, minus_r = _expected_sdot(cid, "pos", e, ed, edd, *mem[3 * i:3 * i + 3], law_sw)
+        assert d["s"][i] == pytest.approx(s, rel=1e-9, abs=1e-12)
+        assert sdot == pytest.approx(minus_r, rel=1e-7, abs=1e-9), f"{cid} position channel {i}"
+    # Attitude: eta'' = f(X, Omega_r) + b u; the filtered reference is the filter state before this call.
+    x = np.array([st.euler[0], st.euler_rate[0], st.euler[1], st.euler_rate[1], st.euler[2], st.euler_rate[2]])
+    om_r = st.rotor_speeds[0] - st.rotor_speeds[1] + st.rotor_speeds[2] - st.rotor_speeds[3]
+    f = model.attitude_drift(np.concatenate([x, np.zeros(6)]), om_r)
+    eta_dd = f + np.array([model.b1, model.b2, model.b3]) * u[1:]
+    w = 40.0
+    refs = []
+    for j, raw in enumerate((phi_d, theta_d)):
+        xf, xfd = mem[18 + 2 * j], mem[19 + 2 * j]
+        refs.append((xf, xfd, w * w * (raw - xf) - 2.0 * w * xfd))
+    refs.append((r.yaw, r.yaw_rate, r.yaw_acc))
+    np.testing.assert_allclose(d["att_ref"][:2], [refs[0][0], refs[1][0]], rtol=0, atol=1e-12)
+    for j in range(3):
+        e = x[2 * j] - refs[j][0]
+        e = (e + math.pi) % (2 * math.pi) - math.pi
+        ed, edd = x[2 * j + 1] - refs[j][1], eta_dd[j] - refs[j][2]
+        s, sdot, minus_r = _expected_sdot(cid, "att", e, ed, edd, *mem[9 + 3 * j:12 + 3 * j], law_sw)
+        assert d["s"][3 + j] == pytest.approx(s, rel=1e-9, abs=1e-12)
+        assert sdot == pytest.approx(minus_r, rel=1e-7, abs=1e-9), f"{cid} attitude channel {j}"
+
+
+def test_nonlinear_term_clipped_beyond_e_nl():
+    """MSTFTSMC position: for |e| > 0.5 m the nonlinear term is gamma sig^2(0.5) and drops out of alpha."""
+    ctrl = baselines.make("mstftsmc", BOOK_QUAV, 0.001)
+    st = State(pos=np.array([2.0, 0.0, 5.0]), vel=np.array([0.1, 0.0, 0.0]), euler=np.zeros(3),
+               euler_rate=np.zeros(3), body_rate=np.zeros(3), rotor_speeds=np.full(4, 200.0))
+    ctrl(0.0, st, _ref(0.0))
+    e, ed = 2.0 - 0.0, 0.1 - 0.1
+    assert ctrl.diagnostics["s"][0] == pytest.approx(2.47 * e + 0.53 * ed + 5.0 * 0.25)
+    lit = baselines.make("mstftsmc", BOOK_QUAV, 0.001, literal=True)
+    lit(0.0, st, _ref(0.0))
+    assert lit.diagnostics["s"][0] == pytest.approx(2.47 * e + 0.53 * ed + 5.0 * 4.0)
+
+
+@pytest.mark.parametrize("cid", IDS)
+def test_hover_equilibrium_is_exact(cid):
+    """At hover on the reference, u = (m g, 0, 0, 0) and nothing integrates (spec section 8.1.1)."""
+    ctrl = baselines.make(cid, BOOK_QUAV, 0.001)
+    st = State(pos=np.array([1.0, -2.0, 5.0]), vel=np.zeros(3), euler=np.zeros(3), euler_rate=np.zeros(3),
+               body_rate=np.zeros(3), rotor_speeds=np.full(4, 199.85))
+    r = RefPoint(pos=np.array([1.0, -2.0, 5.0]), vel=np.zeros(3), acc=np.zeros(3))
+    for k in range(50):
+        u = ctrl(k * 0.001, st, r)
+        np.testing.assert_allclose(u, [BOOK_QUAV.m * BOOK_QUAV.g, 0, 0, 0], rtol=0, atol=1e-12)
+    assert not np.any(ctrl.internal_state())
+
+
+@pytest.mark.parametrize("cid", IDS)
+def test_internal_state_and_diagnostics(cid):
+    rng = np.random.default_rng(3)
+    ctrl = baselines.make(cid, BOOK_QUAV, 0.001)
+    assert ctrl.internal_state().shape == (22,) and not np.any(ctrl.internal_state())
+    for k in range(20):
+        ctrl(k * 0.001, _state(rng), _ref(k * 0.001))
+    z = ctrl.internal_state()
+    assert z.shape == (22,) and np.all(np.isfinite(z)) and np.any(z[18:])
+    assert np.any(z[:18]) == (cid != "nsmc")  # NSMC is the only one without integrators
+    d = ctrl.diagnostics
+    assert d["att_ref_raw"].shape == (3,) and d["att_ref"].shape == (3,)
+    assert d["att_ref"][2] == d["att_ref_raw"][2] == pytest.approx(_ref(0.019).yaw)
+    ctrl.reset(BOOK_QUAV, 0.001)
+    assert not np.any(ctrl.internal_state())
+
+
+def test_reset_repeats_outputs_exactly():
+    rng = np.random.default_rng(5)
+    states = [_state(rng) for _ in range(30)]
+    for cid in IDS:
+        ctrl = baselines.make(cid, BOOK_QUAV, 0.001)
+        a = [ctrl(k * 0.001, s, _ref(k * 0.001)) for k, s in enumerate(states)]
+        ctrl.reset(BOOK_QUAV, 0.001)
+        b = [ctrl(k * 0.001, s, _ref(k * 0.001)) for k, s in enumerate(states)]
+        np.testing.assert_array_equal(np.array(a), np.array(b))
+
+
+def test_anti_windup_realistic():
+    """Realistic limits: a 50 m position error saturates V, so the position integrators stay frozen; with
+    ideal actuators (book preset) they integrate."""
+    st = State(pos=np.array([50.0, 0.0, 5.0]), vel=np.zeros(3), euler=np.zeros(3), euler_rate=np.zeros(3),
+               body_rate=np.zeros(3), rotor_speeds=np.full(4, 199.85))
+    r = RefPoint(pos=np.array([0.0, 0.0, 5.0]), vel=np.zeros(3), acc=np.zeros(3))
+    real = baselines.make("st-pid-ismc", REALISTIC, 0.001)
+    book = baselines.make("st-pid-ismc", BOOK_QUAV, 0.001)
+    for k in range(10):
+        real(k * 0.001, st, r)
+        book(k * 0.001, st, r)
+    assert real.diagnostics["limited"] and real.diagnostics["frozen"][:3].all()
+    assert not np.any(real.internal_state()[:9])
+    assert book.internal_state()[0] == pytest.approx(50.0 * 0.01)
+    # The realistic tilt limit holds: |phi_d|, |theta_d| <= 0.6 rad.
+    assert np.all(np.abs(real.diagnostics["att_ref_raw"][:2]) <= 0.6 + 1e-12)
+    # A yaw error far beyond the yaw authority (+-0.05 N m at hover) freezes only the yaw integrators.
+    st_yaw = State(pos=np.array([0.0, 0.0, 5.0]), vel=np.zeros(3), euler=np.array([0.0, 0.0, 1.0]),
+                   euler_rate=np.zeros(3), body_rate=np.zeros(3), rotor_speeds=np.full(4, 199.85))
+    ctrl = baselines.make("st-pid-ismc", REALISTIC, 0.001)
+    for k in range(10):
+        ctrl(k * 0.001, st_yaw, r)
+    assert ctrl.diagnostics["frozen"].tolist() == [False] * 5 + [True]
+    assert not np.any(ctrl.internal_state()[15:18]) and ctrl.internal_state()[9] == 0.0
+
+
+# ------------------------------------------------------------------------------------------ scenarios
+
+
+def test_scenario_ids_and_fields():
+    assert {"ch3-s1", "ch3-s2", "ch3-s3", "ch3-wind-hover"} <= set(scenarios.names())
+    assert scenarios.get("ch3-constant-steps").name == "ch3-s1"
+    spec = {"ch3-s1": (80.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.5), ("st-pid-ismc", "ismc")),
+            "ch3-s2": (40.0, (0.5, 0.5, 1.0), (0.0, 0.0, 0.5), ("st-pid-ismc", "ismc")),
+            "ch3-s3": (40.0, (0.0, -2.0, -2.0), (0.0, 0.0, 0.0), ("mstftsmc", "st-smc"))}
+    for name, (dur, pos, eul, ctrls) in spec.items():
+        sc = scenarios.get(name)
+        assert (sc.duration, sc.init.pos, sc.init.euler, sc.controllers) == (dur, pos, eul, ctrls)
+        assert (sc.preset, sc.nominal, sc.ctrl_dt, sc.sim_dt, sc.chapter) == ("book", BOOK_QUAV, 0.001, 0.001, 3)
+        assert not sc.strict_termination and sc.wind is None and sc.randomization is None
+        assert set(sc.controllers) <= set(baselines.names())
+
+
+def test_scenario_disturbances():
+    d1 = scenarios.get("ch3-s1").disturbance
+    # Channel order x, y, z, phi, theta, psi; steps at x 5, phi 10, y 15, theta 20, z 25, psi 30 s.
+    np.testing.assert_array_equal(d1(4.999), np.zeros(6))
+    np.testing.assert_array_equal(d1(5.0), [1, 0, 0, 0, 0, 0])
+    np.testing.assert_array_equal(d1(12.0), [1, 0, 0, 1, 0, 0])
+    np.testing.assert_array_equal(d1(22.0), [1, 1, 0, 1, 1, 0])
+    np.testing.assert_array_equal(d1(29.9), [1, 1, 1, 1, 1, 0])
+    np.testing.assert_array_equal(d1(70.0), np.ones(6))
+    for name, amp in (("ch3-s2", 0.5), ("ch3-s3", 0.4)):
+        d = scenarios.get(name).disturbance
+        np.testing.assert_allclose(d(0.0), np.full(6, amp))
+        np.testing.assert_allclose(d(2.0), np.full(6, amp * math.cos(2.0)))
+
+
+def test_scenario_references():
+    r2, r3 = scenarios.get("ch3-s2").reference, scenarios.get("ch3-s3").reference
+    t = 1.3
+    p = r2(t)
+    np.testing.assert_allclose(p.pos, [math.cos(t) + 1, math.sin(t) + 1, 0.5 * t + 1])
+    np.testing.assert_allclose(p.acc, [-math.cos(t), -math.sin(t), 0.0])
+    assert (p.yaw, p.yaw_rate, p.yaw_acc) == pytest.approx((0.5 * math.sin(t), 0.5 * math.cos(t),
+                                                           -0.5 * math.sin(t)))
+    p = r3(t)
+    np.testing.assert_allclose(p.pos, [math.cos(t), math.cos(t) + 2, 0.5 * t + 5])
+    assert p.yaw == 0.5 and p.yaw_rate == 0.0
+
+
+def test_book_piecewise_reference():
+    ref = scenarios.get("ch3-s1").reference
+    np.testing.assert_allclose(ref(0.0).pos, [0.5, 0.0, 1.0])
+    np.testing.assert_allclose(ref(0.0).vel, [0.0, 0.25, 0.125], atol=1e-15)
+    np.testing.assert_allclose(ref(16.0).pos, [0.5, 0.25 * 16 - 3.14, 0.5 * math.pi + 1])
+    np.testing.assert_allclose(ref(25.0).vel, [0.25, 0.0, 0.0])
+    np.testing.assert_allclose(ref(35.0).pos, [3.0, -0.2358 * 35 + 8.94, 0.5 * math.pi + 1])
+    np.testing.assert_allclose(ref(60.0).pos, [3.0, -0.5, math.exp(-12.0 + 8.944)])
+    np.testing.assert_allclose(ref(60.0).acc[2], 0.04 * math.exp(-12.0 + 8.944))
+    assert ref(49.9).yaw == pytest.approx(math.pi / 4) and ref(50.0).yaw == 0.0
+    # Continuous (C0) at every joint, to the rounding of the printed constants (3.14, 0.2358, 8.944).
+    for tb in (4 * math.pi, 20.0, 30.0, 40.0):
+        np.testing.assert_allclose(ref(tb - 1e-9).pos, ref(tb).pos, atol=1e-2)
+    # Shared with Ch. 6/8: only the yaw differs.
+    r0 = book_piecewise_reference()
+    np.testing.assert_array_equal(r0(33.0).pos, ref(33.0).pos)
+    assert r0(10.0).yaw == 0.0 and book_piecewise_reference(0.7)(1.0).yaw == 0.7
+    assert book_piecewise_reference(steps((0.0, 1.0), (0.0, 2.0)))(1.5).yaw == 2.0
+    assert book_piecewise_reference(Const(0.1))(3.0).yaw == 0.1
