@@ -50,7 +50,8 @@ def _fly(args: argparse.Namespace) -> int:
         m = metrics.summarize(log)
         rows[name] = m
         arrays = {k: v for k, v in log.items() if isinstance(v, np.ndarray)}
-        np.savez_compressed(out / f"{name}.npz", **arrays, termination=log["termination"])
+        arrays["termination"] = np.array(log["termination"])
+        np.savez_compressed(out / f"{name}.npz", **arrays)  # type: ignore[arg-type]
         plot_episode(log, out / f"{name}.png", title=f"{name} on {args.scenario} (seed {args.seed})")
         print(f"{name:>14s}: rmse_3d = {m['rmse_3d']:.4f} m, max = {m['max_err_3d']:.3f} m, "
               f"termination = {log['termination'] or '-'}, {log['steps']} steps in {wall:.1f} s", flush=True)

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 
 #: Per-step arrays every episode log carries (name -> where it comes from).
-LOG_KEYS = ("t", "pos", "ref_pos", "euler", "euler_ref", "wrench", "action", "rotor_speeds", "wind",
+LOG_KEYS = ("t", "pos", "ref_pos", "euler", "euler_ref", "euler_ref_raw", "wrench", "action", "rotor_speeds", "wind",
             "disturbance", "sat_flags", "reward")
 
 
@@ -27,7 +27,8 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
         of sample k are the ones applied during step k, the last sample repeats zeros), plus ``"termination"``
         (str, "" if the episode was truncated or completed), ``"truncated"`` (bool), ``"params"`` (dict),
         ``"return"`` (float) and ``"steps"`` (int). ``"euler_ref"`` holds the controller's filtered attitude
-        reference when the policy exposes it (ControllerPolicy), else the yaw reference with zero roll/pitch.
+        reference when the policy exposes it (ControllerPolicy), ``"euler_ref_raw"`` the unfiltered one (ERRATA
+        G.27); for other policies both are the yaw reference with zero roll/pitch.
     """
     obs, info = env.reset(seed=seed, options=options)
     logs: dict[str, list[Any]] = {k: [] for k in LOG_KEYS}
@@ -36,12 +37,14 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
     episode_start = np.ones(1, dtype=bool)
     termination, truncated, total, steps = "", False, 0.0, 0
 
-    def record(info: dict[str, Any], action: np.ndarray, wrench: np.ndarray, rew: float, att_ref: np.ndarray) -> None:
+    def record(info: dict[str, Any], action: np.ndarray, wrench: np.ndarray, rew: float,
+               att_ref: tuple[np.ndarray, np.ndarray]) -> None:
         logs["t"].append(info["t"])
         logs["pos"].append(info["ref_pos"] + info["pos_error"])
         logs["ref_pos"].append(info["ref_pos"])
         logs["euler"].append(info["euler"])
-        logs["euler_ref"].append(att_ref)
+        logs["euler_ref"].append(att_ref[0])
+        logs["euler_ref_raw"].append(att_ref[1])
         logs["wrench"].append(wrench)
         logs["action"].append(action)
         logs["rotor_speeds"].append(info["rotor_speeds"])
@@ -71,10 +74,13 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
     return out
 
 
-def _att_ref(policy: Any, info: dict[str, Any]) -> np.ndarray:
+def _att_ref(policy: Any, info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """(filtered, raw) attitude reference of the policy's controller, or (0, 0, psi_ref) twice."""
+    fallback = np.array([0.0, 0.0, info.get("ref_yaw", 0.0)])
     diags = getattr(policy, "diagnostics", None)
     if diags:
         d = diags[0]
-        if "att_ref" in d:
-            return np.asarray(d["att_ref"], dtype=np.float64)[:3]
-    return np.array([0.0, 0.0, info.get("ref_yaw", 0.0)])
+        filt = np.asarray(d["att_ref"], dtype=np.float64)[:3] if "att_ref" in d else fallback
+        raw = np.asarray(d["att_ref_raw"], dtype=np.float64)[:3] if "att_ref_raw" in d else filt
+        return filt, raw
+    return fallback, fallback

@@ -42,21 +42,17 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
+from quav_gym.aero import drag_force_1, drag_moment_1
 from quav_gym.motors import ideal_rotor_speeds_1, mix_1
 from quav_gym.params import (
-    P_CDA,
     P_G,
     P_IDEAL,
     P_IR,
     P_IXX,
     P_IYY,
     P_IZZ,
-    P_K1,
-    P_K4,
     P_M,
     P_OMEGA_MAX,
-    P_RHO,
-    P_ROTDRAG_BOOK,
     P_TAU_M,
     QuadParams,
 )
@@ -121,17 +117,13 @@ def derivative_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Arr
             wrench[i] = u[i]
     else:
         mix_1(x[13:17], p, wrench)
-    # Translational: thrust along b_z, gravity, linear drag in body axes on the air-relative velocity.
-    vr0, vr1, vr2 = x[3] - wind[0], x[4] - wind[1], x[5] - wind[2]
-    fb0 = -p[P_K1] * (rot[0, 0] * vr0 + rot[1, 0] * vr1 + rot[2, 0] * vr2)
-    fb1 = -p[P_K1 + 1] * (rot[0, 1] * vr0 + rot[1, 1] * vr1 + rot[2, 1] * vr2)
-    fb2 = -p[P_K1 + 2] * (rot[0, 2] * vr0 + rot[1, 2] * vr1 + rot[2, 2] * vr2) + wrench[0]
-    quad = 0.5 * p[P_RHO] * p[P_CDA] * math.sqrt(vr0 * vr0 + vr1 * vr1 + vr2 * vr2)
+    # Translational: thrust along b_z, gravity, aerodynamic drag on the air-relative velocity (aero.py).
+    fa0, fa1, fa2 = drag_force_1(rot, x[3] - wind[0], x[4] - wind[1], x[5] - wind[2], p)
     for i in range(3):
         dx[i] = x[3 + i]
-    dx[3] = (rot[0, 0] * fb0 + rot[0, 1] * fb1 + rot[0, 2] * fb2 - quad * vr0) / m + dist[0]
-    dx[4] = (rot[1, 0] * fb0 + rot[1, 1] * fb1 + rot[1, 2] * fb2 - quad * vr1) / m + dist[1]
-    dx[5] = (rot[2, 0] * fb0 + rot[2, 1] * fb1 + rot[2, 2] * fb2 - quad * vr2) / m - p[P_G] + dist[2]
+    dx[3] = (rot[0, 2] * wrench[0] + fa0) / m + dist[0]
+    dx[4] = (rot[1, 2] * wrench[0] + fa1) / m + dist[1]
+    dx[5] = (rot[2, 2] * wrench[0] + fa2) / m - p[P_G] + dist[2]
     # Quaternion kinematics q_dot = 1/2 q (x) (0, omega).
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     wp, wq, wr = x[10], x[11], x[12]
@@ -142,16 +134,10 @@ def derivative_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Arr
     # Rotational: Euler's equation with gyroscopic and drag moments.
     ixx, iyy, izz, ir = p[P_IXX], p[P_IYY], p[P_IZZ], p[P_IR]
     om_r = x[13] - x[14] + x[15] - x[16]
-    if p[P_ROTDRAG_BOOK] > 0.5:
-        eta, eta_dot = np.empty(3), np.empty(3)
-        quat_to_euler_1(x[6:10], eta)
-        body_to_euler_rates_1(eta, x[10:13], eta_dot)
-        d0, d1, d2 = eta_dot[0] ** 2, eta_dot[1] ** 2, eta_dot[2] ** 2
-    else:
-        d0, d1, d2 = wp * abs(wp), wq * abs(wq), wr * abs(wr)
-    dx[10] = ((iyy - izz) * wq * wr - ir * wq * om_r - p[P_K4] * d0 + wrench[1]) / ixx + dist[3]
-    dx[11] = ((izz - ixx) * wp * wr + ir * wp * om_r - p[P_K4 + 1] * d1 + wrench[2]) / iyy + dist[4]
-    dx[12] = ((ixx - iyy) * wp * wq - p[P_K4 + 2] * d2 + wrench[3]) / izz + dist[5]
+    md0, md1, md2 = drag_moment_1(qw, qx, qy, qz, wp, wq, wr, p)
+    dx[10] = ((iyy - izz) * wq * wr - ir * wq * om_r + md0 + wrench[1]) / ixx + dist[3]
+    dx[11] = ((izz - ixx) * wp * wr + ir * wp * om_r + md1 + wrench[2]) / iyy + dist[4]
+    dx[12] = ((ixx - iyy) * wp * wq + md2 + wrench[3]) / izz + dist[5]
     # First-order motors; rotor speeds are algebraic with ideal actuators or tau_m = 0.
     tau = p[P_TAU_M]
     if p[P_IDEAL] > 0.5 or tau <= 0.0:

@@ -70,7 +70,7 @@ class Renderer:
         ax.legend(loc="upper left", fontsize=7)
         self.fig.canvas.draw()
         if self.mode == "rgb_array":
-            buf = np.asarray(self.fig.canvas.buffer_rgba())
+            buf = np.asarray(self.fig.canvas.buffer_rgba())  # type: ignore[attr-defined]
             return buf[..., :3].copy()
         import matplotlib.pyplot as plt
 

@@ -58,7 +58,8 @@ class QuavWindVectorEnv(VectorEnv):
         self._ps = np.zeros((num_envs, first.sim._plant_arr.size))
         self._steps = np.zeros(num_envs, dtype=np.int64)
         self._autoreset = np.zeros(num_envs, dtype=bool)
-        self._obs = np.zeros((num_envs, *self.single_observation_space.shape), np.float32)
+        obs_shape = tuple(self.single_observation_space.shape or ())
+        self._obs = np.zeros((num_envs, *obs_shape), np.float32)
         assert isinstance(self.single_action_space, spaces.Box)
 
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
@@ -113,7 +114,7 @@ class QuavWindVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         return self._obs.copy(), rewards, terminated, truncated, _gather(infos)
 
-    def render(self) -> npt.NDArray[np.uint8] | None:
+    def render(self) -> Any:
         """Frame of sub-env 0."""
         return self.envs[0].render() if self.render_mode == "rgb_array" else None
 
