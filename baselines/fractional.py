@@ -1,6 +1,7 @@
 """Streaming fractional-order operators at a fixed step: Oustaloup/CRONE filters (online) and Grünwald–Letnikov.
 
-Specification: ``ch8_ch10.md`` section 2 (book section 2.7, eqs. 2.59-2.69) and ERRATA G.26, G.28.
+Specification: ``ch8_ch10.md`` section 2 (book section 2.7, eqs. 2.59-2.69); ERRATA F.26 (numpy only, Tustin) and
+G.28 (meaning of ``order``).
 
 * :class:`FractionalDerivative` ``D^alpha`` and :class:`FractionalIntegral` ``I^alpha``, ``alpha`` in (0, 2), lower
   terminal ``t = 0`` (the first call after :meth:`~FractionalDerivative.reset`), zero initial state. Each call
@@ -64,6 +65,27 @@ FORMS: tuple[str, ...] = ("standard", "crone")
 
 # Full-memory GL buffers start with this many samples and double when full.
 _GL_INITIAL_CAPACITY = 4096
+# OpenBLAS runs a dot product above ~10^4 elements on several threads, which is slower for one short call and much
+# slower on a loaded machine; long GL sums are therefore taken in blocks of this many samples.
+_DOT_BLOCK = 8192
+
+
+def _dot(a: Array, b: Array) -> float:
+    """Single-threaded dot product of two equal-length 1-D arrays."""
+    n = a.shape[0]
+    if n <= _DOT_BLOCK:
+        return float(np.dot(a, b))
+    return float(sum(np.dot(a[i : i + _DOT_BLOCK], b[i : i + _DOT_BLOCK]) for i in range(0, n, _DOT_BLOCK)))
+
+
+def _is_real(x: object) -> bool:
+    """True for a real number that is not a bool (numpy scalars included)."""
+    return isinstance(x, Real) and not isinstance(x, bool)
+
+
+def _is_int(x: object) -> bool:
+    """True for an integer that is not a bool (numpy integers included)."""
+    return isinstance(x, Integral) and not isinstance(x, bool)
 
 
 def _check_band(band: tuple[float, float], sigma: float) -> tuple[float, float]:
@@ -74,7 +96,7 @@ def _check_band(band: tuple[float, float], sigma: float) -> tuple[float, float]:
         raise ValueError(f"band must be a pair (w_low, w_high) of frequencies in rad/s, got {band!r}") from exc
     if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
         raise ValueError(f"band must satisfy 0 < band[0] < band[1] < inf (rad/s), got {band!r}")
-    if isinstance(sigma, bool) or not isinstance(sigma, Real) or not (math.isfinite(sigma) and sigma >= 1.0):
+    if not _is_real(sigma) or not (math.isfinite(sigma) and sigma >= 1.0):
         raise ValueError(f"sigma must be a finite number >= 1, got {sigma!r}")
     return lo / float(sigma), hi * float(sigma)
 
@@ -84,7 +106,7 @@ def _check_order(order: int, form: str) -> int:
     if form not in FORMS:
         raise ValueError(f"form must be one of {FORMS}, got {form!r}")
     smallest = 0 if form == "standard" else 1
-    if isinstance(order, bool) or not isinstance(order, Integral) or order < smallest:
+    if not _is_int(order) or order < smallest:
         raise ValueError(f"order must be an integer >= {smallest} for form={form!r}, got {order!r}")
     return int(order)
 
@@ -125,7 +147,7 @@ def oustaloup_zpk(
     Raises:
         ValueError: On an order ``r`` outside (-1, 1), a bad band, form, order or sigma.
     """
-    if isinstance(r, bool) or not isinstance(r, Real) or not (math.isfinite(r) and -1.0 < r < 1.0):
+    if not _is_real(r) or not (math.isfinite(r) and -1.0 < r < 1.0):
         raise ValueError(f"r (the fractional order) must be in (-1, 1), got {r!r}")
     wb, wh = _check_band(band, sigma)
     n = _check_order(order, form)
@@ -185,16 +207,16 @@ class _FractionalOperator:
         form: str = "standard",
         memory: float | int | None = None,
         *,
-        prewarp: bool = False,
+        prewarp: float | None = None,
         sigma: float = 1.0,
     ) -> None:
-        if isinstance(alpha, bool) or not isinstance(alpha, Real) or not (math.isfinite(alpha) and 0 < alpha < 2):
+        if not _is_real(alpha) or not (math.isfinite(alpha) and 0 < alpha < 2):
             raise ValueError(f"{self._name}: alpha must be in the open interval (0, 2), got {alpha!r}")
-        if isinstance(dt, bool) or not isinstance(dt, Real) or not (math.isfinite(dt) and dt > 0):
+        if not _is_real(dt) or not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"{self._name}: dt must be a positive finite step in seconds, got {dt!r}")
         if method not in METHODS:
             raise ValueError(f"{self._name}: method must be one of {METHODS}, got {method!r}")
-        wb, wh = _check_band(band, sigma)
+        _, wh = _check_band(band, sigma)
         self.order_n = _check_order(order, form)
         self.alpha = float(alpha)
         self.dt = float(dt)
@@ -202,7 +224,12 @@ class _FractionalOperator:
         self.band = (float(band[0]), float(band[1]))
         self.form = form
         self.sigma = float(sigma)
-        self.prewarp = bool(prewarp)
+        if prewarp is not None and (
+            not _is_real(prewarp) or not (math.isfinite(prewarp) and 0 < prewarp < math.pi / self.dt)
+        ):
+            raise ValueError(f"{self._name}: prewarp must be None or a frequency in (0, pi/dt) rad/s, got {prewarp!r}")
+        #: Pre-warping frequency of the Tustin map [rad/s], or None.
+        self.prewarp = None if prewarp is None else float(prewarp)
         #: Signed order q (negative for an integral).
         self.q = self._sign * self.alpha
         # Integer part n_int in {-1, 0, 1} and fractional part r in (-1, 1): q = n_int + r (spec 2.3).
@@ -224,12 +251,10 @@ class _FractionalOperator:
     # ------------------------------------------------------------------ construction
     def _init_oustaloup(self) -> None:
         self.zeros, self.poles, self.gain = oustaloup_zpk(self.r, self.band, self.order_n, self.form, self.sigma)
-        c = 2.0 / self.dt
+        # Tustin s = c (1 - z^-1)/(1 + z^-1); c = 2/dt, or w0 / tan(w0 dt/2) so that the discrete response equals
+        # the continuous one exactly at w0. Either way it is a substitution, so zero/pole cancellations survive.
+        c = 2.0 / self.dt if self.prewarp is None else self.prewarp / math.tan(self.prewarp * self.dt / 2.0)
         z, p = self.zeros, self.poles
-        if self.prewarp:
-            # Map each corner so that the discrete corner lands exactly on the continuous one.
-            z = c * np.tan(z * self.dt / 2.0)
-            p = c * np.tan(p * self.dt / 2.0)
         den = c + p
         self._b0 = (c + z) / den
         self._b1 = (z - c) / den
@@ -244,9 +269,9 @@ class _FractionalOperator:
             self.memory_samples = None
             self._step = self._step_gl_full
         else:
-            if isinstance(memory, bool) or not isinstance(memory, Real) or not math.isfinite(memory):
+            if not _is_real(memory) or not math.isfinite(memory):
                 raise ValueError(f"{self._name}: memory must be seconds (float), samples (int) or None")
-            n = int(memory) if isinstance(memory, Integral) else round(float(memory) / self.dt)
+            n = int(memory) if _is_int(memory) else round(float(memory) / self.dt)
             if n < 1:
                 raise ValueError(f"{self._name}: memory must be at least one sample, got {memory!r}")
             self.memory_samples = n
@@ -286,9 +311,10 @@ class _FractionalOperator:
         Returns:
             The operator output at ``t_k`` [u / s^alpha] for a derivative, [u s^alpha] for an integral.
         """
-        y = self._step(float(x))
+        xf = float(x)
+        y = self._step(xf)
         self._k += 1
-        self._x_last = float(x)
+        self._x_last = xf
         self._y_last = y
         return y
 
@@ -322,7 +348,7 @@ class _FractionalOperator:
         buf = self._buf
         buf[p] = x
         buf[p + n] = x
-        y = float(np.dot(self._wrev, buf[p + 1 : p + 1 + n]))
+        y = _dot(self._wrev, buf[p + 1 : p + 1 + n])
         self._pos = p + 1 if p + 1 < n else 0
         return y
 
@@ -336,7 +362,7 @@ class _FractionalOperator:
             self._w = gl_weights(self.q, 2 * cap) * self.dt ** (-self.q)
             cap *= 2
         self._buf[cap - k - 1] = x
-        return float(np.dot(self._w[: k + 1], self._buf[cap - k - 1 :]))
+        return _dot(self._w[: k + 1], self._buf[cap - k - 1 :])
 
     # ------------------------------------------------------------------ analysis
     def frequency_response(self, w: npt.ArrayLike, discrete: bool = False) -> ComplexArray:
@@ -383,8 +409,12 @@ class _FractionalOperator:
         return int(self.zeros.size)
 
     def internal_state(self) -> Array:
-        """Fixed-size summary of the memory: the section states and integer-part state (Oustaloup), or the last
-        input and output (GL, whose buffer is too long to expose)."""
+        """Fixed-size summary of the operator's memory.
+
+        Returns:
+            Oustaloup: the section states and the integer part's state (2N + 2 values); GL: the last input and
+            output (its buffer is too long to expose).
+        """
         if self.method == "gl":
             return np.array([self._x_last, self._y_last])
         extra = self._v_prev if self.n_int == 1 else self._acc
@@ -419,8 +449,10 @@ class FractionalDerivative(_FractionalOperator):
         form: ``"standard"`` or ``"crone"`` (ERRATA G.28).
         memory: GL memory length: seconds if a float, samples if an int, ``None`` = full history. Ignored by
             Oustaloup.
-        prewarp: Oustaloup only: pre-warp every corner frequency, ``w -> (2/dt) tan(w dt/2)``, so that the
-            discrete corners land exactly on the continuous ones. Off by default (spec 2.3 uses plain Tustin).
+        prewarp: Oustaloup only: a frequency w0 [rad/s] in (0, pi/dt) at which the Tustin map is pre-warped
+            (``s = w0 / tan(w0 dt/2) (1 - z^-1)/(1 + z^-1)``), making the discrete response of the fractional part
+            exact at w0 (e.g. the band's upper edge, where plain Tustin's frequency warping is largest).
+            ``None`` (default, spec 2.3): plain Tustin, ``s = (2/dt)(1 - z^-1)/(1 + z^-1)``.
         sigma: Oustaloup band widening of book eq. 2.66 (``wb = w_A / sigma``, ``wh = sigma w_B``); 1 = none
             (spec 2.4).
 
@@ -428,16 +460,22 @@ class FractionalDerivative(_FractionalOperator):
         ValueError: Naming the argument, for alpha outside (0, 2), dt <= 0, a reversed or non-positive band,
             a band above Nyquist, an unknown method or form, a bad order, memory or sigma.
 
-    Accuracy (spec 2.3, checked in ``tests/test_fractional.py``): inside ``[10 w_A, w_B / 10]`` the standard form's
-    phase error is at most ``r (atan(w_A/w) + atan(w/w_B))`` plus a ripple under 1 deg, its gain error under 0.2 dB;
-    at the band edges the phase error reaches about ``45 deg * r``. Below ``w_A`` the gain stays finite.
+    Accuracy (spec 2.3, checked in ``tests/test_fractional.py``): the error is the band limitation of book eq. 2.64,
+    whose phase error ``|r| (atan(w_A/w) + atan(w/w_B))`` does not shrink with more sections, plus the ripple of
+    the recursive distribution (N = 5 on (0.01, 100): 0.05 dB, 0.2 deg; N = 2 on (0.02, 50): 0.2 dB, 0.8 deg).
+    Inside ``[10 w_A, w_B / 10]`` that is at most ``5.8 deg * |r|`` + ripple and 0.04 dB + ripple; at the band edges
+    the phase error reaches ``45 deg * |r|``. Below ``w_A`` the gain flattens (finite DC gain, a leaky integral).
+    Tustin adds a relative error ``~ (w dt)^2 / 12`` and the integer part's backward rule ``w dt / 2``.
+    As ``alpha -> 1`` from below the Oustaloup filter tends to the band-limited derivative
+    ``wh (s + wb)/(s + wh)`` (inner poles cancel the next zeros), not to ``s``, while ``alpha = 1`` is the exact
+    backward difference: in band the operator jumps by about ``wb/w + w/wh`` (relative) at ``alpha = 1``.
 
     Deviations from the book:
         * The book's CRONE block with "order 10" is replaced by the standard form with N = 5 (ERRATA G.28); the
           book's "modified" Oustaloup filter is not implemented (spec 2.4).
         * ``alpha >= 1`` uses the backward difference for the integer factor (see the module docstring).
-        * The gain is set numerically so that ``|H(j wc)| = wc^r`` at ``wc = sqrt(wb wh)`` rather than
-          ``K = wh^r``; the two differ by the ripple only.
+        * The gain is set numerically so that ``|H(j wc)| = wc^r`` at ``wc = sqrt(wb wh)`` (spec 2.3). For the
+          standard form this equals FOMCON's ``K = wh^r`` (the distribution is symmetric about wc).
     """
 
     _sign = 1.0
@@ -498,7 +536,7 @@ def fractional_operator(
     form: str = "standard",
     memory: float | int | None = None,
     *,
-    prewarp: bool = False,
+    prewarp: float | None = None,
     sigma: float = 1.0,
 ) -> FractionalDerivative | FractionalIntegral | IdentityOperator:
     """``D^q`` for a signed order ``q`` in (-2, 2): a derivative for ``q > 0``, ``I^|q|`` for ``q < 0``, identity at 0.
@@ -509,7 +547,7 @@ def fractional_operator(
     Raises:
         ValueError: For ``|q| >= 2`` (named ``q``) or any invalid other argument.
     """
-    if isinstance(q, bool) or not isinstance(q, Real) or not (math.isfinite(q) and -2.0 < q < 2.0):
+    if not _is_real(q) or not (math.isfinite(q) and -2.0 < q < 2.0):
         raise ValueError(f"fractional_operator: q must be in (-2, 2), got {q!r}")
     if q == 0:
         return IdentityOperator()
@@ -548,10 +586,10 @@ class CaputoDerivative:
         form: str = "standard",
         memory: float | int | None = None,
         *,
-        prewarp: bool = False,
+        prewarp: float | None = None,
         sigma: float = 1.0,
     ) -> None:
-        if isinstance(alpha, bool) or not isinstance(alpha, Real) or not (math.isfinite(alpha) and 0 < alpha < 2):
+        if not _is_real(alpha) or not (math.isfinite(alpha) and 0 < alpha < 2):
             raise ValueError(f"CaputoDerivative: alpha must be in the open interval (0, 2), got {alpha!r}")
         self.alpha = float(alpha)
         #: Which derivative of the signal must be fed (1 or 2).

@@ -238,3 +238,13 @@ def test_render_rgb_array():
 def test_registered_on_import():
     assert quav_gym.ENV_ID in gym.registry
     assert isinstance(gym.make("QuavWind-v0").unwrapped, QuavWindEnv)
+
+
+def test_render_human_runs_headless(monkeypatch):
+    import matplotlib
+
+    matplotlib.use("Agg")  # no display in CI: the human path still draws and pauses without error
+    env = gym.make("QuavWind-v0", render_mode="human", episode_s=0.03)
+    env.reset(seed=0)
+    assert env.step(np.zeros(4, np.float32))[0].shape == (50,)
+    env.close()
