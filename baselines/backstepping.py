@@ -69,14 +69,17 @@ class BITSMC(ChannelCascade):
         self.dz_hat = 0.0  # m/s^2, estimate of the altitude disturbance d_z
         self.integral = np.zeros(3)  # rad/s, the integral terms I1, I3, I5 of the attitude surfaces
         g = self.gains
-        self._a = g["q"] / g["p"]
-        self._b = g["q"] / (2.0 * g["p"] - g["q"])
+        if np.ptp(g["p"]) > 0 or np.ptp(g["q"]) > 0:
+            raise ValueError("b-itsmc: p and q are common to the three attitude channels (Table A.3)")
+        p, q = float(g["p"][0]), float(g["q"][0])
+        self._a = q / p  # exponent of e' (52/54)
+        self._b = q / (2.0 * p - q)  # exponent of e (52/56)
 
     def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         g, mdl = self.gains, self.model
         c1, c2 = g["c1_pos"], g["c2_pos"]
         e2 = ed + c1 * e  # ex2, ey2, ez2: second backstepping errors [m/s]
-        self._e2 = e2
+        self._s["pos"] = e2
         drift = mdl.position_drift(x)
         # Virtual controls (4.14), (4.15) and (4.5) as printed (corrected); only V_z contains + g.
         v_book = -(e + c1 * (e2 - c1 * e) + c2 * e2) - drift + rdd
@@ -88,19 +91,20 @@ class BITSMC(ChannelCascade):
         g = self.gains
         di = g["alpha"] * np.asarray(sig(ed, self._a)) + g["beta"] * np.asarray(sig(e, self._b))
         s = ed + self.integral
-        self._di, self._s = di, s
-        return rdd - di - g["lam"] * s - g["k"] * self._sw(s)
+        self._di = di
+        self._s["att"] = s
+        return rdd - di - g["lam"] * s - g["k"] * self._sw(s, "att")
 
     def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
         if not frozen_p[2]:
-            self.dz_hat += self.dt * float(self.gains["gamma_z"][2] * self._e2[2])
+            self.dz_hat += self.dt * float(self.gains["gamma_z"][2] * self._s["pos"][2])
         self.integral = self.integral + self.dt * np.where(frozen_a, 0.0, self._di)
 
     def _memory(self) -> Array:
         return np.concatenate([self.integral, [self.dz_hat]])
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_att": self._s, "s_pos": self._e2, "dz_hat": self.dz_hat}
+        return {"s_att": self._s["att"], "s_pos": self._s["pos"], "dz_hat": self.dz_hat}
 
 
 class ABABFTSMC(ChannelCascade):
@@ -181,30 +185,31 @@ class ABABFTSMC(ChannelCascade):
     def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         c1 = self.gains["c1_pos"]
         e8 = ed + c1 * e
-        self._e8 = e8
+        self._s["pos"] = e8
         return rdd - e - self.c2_hat * e8 - c1 * (e8 - c1 * e)
 
     def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         g = self.gains
         b, db = self.beta(e)
         s = ed + g["ups"] * e + g["lam"] * b
-        self._s = s
+        self._s["att"] = s
         if self.variant == "book":
             core = -g["ups"] * (s - g["c"] * e)
         else:
             core = -g["ups"] * ed - e - g["c"] * s
-        return rdd + core - g["lam"] * db * ed - self.k_hat * self._sw(s)
+        return rdd + core - g["lam"] * db * ed - self.k_hat * self._sw(s, "att")
 
     def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
         g = self.gains
-        self.c2_hat = self.c2_hat + self.dt * np.where(frozen_p, 0.0, g["gamma_pos"] * self._e8**2)
-        self.k_hat = self.k_hat + self.dt * np.where(frozen_a, 0.0, g["gamma_att"] * np.abs(self._s))
+        self.c2_hat = self.c2_hat + self.dt * np.where(frozen_p, 0.0, g["gamma_pos"] * self._s["pos"] ** 2)
+        self.k_hat = self.k_hat + self.dt * np.where(frozen_a, 0.0, g["gamma_att"] * np.abs(self._s["att"]))
 
     def _memory(self) -> Array:
         return np.concatenate([self.c2_hat, self.k_hat])
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_att": self._s, "s_pos": self._e8, "c2_hat": self.c2_hat.copy(), "k_hat": self.k_hat.copy()}
+        return {"s_att": self._s["att"], "s_pos": self._s["pos"], "c2_hat": self.c2_hat.copy(),
+                "k_hat": self.k_hat.copy()}
 
 
 CONTROLLERS: dict[str, type] = {"b-itsmc": BITSMC, "ab-abftsmc": ABABFTSMC}

@@ -58,8 +58,10 @@ from quav_gym.reference import RefPoint
 Array = npt.NDArray[np.float64]
 
 #: Options every gain set may carry besides its gains: extraction scope ("ch4" or "ch6"), whether psi_d goes
-#: through the command filter, switching function kind and boundary-layer width.
-_OPTION_KEYS = ("scope", "filter_yaw", "sw", "xi")
+#: through the command filter, switching function kind, boundary-layer width, and optional per-loop widths
+#: (``layer_pos``, ``layer_att``; None means ``xi``), and the command filter's initialisation (``filter_init``:
+#: ``"ref"`` at (r(0), 0), the default everywhere, or ``"zero"``, Ch. 6's option; ERRATA B.9).
+_OPTION_KEYS = ("scope", "filter_yaw", "sw", "xi", "layer_pos", "layer_att", "filter_init")
 
 #: Natural frequency of the attitude command filter of Ch. 3-7 [rad/s] (ERRATA B.9).
 FILTER_OMEGA_N = 40.0
@@ -86,20 +88,28 @@ class ChannelCascade(ControllerBase):
         sw: Switching function ``"sign"``, ``"tanh"`` or ``"sat"`` (None: the gain set's).
         xi: Boundary-layer width of ``tanh``/``sat``, in the units of the sliding variable (None: the set's).
         clip_wrench: Apply the optional wrench clip of ``ch4_ch5.md`` section 1.6 (off by default).
-        **overrides: Individual gains or options (``scope``, ``filter_yaw``) of the chosen set, by name.
+        **overrides: Individual gains or options of the chosen set: ``scope``, ``filter_yaw``, ``layer_pos``
+            and ``layer_att`` (the boundary-layer widths of the position and attitude loops, default ``xi``),
+            ``filter_init`` (``"ref"`` or ``"zero"``).
     """
 
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {}
     DEFAULT_SET: ClassVar[str] = "book"
+    #: Set used by ``gains="realistic"`` (what ControllerPolicy picks on the realistic preset); the default set
+    #: where no realistic set is needed.
+    REALISTIC_SET: ClassVar[str | None] = None
 
     def __init__(self, gains: str = "book", sw: str | None = None, xi: float | None = None,
                  clip_wrench: bool = False, **overrides: Any) -> None:
         super().__init__(gains=gains, sw=sw, xi=xi, clip_wrench=clip_wrench, **overrides)
-        set_name = self.DEFAULT_SET if gains in ("book", "realistic") else gains
+        if gains == "realistic":
+            set_name = self.REALISTIC_SET or self.DEFAULT_SET
+        else:
+            set_name = self.DEFAULT_SET if gains == "book" else gains
         if set_name not in self.GAIN_SETS:
             known = ", ".join(["book", "realistic", *self.GAIN_SETS])
             raise ValueError(f"{self.name}: unknown gain set {gains!r}; known: {known}")
-        cfg = dict(self.GAIN_SETS[set_name])
+        cfg = {"layer_pos": None, "layer_att": None, "filter_init": "ref", **self.GAIN_SETS[set_name]}
         unknown = set(overrides) - set(cfg)
         if unknown:
             raise TypeError(f"{self.name}: unknown gain(s) {sorted(unknown)}; gains of set {set_name!r}: "
@@ -109,7 +119,7 @@ class ChannelCascade(ControllerBase):
             cfg["sw"] = sw
         if xi is not None:
             cfg["xi"] = xi
-        switch(0.0, cfg["sw"], cfg["xi"])  # validates the kind now rather than at the first call
+        switch(0.0, cfg["sw"], 1.0)  # validates the kind now rather than at the first call
         if cfg["scope"] not in ("ch4", "ch6"):
             raise ValueError(f"{self.name}: scope must be 'ch4' or 'ch6', got {cfg['scope']!r}")
         self.gain_set = set_name
@@ -117,9 +127,18 @@ class ChannelCascade(ControllerBase):
         self.filter_yaw: bool = bool(cfg["filter_yaw"])
         self.sw_kind: str = cfg["sw"]
         self.xi: float = float(cfg["xi"])
+        self.xi_loop = {loop: float(cfg["layer_" + loop] if cfg["layer_" + loop] is not None else cfg["xi"])
+                        for loop in ("pos", "att")}
+        if not (self.xi > 0 and min(self.xi_loop.values()) > 0):
+            raise ValueError(f"{self.name}: boundary-layer widths must be > 0, got xi={self.xi}, {self.xi_loop}")
+        if cfg["filter_init"] not in ("ref", "zero"):
+            raise ValueError(f"{self.name}: filter_init must be 'ref' or 'zero', got {cfg['filter_init']!r}")
+        self.filter_init: str = cfg["filter_init"]
         self.clip_wrench = bool(clip_wrench)
         self.gains: dict[str, Array] = {k: np.broadcast_to(np.asarray(v, dtype=np.float64), (3,)).copy()
                                         for k, v in cfg.items() if k not in _OPTION_KEYS}
+        self._s: dict[str, Array] = {"pos": np.zeros(3), "att": np.zeros(3)}  # sliding variables of the last call
+        self._reset_states()  # so internal_state() has its fixed size even before reset()
 
     # ------------------------------------------------------------------ plumbing
     def _reset(self) -> None:
@@ -127,12 +146,14 @@ class ChannelCascade(ControllerBase):
         assert p is not None
         self.model = BookModel.from_params(p)
         self.limits = extract_limits(p, self.scope)
-        self._filters = [CommandFilter(FILTER_OMEGA_N, self.dt) for _ in range(3)]
+        self._filters = [CommandFilter(FILTER_OMEGA_N, self.dt, init=self.filter_init) for _ in range(3)]
         self._first = True
+        self._s: dict[str, Array] = {"pos": np.zeros(3), "att": np.zeros(3)}  # sliding variables of the last call
         self._reset_states()
 
-    def _sw(self, s: Array) -> Array:
-        return np.asarray(switch(s, self.sw_kind, self.xi))
+    def _sw(self, s: Array, loop: str) -> Array:
+        """Switching function of loop ``"pos"`` or ``"att"`` with that loop's boundary-layer width."""
+        return np.asarray(switch(s, self.sw_kind, self.xi_loop[loop]))
 
     def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
         p, mdl = self.params, self.model
@@ -179,6 +200,7 @@ class ChannelCascade(ControllerBase):
         self._advance(t, frozen_p, frozen_a)
         self._first = False
         self.diagnostics = {"att_ref_raw": np.array([phi_raw, theta_raw, ref.yaw]), "att_ref": r_att,
+                            "att_ref_rate": rd_att, "att_ref_acc": rdd_att, "v_cmd": v,
                             "limited": bool(limited), "sat_flags": int(flags), **self._diag()}
         return u
 
@@ -254,12 +276,20 @@ class SMC(ChannelCascade):
           spec's [ASSUMED] representative law.
         * ``ch7`` switching is tanh(s / 0.01), as in the spec's Ch. 7 checks, not the printed sign.
         * ``ch7`` x/y loop is ours (ERRATA D.16).
+
+    With ``ch4`` (sign) on the realistic preset at ctrl_dt = 10 ms, the chattering rotor commands lose thrust
+    through the motor lag and hover sags by about 5 cm in z (3.5 mm at 5 ms). The ``realistic`` set (ours,
+    ERRATA D.15: every controller must work at the default 10 ms) is ``ch4`` with tanh(s / 0.05) switching in
+    place of sign; it is what ControllerPolicy uses on the realistic preset.
     """
 
     name = "smc"
     DEFAULT_SET = "ch4"
+    REALISTIC_SET = "realistic"
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
         "ch4": _ch4(lam_pos=2.0, eta_pos=2.0, k_pos=0.5, lam_att=15.0, eta_att=10.0, k_att=2.0),
+        "realistic": {**_ch4(lam_pos=2.0, eta_pos=2.0, k_pos=0.5, lam_att=15.0, eta_att=10.0, k_att=2.0),
+                      "sw": "tanh"},
         "ch7": _ch6(lam_pos=(2.0, 2.0, 5.0), eta_pos=(2.0, 2.0, 10.0), k_pos=(0.0, 0.0, 1.0),
                     lam_att=10.0, eta_att=10.0, k_att=1.0),
     }
@@ -267,8 +297,8 @@ class SMC(ChannelCascade):
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
         s = ed + g["lam_" + loop] * e
-        setattr(self, "_s_" + loop, s)
-        return rdd - g["lam_" + loop] * ed - g["eta_" + loop] * s - g["k_" + loop] * self._sw(s)
+        self._s[loop] = s
+        return rdd - g["lam_" + loop] * ed - g["eta_" + loop] * s - g["k_" + loop] * self._sw(s, loop)
 
     def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
@@ -277,7 +307,7 @@ class SMC(ChannelCascade):
         return self._law(e, ed, rdd, "att")
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_pos": self._s_pos, "s_att": self._s_att}
+        return {"s_pos": self._s["pos"], "s_att": self._s["att"]}
 
 
 class BSMC(ChannelCascade):
@@ -294,22 +324,33 @@ class BSMC(ChannelCascade):
         Ch. 6 cascade (W >= 0.1 g, no tilt limit, analytic psi_d). Also the Ch. 7-8 BSMC (ERRATA C.13).
         ``ch4``: (2, 2, 0.5) position, (15, 10, 2) attitude, sw = sign; Ch. 4-5 cascade.
 
+    Known behaviour (measured, not in the spec): with ``ch6`` the position loop's thin layer tanh(z2 / 0.01)
+    has a linearised gain k / xi = 150 1/s; through the 40 rad/s command filter the loop gain at the -180 deg
+    crossover (40 rad/s) is about 1.9, so roll/pitch limit-cycle at about 6 Hz (phi std 0.08 rad at hover on
+    the book plant; position errors stay below 1 mm there). On the realistic preset the priority mixer turns
+    this into a thrust loss and hover drifts (the hover test fails at ctrl_dt = 10 ms). ``layer_pos=0.05`` or
+    ``0.1`` removes it; the ``ch6`` set keeps the spec's 0.01, and the ``realistic`` set (ours, ERRATA D.15:
+    every controller must hold the default task at 10 ms) is ``ch6`` with ``layer_pos=0.1``.
+
     Deviations from the book:
         * No equations or gains in the book; the spec's [OURS]/[ASSUMED] representative law and gains.
+        * ``realistic`` gain set: position boundary layer 0.1 instead of 0.01 (ours).
     """
 
     name = "b-smc"
     DEFAULT_SET = "ch6"
+    REALISTIC_SET = "realistic"
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
         "ch6": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, c1_att=10.0, c2_att=10.0, k_att=1.5),
+        "realistic": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, c1_att=10.0, c2_att=10.0, k_att=1.5, layer_pos=0.1),
         "ch4": _ch4(c1_pos=2.0, c2_pos=2.0, k_pos=0.5, c1_att=15.0, c2_att=10.0, k_att=2.0),
     }
 
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
         z2 = ed + g["c1_" + loop] * e
-        setattr(self, "_s_" + loop, z2)
-        return rdd - g["c1_" + loop] * ed - e - g["c2_" + loop] * z2 - g["k_" + loop] * self._sw(z2)
+        self._s[loop] = z2
+        return rdd - g["c1_" + loop] * ed - e - g["c2_" + loop] * z2 - g["k_" + loop] * self._sw(z2, loop)
 
     def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
@@ -318,7 +359,7 @@ class BSMC(ChannelCascade):
         return self._law(e, ed, rdd, "att")
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_pos": self._s_pos, "s_att": self._s_att}
+        return {"s_pos": self._s["pos"], "s_att": self._s["att"]}
 
 
 class IBSMC(ChannelCascade):
@@ -337,33 +378,43 @@ class IBSMC(ChannelCascade):
         ``ch6`` (default): (c1, c2, k, lam) = (2, 2, 1.5, 0.5) position, (10, 10, 1.5, 0.5) attitude,
         sw = tanh(z2 / 0.01); Ch. 6 cascade.
         ``ch4``: (c1, c2, lam) = (2, 2, 0.5) position, (15, 10, 2) attitude, k = 0; Ch. 4-5 cascade.
+        ``realistic`` (ours, ERRATA D.15; used by ControllerPolicy on the realistic preset): ``ch6`` with the
+        position boundary layer 0.1 instead of 0.01, which removes the 6 Hz roll/pitch limit cycle that the thin
+        layer and the 40 rad/s command filter cause on the rate-limited rotors.
 
     Deviations from the book:
         * No equations or gains in the book; the spec's representative law and gains.
+        * ``realistic`` gain set: position boundary layer 0.1 (ours).
         * The integrals chi are frozen while the extraction is limited or the torque saturates (anti-windup).
+
+    The ``ch6`` set shows the same 6 Hz roll/pitch limit cycle as :class:`BSMC` (position tanh(z2 / 0.01));
+    ``layer_pos=0.1`` removes it.
     """
 
     name = "ib-smc"
     DEFAULT_SET = "ch6"
+    REALISTIC_SET = "realistic"
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
         "ch6": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, lam_pos=0.5, c1_att=10.0, c2_att=10.0, k_att=1.5,
                     lam_att=0.5),
+        "realistic": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, lam_pos=0.5, c1_att=10.0, c2_att=10.0, k_att=1.5,
+                          lam_att=0.5, layer_pos=0.1),
         "ch4": _ch4(c1_pos=2.0, c2_pos=2.0, k_pos=0.0, lam_pos=0.5, c1_att=15.0, c2_att=10.0, k_att=0.0,
                     lam_att=2.0),
     }
 
     def _reset_states(self) -> None:
-        self.chi_pos = np.zeros(3)  # m s, integral of the position error
-        self.chi_att = np.zeros(3)  # rad s, integral of the attitude error
+        # Integrals of the errors: m s (x, y, z) and rad s (phi, theta, psi).
+        self.chi = {"pos": np.zeros(3), "att": np.zeros(3)}
+        self._e: dict[str, Array] = {}
 
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
-        chi = getattr(self, "chi_" + loop)
-        z2 = ed + g["c1_" + loop] * e + g["lam_" + loop] * chi
-        setattr(self, "_s_" + loop, z2)
-        setattr(self, "_e_" + loop, e)
+        z2 = ed + g["c1_" + loop] * e + g["lam_" + loop] * self.chi[loop]
+        self._s[loop] = z2
+        self._e[loop] = e
         return (rdd - g["c1_" + loop] * ed - (1.0 + g["lam_" + loop]) * e - g["c2_" + loop] * z2
-                - g["k_" + loop] * self._sw(z2))
+                - g["k_" + loop] * self._sw(z2, loop))
 
     def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
@@ -372,14 +423,14 @@ class IBSMC(ChannelCascade):
         return self._law(e, ed, rdd, "att")
 
     def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
-        self.chi_pos = self.chi_pos + self.dt * np.where(frozen_p, 0.0, self._e_pos)
-        self.chi_att = self.chi_att + self.dt * np.where(frozen_a, 0.0, self._e_att)
+        for loop, frozen in (("pos", frozen_p), ("att", frozen_a)):
+            self.chi[loop] = self.chi[loop] + self.dt * np.where(frozen, 0.0, self._e[loop])
 
     def _memory(self) -> Array:
-        return np.concatenate([self.chi_pos, self.chi_att])
+        return np.concatenate([self.chi["pos"], self.chi["att"]])
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_pos": self._s_pos, "s_att": self._s_att}
+        return {"s_pos": self._s["pos"], "s_att": self._s["att"]}
 
 
 class SMC2(ChannelCascade):
@@ -408,15 +459,14 @@ class SMC2(ChannelCascade):
     }
 
     def _reset_states(self) -> None:
-        self.w_pos = np.zeros(3)  # m/s^2, super-twisting integral state of x, y, z
-        self.w_att = np.zeros(3)  # rad/s^2, super-twisting integral state of phi, theta, psi
+        # Super-twisting integral states: m/s^2 (x, y, z) and rad/s^2 (phi, theta, psi).
+        self.w = {"pos": np.zeros(3), "att": np.zeros(3)}
 
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
         s = ed + g["lam_" + loop] * e
-        setattr(self, "_s_" + loop, s)
-        w = getattr(self, "w_" + loop)
-        return rdd - g["lam_" + loop] * ed - g["k1_" + loop] * np.asarray(sig(s, 0.5)) - w
+        self._s[loop] = s
+        return rdd - g["lam_" + loop] * ed - g["k1_" + loop] * np.asarray(sig(s, 0.5)) - self.w[loop]
 
     def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
@@ -425,15 +475,15 @@ class SMC2(ChannelCascade):
         return self._law(e, ed, rdd, "att")
 
     def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
-        g = self.gains
-        self.w_pos = self.w_pos + self.dt * np.where(frozen_p, 0.0, g["k2_pos"] * np.sign(self._s_pos))
-        self.w_att = self.w_att + self.dt * np.where(frozen_a, 0.0, g["k2_att"] * np.sign(self._s_att))
+        for loop, frozen in (("pos", frozen_p), ("att", frozen_a)):
+            dw = self.gains["k2_" + loop] * np.sign(self._s[loop])
+            self.w[loop] = self.w[loop] + self.dt * np.where(frozen, 0.0, dw)
 
     def _memory(self) -> Array:
-        return np.concatenate([self.w_pos, self.w_att])
+        return np.concatenate([self.w["pos"], self.w["att"]])
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_pos": self._s_pos, "s_att": self._s_att}
+        return {"s_pos": self._s["pos"], "s_att": self._s["att"]}
 
 
 CONTROLLERS: dict[str, type] = {"smc": SMC, "b-smc": BSMC, "ib-smc": IBSMC, "smc2": SMC2}

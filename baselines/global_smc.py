@@ -52,23 +52,21 @@ class AGNSMC(ChannelCascade):
     }
 
     def _reset_states(self) -> None:
-        self.k_hat_pos = np.zeros(3)  # m/s^2, adaptive switching gains of x, y, z
-        self.k_hat_att = np.zeros(3)  # rad/s^2, adaptive switching gains of phi, theta, psi
-        self.g0_pos = np.zeros(3)  # m/s, latched g_i(0) of x, y, z
-        self.g0_att = np.zeros(3)  # rad/s, latched g_i(0) of phi, theta, psi
+        # Adaptive switching gains K_hat: m/s^2 (x, y, z) and rad/s^2 (phi, theta, psi).
+        self.k_hat = {"pos": np.zeros(3), "att": np.zeros(3)}
+        # Latched g_i(0): m/s (x, y, z) and rad/s (phi, theta, psi).
+        self.g0 = {"pos": np.zeros(3), "att": np.zeros(3)}
 
     def _law(self, t: float, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
         lam, beta, h = g["lam_" + loop], g["beta_" + loop], g["h_" + loop]
         gi = ed + lam * e
         if self._first:
-            setattr(self, "g0_" + loop, gi.copy())
-        g0 = getattr(self, "g0_" + loop)
-        decay = g0 * np.exp(-beta * t)
+            self.g0[loop] = gi.copy()
+        decay = self.g0[loop] * np.exp(-beta * t)
         s = h * (gi - decay)
-        setattr(self, "_s_" + loop, s)
-        return (rdd - lam * ed - beta * decay - g["gamma_" + loop] * s
-                - getattr(self, "k_hat_" + loop) * self._sw(s))
+        self._s[loop] = s
+        return rdd - lam * ed - beta * decay - g["gamma_" + loop] * s - self.k_hat[loop] * self._sw(s, loop)
 
     def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(t, e, ed, rdd, "pos")
@@ -78,18 +76,17 @@ class AGNSMC(ChannelCascade):
 
     def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
         g = self.gains
-        # (4.28): K_hat' = xi |H s| with s already containing H (what the Lyapunov function (4.36) needs).
-        dk_pos = g["xi_pos"] * np.abs(g["h_pos"] * self._s_pos)
-        dk_att = g["xi_att"] * np.abs(g["h_att"] * self._s_att)
-        self.k_hat_pos = self.k_hat_pos + self.dt * np.where(frozen_p, 0.0, dk_pos)
-        self.k_hat_att = self.k_hat_att + self.dt * np.where(frozen_a, 0.0, dk_att)
+        for loop, frozen in (("pos", frozen_p), ("att", frozen_a)):
+            # (4.28): K_hat' = xi |H s| with s already containing H (what the Lyapunov function (4.36) needs).
+            dk = g["xi_" + loop] * np.abs(g["h_" + loop] * self._s[loop])
+            self.k_hat[loop] = self.k_hat[loop] + self.dt * np.where(frozen, 0.0, dk)
 
     def _memory(self) -> Array:
-        return np.concatenate([self.k_hat_pos, self.k_hat_att, self.g0_pos, self.g0_att])
+        return np.concatenate([self.k_hat["pos"], self.k_hat["att"], self.g0["pos"], self.g0["att"]])
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_pos": self._s_pos, "s_att": self._s_att,
-                "k_hat": np.concatenate([self.k_hat_pos, self.k_hat_att])}
+        return {"s_pos": self._s["pos"], "s_att": self._s["att"],
+                "k_hat": np.concatenate([self.k_hat["pos"], self.k_hat["att"]])}
 
 
 CONTROLLERS: dict[str, type] = {"agnsmc": AGNSMC}

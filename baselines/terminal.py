@@ -95,6 +95,11 @@ PRESETS: dict[str, dict[str, Any]] = {
 _PRESET_ALIASES = {"book": "sharp"}
 
 
+def _triple(v: Any) -> tuple[float, float, float]:
+    a, b, c = (float(x) for x in v)
+    return a, b, c
+
+
 def nftsm_axis(e: Array, de: Array, ddref: Array, g: NFTSMGains, h: Array, a: Array, sw: str,
                xi: float) -> tuple[Array, Array, Array]:
     """The NFTSM law of ``ch6_ch7.md`` section 5.9 on three axes at once, drift excluded.
@@ -204,14 +209,14 @@ class RANFTSMC(ControllerBase):
         if self.xi <= 0:
             raise ValueError(f"{self.name}: xi must be > 0, got {self.xi}")
         self.adapt = self._adaptive_default if adapt is None else bool(adapt)
-        pg = pos_gains or replace(POS_GAINS, h=tuple(cfg["h_pos"]))
+        pg = pos_gains or replace(POS_GAINS, h=_triple(cfg["h_pos"]))
         ag = att_gains or ATT_GAINS
         if h_pos is not None:
-            pg = replace(pg, h=tuple(float(v) for v in h_pos))
+            pg = replace(pg, h=_triple(h_pos))
         if h_att is not None:
-            ag = replace(ag, h=tuple(float(v) for v in h_att))
-        self.pos_gains = replace(pg, a_known=tuple(float(v) for v in a_known_pos))
-        self.att_gains = replace(ag, a_known=tuple(float(v) for v in a_known_att))
+            ag = replace(ag, h=_triple(h_att))
+        self.pos_gains = replace(pg, a_known=_triple(a_known_pos))
+        self.att_gains = replace(ag, a_known=_triple(a_known_att))
         self._ahat0_pos = np.tile(np.asarray(ahat0_pos, dtype=np.float64), (3, 1))
         self._ahat0_att = np.tile(np.asarray(ahat0_att, dtype=np.float64), (3, 1))
         self.filter_init = filter_init
@@ -265,8 +270,11 @@ class RANFTSMC(ControllerBase):
         return u
 
     def internal_state(self) -> Array:
-        """Adaptive estimates (position x, y, z then attitude phi, theta, psi; (a0, a1, a2) each) and the two
-        command filter states (phi_c, phi_c', theta_c, theta_c'): 22 floats."""
+        """The controller's memory: 22 floats.
+
+        Adaptive estimates (position x, y, z then attitude phi, theta, psi; (a0, a1, a2) each), then the two
+        command filter states (phi_c, phi_c', theta_c, theta_c').
+        """
         if self.params is None:
             return np.zeros(22)
         return np.concatenate([self.a_pos.ravel(), self.a_att.ravel(), self.filters[0].state,

@@ -44,8 +44,19 @@ Array = npt.NDArray[np.float64]
 
 #: Channel order of every per-channel array of this module.
 CHANNELS = ("phi", "theta", "psi", "z")
-#: The book's gains (``ch6_ch7.md`` section 7.5, line 1475); t_f is not given (2 s [ours]).
-BOOK_GAINS = {"K": 120.0, "eta": 0.5, "n": 5.0, "p": 5.0, "mu": (0.0118, 6.2942e-4, 0.01), "tf": 2.0}
+# The book's gains (``ch6_ch7.md`` section 7.5, line 1475); t_f is not given (2 s [ours]).
+K_BOOK = 120.0  # 1/s, "K j 120"
+#: Reaching gain of the ``realistic`` set [1/s] (ours, ERRATA D.15): with K = 120 the default task fails at the
+#: default 10 ms control period (one seed in three hits the 5 m error bound; K dt = 1.2 is past the discrete
+#: stability margin of the reaching term); K = 60 holds it at 10 ms.
+K_REALISTIC = 60.0
+ETA_BOOK = 0.5  # rad/s^2 (attitude) or m/s^2 (z)
+N_BOOK = 5.0  # exponent of lambda = n / (t_f - t)
+P_BOOK = 5.0  # exponent of Upsilon
+MU_BOOK = (0.0118, 6.2942e-4, 0.01)  # adaptation rates (mu0, mu1, mu2), as Table A.7's attitude mu
+TF_DEFAULT = 2.0  # s, predefined convergence time [ours]
+#: The book's gains as one record.
+BOOK_GAINS = {"K": K_BOOK, "eta": ETA_BOOK, "n": N_BOOK, "p": P_BOOK, "mu": MU_BOOK, "tf": TF_DEFAULT}
 
 
 def _per_channel(value: float | Sequence[float], what: str) -> Array:
@@ -64,11 +75,12 @@ class GTVSMC(ControllerBase):
     z law), filtered by the command filter (ERRATA D.16); u1 is still the z law's u_m.
 
     Args:
-        gains: ``"book"`` (default) or ``"realistic"``; the spec has only the book set, so both are the same.
+        gains: ``"book"`` (default) or ``"realistic"`` (ours, ERRATA D.15: K = 60 instead of 120 so the default
+            task holds at the default 10 ms control period; everything else as ``book``).
         tf: Predefined convergence time t_f [s], one value or one per channel (phi, theta, psi, z).
         n: Exponent n of the gain lambda = n / (t_f - t) (one or per channel; n > 2).
         p: Exponent p of Upsilon (one or per channel; p > 1, p - n + 1 != 0).
-        K: Linear reaching gain [1/s] (one or per channel).
+        K: Linear reaching gain [1/s] (one or per channel); default 120 (``book``) or 60 (``realistic``).
         eta: Constant switching gain eta [rad/s^2 or m/s^2] (one or per channel).
         mu: Adaptation rates (mu0, mu1, mu2) of RAGTVSMC.
         a_known: Known bound coefficients (a0, a1, a2) when not adapting (default 0: switching gain = eta).
@@ -94,6 +106,7 @@ class GTVSMC(ControllerBase):
         * t_f = 2 s (not given, A19). The typos of (7.14)-(7.18) are fixed as in A22: each channel uses its own
           rate error, the a2 laws use mu2, the thrust law's drag term is rho_Z z' (not "k6").
         * sign(s) -> tanh(s / 0.01) by default (spec 7.3 [ours]); ``sw="sign"`` gives the printed law.
+        * ``gains="realistic"``: K = 60 1/s (ours), for the 10 ms control period of the default task.
         * Non-adaptive bounds default to a = 0 (switching gain eta; not given in the book).
         * cos(phi) cos(theta) >= 0.2 in the thrust law [ours].
         * The x/y outer loop for hover and the default task is [ours] (ERRATA D.16); Ch. 7 has none.
@@ -104,10 +117,10 @@ class GTVSMC(ControllerBase):
     name = "gtvsmc"
     _adaptive_default = False
 
-    def __init__(self, gains: str = "book", tf: float | Sequence[float] = BOOK_GAINS["tf"],
-                 n: float | Sequence[float] = BOOK_GAINS["n"], p: float | Sequence[float] = BOOK_GAINS["p"],
-                 K: float | Sequence[float] = BOOK_GAINS["K"], eta: float | Sequence[float] = BOOK_GAINS["eta"],
-                 mu: tuple[float, float, float] = BOOK_GAINS["mu"],
+    def __init__(self, gains: str = "book", tf: float | Sequence[float] = TF_DEFAULT,
+                 n: float | Sequence[float] = N_BOOK, p: float | Sequence[float] = P_BOOK,
+                 K: float | Sequence[float] | None = None, eta: float | Sequence[float] = ETA_BOOK,
+                 mu: tuple[float, float, float] = MU_BOOK,
                  a_known: tuple[float, float, float] = (0.0, 0.0, 0.0), adapt: bool | None = None,
                  delta_frac: float = 0.1, sw: str = "tanh", xi: float = 0.01, surface_sign: str = "fixed",
                  xy_loop: str = "auto", kp_xy: float = 4.0, kd_xy: float = 4.0, omega_n: float = 40.0,
@@ -121,6 +134,8 @@ class GTVSMC(ControllerBase):
         if not 0.0 < delta_frac < 1.0:
             raise ValueError(f"{self.name}: delta_frac must be in (0, 1), got {delta_frac}")
         switch(0.0, sw, 1.0)  # validates the kind
+        if K is None:
+            K = K_REALISTIC if gains == "realistic" else K_BOOK
         super().__init__(gains=gains, tf=tf, n=n, p=p, K=K, eta=eta, mu=mu, a_known=a_known, adapt=adapt,
                          delta_frac=delta_frac, sw=sw, xi=xi, surface_sign=surface_sign, xy_loop=xy_loop,
                          kp_xy=kp_xy, kd_xy=kd_xy, omega_n=omega_n, filter_init=filter_init, cos_min=cos_min)
@@ -254,8 +269,11 @@ class GTVSMC(ControllerBase):
         return dd - lam * de - dlam * e + dups - self.K[ch] * s - bound * switch(s, self.sw, self.xi)
 
     def internal_state(self) -> Array:
-        """Bound estimates (phi, theta, psi, z; (a0, a1, a2) each), the latched A_j and the x/y loop's filter
-        states (phi_c, phi_c', theta_c, theta_c'): 20 floats."""
+        """The controller's memory: 20 floats.
+
+        Bound estimates (phi, theta, psi, z; (a0, a1, a2) each), the latched A_j, then the x/y loop's filter
+        states (phi_c, phi_c', theta_c, theta_c').
+        """
         if self.params is None:
             return np.zeros(20)
         return np.concatenate([self.ahat.ravel(), self.A, self.filters[0].state, self.filters[1].state])

@@ -16,7 +16,8 @@ accelerations added to the model (spec section 1.8).
   (integral) backstepping.
 
 The comparators' Ch. 4-5 gain sets are ``gains="ch4"`` for ``b-smc`` and ``ib-smc`` (their default sets are
-the Ch. 6 ones); ``smc`` and ``smc2`` default to theirs (ERRATA C.12). ``controllers`` holds registry ids.
+the Ch. 6 ones); ``smc`` and ``smc2`` default to theirs (ERRATA C.12). ST-PID-ISMC's ch4 variant (the spec's
+"sign" row of S4.5) is ``st_placement="control", sw="sign"`` (ERRATA B.10). ``controllers`` holds registry ids.
 """
 
 from __future__ import annotations

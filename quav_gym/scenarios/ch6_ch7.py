@@ -187,7 +187,7 @@ class RandomDragSchedule(ParamSchedule):
         """The plant with the drag coefficients of the hold interval containing t [s]."""
         if self._rng is None:
             raise RuntimeError("RandomDragSchedule: call reset(plant, rng) before use")
-        k = max(0, int(math.floor(t / self.hold + 1e-9)))
+        k = max(0, math.floor(t / self.hold + 1e-9))
         if self._cache is not None and self._cache[0] == k:
             return self._cache[1]
         while k >= self._xi.shape[0]:
@@ -201,9 +201,12 @@ class RandomDragSchedule(ParamSchedule):
 
 
 def ch7_reference() -> ref.AxesTrajectory:
-    """Ch. 7 references [ours, spec 8.6]: phi_d = 0.1 sin(0.5 t), theta_d = 0.1 cos(0.5 t), psi_d = 0.5 rad,
-    z_d = 1 m, given directly to the controllers through ``RefPoint.att`` (ERRATA F.24); x_d = y_d = 0 are
-    placeholders (x and y are free in Ch. 7)."""
+    """The Ch. 7 references [ours, spec 8.6].
+
+    phi_d = 0.1 sin(0.5 t), theta_d = 0.1 cos(0.5 t) [rad], given directly to the controllers through
+    ``RefPoint.att`` (ERRATA F.24); psi_d = 0.5 rad; z_d = 1 m; x_d = y_d = 0 are placeholders (x and y are
+    free in Ch. 7).
+    """
     return ref.AxesTrajectory(ref.Const(0.0), ref.Const(0.0), ref.Const(1.0), ref.Const(0.5),
                               roll=ref.Sinusoid(0.1, 0.5), pitch=ref.cosine(0.1, 0.5))
 
