@@ -16,9 +16,12 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# Main job: fly the baselines on the default task and write metrics, logs and figures to runs/.
+# Main job: score SMC baselines on the default task over paired evaluation seeds; tables, logs and figures
+# in runs/main/ (summary.md first).
 run: $(STAMP)
-	$(BIN)/python train.py fly --scenario default --controllers st-pid-ismc mstftsmc ranftsmc --out runs/fly
+	$(BIN)/python train.py eval --policies st-smc fo-st-pid-smc agnsmc ab-abftsmc st-pid-ismc --seeds 5 \
+		--reference st-pid-ismc --out runs/main
+	$(BIN)/python train.py report runs/main
 
 lint: $(STAMP)
 	$(BIN)/ruff check quav_gym baselines agents tests scripts train.py

@@ -6,6 +6,10 @@ Subcommands:
   logs (``.npz``) and a figure per controller.
 * ``scenarios``: list the scenario ids.
 * ``bench``: the throughput benchmark of :mod:`quav_gym.bench`.
+* ``eval``: paired evaluation of policies on the fixed evaluation seeds (:mod:`agents.evaluate`).
+* ``report``: figures and report of an evaluation folder, or ``--book``: the book-reproduction tables
+  (:mod:`agents.report`).
+* ``sweep``: robustness sweep over wind, turbulence and mass/inertia (:mod:`agents.sweep`).
 """
 
 from __future__ import annotations
@@ -96,6 +100,17 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="throughput benchmark")
     b.add_argument("--seconds", type=float, default=3.0)
     b.set_defaults(func=_bench)
+    from agents import evaluate, report, sweep  # light imports: numpy only until a command runs
+
+    ev = sub.add_parser("eval", help="paired evaluation of policies on the evaluation seeds")
+    evaluate.add_arguments(ev)
+    ev.set_defaults(func=evaluate.main)
+    rp = sub.add_parser("report", help="figures and report of an evaluation folder, or --book tables")
+    report.add_arguments(rp)
+    rp.set_defaults(func=report.main)
+    sw = sub.add_parser("sweep", help="robustness sweep over wind, turbulence and mass/inertia")
+    sweep.add_arguments(sw)
+    sw.set_defaults(func=sweep.main)
     return ap
 
 

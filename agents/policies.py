@@ -27,8 +27,9 @@ class ControllerPolicy:
         controller: A registry id (e.g. ``"st-pid-ismc"``) or a Controller instance (copied per env).
         env: The environment (any wrapper of a QuavWindEnv, or a VecEnv whose first env is one); only its
             nominal parameters, ``ctrl_dt``, preset and action mode are read.
-        **config: Constructor options when ``controller`` is an id. ``gains`` defaults to ``"realistic"`` when
-            the env runs the realistic preset (ERRATA B.11).
+        **config: Constructor options when ``controller`` is an id, on top of the scenario's
+            ``controller_config`` for that id. ``gains`` defaults to ``"realistic"`` when the env runs the
+            realistic preset (ERRATA B.11).
     """
 
     def __init__(self, controller: str | Controller, env: Any, **config: Any) -> None:
@@ -37,6 +38,8 @@ class ControllerPolicy:
         self.ctrl_dt = float(base.config.ctrl_dt)
         self.action_mode = base.action_mode
         if isinstance(controller, str):
+            # The scenario's per-controller options (the book's gain set for that chapter), then the caller's.
+            config = {**base.scenario.controller_config.get(controller, {}), **config}
             if not self.nominal.ideal_actuators:
                 config.setdefault("gains", "realistic")
             self._proto: Controller = baselines.make(controller, **config)

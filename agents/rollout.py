@@ -37,7 +37,7 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
     episode_start = np.ones(1, dtype=bool)
     termination, truncated, total, steps = "", False, 0.0, 0
 
-    def record(info: dict[str, Any], action: np.ndarray, wrench: np.ndarray, rew: float,
+    def record(info: dict[str, Any], action: np.ndarray, wrench: np.ndarray, sat: int, rew: float,
                att_ref: tuple[np.ndarray, np.ndarray]) -> None:
         logs["t"].append(info["t"])
         logs["pos"].append(info["ref_pos"] + info["pos_error"])
@@ -50,7 +50,7 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
         logs["rotor_speeds"].append(info["rotor_speeds"])
         logs["wind"].append(info["wind"])
         logs["disturbance"].append(info["disturbance"])
-        logs["sat_flags"].append(info["sat_flags"])
+        logs["sat_flags"].append(sat)
         logs["reward"].append(rew)
 
     prev_info = info
@@ -59,7 +59,9 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
         episode_start = np.zeros(1, dtype=bool)
         att_ref = _att_ref(policy, prev_info)
         obs, rew, terminated, trunc, info = env.step(action)
-        record(prev_info, np.asarray(action, dtype=np.float64), info["wrench"], float(rew), att_ref)
+        # Row k: the state before step k and what was applied during it (action, wrench, saturation, reward).
+        record(prev_info, np.asarray(action, dtype=np.float64), info["wrench"], info["sat_flags"], float(rew),
+               att_ref)
         total += float(rew)
         steps += 1
         prev_info = info
@@ -67,7 +69,7 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
             termination = info.get("termination", "") if terminated else ""
             truncated = bool(trunc)
             break
-    record(prev_info, np.zeros(4), np.zeros(4), 0.0, _att_ref(None, prev_info))
+    record(prev_info, np.zeros(4), np.zeros(4), 0, 0.0, _att_ref(None, prev_info))
     out: dict[str, Any] = {k: np.asarray(v, dtype=np.float64) for k, v in logs.items()}
     out.update(termination=termination, truncated=truncated, params=params, steps=steps)
     out["return"] = total

@@ -82,6 +82,7 @@ class FOBSMC(FOCascade):
         att_gains: Replacement attitude-loop gains.
         operators: Fractional operator settings (default band (0.01, 100) rad/s, N = 5).
         omega_n: Command filter natural frequency [rad/s].
+        tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
         * The structure is the spec's [ASSUMED] stand-in for Shi et al. (Asian J. Control 21(1), 2019): the
@@ -95,12 +96,12 @@ class FOBSMC(FOCascade):
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOBSMCGains | None = None,
                  att_gains: FOBSMCGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
-                 omega_n: float = OMEGA_N) -> None:
+                 omega_n: float = OMEGA_N, tilt_max: float | None = None) -> None:
         if gains not in ("book", "realistic"):
             raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
         switch(0.0, sw, 1.0)
-        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
-                         operators=operators)
+        super().__init__(omega_n=omega_n, tilt_max=tilt_max, gains=gains, sw=sw, pos_gains=pos_gains,
+                         att_gains=att_gains, operators=operators)
         self.pos_gains, self.att_gains = pos_gains or FOBSMC_POS, att_gains or FOBSMC_ATT
         self.sw, self.operators = sw, operators
 
@@ -189,6 +190,7 @@ class NLIMC(FOCascade):
         pos_gains: Replacement position-loop gains.
         att_gains: Replacement attitude-loop gains.
         omega_n: Command filter natural frequency [rad/s].
+        tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
         * The book gives neither the law nor gains; this is the spec's minimal [ASSUMED] version with ERRATA
@@ -202,10 +204,11 @@ class NLIMC(FOCascade):
     name = "nlimc"
 
     def __init__(self, gains: str = "book", pos_gains: NLIMCGains | None = None,
-                 att_gains: NLIMCGains | None = None, omega_n: float = OMEGA_N) -> None:
+                 att_gains: NLIMCGains | None = None, omega_n: float = OMEGA_N,
+                 tilt_max: float | None = None) -> None:
         if gains not in ("book", "realistic"):
             raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
-        super().__init__(omega_n=omega_n, gains=gains, pos_gains=pos_gains, att_gains=att_gains)
+        super().__init__(omega_n=omega_n, tilt_max=tilt_max, gains=gains, pos_gains=pos_gains, att_gains=att_gains)
         self.pos_gains, self.att_gains = pos_gains or NLIMC_POS, att_gains or NLIMC_ATT
 
     def _make_loops(self) -> None:

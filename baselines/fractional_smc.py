@@ -24,6 +24,7 @@ D^r filters are used only where the book's law has no analytic derivative.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -108,21 +109,33 @@ class FOBank:
     def __init__(self, r: float, dt: float, settings: OperatorSettings, n: int = 3) -> None:
         self.r = float(r)
         self.ops = [settings.make(r, dt) for _ in range(n)]
-        self.y = np.zeros(n)
+        self._y = [0.0] * n
+
+    @property
+    def y(self) -> Array:
+        """The last outputs."""
+        return np.array(self._y)
 
     def reset(self) -> None:
         """Return every operator to its zero initial state."""
         for op in self.ops:
             op.reset()
-        self.y = np.zeros(len(self.ops))
+        self._y = [0.0] * len(self.ops)
 
     def __call__(self, x: Array, hold: Array | None = None) -> Array:
-        """Feed one sample per signal and return the outputs; where ``hold`` is True the operator is not
-        advanced and keeps its last output (a frozen integrator)."""
-        for i, op in enumerate(self.ops):
-            if hold is None or not hold[i]:
-                self.y[i] = float(op(float(x[i])))
-        return self.y.copy()
+        """Feed one sample per signal and return the outputs.
+
+        Where ``hold`` is True the operator is not advanced and keeps its last output (a frozen integrator).
+        """
+        xs, y = np.asarray(x, dtype=np.float64).tolist(), self._y
+        if hold is None or not hold.any():
+            for i, op in enumerate(self.ops):
+                y[i] = op(xs[i])
+        else:
+            for i, op in enumerate(self.ops):
+                if not hold[i]:
+                    y[i] = op(xs[i])
+        return np.array(y)
 
 
 class FOCascade(ControllerBase):
@@ -135,16 +148,22 @@ class FOCascade(ControllerBase):
     Args:
         omega_n: Attitude command filter natural frequency [rad/s].
         scope: Inversion limits of :func:`~baselines.common.extract_limits` (``"ch6"``: Ch. 6-10).
+        tilt_max: Optional tilt limit of the inversion [rad] (None: the scope's, i.e. none in the book
+            preset). The limit scales the horizontal demand (never the angles alone) and freezes the position
+            integrators while active (ERRATA B.8); an [ours] option, off by default.
         **config: Recorded in :attr:`config`.
     """
 
     name = "fo-cascade"
 
-    def __init__(self, omega_n: float = OMEGA_N, scope: str = "ch6", **config: Any) -> None:
-        super().__init__(omega_n=omega_n, scope=scope, **config)
+    def __init__(self, omega_n: float = OMEGA_N, scope: str = "ch6", tilt_max: float | None = None,
+                 **config: Any) -> None:
+        super().__init__(omega_n=omega_n, scope=scope, tilt_max=tilt_max, **config)
         if not omega_n > 0:
             raise ValueError(f"{self.name}: omega_n must be > 0 rad/s, got {omega_n!r}")
-        self.omega_n, self.scope = float(omega_n), scope
+        if tilt_max is not None and not 0 < tilt_max < 0.5 * math.pi:
+            raise ValueError(f"{self.name}: tilt_max must be in (0, pi/2) rad, got {tilt_max!r}")
+        self.omega_n, self.scope, self.tilt_max = float(omega_n), scope, tilt_max
 
     # -- to implement -------------------------------------------------------------------------------------
     def _make_loops(self) -> None:
@@ -179,6 +198,9 @@ class FOCascade(ControllerBase):
         assert self.params is not None
         self.model = BookModel.from_params(self.params)
         self.limits = extract_limits(self.params, self.scope)
+        if self.tilt_max is not None:
+            own = self.limits.tilt_max
+            self.limits = replace(self.limits, tilt_max=self.tilt_max if own is None else min(own, self.tilt_max))
         self.filters = (CommandFilter(self.omega_n, self.dt), CommandFilter(self.omega_n, self.dt))
         # The position loop cannot know whether this step's inversion will be limited before it runs; it
         # uses the previous step's flag for the operators it holds and the current one for the Euler updates.
@@ -267,7 +289,7 @@ FOSTPID_ATT = FOSTPIDGains(k0=7.6041, k1=0.0375, k2=0.2133, eps1=71.2189, eps2=1
                            b1=0.11, b2=0.1, xi=0.5)
 #: ``gains="realistic"`` for 10 ms control on the realistic plant (ERRATA D.15) [ours]: see the class docstring.
 FOSTPID_POS_REALISTIC = replace(FOSTPID_POS, xi=0.5)
-FOSTPID_ATT_REALISTIC = replace(FOSTPID_ATT, eps1=12.0, xi=6.0)
+FOSTPID_ATT_REALISTIC = replace(FOSTPID_ATT, xi=6.0)
 
 
 class _FOSTPIDLoop:
@@ -331,6 +353,7 @@ class FOSTPIDSMC(FOCascade):
         att_gains: Replacement attitude-loop gains.
         operators: Fractional operator settings (default: band (0.01, 100) rad/s, N = 5).
         omega_n: Command filter natural frequency [rad/s] (50, ERRATA B.9).
+        tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
         * The book replaces sign by tanh without a width: tanh(s/0.05) position, tanh(s/0.5) attitude
@@ -346,22 +369,23 @@ class FOSTPIDSMC(FOCascade):
         * Anti-windup [ours, ERRATA B.8]: while the inversion is limited (or the nominal mixer saturates
           thrust), the position loop's I^lambda channels are held (not advanced) and the super-twisting
           integral is frozen; likewise per attitude channel when its torque saturates (realistic preset only).
-        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms the attitude tanh width is 6.0 and
-          eps1_att 12.0 (the discrete loop gain (eps1/k2) 1.6 dt / xi of spec 3.4 drops from ~11 to ~0.9 at
-          10 ms), and the position width is 0.5 (the position loop's tanh gain (eps1/k2)/xi = 96 1/s^2 would
-          otherwise exceed the slower attitude loop's bandwidth). Table 8.1 otherwise unchanged.
+        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms only the tanh widths change: attitude
+          6.0 (the discrete loop gain (eps1/k2) 1.6 dt / xi of spec 3.4 drops from ~11 to 0.89 at 10 ms) and
+          position 0.5 (with 0.05 the position loop's tanh gain (eps1/k2)/xi = 96 1/s^2 chatters against the
+          lagged attitude loop: torque TV 7.5 N m/s in hover and one of six default-task seeds at 1 m RMSE).
+          Table 8.1's gains are unchanged.
     """
 
     name = "fo-st-pid-smc"
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOSTPIDGains | None = None,
                  att_gains: FOSTPIDGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
-                 omega_n: float = OMEGA_N) -> None:
+                 omega_n: float = OMEGA_N, tilt_max: float | None = None) -> None:
         if gains not in ("book", "realistic"):
             raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
         switch(0.0, sw, 1.0)
-        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
-                         operators=operators)
+        super().__init__(omega_n=omega_n, tilt_max=tilt_max, gains=gains, sw=sw, pos_gains=pos_gains,
+                         att_gains=att_gains, operators=operators)
         book = gains == "book"
         self.pos_gains = pos_gains or (FOSTPID_POS if book else FOSTPID_POS_REALISTIC)
         self.att_gains = att_gains or (FOSTPID_ATT if book else FOSTPID_ATT_REALISTIC)
@@ -383,8 +407,10 @@ class FOSTPIDSMC(FOCascade):
         self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
 
     def internal_state(self) -> Array:
-        """Sliding variables, super-twisting integrals and I^lambda e of both loops, then the command filter
-        states: 22 floats."""
+        """The loops' sliding variables, super-twisting integrals and I^lambda e, then the filter states.
+
+        22 floats.
+        """
         if self.params is None:
             return np.zeros(22)
         return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
@@ -425,6 +451,8 @@ class FOGSMCGains:
             raise ValueError("FOGSMC needs mu, ts > 0 and non-negative gains")
 
 
+#: Default tilt limit of FOGSMC's inversion [rad] ([ours]; see the FOGSMC docstring).
+FOGSMC_TILT_MAX = 1.2
 #: Table A.10 / A.5, position loop x, y, z.
 FOGSMC_POS = FOGSMCGains(gamma=0.99, beta=0.0171, kappa=16.3958, sigma=0.6, eps=3.3689, q=0.3640)
 #: Table A.10 / A.5, attitude loop phi, theta, psi.
@@ -513,6 +541,8 @@ class FOGSMC(FOCascade):
         att_gains: Replacement attitude-loop gains.
         operators: Fractional operator settings (default: band (0.02, 50) rad/s, N = 2; ERRATA G.28).
         omega_n: Command filter natural frequency [rad/s].
+        tilt_max: Tilt limit of the inversion [rad] with anti-windup (default 1.2 rad, see Deviations; None
+            removes it).
 
     Deviations from the book:
         * The book uses gamma both for the order and for a gain; the gain is called kappa here (spec 4.2, A9).
@@ -526,18 +556,24 @@ class FOGSMC(FOCascade):
           modified Oustaloup", spec 2.4, ERRATA G.28). D^(1-gamma) Z = I^gamma Z' (Caputo; Z(0) = 0).
         * Inversion, command filter (omega_n = 50), Omega_r and anti-windup as :class:`FOSTPIDSMC` (the held
           channel is I^gamma Z of the position loop, or of a saturated attitude channel).
+        * [ours] The inversion limits the tilt to 1.2 rad by default, with the position integrators frozen while
+          it is active (the spec's "if the env needs a tilt limit", section 1.4). The Ch. 9 reference's
+          y_d' step of 2.73 m/s at t = 7 s makes kappa Z_10 demand ~45 m/s^2, i.e. an 84 deg tilt; on the full
+          model the attitude then passes the 1.5 rad divergence bound (ERRATA A.4) and flips at t = 7.1 s. With
+          the limit, ch9-s2 gives RMSE (x, y, z) = (0.003, 0.037, 0.118) m over 0-30 s (spec T13: 0.005, 0.02,
+          0.12). ``tilt_max=None`` restores the book's unlimited inversion.
     """
 
     name = "fogsmc"
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOGSMCGains | None = None,
                  att_gains: FOGSMCGains | None = None, operators: OperatorSettings = OPS_CH9,
-                 omega_n: float = OMEGA_N) -> None:
+                 omega_n: float = OMEGA_N, tilt_max: float | None = FOGSMC_TILT_MAX) -> None:
         if gains not in ("book", "realistic"):
             raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
         switch(0.0, sw, 1.0)
-        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
-                         operators=operators)
+        super().__init__(omega_n=omega_n, tilt_max=tilt_max, gains=gains, sw=sw, pos_gains=pos_gains,
+                         att_gains=att_gains, operators=operators)
         self.pos_gains = pos_gains or FOGSMC_POS
         self.att_gains = att_gains or FOGSMC_ATT
         self.sw, self.operators = sw, operators
@@ -615,7 +651,7 @@ AFONFTSMC_ATT = AFONFTSMCGains(c1=_three(35.5118), c2=_three(3.9926), kappa1=_th
                                kappa2=_three(5.8670), xi=0.1)
 #: ``gains="realistic"`` for 10 ms control (ERRATA D.15) [ours]: see the class docstring.
 AFONFTSMC_POS_REALISTIC = replace(AFONFTSMC_POS, xi=0.5)
-AFONFTSMC_ATT_REALISTIC = replace(AFONFTSMC_ATT, c1=_three(12.0), kappa1=_three(20.0), xi=1.0)
+AFONFTSMC_ATT_REALISTIC = replace(AFONFTSMC_ATT, xi=3.0)
 
 
 class _AFONFTSMCLoop:
@@ -627,7 +663,8 @@ class _AFONFTSMCLoop:
         self.k1, self.k2 = np.asarray(g.kappa1), np.asarray(g.kappa2)
         self.op_a = FOBank(-(1.0 - g.gamma1), dt, ops)  # I^(1-gamma1)[c1 sig^(p/q)(e)]
         self.op_b = FOBank(-g.gamma2, dt, ops)  # I^gamma2[c2 sig^phi(e)]
-        self.op_c = FOBank(-(1.0 - g.gamma1), dt, ops)  # D^gamma1[c1 sig^(p/q)(e)] = I^(1-gamma1)[c1 p/q |e|^(p/q-1) e']
+        # D^gamma1[c1 sig^(p/q)(e)] = I^(1-gamma1)[c1 p/q |e|^(p/q-1) e']
+        self.op_c = FOBank(-(1.0 - g.gamma1), dt, ops)
         self.op_e = FOBank(-g.gamma2, dt, ops)  # I^gamma2[c2 phi |e|^(phi-1) e']
         self.bhat = np.zeros((3, 3))  # rows: axes; columns: (b0, b1, b2)
         self.s = np.zeros(3)
@@ -683,6 +720,7 @@ class AFONFTSMC(FOCascade):
         att_gains: Replacement attitude-loop gains.
         operators: Fractional operator settings (default: band (0.01, 100) rad/s, N = 5).
         omega_n: Command filter natural frequency [rad/s].
+        tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
         * The book prints sgn and no width; tanh(s/0.05) position and tanh(s/0.1) attitude [ASSUMED, spec 5.6].
@@ -695,21 +733,23 @@ class AFONFTSMC(FOCascade):
         * "CRONE, order 10, 0.01-100 rad/s" is the standard Oustaloup form with N = 5 (ERRATA G.28).
         * Inversion, command filter (omega_n = 50), Omega_r as :class:`FOSTPIDSMC`; the adaptive laws are frozen
           while the inversion is limited or the channel saturates (ERRATA B.8).
-        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms the attitude surface gain c1 = 12
-          (book 35.5), kappa1 = 20 (book 156.4) and tanh width 1.0 (>= 0.6 kappa1 dt), and the position tanh
-          width 0.5 (the book's kappa1/xi = 52 1/s on x, y would exceed the slower attitude loop's bandwidth).
+        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms only the tanh widths change: attitude
+          3.0 (rule xi >= 0.6 kappa1 dt = 0.94; at 1.0 the torques still chatter, 5 N m/s of TV in hover) and
+          position 0.5 (with 0.05 or 0.2 the x/y loop's kappa1/xi = 52 or 13 1/s on the velocity error beats
+          against the lagged attitude loop and the hover test ends on the 5 m error bound). Remark 10.3's gains
+          are unchanged.
     """
 
     name = "afonftsmc"
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: AFONFTSMCGains | None = None,
                  att_gains: AFONFTSMCGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
-                 omega_n: float = OMEGA_N) -> None:
+                 omega_n: float = OMEGA_N, tilt_max: float | None = None) -> None:
         if gains not in ("book", "realistic"):
             raise ValueError(f"{self.name}: gains must be 'book' or 'realistic', got {gains!r}")
         switch(0.0, sw, 1.0)
-        super().__init__(omega_n=omega_n, gains=gains, sw=sw, pos_gains=pos_gains, att_gains=att_gains,
-                         operators=operators)
+        super().__init__(omega_n=omega_n, tilt_max=tilt_max, gains=gains, sw=sw, pos_gains=pos_gains,
+                         att_gains=att_gains, operators=operators)
         book = gains == "book"
         self.pos_gains = pos_gains or (AFONFTSMC_POS if book else AFONFTSMC_POS_REALISTIC)
         self.att_gains = att_gains or (AFONFTSMC_ATT if book else AFONFTSMC_ATT_REALISTIC)
@@ -733,8 +773,10 @@ class AFONFTSMC(FOCascade):
         self.diagnostics["bhat_att"] = self.att.bhat.copy()
 
     def internal_state(self) -> Array:
-        """Sliding variables and adaptive estimates (b0, b1, b2 per axis) of both loops, then the command
-        filter states: 28 floats."""
+        """The loops' sliding variables and adaptive estimates (b0, b1, b2 per axis), then the filter states.
+
+        28 floats.
+        """
         if self.params is None:
             return np.zeros(28)
         return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
@@ -750,6 +792,7 @@ __all__ = [
     "FOGSMC",
     "FOGSMC_ATT",
     "FOGSMC_POS",
+    "FOGSMC_TILT_MAX",
     "FOSTPIDSMC",
     "FOSTPID_ATT",
     "FOSTPID_POS",

@@ -15,7 +15,14 @@ Outer loop: a_x, a_y, a_z -> V = a - rho_X x' (drift cancelled) -> :func:`baseli
 their first two derivatives; psi_d and its derivatives are the analytic reference. Inner loop: a_phi,
 a_theta, a_psi -> torques through :class:`baselines.common.BookModel` with Omega_r from the measured rotor
 speeds. With the realistic preset (``params.ideal_actuators == False``) the extraction applies the realistic
-limits and the integrators are frozen while the command saturates (spec section 4.7).
+limits; anti-windup (spec section 4.7, ERRATA B.8) holds the position integrators while the extraction limits
+V and an attitude channel's integrators while the nominal priority mixer clips its torque.
+
+Control-rate limits (measured, see the Ch. 3 report): with the book preset every law holds hover at
+ctrl_dt = 10 ms. With real rotors (10 ms motor lag) ST-PID-ISMC and MSTFTSMC hold hover up to 6 ms and fall
+into an attitude limit cycle (about 0.3 rad) from 8 ms on; ISMC_tanh and NSMC hold it to 12 ms, ST-SMC to
+20 ms; sign-ISMC drifts at any rate. Without an integral of the error, ISMC and NSMC (Ks = 1.19 < Kd d) are
+blown off the default task's path by its 3-6 m/s wind at any rate.
 """
 
 from __future__ import annotations
@@ -31,7 +38,6 @@ from baselines.base import Array, ControllerBase
 from baselines.common import (
     SAT_PITCH,
     SAT_ROLL,
-    SAT_THRUST,
     SAT_YAW,
     BookModel,
     CommandFilter,
@@ -43,6 +49,7 @@ from baselines.common import (
     wrap,
 )
 from quav_gym.dynamics import State
+from quav_gym.params import QuadParams
 from quav_gym.reference import RefPoint
 
 __all__ = [
@@ -241,7 +248,8 @@ class Ch3Cascade(ControllerBase):
         st_placement: ``"surface"`` (default: super-twisting gains at the s' level, eq. 3.33) or
             ``"control"`` (gains outside the 1/Kd bracket as printed in eq. 3.34, i.e. the s'-level gains
             are the table's times Kd).
-        pos_gains: Overrides of :class:`ChannelGains` fields for the x, y, z channels, e.g. ``{"c1": 2.6}``.
+        pos_gains: Overrides of :class:`ChannelGains` fields for the x, y, z channels, e.g. ``{"c1": 2.6}``,
+            read like table entries (so ``st_placement="control"`` still multiplies K1, K2, C1..C4 by Kd).
         att_gains: Overrides for the phi, theta, psi channels.
 
     ``internal_state()`` is 22 floats: (int e, int sign s, int mst) for x, y, z, phi, theta, psi (18), then
@@ -301,6 +309,7 @@ class Ch3Cascade(ControllerBase):
         assert self.params is not None
         self.model = BookModel.from_params(self.params)
         self.limits = extract_limits(self.params, "ch3")
+        self._nominal: QuadParams = self.params
         self._limited_actuators = not self.params.ideal_actuators
         for ch in self._channels:
             ch.reset()
@@ -327,10 +336,11 @@ class Ch3Cascade(ControllerBase):
         torques = self.model.torques(a_att, x, float(omega_r(state.rotor_speeds)))
         u = np.array([u1, torques[0], torques[1], torques[2]])
         # Anti-windup (spec section 4.7, ERRATA B.8): hold the position integrators while the extraction
-        # limited V or the thrust saturates, an attitude channel's while the nominal mixer clips its torque.
-        flags = saturation_flags(u, self.params) if self._limited_actuators else 0
-        frozen_pos = limited or bool(flags & SAT_THRUST)
-        frozen = (frozen_pos, frozen_pos, frozen_pos, bool(flags & SAT_ROLL), bool(flags & SAT_PITCH),
+        # limited V, an attitude channel's while the nominal mixer clips its torque. Thrust clipping by the
+        # priority mixer is deliberately not a position freeze: the spec does not ask for it, and it made the
+        # realistic Scenario 1 landing limit-cycle (z IAE 11.9 against 1.8 m s without it).
+        flags = saturation_flags(u, self._nominal) if self._limited_actuators else 0
+        frozen = (limited, limited, limited, bool(flags & SAT_ROLL), bool(flags & SAT_PITCH),
                   bool(flags & SAT_YAW))
         for c, f in zip(ch, frozen, strict=True):
             if not f:

@@ -9,6 +9,7 @@ Closed-loop checks fly the public env + ControllerPolicy path (tests/helpers.py)
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,11 +23,9 @@ from quav_gym.params import BOOK_QUAV, apply_preset
 from quav_gym.reference import Const, RefPoint, steps
 from quav_gym.rotation import euler_to_rotmat
 from quav_gym.scenarios.ch3 import book_piecewise_reference
-from tests.helpers import fly, hover_offset_log
+from tests.helpers import fly
 
 IDS = ("ismc", "st-pid-ismc", "nsmc", "mstftsmc", "st-smc")
-BOOK_SCENARIO = {"ismc": "ch3-s2", "st-pid-ismc": "ch3-s2", "nsmc": "ch3-s3", "mstftsmc": "ch3-s3",
-                 "st-smc": "ch3-s3"}
 REALISTIC = apply_preset(BOOK_QUAV, "realistic").replace(k_trans=BOOK_QUAV.k_trans)
 
 # Gains written out from spec section 4.6 (Tables A.2, A.8) and 4.4 (reconstructed MSTFTSMC position loop),
@@ -60,8 +59,8 @@ def _ref(t: float) -> RefPoint:
 
 
 def _expected_sdot(cid: str, loop: str, e: float, ed: float, edd: float, ie: float, ist: float, imst: float,
-                   sw: str) -> tuple[float, float]:
-    """(s, s' the law must produce, -R(s)) from the spec's formulas; returns (s, -R(s)) and s' separately."""
+                   sw: str) -> tuple[float, float, float]:
+    """(s, s' of the closed loop, -R(s)) from the spec's formulas (section 4.0)."""
     kp, ki, kd, ks, k1, k2, c1, c2, _c3, _c4, gam, mu, e_nl = _T[(cid, loop)]
     surf = _SURFACE[cid]
     if surf == "pid":
@@ -315,3 +314,222 @@ def test_book_piecewise_reference():
     assert r0(10.0).yaw == 0.0 and book_piecewise_reference(0.7)(1.0).yaw == 0.7
     assert book_piecewise_reference(steps((0.0, 1.0), (0.0, 2.0)))(1.5).yaw == 2.0
     assert book_piecewise_reference(Const(0.1))(3.0).yaw == 0.1
+
+
+# ------------------------------------------------------------------------------- closed loop (env)
+
+#: Spec section 8.2 (book preset, 1 kHz): full-run IAE [x y z phi theta psi] and TV(u1) [N/s].
+SPEC_82 = {
+    ("ch3-s1", "ismc"): ((0.95, 0.45, 1.30, 0.19, 0.28, 0.44), 1023.0),
+    ("ch3-s1", "st-pid-ismc"): ((0.30, 0.04, 0.67, 0.007, 0.05, 0.16), 0.97),
+    ("ch3-s1", "st-pid-ismc-sign"): ((0.38, 0.13, 0.67, 0.22, 0.33, 0.20), 1548.0),
+    ("ch3-s1", "mstftsmc"): ((0.26, 0.03, 0.47, 0.011, 0.03, 0.06), 0.73),
+    ("ch3-s1", "st-smc"): ((0.46, 0.09, 1.04, 0.003, 0.03, 0.23), 0.97),
+    ("ch3-s2", "ismc"): ((2.70, 0.99, 0.009, 0.23, 0.11, 0.15), 1571.0),
+    ("ch3-s2", "st-pid-ismc"): ((1.20, 0.43, 0.004, 0.08, 0.04, 0.07), 0.91),
+    ("ch3-s2", "mstftsmc"): ((0.76, 0.30, 0.02, 0.05, 0.05, 0.03), 1.2),
+    ("ch3-s2", "st-smc"): ((1.67, 0.65, 0.007, 0.10, 0.03, 0.09), 0.97),
+    ("ch3-s3", "ismc"): ((1.22, 27.4, 51.0, 0.12, 0.07, 0.16), 1093.0),
+    ("ch3-s3", "st-pid-ismc"): ((0.65, 7.32, 12.1, 0.02, 0.04, 0.07), 1.0),
+    ("ch3-s3", "mstftsmc"): ((0.45, 3.82, 5.53, 0.02, 0.03, 0.03), 2.4),
+    ("ch3-s3", "st-smc"): ((0.91, 10.1, 16.6, 0.03, 0.04, 0.10), 0.92),
+}
+SPEC_T = {"ch3-s1": 80.0, "ch3-s2": 40.0, "ch3-s3": 40.0}
+#: Episode length of the default tests [s]: S2 and S3 in full (about 7 s of wall time each); S1 (80 s) is
+#: cut to its first 20 s (the transient and the first four step disturbances), the full run is ``slow``.
+WINDOW: dict[str, float | None] = {"ch3-s1": 20.0, "ch3-s2": None, "ch3-s3": None}
+_LOGS: dict[tuple[str, str, float | None, float], dict] = {}
+
+
+def _variant(key: str) -> tuple[str, dict]:
+    return ("st-pid-ismc", {"sw": "sign"}) if key == "st-pid-ismc-sign" else (key, {})
+
+
+def book_log(key: str, scen: str, seconds: float | None = None, ctrl_dt: float = 0.001) -> dict:
+    """Fly controller ``key`` in book scenario ``scen`` (cached per test session)."""
+    k = (key, scen, seconds, ctrl_dt)
+    if k not in _LOGS:
+        cid, cfg = _variant(key)
+        _LOGS[k] = fly(cid, scen, episode_s=seconds, ctrl_dt=ctrl_dt, controller_kwargs=cfg)
+    return _LOGS[k]
+
+
+def _window(log: dict, t1: float | None = None, t0: float = 0.0) -> dict:
+    t = log["t"][:-1]  # the last sample carries no command (agents.rollout)
+    sel = (t >= t0) & (t < (np.inf if t1 is None else t1))
+    tt = t[sel]
+    e_pos = (log["pos"] - log["ref_pos"])[:-1][sel]
+    e_att = M.attitude_error(log["euler"][:-1][sel], log["euler_ref"][:-1][sel])
+    u = log["wrench"][:-1][sel]
+    return {"t": tt, "iae": np.concatenate([M.iae(tt, e_pos), M.iae(tt, e_att)]), "rmse": M.rmse(e_pos),
+            "tv": M.total_variation_rate(tt, u), "u": u}
+
+
+def _finite(log: dict) -> bool:
+    return all(np.all(np.isfinite(log[k])) for k in ("pos", "euler", "wrench", "euler_ref"))
+
+
+CALM_OFFSET: dict[str, Any] = {"wind_mean": 0.0, "turbulence": "none", "gusts": [], "randomize": False}
+_D, _A = 0.5 / math.sqrt(3.0), 0.2 / math.sqrt(2.0)
+HOVER_OPTIONS = {"init_pos": [_D, -_D, 5.0 + _D], "init_euler": [_A, -_A, 0.2]}
+
+# (id, config, preset, ctrl_dt): every id holds hover at the largest ctrl_dt it supports (see the report).
+HOVER_CASES: list[tuple[str, dict[str, Any], str, float]] = [
+    ("ismc", {}, "book", 0.01),  # sign-ISMC is allowed to fail with real rotors (spec section 8.3)
+    ("ismc", {"sw": "tanh"}, "realistic", 0.01),
+    ("st-pid-ismc", {}, "realistic", 0.005),
+    ("nsmc", {}, "realistic", 0.01),
+    ("mstftsmc", {}, "realistic", 0.005),
+    ("st-smc", {}, "realistic", 0.01),
+    ("st-pid-ismc", {}, "book", 0.01),
+    ("mstftsmc", {}, "book", 0.01),
+]
+# Known limits with real rotors (10 ms motor lag, priority mixer): sign-ISMC drifts at any rate (spec 8.3
+# allows it); ST-PID-ISMC and MSTFTSMC (realistic gains) fall into an attitude limit cycle (~0.3 rad) from
+# ctrl_dt = 8 ms on.
+HOVER_KNOWN_FAIL: list[tuple[str, dict[str, Any], str, float]] = [
+    ("ismc", {}, "realistic", 0.002),
+    ("st-pid-ismc", {}, "realistic", 0.01),
+    ("mstftsmc", {}, "realistic", 0.01),
+]
+
+
+def _hover(cid: str, cfg: dict, preset: str, ctrl_dt: float) -> dict:
+    return fly(cid, "hover", preset=preset, episode_s=10.0, ctrl_dt=ctrl_dt, controller_kwargs=cfg,
+               options=HOVER_OPTIONS, **CALM_OFFSET)
+
+
+@pytest.mark.parametrize(("cid", "cfg", "preset", "ctrl_dt"), HOVER_CASES)
+def test_hover_from_offset(cid, cfg, preset, ctrl_dt):
+    """0.5 m / 0.2 rad offset, calm air, full model: within 5 cm after 10 s."""
+    log = _hover(cid, cfg, preset, ctrl_dt)
+    assert log["termination"] == "" and _finite(log)
+    assert log["pos_err"][0] == pytest.approx(0.5, abs=1e-6)
+    late = log["pos_err"][log["t"] >= 9.0]  # the last second: rules out passing through in a limit cycle
+    assert late.max() < 0.05, f"{cid} {cfg} {preset} {ctrl_dt}: {late.max():.3f} m"
+    assert abs(M.wrap_angle(log["euler"][-1, 2])) < 0.02
+
+
+@pytest.mark.parametrize(("cid", "cfg", "preset", "ctrl_dt"), HOVER_KNOWN_FAIL)
+@pytest.mark.xfail(strict=True, reason="known limit of the book gains with real rotors (see HOVER_KNOWN_FAIL)")
+def test_hover_known_limits(cid, cfg, preset, ctrl_dt):
+    log = _hover(cid, cfg, preset, ctrl_dt)
+    assert log["termination"] == "" and log["pos_err"][log["t"] >= 5.0].max() < 0.05
+
+
+BOOK_PAIRS = [("ch3-s1", "ismc"), ("ch3-s1", "st-pid-ismc"), ("ch3-s2", "ismc"), ("ch3-s2", "st-pid-ismc"),
+              ("ch3-s3", "mstftsmc"), ("ch3-s3", "st-smc"), ("ch3-s3", "nsmc")]
+
+
+@pytest.mark.parametrize(("scen", "key"), BOOK_PAIRS)
+def test_book_scenario_tracking(scen, key):
+    """Book run (S1 shortened): no divergence, finite, and bounds from spec section 8.2.
+
+    * IAE over the window <= 1.5x the spec's full-run IAE (the full run's IAE bounds any window's);
+    * position RMSE over the window's last third (after the transient) <= 2x the spec's IAE / T.
+    NSMC is not in the book's simulations; it is held to ISMC's numbers (same first-order switching law).
+    """
+    t1 = WINDOW[scen] or SPEC_T[scen]
+    log = book_log(key, scen, WINDOW[scen])
+    assert log["termination"] == "" and _finite(log)
+    assert log["t"][-1] == pytest.approx(t1)
+    iae, _ = SPEC_82[(scen, "ismc" if key == "nsmc" else key)]
+    w = _window(log)
+    assert np.all(w["iae"][:3] <= 1.5 * np.array(iae[:3])), f"{key} {scen} IAE {w['iae'][:3]} vs spec {iae[:3]}"
+    tail = _window(log, t1, t0=2.0 * t1 / 3.0)
+    bound = 2.0 * np.array(iae[:3]) / SPEC_T[scen]
+    assert np.all(tail["rmse"] <= bound), f"{key} {scen} tail RMSE {tail['rmse']} vs {bound}"
+
+
+@pytest.mark.parametrize("scen", ["ch3-s1", "ch3-s2"])
+def test_claim_st_pid_ismc_beats_ismc(scen):
+    """Spec 8.2 claim: IAE_x, IAE_y, IAE_z of ST-PID-ISMC < ISMC in S1 and S2 (book L519, L526-527)."""
+    a = _window(book_log("st-pid-ismc", scen, WINDOW[scen]))["iae"][:3]
+    b = _window(book_log("ismc", scen, WINDOW[scen]))["iae"][:3]
+    assert np.all(a < b), f"{scen}: ST-PID-ISMC {a} vs ISMC {b}"
+
+
+def test_claim_sign_ismc_chatters_in_s2():
+    """Spec 8.2 claim: TV(u1) of sign-ISMC >= 100x ST-PID-ISMC's in S2 (book L526-527, Remark 3)."""
+    a = _window(book_log("ismc", "ch3-s2", WINDOW["ch3-s2"]))["tv"][0]
+    b = _window(book_log("st-pid-ismc", "ch3-s2", WINDOW["ch3-s2"]))["tv"][0]
+    assert a >= 100.0 * b, f"TV(u1) ISMC {a:.1f} vs ST-PID-ISMC {b:.2f} N/s"
+
+
+def test_claim_mstftsmc_beats_st_smc_in_s3():
+    """Spec 8.2 / Table 3.2 directions: MSTFTSMC IAE < ST-SMC IAE in x and z in S3."""
+    a = _window(book_log("mstftsmc", "ch3-s3", WINDOW["ch3-s3"]))["iae"]
+    b = _window(book_log("st-smc", "ch3-s3", WINDOW["ch3-s3"]))["iae"]
+    assert a[0] < b[0] and a[2] < b[2], f"MSTFTSMC {a[:3]} vs ST-SMC {b[:3]}"
+
+
+@pytest.mark.parametrize("key", ["mstftsmc", "st-smc"])
+def test_claim_no_chattering_in_s3(key):
+    """Spec 8.2: MSTFTSMC and ST-SMC inputs have TV <= 20 (N or N m)/s (chattering-free, book L655-692)."""
+    tv = _window(book_log(key, "ch3-s3", WINDOW["ch3-s3"]))["tv"]
+    assert np.all(tv <= 20.0), f"{key} TV {tv}"
+
+
+@pytest.mark.parametrize("scen", ["ch3-s1", pytest.param("ch3-s3", marks=pytest.mark.slow)])
+def test_100hz_position_iae_matches_1khz(scen):
+    """Spec 8.4: ST-PID-ISMC at 100 Hz (ZOH) changes the position IAE by < 5 % versus 1 kHz (first 10 s)."""
+    fast = _window(book_log("st-pid-ismc", scen, WINDOW[scen]), 10.0)["iae"][:3]
+    slow = _window(book_log("st-pid-ismc", scen, 10.0, ctrl_dt=0.01))["iae"][:3]
+    assert book_log("st-pid-ismc", scen, 10.0, ctrl_dt=0.01)["termination"] == ""
+    np.testing.assert_allclose(slow, fast, rtol=0.05)
+
+
+@pytest.mark.parametrize("scen", ["ch3-s2", "default"])
+def test_reset_gives_identical_runs(scen):
+    """The same env and policy, reset with the same seed, repeat every logged array exactly."""
+    import gymnasium as gym
+
+    from agents.policies import ControllerPolicy
+    from agents.rollout import rollout
+
+    for cid in IDS:
+        env = gym.make("QuavWind-v0", scenario=scen, episode_s=1.0 if scen != "default" else 3.0)
+        policy = ControllerPolicy(cid, env)
+        a, b = rollout(env, policy, seed=3), rollout(env, policy, seed=3)
+        env.close()
+        for k in ("pos", "euler", "wrench", "euler_ref", "wind"):
+            np.testing.assert_array_equal(a[k], b[k], err_msg=f"{cid} {scen} {k}")
+        assert np.all(np.isfinite(a["wrench"]))
+
+
+# ------------------------------------------------------------------------- full reproduction (slow)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("scen", "key"), sorted(SPEC_82))
+def test_full_book_reproduction(scen, key):
+    """Full-length spec section 8.2 runs: position IAE within 1.5x of the spec's, TV(u1) within 2x, and the
+    attitude IAE within 2x (+0.01 rad s) for the continuous laws. The sign-switching laws' attitude IAE is
+    dominated by chattering and depends on the plant (the spec's numbers came from the control-oriented
+    model; ours is the full model): only bounded by 5x + 0.05."""
+    log = book_log(key, scen)
+    assert log["termination"] == "" and _finite(log)
+    assert log["t"][-1] == pytest.approx(SPEC_T[scen])
+    iae_ref, tv_ref = SPEC_82[(scen, key)]
+    w = _window(log)
+    ref = np.array(iae_ref)
+    assert np.all(w["iae"][:3] <= 1.5 * ref[:3]) and np.all(w["iae"][:3] >= ref[:3] / 1.5), w["iae"][:3]
+    assert tv_ref / 2.0 <= w["tv"][0] <= 2.0 * tv_ref, w["tv"][0]
+    sign_law = key in ("ismc", "st-pid-ismc-sign")
+    hi = 5.0 * ref[3:] + 0.05 if sign_law else 2.0 * ref[3:] + 0.01
+    assert np.all(w["iae"][3:] <= hi), w["iae"][3:]
+    if not sign_law:
+        assert np.all(w["iae"][3:] >= ref[3:] / 2.0 - 0.01), w["iae"][3:]
+
+
+@pytest.mark.slow
+def test_full_book_claims():
+    """The spec 8.2 claims over the full runs of every scenario (S1 80 s, S2 and S3 40 s)."""
+    for scen in SPEC_T:
+        a, b = _window(book_log("st-pid-ismc", scen)), _window(book_log("ismc", scen))
+        assert np.all(a["iae"][:3] < b["iae"][:3])
+        assert b["tv"][0] >= 100.0 * a["tv"][0]
+        for key in ("mstftsmc", "st-smc"):
+            assert np.all(_window(book_log(key, scen))["tv"] <= 20.0)
+    a, b = _window(book_log("mstftsmc", "ch3-s3")), _window(book_log("st-smc", "ch3-s3"))
+    assert a["iae"][0] < b["iae"][0] and a["iae"][2] < b["iae"][2]

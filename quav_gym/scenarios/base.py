@@ -87,6 +87,9 @@ class Scenario:
             book scenarios stop only on divergence (ERRATA E.20).
         chapter: Book chapter (0 for tasks that are not from the book).
         controllers: Registry ids of the controllers the book compares on this scenario.
+        controller_config: Per-id constructor options the book's comparison used on this scenario (e.g. the
+            ``ch4`` gain set of ``b-smc`` in Ch. 4-5); ``agents.policies.ControllerPolicy`` applies them when it
+            builds a controller by id for this scenario, under any options the caller passes.
     """
 
     name: str
@@ -107,6 +110,7 @@ class Scenario:
     strict_termination: bool = False
     chapter: int = 0
     controllers: tuple[str, ...] = ()
+    controller_config: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
     def plant_nominal(self, preset: Preset | None = None) -> QuadParams:
         """The plant before perturbation: the nominal set under ``preset`` (default: the scenario's)."""

@@ -95,11 +95,23 @@ def _ch4(name: str, description: str, reference: ref.Trajectory, duration: float
          controllers: tuple[str, ...], disturbance: Disturbance | None = None,
          init: InitialState | None = None, plant_factors: dict[str, float] | None = None,
          param_schedule: ParamSchedule | None = None) -> Scenario:
+    # The Ch. 4-5 comparisons use the Ch. 4 gain sets of the shared comparators (ERRATA C.12), and S4.5's
+    # ST-PID-ISMC row is the printed placement with sign switching (ERRATA B.10).
+    config = {cid: CH45_CONTROLLER_CONFIG[cid] for cid in controllers if cid in CH45_CONTROLLER_CONFIG}
     return Scenario(name=name, description=description, reference=reference, duration=duration, preset="book",
                     nominal=BOOK_QUAV, disturbance=disturbance or NoDisturbance(),
                     plant_factors=plant_factors or {}, param_schedule=param_schedule,
                     init=init or InitialState(pos=(0.0, 0.0, 0.0)), ctrl_dt=0.001, sim_dt=0.001,
-                    chapter=chapter, controllers=controllers)
+                    chapter=chapter, controllers=controllers, controller_config=config)
+
+
+#: Options of the comparators in the Ch. 4-5 scenarios (applied by ControllerPolicy when built by id).
+CH45_CONTROLLER_CONFIG: dict[str, dict[str, str]] = {
+    "smc": {"gains": "ch4"},
+    "b-smc": {"gains": "ch4"},
+    "ib-smc": {"gains": "ch4"},
+    "st-pid-ismc": {"st_placement": "control", "sw": "sign"},
+}
 
 
 @scenario("ch4-s1")

@@ -18,7 +18,9 @@ ch7-s2      ch7-s1 with sensor noise sigma = 0.001 [ours], 20 s
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Any
 
 import numpy as np
 
@@ -213,8 +215,14 @@ def ch7_reference() -> ref.AxesTrajectory:
 
 def _ch7(name: str, description: str, noise: float, controllers: tuple[str, ...]) -> Scenario:
     dist = GaussianHold(sigma=(0.0, 0.0, 0.5, 0.5, 0.5, 0.5), hold=0.1)
-    return _book(name, description, ch7_reference(), 20.0, disturbance=dist, param_schedule=RandomDragSchedule(),
-                 obs_noise=noise, init=InitialState(pos=(0.0, 0.0, 0.0)), chapter=7, controllers=controllers)
+    # Ch. 7 compares against Xiong & Zheng's SMC with the ch7 gain set (ERRATA C.12); with sensor noise the
+    # spec recommends delta_frac = 0.5 for the time-varying surfaces (spec 8.7).
+    config: dict[str, dict[str, Any]] = {"smc": {"gains": "ch7"}}
+    if noise > 0:
+        config.update({"gtvsmc": {"delta_frac": 0.5}, "ragtvsmc": {"delta_frac": 0.5}})
+    sc = _book(name, description, ch7_reference(), 20.0, disturbance=dist, param_schedule=RandomDragSchedule(),
+               obs_noise=noise, init=InitialState(pos=(0.0, 0.0, 0.0)), chapter=7, controllers=controllers)
+    return dataclasses.replace(sc, controller_config={k: v for k, v in config.items() if k in controllers})
 
 
 @scenario("ch7-s1")
@@ -233,8 +241,8 @@ def ch7_s1() -> Scenario:
 def ch7_s2() -> Scenario:
     """Ch. 7 Scenario 2 (lines 1484-1490): Scenario 1 plus Gaussian sensor noise sigma = 0.001 [ours, spec 8.7].
 
-    The spec recommends the controllers' delta_frac = 0.5 here (``gtvsmc``/``ragtvsmc`` option); the scenario
-    cannot set controller options, so pass it when building them.
+    The spec recommends the controllers' delta_frac = 0.5 here; the scenario's ``controller_config`` sets it
+    for ``gtvsmc``/``ragtvsmc`` when they are built by id through ControllerPolicy.
     """
     return _ch7("ch7-s2", "Ch. 7 S2: ch7-s1 plus sensor noise sigma = 0.001 on every state, 20 s", 0.001,
                 CH7_S2_CONTROLLERS)

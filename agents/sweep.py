@@ -1,0 +1,306 @@
+"""Robustness sweep: RMSE and crash rate against mean wind, turbulence severity and mass/inertia perturbation.
+
+One factor at a time around a base condition, for every policy, on the same evaluation seeds in every cell
+(paired across policies *and* cells: a seed fixes the wind direction, the turbulence realisation and the initial
+state). Per-episode overrides go through ``env.reset(options={"wind_mean": ..., "turbulence": ...,
+"plant_factors": {...}})``.
+
+Base condition: the default task (helix, 20 s) with the mean wind fixed at ``base_wind`` (4.5 m/s, the middle of
+the task's 3-6 m/s), ``base_turbulence`` ("moderate", the task's) and the **nominal plant**: the per-episode
++-30 % randomisation is switched off (``randomize=False``) so that a plant factor is exactly the perturbation
+flown. Axes (defaults):
+
+* ``wind``: mean wind speed 0, 2, 4, 6, 8, 10, 12 m/s (in distribution: 3-6 m/s);
+* ``turbulence``: none, light, moderate, severe (in distribution: moderate);
+* ``mass``: mass and the three inertias multiplied by 0.6, 0.8, 1.0, 1.2, 1.4, 1.5 (in distribution: the task's
+  +-30 %, i.e. 0.7-1.3).
+
+Out-of-distribution cells are flagged ``ood`` in the tables. Metrics of a crashed episode cover the part flown;
+the crash rate is reported beside them. Outputs (folder ``out``): ``sweep.csv`` (one row per cell x policy x
+seed), ``sweep_summary.csv``, ``sweep.md`` and ``sweep.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import pathlib
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from agents import evaluate as ev
+
+#: Turbulence severities in increasing order ("none" switches the Dryden model off).
+TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
+#: Plant fields a "mass" factor multiplies.
+MASS_FIELDS = ("m", "ixx", "iyy", "izz")
+
+
+@dataclass(frozen=True)
+class SweepGrid:
+    """The sweep's axes and base condition.
+
+    Attributes:
+        wind: Mean wind speeds [m/s].
+        turbulence: Turbulence severities (names of ``quav_gym.wind`` or "none").
+        mass: Factors on the mass and inertias [-].
+        base_wind: Mean wind of the turbulence and mass axes [m/s].
+        base_turbulence: Turbulence of the wind and mass axes.
+        fields: Plant fields a mass factor multiplies.
+        in_wind: In-distribution mean-wind interval of the default task [m/s].
+        in_turbulence: In-distribution turbulence levels.
+        in_mass: In-distribution factor interval (the task's +-30 %).
+    """
+
+    wind: tuple[float, ...] = (0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0)
+    turbulence: tuple[str, ...] = TURBULENCE_LEVELS
+    mass: tuple[float, ...] = (0.6, 0.8, 1.0, 1.2, 1.4, 1.5)
+    base_wind: float = 4.5
+    base_turbulence: str = "moderate"
+    fields: tuple[str, ...] = MASS_FIELDS
+    in_wind: tuple[float, float] = (3.0, 6.0)
+    in_turbulence: tuple[str, ...] = ("moderate",)
+    in_mass: tuple[float, float] = (0.7, 1.3)
+
+    def cells(self) -> list[dict[str, Any]]:
+        """Every cell: axis, value, reset options and whether it is inside the default task's distribution."""
+        out: list[dict[str, Any]] = []
+        for v in self.wind:
+            out.append({"axis": "wind", "value": float(v),
+                        "options": {"wind_mean": float(v), "turbulence": self.base_turbulence},
+                        "in_dist": self.in_wind[0] <= v <= self.in_wind[1]})
+        for lvl in self.turbulence:
+            out.append({"axis": "turbulence", "value": lvl,
+                        "options": {"wind_mean": self.base_wind, "turbulence": lvl},
+                        "in_dist": lvl in self.in_turbulence})
+        for f in self.mass:
+            out.append({"axis": "mass", "value": float(f),
+                        "options": {"wind_mean": self.base_wind, "turbulence": self.base_turbulence,
+                                    "plant_factors": dict.fromkeys(self.fields, float(f))},
+                        "in_dist": self.in_mass[0] <= f <= self.in_mass[1]})
+        return out
+
+
+#: Axis -> (label, unit) of the tables and plots.
+AXES = {"wind": ("mean wind speed", "m/s"), "turbulence": ("turbulence severity", ""),
+        "mass": ("mass and inertia factor", "-")}
+
+
+@dataclass
+class SweepResult:
+    """The result of :func:`sweep`: per-episode rows, per-cell statistics, the Markdown table."""
+
+    rows: list[dict[str, Any]]
+    cells: list[dict[str, Any]]
+    markdown: str
+    out: pathlib.Path | None
+    wall_s: float
+    policies: list[str] = field(default_factory=list)
+
+
+def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, *, seeds: int | Sequence[int] | None = 5,
+          scenario: str = "default", env_kwargs: Mapping[str, Any] | None = None,
+          out: str | pathlib.Path | None = None, jobs: int = 1, backend: Any = None, ray_address: str | None = None,
+          n_boot: int = 2000, boot_seed: int = 0, save_logs: bool = False, progress: bool = True) -> SweepResult:
+    """Fly every policy in every cell of ``grid`` on the same seeds; tabulate RMSE and crash rate.
+
+    Args:
+        policies: As in :func:`agents.evaluate.evaluate`.
+        grid: The axes (default :class:`SweepGrid`).
+        seeds: Count (first n of :data:`~agents.evaluate.EVAL_SEEDS`) or list.
+        scenario: Scenario id.
+        env_kwargs: ``gym.make`` keywords; ``randomize`` defaults to False (nominal plant, see module docstring).
+        out: Output folder (None: nothing written).
+        jobs: Worker processes (results do not depend on it).
+        backend: As in :func:`agents.evaluate.evaluate`.
+        ray_address: Ray cluster address for backend "ray".
+        n_boot: Bootstrap resamples of the RMSE interval.
+        boot_seed: Bootstrap seed.
+        save_logs: Also save every episode's ``.npz`` (large).
+        progress: Show a progress bar.
+    """
+    t0 = time.perf_counter()
+    g = grid or SweepGrid()
+    specs = [ev.as_spec(p) for p in policies]
+    names = [s.name for s in specs]
+    if len(set(names)) != len(names):
+        raise ValueError(f"policy names must be unique: {names}")
+    seed_list = ev.resolve_seeds(seeds)
+    kwargs = {"scenario": scenario, "randomize": False, **dict(env_kwargs or {})}
+    cells = g.cells()
+    tasks: list[ev.EpisodeTask] = []
+    for c in cells:
+        for spec in specs:
+            for s in seed_list:
+                tasks.append(ev.EpisodeTask(index=len(tasks), policy=spec, seed=s, env_kwargs=kwargs,
+                                            options=c["options"], labels={"axis": c["axis"], "value": c["value"]},
+                                            keep_log=save_logs and out is not None))
+    out_dir = pathlib.Path(out) if out is not None else None
+    on_result = ev.log_writer(out_dir, tasks) if (out_dir is not None and save_logs) else None
+    rows = ev.run_tasks(tasks, ev.make_backend(backend, jobs, ray_address), progress, desc="sweep",
+                        on_result=on_result)
+    for r, t in zip(rows, tasks, strict=True):
+        r["in_dist"] = next(c["in_dist"] for c in cells if c["axis"] == t.labels["axis"]
+                            and c["value"] == t.labels["value"])
+    stats = cell_stats(rows, cells, names, n_boot, boot_seed)
+    md = sweep_markdown(stats, cells, names, seed_list, kwargs, g)
+    wall = time.perf_counter() - t0
+    if out_dir is not None:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        ev.write_csv(out_dir / "sweep.csv", rows, ["axis", "value", "in_dist", "policy", "seed", *ev.RESULT_KEYS])
+        ev.write_csv(out_dir / "sweep_summary.csv", stats)
+        (out_dir / "sweep.md").write_text(md)
+        plot_sweep(stats, names, g, out_dir / "sweep.png")
+        config = {"scenario": scenario, "env_kwargs": kwargs, "seeds": seed_list, "grid": g.__dict__,
+                  "policies": [s.describe() for s in specs], "n_boot": n_boot, "boot_seed": boot_seed,
+                  "wall_s": wall, "jobs": jobs}
+        (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=ev._json_default))
+    return SweepResult(rows, stats, md, out_dir, wall, names)
+
+
+def cell_stats(rows: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[str, Any]], policies: Sequence[str],
+               n_boot: int = 2000, boot_seed: int = 0) -> list[dict[str, Any]]:
+    """Per cell and policy: RMSE mean, its bootstrap CI and IQM, RMSE of completed episodes, crash rate."""
+    out = []
+    for c in cells:
+        for p in policies:
+            sel = [r for r in rows if r["axis"] == c["axis"] and r["value"] == c["value"] and r["policy"] == p]
+            rmse = np.array([float(r["rmse_3d"]) for r in sel])
+            crashed = np.array([float(r["crashed"]) for r in sel])
+            d = ev.describe(rmse, n_boot, boot_seed)
+            ok = rmse[(crashed == 0) & ~np.isnan(rmse)]
+            out.append({"axis": c["axis"], "value": c["value"], "in_dist": c["in_dist"], "policy": p,
+                        "n": len(sel), "rmse_mean": d["mean"], "rmse_lo": d["mean_lo"], "rmse_hi": d["mean_hi"],
+                        "rmse_iqm": d["iqm"], "rmse_completed": float(np.mean(ok)) if ok.size else math.nan,
+                        "crash_rate": float(np.mean(crashed)) if crashed.size else math.nan,
+                        "max_err": float(np.nanmean([float(r["max_err_3d"]) for r in sel])) if sel else math.nan})
+    return out
+
+
+def sweep_markdown(stats: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[str, Any]], policies: Sequence[str],
+                   seeds: Sequence[int], env_kwargs: Mapping[str, Any], grid: SweepGrid) -> str:
+    """One table per axis: rows = values, one column per policy with 'RMSE mean [CI] / crash %'."""
+    fmt = ev.fmt
+    idx = {(s["axis"], s["value"], s["policy"]): s for s in stats}
+    buf = io.StringIO()
+    w = buf.write
+    w("# Robustness sweep\n\n")
+    w(f"{len(policies)} policies x {len(cells)} cells x {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}), the same "
+      f"seeds everywhere. Env `{json.dumps(dict(env_kwargs))}`; base condition: mean wind {grid.base_wind} m/s, "
+      f"{grid.base_turbulence} turbulence, nominal plant (randomisation off). Each cell: RMSE 3-D [m] mean "
+      "[95 % bootstrap CI] / crash rate. `ood` = outside the default task's distribution (wind 3-6 m/s, "
+      "moderate turbulence, +-30 % plant). RMSE of a crashed episode covers the part flown.\n\n")
+    for axis, (label, unit) in AXES.items():
+        vals = [c["value"] for c in cells if c["axis"] == axis]
+        if not vals:
+            continue
+        w(f"## {label}{f' [{unit}]' if unit and unit != '-' else ''}\n\n")
+        w("| value | | " + " | ".join(policies) + " |\n" + "|---" * (len(policies) + 2) + "|\n")
+        for v in vals:
+            first = idx[(axis, v, policies[0])]
+            tag = "" if first["in_dist"] else "ood"
+            cells_txt = []
+            for p in policies:
+                s = idx[(axis, v, p)]
+                cells_txt.append(f"{fmt(s['rmse_mean'], 3)} [{fmt(s['rmse_lo'], 3)}, {fmt(s['rmse_hi'], 3)}] / "
+                                 f"{100 * s['crash_rate']:.0f} %")
+            w(f"| {v} | {tag} | " + " | ".join(cells_txt) + " |\n")
+        w("\n")
+    return buf.getvalue()
+
+
+def plot_sweep(stats: Sequence[Mapping[str, Any]], policies: Sequence[str], grid: SweepGrid,
+               path: str | pathlib.Path) -> pathlib.Path:
+    """RMSE (mean with its CI) and crash rate against each axis, one line per policy; grey band: in distribution."""
+    from agents.report import _plt
+
+    plt = _plt()
+    axes_present = [a for a in AXES if any(s["axis"] == a for s in stats)]
+    fig, ax = plt.subplots(2, len(axes_present), figsize=(4.6 * len(axes_present), 7), squeeze=False)
+    for j, axis in enumerate(axes_present):
+        label, unit = AXES[axis]
+        values = list(dict.fromkeys(s["value"] for s in stats if s["axis"] == axis))
+        xs = np.arange(len(values)) if axis == "turbulence" else np.array(values, dtype=float)
+        for i, p in enumerate(policies):
+            sel = [next(s for s in stats if s["axis"] == axis and s["value"] == v and s["policy"] == p)
+                   for v in values]
+            m = np.array([s["rmse_mean"] for s in sel])
+            lo = np.array([s["rmse_lo"] for s in sel])
+            hi = np.array([s["rmse_hi"] for s in sel])
+            color = f"C{i % 10}"
+            ax[0, j].plot(xs, m, "o-", color=color, label=p)
+            ax[0, j].fill_between(xs, lo, hi, color=color, alpha=0.15)
+            ax[1, j].plot(xs, [100 * s["crash_rate"] for s in sel], "o-", color=color, label=p)
+        for row in (0, 1):
+            a = ax[row, j]
+            if axis == "turbulence":
+                a.set_xticks(xs, [str(v) for v in values])
+                for k, v in enumerate(values):
+                    if v in grid.in_turbulence:
+                        a.axvspan(k - 0.3, k + 0.3, color="0.85", zorder=0)
+            else:
+                lo_in, hi_in = grid.in_wind if axis == "wind" else grid.in_mass
+                a.axvspan(lo_in, hi_in, color="0.88", zorder=0)
+            a.set_xlabel(f"{label}{f' [{unit}]' if unit and unit != '-' else ''}")
+        ax[0, j].set_ylabel("RMSE 3-D [m] (mean, 95 % CI)")
+        ax[0, j].set_yscale("log")
+        ax[1, j].set_ylabel("crash rate [%]")
+        ax[1, j].set_ylim(-5, 105)
+    ax[0, 0].legend(fontsize=8)
+    fig.suptitle("Robustness sweep (grey: inside the default task's distribution)")
+    fig.tight_layout()
+    out = pathlib.Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    plt.close(fig)
+    return out
+
+
+# --------------------------------------------------------------------------------------------------- CLI
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of ``quav sweep``."""
+    d = SweepGrid()
+    ap.add_argument("--policies", nargs="+", required=True, help="as for `quav eval` ('all' = every registry id)")
+    ev.add_env_arguments(ap)
+    ev.add_run_arguments(ap)
+    ap.set_defaults(seeds=5)
+    ap.add_argument("--wind", type=float, nargs="*", default=list(d.wind), help="mean wind speeds [m/s]")
+    ap.add_argument("--turbulence", nargs="*", default=list(d.turbulence), help="turbulence severities")
+    ap.add_argument("--mass", type=float, nargs="*", default=list(d.mass), help="mass/inertia factors")
+    ap.add_argument("--base-wind", type=float, default=d.base_wind, help="mean wind of the other axes [m/s]")
+    ap.add_argument("--base-turbulence", default=d.base_turbulence, help="turbulence of the other axes")
+    ap.add_argument("--randomize", action="store_true", help="keep the per-episode plant randomisation on")
+    ap.add_argument("--save-logs", action="store_true", help="save every episode's .npz")
+    ap.add_argument("--out", default="runs/sweep", help="output folder")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``quav sweep`` with parsed arguments."""
+    grid = SweepGrid(wind=tuple(args.wind), turbulence=tuple(args.turbulence), mass=tuple(args.mass),
+                     base_wind=args.base_wind, base_turbulence=args.base_turbulence)
+    kw = ev.env_kwargs_from(args)
+    if args.randomize:
+        kw["randomize"] = True
+    res = sweep(ev.policies_from(args.policies), grid, seeds=args.seed_list if args.seed_list else args.seeds,
+                scenario=args.scenario, env_kwargs=kw, out=args.out, jobs=args.jobs, backend=args.backend,
+                ray_address=args.ray_address, n_boot=args.n_boot, boot_seed=args.boot_seed,
+                save_logs=args.save_logs, progress=not args.no_progress)
+    print(res.markdown)
+    print(f"{len(res.rows)} episodes in {res.wall_s:.1f} s; wrote {res.out}/sweep.md, sweep.csv, sweep.png")
+    return 0
+
+
+if __name__ == "__main__":
+    # Through the CLI, so that worker processes see the classes of ``agents.sweep``, not of ``__main__``.
+    from agents.cli import main as _cli_main
+
+    raise SystemExit(_cli_main(["sweep", *sys.argv[1:]]))

@@ -1,0 +1,327 @@
+"""Paired evaluation: seeds, statistics, determinism, jobs, recompute, policies and backends."""
+
+import math
+import subprocess
+import sys
+import types
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import baselines
+import quav_gym  # noqa: F401
+from agents import evaluate as ev
+from quav_gym import interface, metrics
+
+POLICIES = ["st-smc", "mstftsmc"]
+SHORT = {"episode_s": 0.5}
+
+
+def _files(folder):
+    return {name: (folder / name).read_text() for name in ("episodes.csv", "summary.md", "summary.csv")}
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval")
+    seeds = ev.eval_seeds(3)
+    a = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "a", progress=False, n_boot=500)
+    b = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "b", progress=False, n_boot=500)
+    c = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "c", progress=False, n_boot=500, jobs=2)
+    return a, b, c
+
+
+# ------------------------------------------------------------------------------------------- seeds
+
+
+def test_eval_seeds_disjoint_from_training_range():
+    assert set(ev.EVAL_SEEDS).isdisjoint(ev.TRAIN_SEED_RANGE)
+    assert ev.EVAL_SEEDS[0] == 10_000 and ev.EVAL_SEEDS[-1] == 10_999
+    assert ev.eval_seeds(3) == [10_000, 10_001, 10_002]
+    assert ev.check_train_seed(0, n_envs=8) == 0
+    with pytest.raises(ValueError, match="reserved for evaluation"):
+        ev.check_train_seed(9_995, n_envs=8)  # 9995..10002 overlaps the evaluation block
+    with pytest.raises(ValueError, match="training range"):
+        ev.resolve_seeds([3, 10_000])
+    assert ev.resolve_seeds([3], allow_train_seeds=True) == [3]
+    with pytest.raises(ValueError, match="duplicates"):
+        ev.resolve_seeds([10_001, 10_001])
+
+
+# -------------------------------------------------------------------------------------- statistics
+
+
+def test_iqm_hand_values():
+    assert ev.iqm(np.arange(1, 9)) == pytest.approx(4.5)  # keeps 3, 4, 5, 6
+    assert ev.iqm([5, 1, 100, 2, 3, 4, -50, 6]) == pytest.approx(3.5)  # sorted: -50 1 | 2 3 4 5 | 6 100
+    assert ev.iqm([1.0, 2.0, 9.0]) == pytest.approx(4.0)  # n < 4: nothing cut
+    assert ev.iqm(np.arange(10)) == pytest.approx(4.5)  # cuts 2 each side: mean of 2..7
+    scipy_stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(1)
+    for n in (4, 5, 7, 10, 13):
+        x = rng.normal(size=n)
+        assert ev.iqm(x) == pytest.approx(scipy_stats.trim_mean(x, 0.25), rel=1e-12)
+
+
+def test_bootstrap_ci_hand_values():
+    # Two points: the resampled mean is 0, 0.5 or 1 with probabilities 1/4, 1/2, 1/4 -> 95 % CI = (0, 1).
+    assert ev.bootstrap_ci([0.0, 1.0], "mean", n_boot=2000, seed=0) == (0.0, 1.0)
+    assert ev.bootstrap_ci([2.5] * 5, "mean") == (2.5, 2.5)
+    # Same numbers as an explicit loop over the seeded resamples.
+    x = np.array([0.3, 1.2, 0.7, 2.9, 0.1, 0.8])
+    rng = np.random.default_rng(7)
+    idx = rng.integers(0, x.size, size=(300, x.size))
+    means = np.array([x[i].mean() for i in idx])
+    assert ev.bootstrap_ci(x, "mean", n_boot=300, seed=7) == pytest.approx(tuple(np.quantile(means, [0.025, 0.975])))
+    iqms = np.array([ev.iqm(x[i]) for i in idx])
+    assert ev.bootstrap_ci(x, "iqm", n_boot=300, seed=7) == pytest.approx(tuple(np.quantile(iqms, [0.025, 0.975])))
+    lo, hi = ev.bootstrap_ci(x, "mean")
+    assert x.min() <= lo < x.mean() < hi <= x.max()
+
+
+def test_paired_difference_and_describe():
+    ref = np.array([1.0, 2.0, 3.0, 4.0])
+    d = ev.paired_difference(ref + 0.5, ref)
+    assert d["diff_mean"] == pytest.approx(0.5) and (d["diff_lo"], d["diff_hi"]) == pytest.approx((0.5, 0.5))
+    assert d["wins"] == 0 and d["n"] == 4
+    # Pairing removes the between-seed spread: unpaired CIs overlap, the paired one excludes 0.
+    x = ref - np.array([0.1, 0.2, 0.1, 0.2])
+    dp = ev.paired_difference(x, ref)
+    assert dp["wins"] == 4 and dp["diff_hi"] < 0
+    s = ev.describe([1.0, np.nan, 3.0])
+    assert s["n"] == 2 and s["mean"] == pytest.approx(2.0) and s["std"] == pytest.approx(math.sqrt(2))
+
+
+# ---------------------------------------------------------------------------- determinism and jobs
+
+
+def test_same_seed_list_gives_identical_tables_twice(runs):
+    a, b, _ = runs
+    assert _files(a.out) == _files(b.out)
+    assert len(a.rows) == len(POLICIES) * 3
+    assert [r["seed"] for r in a.rows] == ev.eval_seeds(3) * len(POLICIES)
+    assert set(a.rows[0]) >= {"policy", "seed", *metrics.SUMMARY_KEYS, "return", "termination"}
+
+
+def test_jobs_two_equals_jobs_one(runs):
+    a, _, c = runs
+    assert _files(a.out) == _files(c.out)
+
+
+def test_recompute_rebuilds_the_csv_from_the_logs(runs):
+    a, _, _ = runs
+    rows = ev.recompute(a.out)
+    csv_rows = ev.read_csv(a.out / "episodes.csv")
+    assert len(rows) == len(csv_rows)
+    for r, c in zip(rows, csv_rows, strict=True):
+        assert {k: ev.format_value(r[k]) for k in c} == c
+    assert len(list((a.out / "episodes").rglob("*.npz"))) == len(rows)
+
+
+def test_different_seeds_give_different_episodes(runs):
+    a, _, _ = runs
+    rm = [r["rmse_3d"] for r in a.rows if r["policy"] == "st-smc"]
+    assert len(set(rm)) == 3
+
+
+def test_summary_markdown_has_the_statistics(runs):
+    a, _, _ = runs
+    md = a.markdown
+    assert "IQM" in md and "95 % CI" in md and "Paired differences against `st-smc`" in md
+    s = a.stat("mstftsmc", "rmse_3d")
+    x = [r["rmse_3d"] for r in a.rows if r["policy"] == "mstftsmc"]
+    assert s["mean"] == pytest.approx(np.mean(x)) and s["iqm"] == pytest.approx(ev.iqm(x))
+    assert s["mean_lo"] <= s["mean"] <= s["mean_hi"]
+    xr = [r["rmse_3d"] for r in a.rows if r["policy"] == "st-smc"]
+    assert s["diff_mean"] == pytest.approx(np.mean(np.array(x) - np.array(xr)))
+
+
+# ------------------------------------------------------------------ controller policy vs direct drive
+
+
+def _direct_log(name, seed, episode_s):
+    """Drive the controller ourselves on the same float32 observations (ERRATA F.25)."""
+    env = gym.make("QuavWind-v0", episode_s=episode_s)
+    base = env.unwrapped
+    nominal, dt = base.sim.nominal, base.config.ctrl_dt
+    ctrl = baselines.make(name, gains="realistic")
+    ctrl.reset(nominal, dt)
+    obs, info = env.reset(seed=seed)
+    keys = ("t", "pos", "ref_pos", "euler", "euler_ref", "wrench", "action", "sat_flags")
+    log = {k: [] for k in keys}
+    k, total, termination = 0, 0.0, ""
+    prev = info
+    while True:
+        o = interface.decode_obs(obs)
+        u = ctrl(k * dt, o.state, o.ref)
+        a = np.clip(interface.wrench_to_action(u, nominal), -1.0, 1.0).astype(np.float32)
+        att = np.asarray(ctrl.diagnostics["att_ref"], dtype=float)[:3]
+        obs, r, term, trunc, info = env.step(a)
+        for key, v in (("t", prev["t"]), ("pos", prev["ref_pos"] + prev["pos_error"]), ("ref_pos", prev["ref_pos"]),
+                       ("euler", prev["euler"]), ("euler_ref", att), ("wrench", info["wrench"]),
+                       ("action", a.astype(float)), ("sat_flags", info["sat_flags"])):
+            log[key].append(v)
+        total += float(r)
+        k += 1
+        prev = info
+        if term or trunc:
+            termination = info["termination"] if term else ""
+            break
+    out = {key: np.asarray(v, dtype=float) for key, v in log.items()}
+    out["termination"] = termination
+    return out, total, k
+
+
+def test_controller_policy_equals_direct_drive():
+    seed = ev.eval_seeds(1)[0]
+    res = ev.evaluate(["st-smc"], seeds=[seed], env_kwargs=SHORT, progress=False, n_boot=10)
+    row = res.rows[0]
+    log, total, steps = _direct_log("st-smc", seed, SHORT["episode_s"])
+    mine = metrics.summarize(log)
+    assert row["steps"] == steps == 50
+    assert row["return"] == pytest.approx(total, rel=1e-12, abs=1e-12)
+    for key in metrics.SUMMARY_KEYS:
+        assert row[key] == pytest.approx(mine[key], rel=1e-12, abs=1e-15), key
+
+
+# ------------------------------------------------------------------------ policies of other kinds
+
+
+class Hover:
+    """An SB3-style policy: zero action (hover thrust of the nominal vehicle)."""
+
+    name = "hover"
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.zeros(4, dtype=np.float32), state
+
+
+class NaNPolicy:
+    name = "nan"
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.full(4, np.nan, dtype=np.float32), state
+
+
+def test_object_policies_and_failures_are_reported(tmp_path):
+    res = ev.evaluate([Hover(), NaNPolicy()], seeds=2, env_kwargs={"episode_s": 0.5}, out=tmp_path,
+                      progress=False, n_boot=50)
+    hover = [r for r in res.rows if r["policy"] == "hover"]
+    assert all(r["steps"] > 0 and r["error"] == "" for r in hover)
+    bad = [r for r in res.rows if r["policy"] == "nan"]
+    assert all(r["error"].startswith("ValueError") and r["crashed"] == 1.0 and math.isnan(r["rmse_3d"])
+               for r in bad)
+    assert "raised" in res.markdown
+    assert res.stat("nan", "crashed")["mean"] == 1.0
+    # the failure is in the logs too, and recompute reproduces it
+    rows = ev.recompute(tmp_path)
+    assert [ev.format_value(r["error"]) for r in rows] == [ev.format_value(r["error"]) for r in res.rows]
+
+
+def test_parse_policy_forms():
+    assert ev.parse_policy("st-smc") == ev.PolicySpec("st-smc", "controller", "st-smc")
+    s = ev.parse_policy("best=sac:runs/x/model.zip")
+    assert (s.name, s.kind, s.algo, s.target) == ("best", "sb3", "sac", "runs/x/model.zip")
+    assert ev.parse_policy("ppo:runs/ppo-1/model.zip").name == "ppo-ppo-1"
+    with pytest.raises(ValueError, match="Did you mean"):
+        ev.parse_policy("st-smcc")
+    with pytest.raises(ValueError, match="unique"):
+        ev.evaluate(["st-smc", "st-smc"], seeds=1, progress=False)
+
+
+def test_controllers_need_no_torch():
+    code = ("import sys\nfrom agents.evaluate import evaluate\n"
+            "evaluate(['st-smc'], seeds=1, env_kwargs={'episode_s': 0.05}, progress=False, n_boot=10)\n"
+            "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules, 'torch imported'\n")
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_saved_sb3_model_is_evaluated(tmp_path):
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    env = gym.make("QuavWind-v0", episode_s=0.2)
+    model = sb3.PPO("MlpPolicy", env, n_steps=64, batch_size=32, seed=0, device="cpu")
+    path = tmp_path / "run" / "model.zip"
+    path.parent.mkdir()
+    model.save(path)
+    assert ev.infer_sb3_algo(path) == "ppo"
+    vn = VecNormalize(DummyVecEnv([lambda: gym.make("QuavWind-v0", episode_s=0.2)]))
+    vn.obs_rms.mean[:] = 0.5  # non-trivial statistics, to see that they are applied
+    vn.save(str(tmp_path / "run" / "vecnormalize.pkl"))
+    res = ev.evaluate([str(path), "st-smc"], seeds=2, env_kwargs={"episode_s": 0.2}, progress=False, n_boot=10)
+    assert [r["policy"] for r in res.rows][:2] == ["run", "run"]
+    assert all(r["steps"] > 0 for r in res.rows)
+    pol = ev.load_sb3(path)
+    assert pol.obs_normalizer is not None
+    obs, _ = env.reset(seed=10_000)
+    a_norm, _ = pol.predict(obs)
+    expected, _ = model.predict(pol.obs_normalizer.normalize_obs(obs), deterministic=True)
+    np.testing.assert_allclose(a_norm, expected, rtol=1e-6)
+
+
+# ------------------------------------------------------------------------------------------ backends
+
+
+class ReversedBackend:
+    """A fake backend: runs the tasks last-first, to show that results are put back in task order."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def run(self, fn, tasks):
+        self.calls += 1
+        for i in reversed(range(len(tasks))):
+            yield i, fn(tasks[i])
+
+
+def _fake_ray():
+    """A stand-in for the ray module: remote tasks that run when their result is asked for, out of order."""
+    mod = types.ModuleType("ray")
+    state = {"init": False, "submitted": 0}
+
+    class Ref:
+        def __init__(self, fn, arg):
+            self.fn, self.arg = fn, arg
+
+    def remote(fn):
+        class Remote:
+            @staticmethod
+            def remote(arg):
+                state["submitted"] += 1
+                return Ref(fn, arg)
+
+        return Remote
+
+    def wait(refs, num_returns=1):
+        return refs[-num_returns:], refs[:-num_returns]  # the last submitted "finishes" first
+
+    mod.remote = remote
+    mod.wait = wait
+    mod.get = lambda ref: ref.fn(ref.arg)
+    mod.is_initialized = lambda: state["init"]
+    mod.init = lambda **kw: state.update(init=True, kwargs=kw)
+    mod.state = state
+    return mod
+
+
+def test_backend_dispatch_with_fakes(monkeypatch):
+    kw = {"seeds": 2, "env_kwargs": {"episode_s": 0.3}, "progress": False, "n_boot": 50}
+    serial = ev.evaluate(POLICIES, **kw)
+    fake = ReversedBackend()
+    rev = ev.evaluate(POLICIES, backend=fake, **kw)
+    assert fake.calls == 1 and rev.rows == serial.rows and rev.markdown == serial.markdown
+    ray = _fake_ray()
+    monkeypatch.setitem(sys.modules, "ray", ray)
+    on_ray = ev.evaluate(POLICIES, backend="ray", **kw)
+    assert ray.state["init"] and ray.state["submitted"] == 4
+    assert on_ray.rows == serial.rows
+
+
+def test_ray_backend_without_ray_says_how_to_install(monkeypatch):
+    monkeypatch.setitem(sys.modules, "ray", None)  # makes `import ray` raise ImportError
+    with pytest.raises(ImportError, match="pip install"):
+        ev.evaluate(["st-smc"], seeds=1, env_kwargs={"episode_s": 0.05}, backend="ray", progress=False)
+    with pytest.raises(ValueError, match="unknown backend"):
+        ev.make_backend("dask")
