@@ -142,8 +142,11 @@ class FOCascade(ControllerBase):
     """Cascade plumbing shared by the Ch. 8-10 controllers and their FO comparators (``ch8_ch10.md`` 1.4-1.6).
 
     Subclasses implement :meth:`_make_loops` (build operators and states), :meth:`_position` and
-    :meth:`_attitude`, which return the commanded acceleration of their loop minus the drift and reference
-    terms handled here, plus the rates of their integrators; freezing follows ERRATA B.8.
+    :meth:`_attitude`, which return the loop's feedback part w of the commanded acceleration (the cascade adds
+    the reference acceleration and cancels the model drift), and :meth:`_commit`, which advances integrators
+    and adaptive laws after the output is known. Freezing follows ERRATA B.8: the Euler updates use this
+    step's limit flags; the integral-type fractional operators, which must run before the inversion, are held
+    from the step after a limit is first seen.
 
     Args:
         omega_n: Attitude command filter natural frequency [rad/s].
@@ -232,10 +235,12 @@ class FOCascade(ControllerBase):
         # 4. integrators and adaptive laws, frozen while limited (ERRATA B.8).
         freeze_p = np.full(3, limited or bool(sat & SAT_THRUST))
         freeze_a = np.array([bool(sat & b) for b in _ATT_BITS])
-        self._commit(freeze_p, freeze_a)
         self._limited_prev, self._sat_prev = limited, sat
-        self.diagnostics.update({"phi_d_raw": phi_raw, "theta_d_raw": theta_raw, "phi_d": phi_d,
-                                 "theta_d": theta_d, "v": v, "limited": limited, "sat": sat})
+        self.diagnostics = {"att_ref_raw": np.array([phi_raw, theta_raw, ref.yaw]),
+                            "att_ref": np.array([phi_d, theta_d, ref.yaw]), "phi_d_raw": phi_raw,
+                            "theta_d_raw": theta_raw, "phi_d": phi_d, "theta_d": theta_d, "v": v,
+                            "limited": limited, "sat": sat}
+        self._commit(freeze_p, freeze_a)
         return u
 
     def _filter_state(self) -> Array:

@@ -329,7 +329,7 @@ def test_fo_bsmc_hovers_at_10ms():
 
 
 @pytest.mark.parametrize(("cid", "scenario", "seconds", "bound"), [
-    ("fo-st-pid-smc", "ch8-s1", 20.0, 0.02),  # two waypoint steps (10 s, 20 s) of 0.3 m, settled after each
+    ("fo-st-pid-smc", "ch8-s1", 19.5, 0.02),  # settles on the first waypoint and again after the 10 s step
     ("fogsmc", "ch9-s2", 8.0, 0.06),  # through the 2.73 m/s y_d' step at 7 s
     ("afonftsmc", "ch10-s1", 10.0, 0.12),  # x error -0.085 m at 10 s (spec T8)
     ("fo-bsmc", "ch10-s1", 8.0, 0.05),
@@ -364,11 +364,11 @@ def test_t13_fogsmc_ch9_s2_first_30s():
     # Spec T13 for t > 10 s: RMSE x 0.0035, y 0.004, z 0.036 m, angles <= 4e-4 rad (accept +-35 %).
     log = fly("fogsmc", "ch9-s2", episode_s=30.0)
     assert log["termination"] == ""
-    late = log["t"] > 10.0
-    rmse = np.sqrt(((log["pos"] - log["ref_pos"])[late] ** 2).mean(0))
+    late = log["t"][:-1] > 10.0  # the log's last sample carries no controller reference
+    rmse = np.sqrt(((log["pos"] - log["ref_pos"])[:-1][late] ** 2).mean(0))
     np.testing.assert_allclose(rmse, [0.0035, 0.004, 0.036], rtol=0.35)
-    err_att = (log["euler"] - log["euler_ref"])[late]
-    assert np.sqrt((err_att[:, :2] ** 2).mean(0)).max() < 1e-3
+    err_att = (log["euler"] - log["euler_ref"])[:-1][late]
+    assert np.sqrt((err_att ** 2).mean(0)).max() < 6e-4
 
 
 @pytest.mark.slow

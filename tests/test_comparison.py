@@ -201,7 +201,12 @@ def test_c1_direct_attitude_mode_of_ch7(cid, gains):
 def test_gain_sets_and_options():
     assert baselines.make("smc").gain_set == "ch4" and baselines.make("smc", gains="book").gain_set == "ch4"
     assert baselines.make("b-smc").gain_set == "ch6" and baselines.make("ib-smc").gain_set == "ch6"
-    assert baselines.make("b-smc", gains="realistic").gain_set == "ch6"
+    for cid in ("b-smc", "ib-smc"):
+        c = baselines.make(cid, gains="realistic")
+        assert c.gain_set == "realistic" and c.xi_loop == {"pos": 0.1, "att": 0.01}
+    c = baselines.make("smc", gains="realistic")
+    assert c.gain_set == "realistic" and c.sw_kind == "tanh" and c.scope == "ch4"
+    assert baselines.make("smc2", gains="realistic").gain_set == "ch4"  # no realistic set: the default one
     c = baselines.make("b-smc", gains="ch4")
     assert c.sw_kind == "sign" and c.scope == "ch4" and c.filter_yaw
     c = baselines.make("b-smc")
