@@ -16,21 +16,19 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# Main job: score SMC baselines on the default task over paired evaluation seeds; tables, logs and figures
-# in runs/main/ (summary.md first).
+# Main job: train a residual SAC agent on the ST-SMC prior (small budget, about 2 min here) and score it against
+# its prior and the baselines on paired evaluation seeds -> runs/train/sac-st-smc-seed0/summary.md
 run: $(STAMP)
-	$(BIN)/python train.py eval --policies st-smc fo-st-pid-smc agnsmc ab-abftsmc st-pid-ismc --seeds 5 \
-		--reference st-pid-ismc --out runs/main
-	$(BIN)/python train.py report runs/main
+	$(BIN)/python train.py train --algo sac --prior st-smc --timesteps 20000
 
 lint: $(STAMP)
 	$(BIN)/ruff check quav_gym baselines agents tests scripts train.py
 
-test: lint
-	$(BIN)/python -m pytest -q -m "not slow"
-
 type: $(STAMP)
 	$(BIN)/mypy quav_gym baselines agents
+
+test: lint type
+	$(BIN)/python -m pytest -q -m "not slow"
 
 bench: $(STAMP)
 	$(BIN)/python -m quav_gym.bench

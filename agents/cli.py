@@ -10,6 +10,8 @@ Subcommands:
 * ``report``: figures and report of an evaluation folder, or ``--book``: the book-reproduction tables
   (:mod:`agents.report`).
 * ``sweep``: robustness sweep over wind, turbulence and mass/inertia (:mod:`agents.sweep`).
+* ``train``: train an SB3 agent from scratch or as a residual on a controller, save a run folder and evaluate
+  it against its prior and baselines (:mod:`agents.train`).
 """
 
 from __future__ import annotations
@@ -100,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="throughput benchmark")
     b.add_argument("--seconds", type=float, default=3.0)
     b.set_defaults(func=_bench)
-    from agents import evaluate, report, sweep  # light imports: numpy only until a command runs
+    from agents import evaluate, report, sweep, train  # light imports: numpy only until a command runs
 
     ev = sub.add_parser("eval", help="paired evaluation of policies on the evaluation seeds")
     evaluate.add_arguments(ev)
@@ -111,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
     sw = sub.add_parser("sweep", help="robustness sweep over wind, turbulence and mass/inertia")
     sweep.add_arguments(sw)
     sw.set_defaults(func=sweep.main)
+    tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")
+    train.add_arguments(tr)
+    tr.set_defaults(func=train.main)
     return ap
 
 

@@ -167,7 +167,9 @@ def parse_policy(text: str) -> PolicySpec:
     """A policy from its command-line form.
 
     Forms: ``<registry id>`` (e.g. ``st-smc``); ``<algo>:<path>`` (e.g. ``sac:runs/sac/model.zip``); a path to a
-    saved SB3 ``.zip`` (algorithm read from the file); any of these prefixed by ``<label>=`` to name it.
+    saved SB3 ``.zip`` (algorithm read from the file); a run folder of ``python train.py train`` (it has a
+    ``config.yml``; residual agents are rebuilt with their prior by :func:`agents.train.load_agent`); any of these
+    prefixed by ``<label>=`` to name it.
     """
     import baselines
 
@@ -180,6 +182,11 @@ def parse_policy(text: str) -> PolicySpec:
     if body in baselines.REGISTRY:
         return PolicySpec(name=label or body, kind="controller", target=body)
     p = pathlib.Path(body)
+    if p.is_dir() and (p / "config.yml").exists():
+        from agents.train import load_agent
+
+        spec = load_agent(p)
+        return dataclasses.replace(spec, name=label or spec.name)
     if p.suffix == ".zip" or p.exists():
         return PolicySpec(name=label or _stem_name(None, body), kind="sb3", target=body)
     close = difflib.get_close_matches(body, list(baselines.REGISTRY), n=3)
@@ -600,9 +607,10 @@ def paired_difference(x: npt.ArrayLike, ref: npt.ArrayLike, n_boot: int = 2000, 
     if d.size == 0:
         out.update(dict.fromkeys(("diff_mean", "diff_lo", "diff_hi", "diff_iqm"), math.nan))
         return out
-    out["diff_mean"] = float(np.mean(d))
-    out["diff_lo"], out["diff_hi"] = bootstrap_ci(d, "mean", n_boot, confidence, seed)
-    out["diff_iqm"] = float(iqm(d))
+    with np.errstate(invalid="ignore"):  # inf - inf (e.g. two never-settled runs) is NaN, reported as such
+        out["diff_mean"] = float(np.mean(d))
+        out["diff_lo"], out["diff_hi"] = bootstrap_ci(d, "mean", n_boot, confidence, seed)
+        out["diff_iqm"] = float(iqm(d))
     return out
 
 

@@ -148,7 +148,7 @@ class ChannelCascade(ControllerBase):
         self.limits = extract_limits(p, self.scope)
         self._filters = [CommandFilter(FILTER_OMEGA_N, self.dt, init=self.filter_init) for _ in range(3)]
         self._first = True
-        self._s: dict[str, Array] = {"pos": np.zeros(3), "att": np.zeros(3)}  # sliding variables of the last call
+        self._s = {"pos": np.zeros(3), "att": np.zeros(3)}
         self._reset_states()
 
     def _sw(self, s: Array, loop: str) -> Array:

@@ -1,0 +1,275 @@
+"""PPO / SAC / TD3 from plain YAML hyperparameters (rl-zoo3 layout, without its ``eval``).
+
+``agents/hyperparams/<algo>.yaml`` maps an env id to the algorithm's keywords::
+
+    QuavWind-v0:
+      n_timesteps: 100000          # default budget of `quav train` (not an SB3 keyword)
+      n_envs: 1                    # number of envs in the DummyVecEnv (not an SB3 keyword)
+      normalize: {norm_obs: true, norm_reward: false}   # VecNormalize options, or true / false
+      policy: MlpPolicy
+      zero_action_init: true       # zero the policy's last layer: the initial (mean) action is 0 (not SB3)
+      learning_rate: 3.0e-4        # a float, or "lin_3.0e-4" for a linear decay to 0
+      policy_kwargs: {net_arch: [256, 256], activation_fn: relu}
+      ...                          # any other keyword of the SB3 class, as plain data
+
+The file is read with ``yaml.safe_load`` (no Python tags) and nothing in it is evaluated: ``activation_fn`` is a
+name mapped through :data:`ACTIVATIONS`, ``policy_kwargs`` keys are limited to :data:`POLICY_KWARGS`,
+``action_noise`` (TD3) is ``{type: normal | ornstein-uhlenbeck, sigma: 0.1}``, ``train_freq`` may be a list
+``[1, episode]``, and every other key must be a keyword of the algorithm's constructor (a typo raises with a
+suggestion). torch and SB3 are imported only when a model is built.
+
+Defaults are small and chosen for a 2-core CPU machine with one torch thread (see the YAML comments).
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import inspect
+import math
+import pathlib
+from collections.abc import Callable, Mapping
+from typing import Any
+
+#: Algorithms this factory builds (lowercase name -> SB3 class name).
+ALGOS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3"}
+#: Folder of the YAML files ``<algo>.yaml``.
+HYPERPARAMS_DIR = pathlib.Path(__file__).resolve().parent / "hyperparams"
+#: Activation names a YAML file may use (name -> attribute of ``torch.nn``).
+ACTIVATIONS: dict[str, str] = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "leaky_relu": "LeakyReLU",
+                               "gelu": "GELU", "silu": "SiLU"}
+#: ``policy_kwargs`` entries a YAML file may set (all plain data once activation_fn is mapped).
+POLICY_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "squash_output", "use_expln",
+                 "full_std", "n_critics", "share_features_extractor", "normalize_images", "clip_mean"}
+#: Keys of a YAML entry that configure the run rather than the SB3 constructor.
+RUN_KEYS = {"n_timesteps", "n_envs", "normalize", "zero_action_init"}
+
+
+def hyperparams_path(algo: str) -> pathlib.Path:
+    """The YAML file of ``algo``."""
+    return HYPERPARAMS_DIR / f"{check_algo(algo)}.yaml"
+
+
+def check_algo(algo: str) -> str:
+    """``algo`` lowercased if it is one of :data:`ALGOS`, else ValueError with a suggestion."""
+    name = str(algo).lower()
+    if name not in ALGOS:
+        close = difflib.get_close_matches(name, list(ALGOS), n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown algorithm {algo!r}.{hint} Known: {sorted(ALGOS)}")
+    return name
+
+
+def read_hyperparams(algo: str, env_id: str = "QuavWind-v0", path: str | pathlib.Path | None = None,
+                     overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """The hyperparameters of ``algo`` for ``env_id``: the YAML entry, then ``overrides`` on top, validated.
+
+    Args:
+        algo: ``"ppo"``, ``"sac"`` or ``"td3"``.
+        env_id: Top-level key of the YAML file.
+        path: YAML file; None reads ``agents/hyperparams/<algo>.yaml``.
+        overrides: Entries replacing the file's (``policy_kwargs`` is merged key by key).
+
+    Returns:
+        Plain data (the resolved config, as saved in a run's ``config.yml``).
+    """
+    import yaml
+
+    algo = check_algo(algo)
+    p = pathlib.Path(path) if path is not None else hyperparams_path(algo)
+    with open(p) as fh:
+        data = yaml.safe_load(fh)
+    if not isinstance(data, dict) or env_id not in data:
+        keys = sorted(data) if isinstance(data, dict) else []
+        raise KeyError(f"{p} has no entry for {env_id!r} (entries: {keys})")
+    hp = copy.deepcopy(data[env_id]) or {}
+    if not isinstance(hp, dict):
+        raise TypeError(f"{p}: the entry of {env_id!r} must be a mapping, got {type(hp).__name__}")
+    for k, v in dict(overrides or {}).items():
+        if k == "policy_kwargs" and isinstance(v, Mapping) and isinstance(hp.get(k), Mapping):
+            hp[k] = {**hp[k], **dict(v)}
+        else:
+            hp[k] = copy.deepcopy(v)
+    validate_hyperparams(algo, hp)
+    return hp
+
+
+def validate_hyperparams(algo: str, hp: Mapping[str, Any]) -> None:
+    """Raise ValueError/TypeError for unknown keys, activations, policy_kwargs, schedules or noise specs.
+
+    Checks names and forms (importing SB3 to read the constructor signature); SB3 checks the values when the
+    model is built.
+    """
+    algo = check_algo(algo)
+    allowed = _constructor_keys(algo) | RUN_KEYS | {"action_noise"}
+    for k in hp:
+        if k in ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"):
+            raise ValueError(f"{k!r} is set by the training code, not by the hyperparameter file")
+        if k not in allowed:
+            close = difflib.get_close_matches(k, sorted(allowed), n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise ValueError(f"unknown {ALGOS[algo]} hyperparameter {k!r}.{hint}")
+    pk = hp.get("policy_kwargs", {}) or {}
+    if not isinstance(pk, Mapping):
+        raise TypeError(f"policy_kwargs must be a mapping, got {pk!r}")
+    bad = set(pk) - POLICY_KWARGS
+    if bad:
+        raise ValueError(f"policy_kwargs {sorted(bad)} are not allowed from YAML; allowed: {sorted(POLICY_KWARGS)}")
+    if "activation_fn" in pk:
+        activation_name(pk["activation_fn"])
+    if "net_arch" in pk:
+        _check_net_arch(pk["net_arch"])
+    if "learning_rate" in hp:
+        schedule(hp["learning_rate"], "learning_rate")
+    if "action_noise" in hp and hp["action_noise"] is not None:
+        _check_noise(hp["action_noise"])
+    if "n_envs" in hp and not (isinstance(hp["n_envs"], int) and hp["n_envs"] >= 1):
+        raise ValueError(f"n_envs must be an integer >= 1, got {hp['n_envs']!r}")
+    if "n_timesteps" in hp and not (isinstance(hp["n_timesteps"], (int, float)) and hp["n_timesteps"] >= 1):
+        raise ValueError(f"n_timesteps must be a number >= 1, got {hp['n_timesteps']!r}")
+    if "zero_action_init" in hp and not isinstance(hp["zero_action_init"], bool):
+        raise TypeError(f"zero_action_init must be true or false, got {hp['zero_action_init']!r}")
+    if "normalize" in hp:
+        from agents.envs import normalize_options
+
+        if hp["normalize"] is not False:
+            normalize_options(hp["normalize"])
+
+
+def activation_name(name: Any) -> str:
+    """``name`` if it is in :data:`ACTIVATIONS` (case-insensitive), else ValueError (no import by name)."""
+    key = str(name).lower()
+    if not isinstance(name, str) or key not in ACTIVATIONS:
+        raise ValueError(f"unknown activation_fn {name!r}; allowed: {sorted(ACTIVATIONS)}")
+    return key
+
+
+def _check_net_arch(arch: Any) -> None:
+    def ok_list(x: Any) -> bool:
+        return isinstance(x, list) and all(isinstance(n, int) and n > 0 for n in x)
+
+    if ok_list(arch):
+        return
+    if isinstance(arch, Mapping) and set(arch) <= {"pi", "vf", "qf"} and all(ok_list(v) for v in arch.values()):
+        return
+    raise ValueError(f"net_arch must be a list of layer widths or a mapping pi/vf/qf -> list, got {arch!r}")
+
+
+def _check_noise(spec: Any) -> None:
+    if not (isinstance(spec, Mapping) and spec.get("type") in ("normal", "ornstein-uhlenbeck")
+            and isinstance(spec.get("sigma"), (int, float)) and spec["sigma"] > 0 and set(spec) <= {"type", "sigma"}):
+        raise ValueError(f"action_noise must be {{type: normal | ornstein-uhlenbeck, sigma: > 0}}, got {spec!r}")
+
+
+def schedule(value: Any, name: str = "learning_rate") -> float | Callable[[float], float]:
+    """A constant (number) or ``"lin_<x>"``: SB3's progress-remaining schedule ``x * progress``."""
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be a number or 'lin_<number>', got {value!r}")
+    if isinstance(value, (int, float)):
+        if not (math.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be > 0, got {value!r}")
+        return float(value)
+    if isinstance(value, str) and value.startswith("lin_"):
+        try:
+            x = float(value[4:])
+        except ValueError:
+            x = math.nan
+        if not (math.isfinite(x) and x > 0):
+            raise ValueError(f"{name}: 'lin_<x>' needs a positive number x, got {value!r}")
+        return _Linear(x)
+    raise TypeError(f"{name} must be a number or 'lin_<number>', got {value!r} (write floats as 3.0e-4 in YAML)")
+
+
+class _Linear:
+    """Linear decay ``x * progress_remaining`` (a class, so saved models pickle it)."""
+
+    def __init__(self, x: float) -> None:
+        self.x = x
+
+    def __call__(self, progress_remaining: float) -> float:
+        return self.x * progress_remaining
+
+
+def _constructor_keys(algo: str) -> set[str]:
+    """Keyword names of the SB3 class's ``__init__`` (imports stable_baselines3)."""
+    import stable_baselines3
+
+    cls = getattr(stable_baselines3, ALGOS[algo])
+    return {p for p in inspect.signature(cls.__init__).parameters if p not in ("self", "args", "kwargs")}
+
+
+def model_kwargs(algo: str, hp: Mapping[str, Any], n_actions: int = 4) -> dict[str, Any]:
+    """SB3 constructor keywords from validated plain-data hyperparameters (maps names to torch objects)."""
+    import numpy as np
+    import torch
+
+    algo = check_algo(algo)
+    kw = {k: copy.deepcopy(v) for k, v in hp.items() if k not in RUN_KEYS}
+    pk = dict(kw.get("policy_kwargs") or {})
+    if "activation_fn" in pk:
+        pk["activation_fn"] = getattr(torch.nn, ACTIVATIONS[activation_name(pk["activation_fn"])])
+    if pk:
+        kw["policy_kwargs"] = pk
+    if "learning_rate" in kw:
+        kw["learning_rate"] = schedule(kw["learning_rate"])
+    if isinstance(kw.get("train_freq"), list):
+        kw["train_freq"] = tuple(kw["train_freq"])
+    noise = kw.pop("action_noise", None)
+    if noise is not None:
+        from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
+
+        cls = NormalActionNoise if noise["type"] == "normal" else OrnsteinUhlenbeckActionNoise
+        kw["action_noise"] = cls(mean=np.zeros(n_actions), sigma=float(noise["sigma"]) * np.ones(n_actions))
+    kw.setdefault("policy", "MlpPolicy")
+    return kw
+
+
+def make_model(algo: str, env: Any, hp: Mapping[str, Any], seed: int, verbose: int = 0,
+               tensorboard_log: str | None = None) -> Any:
+    """Build the SB3 model of ``algo`` on ``env`` (a VecEnv) with hyperparameters ``hp``, on the CPU.
+
+    Args:
+        algo: ``"ppo"``, ``"sac"`` or ``"td3"``.
+        env: The training VecEnv (:func:`agents.envs.make_vec_env`).
+        hp: Validated hyperparameters (:func:`read_hyperparams`); run keys are ignored here.
+        seed: Seed of the model (torch, its action-space sampling, the env's first reset).
+        verbose: SB3 verbosity.
+        tensorboard_log: SB3 tensorboard folder (needs tensorboard installed), or None.
+
+    Returns:
+        The untrained model.
+    """
+    import stable_baselines3
+
+    validate_hyperparams(algo, hp)
+    cls = getattr(stable_baselines3, ALGOS[check_algo(algo)])
+    kw = model_kwargs(algo, hp, int(env.action_space.shape[0]))
+    model = cls(env=env, seed=seed, device="cpu", verbose=verbose, tensorboard_log=tensorboard_log, **kw)
+    if hp.get("zero_action_init", False):
+        zero_action_layer(model)
+    return model
+
+
+def zero_action_layer(model: Any) -> None:
+    """Zero the weights and bias of the layer that outputs the (mean) action of a PPO, SAC or TD3 policy.
+
+    The initial deterministic action is then exactly 0 for every observation: the prior itself for a residual
+    agent (the usual initialisation of residual RL, e.g. Silver et al. 2018), hover thrust for an agent from
+    scratch. Gradients still reach that layer (its input is nonzero), so learning starts from there. PPO's
+    exploration (``log_std``), SAC's ``log_std`` head and the critics are left as SB3 initialises them.
+    """
+    import torch
+
+    policy = model.policy
+    if hasattr(policy, "action_net"):  # PPO / A2C
+        layers = [policy.action_net]
+    elif hasattr(policy, "actor_target"):  # TD3: mu = Sequential(..., Linear, Tanh)
+        layers = [m for m in policy.actor.mu if isinstance(m, torch.nn.Linear)][-1:]
+    else:  # SAC
+        layers = [policy.actor.mu]
+    with torch.no_grad():
+        for layer in layers:
+            layer.weight.zero_()
+            layer.bias.zero_()
+    if hasattr(policy, "actor_target"):
+        policy.actor_target.load_state_dict(policy.actor.state_dict())

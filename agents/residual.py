@@ -1,0 +1,307 @@
+"""Residual policies on a book controller: ``clip(prior(obs) + scale * a, -1, 1)`` in the wrench action space.
+
+Two objects share one computation (:class:`_Prior`), so training and evaluation see the same observations:
+
+* :class:`ResidualWrapper`, a ``gym.Wrapper`` the agent trains in: its action is the residual ``a``, the env
+  receives ``clip(prior + scale * clip(a, -1, 1), -1, 1)``.
+* :class:`ResidualPolicy`, an object with SB3's ``predict`` that flies the *unwrapped* ``QuavWind-v0``
+  (what :func:`agents.evaluate.evaluate` and :func:`agents.rollout.rollout` drive): it runs the prior itself,
+  builds the same augmented observation, asks the saved model for the residual and returns the applied action.
+
+The prior is a registry controller run with :class:`~agents.policies.ControllerPolicy` semantics: the
+**nominal** parameters of the env's scenario and preset, the scenario's gain set for that id (``"realistic"``
+gains on the realistic preset), and its own clock, reset with the controller at every env reset. A zero
+residual therefore reproduces the ``ControllerPolicy`` rollout bit for bit.
+
+Observation (``observe_prior=True``), float32, fixed size ``OBS_DIM + 4 + n_int + 1``:
+
+==================  ===============================================  =============================
+slice               quantity                                         scaling
+==================  ===============================================  =============================
+0:50                the env's observation (:mod:`quav_gym.interface`)  as the env
+50:54               the prior's normalised action for this step      none (already in [-1, 1])
+54:54+n_int         the prior's ``internal_state()`` after that call  symlog: sign(x) log(1 + |x|)
+last                the prior's clock t [s] since reset               t / 10 s
+==================  ===============================================  =============================
+
+``n_int`` is fixed per controller (e.g. 22 for ``st-smc``). The internal state has no common unit or scale
+(integrals of errors, super-twisting states, adaptive gains that grow to 10-100), so it is squashed with the
+symmetric log: invertible (unlike tanh, which saturates in float32 beyond |x| ~ 9, so large adaptive gains
+would become indistinguishable), of order 1 for the typical values and only logarithmic in the tails. With
+the prior's action, memory and clock in the observation, the pair (plant, prior) is Markov in what the agent
+sees, up to what the env itself leaves out (the true wind and plant parameters).
+
+Levels: only ``level="wrench"`` (the env's normalised wrench action) is implemented. The book's outer-loop
+"virtual acceleration" level (a residual on (u_x, u_y, u_z) before the extraction of u1, phi_d, theta_d) would
+need a hook inside every controller's cascade and is **not implemented**; asking for it raises
+``NotImplementedError``.
+"""
+
+from __future__ import annotations
+
+import math
+import pathlib
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import numpy.typing as npt
+from gymnasium import spaces
+
+from agents.policies import ControllerPolicy
+from baselines.base import Controller
+from quav_gym import interface
+from quav_gym.env import OBS_BOUND
+
+#: Residual levels: implemented, and known but not implemented.
+LEVELS = ("wrench",)
+UNIMPLEMENTED_LEVELS = ("virtual_acceleration", "virtual", "acceleration")
+#: Scale of the prior's clock in the observation [s].
+CLOCK_SCALE = 10.0
+
+
+def symlog(x: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Symmetric log ``sign(x) * log(1 + |x|)``: monotone, invertible, ~x near 0 (scaling of internal states)."""
+    a = np.asarray(x, dtype=np.float64)
+    return np.sign(a) * np.log1p(np.abs(a))
+
+
+class _Prior:
+    """The prior controller, its clock, and the augmented observation built from it (one env, index 0)."""
+
+    def __init__(self, prior: str | Controller, env: Any, observe_prior: bool,
+                 prior_config: Mapping[str, Any] | None) -> None:
+        self.policy = ControllerPolicy(prior, env, **dict(prior_config or {}))
+        self.name = self.policy.name
+        self.observe_prior = bool(observe_prior)
+        self.n_internal = int(np.asarray(self.policy.controller.internal_state()).size)
+        self.extra_dim = (4 + self.n_internal + 1) if self.observe_prior else 0
+        self.steps = 0  # control steps since reset: the prior's clock is steps * ctrl_dt
+
+    def reset(self) -> None:
+        self.policy.reset(0)
+        self.steps = 0
+
+    def act(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
+        """The prior's normalised action for ``obs``; advances its clock by one control period."""
+        a = self.policy.act(obs, 0)
+        self.steps += 1
+        return a
+
+    def features(self, obs: npt.ArrayLike, prior_action: npt.ArrayLike) -> npt.NDArray[np.float32]:
+        """The augmented observation after :meth:`act` was called on ``obs`` (``obs`` alone without observe_prior)."""
+        base = np.asarray(obs, dtype=np.float32).reshape(-1)
+        if not self.observe_prior:
+            return base
+        internal = np.asarray(self.policy.controller.internal_state(), dtype=np.float64).reshape(-1)
+        if internal.size != self.n_internal:
+            raise RuntimeError(f"{self.name}: internal_state() changed size from {self.n_internal} to {internal.size}")
+        clock = self.steps * self.policy.ctrl_dt / CLOCK_SCALE
+        extra = np.concatenate([np.asarray(prior_action, dtype=np.float64), symlog(internal), [clock]])
+        # After a non-finite termination the env observes zeros and the prior may return garbage: keep the
+        # observation finite (the applied action is not touched, so a zero residual still equals the prior).
+        extra = np.nan_to_num(extra, nan=0.0, posinf=OBS_BOUND, neginf=-OBS_BOUND)
+        return np.concatenate([base, extra.astype(np.float32)])
+
+
+def _check_level(level: str, env: Any) -> None:
+    if level in UNIMPLEMENTED_LEVELS:
+        raise NotImplementedError(f"residual level {level!r} (outer-loop virtual acceleration) is not implemented; "
+                                  "use level='wrench'")
+    if level not in LEVELS:
+        raise ValueError(f"unknown residual level {level!r}; implemented: {LEVELS}")
+    base = env.unwrapped
+    if getattr(base, "action_mode", "wrench") != "wrench":
+        raise ValueError(f"level='wrench' needs the env's action_mode='wrench', got {base.action_mode!r}")
+
+
+def _check_scale(scale: float) -> float:
+    s = float(scale)
+    if not (math.isfinite(s) and s > 0):
+        raise ValueError(f"residual scale must be a positive finite number, got {scale!r}")
+    return s
+
+
+def compose(prior_action: npt.ArrayLike, residual: npt.ArrayLike, scale: float) -> npt.NDArray[np.float32]:
+    """The applied action ``clip(prior + scale * clip(residual, -1, 1), -1, 1)``, computed in float64.
+
+    Returned as float32 (the action space's dtype), by the wrapper in training and by :class:`ResidualPolicy` in
+    evaluation alike, so both fly the same trajectory.
+
+    The residual is clipped to its box first (PPO's Gaussian samples can leave it), so ``|applied - prior| <=
+    scale`` always holds. With ``residual = 0`` the result equals ``prior`` exactly (prior is already in the box).
+    """
+    r = np.clip(np.asarray(residual, dtype=np.float64), -1.0, 1.0)
+    return np.clip(np.asarray(prior_action, dtype=np.float64) + scale * r, -1.0, 1.0).astype(np.float32)
+
+
+class ResidualWrapper(gym.Wrapper):
+    """Learn a correction on top of a book controller: the env applies ``clip(prior(obs) + scale * a, -1, 1)``.
+
+    Example:
+        >>> import gymnasium as gym, numpy as np, quav_gym
+        >>> env = ResidualWrapper(gym.make("QuavWind-v0", episode_s=1.0), "st-smc", scale=0.2)
+        >>> obs, info = env.reset(seed=0)
+        >>> obs.shape, info["prior_action"].shape
+        ((77,), (4,))
+        >>> obs, r, term, trunc, info = env.step(np.zeros(4))  # the prior's own action
+        >>> bool(np.array_equal(info["action"], info["prior_action"]))
+        True
+
+    Args:
+        env: A ``QuavWind-v0`` env (any wrapper of a QuavWindEnv) in ``action_mode="wrench"``.
+        prior: Registry id (e.g. ``"st-smc"``) or a Controller instance (deep-copied, reset at every env reset).
+        scale: Largest change of each normalised action entry the agent can make (its action is in [-1, 1]).
+        level: ``"wrench"`` (the only one implemented; ``"virtual_acceleration"`` raises NotImplementedError).
+        observe_prior: Append the prior's action, symlog of its ``internal_state()`` and its clock to the
+            observation (module docstring); False leaves the env's observation unchanged.
+        prior_config: Constructor options of a registry prior (e.g. ``{"gains": "book"}``).
+
+    ``info`` of ``reset`` and ``step`` carries ``"prior_action"`` (the prior's action for the step that follows
+    the observation of reset, resp. the one used in this step), and ``step``'s ``"residual"`` (the agent's
+    action, clipped to the box); the env's own ``info["action"]`` is the applied action.
+    """
+
+    def __init__(self, env: gym.Env, prior: str | Controller, scale: float = 0.2, level: str = "wrench",
+                 observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None) -> None:
+        super().__init__(env)
+        _check_level(level, env)
+        self.scale = _check_scale(scale)
+        self.level = level
+        self._prior = _Prior(prior, env, observe_prior, prior_config)
+        base = env.observation_space
+        assert isinstance(base, spaces.Box)
+        dim = int(base.shape[0]) + self._prior.extra_dim
+        self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (dim,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self._prior_action = np.zeros(4, np.float32)
+
+    @property
+    def prior(self) -> ControllerPolicy:
+        """The prior as a :class:`~agents.policies.ControllerPolicy` (its controller: ``.prior.controller``)."""
+        return self._prior.policy
+
+    @property
+    def prior_name(self) -> str:
+        """Registry id (or class name) of the prior."""
+        return self._prior.name
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        """Reset the env, then the prior and its clock; the prior acts on the first observation."""
+        obs, info = self.env.reset(seed=seed, options=options)
+        self._prior.reset()
+        self._prior_action = self._prior.act(obs)
+        info["prior_action"] = self._prior_action.copy()
+        return self._prior.features(obs, self._prior_action), info
+
+    def step(self, action: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """Apply ``clip(prior + scale * action, -1, 1)``; the prior then acts on the new observation."""
+        residual = np.asarray(action, dtype=np.float64).reshape(-1)
+        if residual.shape != (4,):
+            raise ValueError(f"residual action must have 4 entries, got shape {np.shape(action)}")
+        if not np.all(np.isfinite(residual)):
+            raise ValueError(f"residual action must be finite, got {residual.tolist()}")
+        used = self._prior_action
+        obs, rew, terminated, truncated, info = self.env.step(compose(used, residual, self.scale))
+        info["prior_action"] = used.copy()
+        info["residual"] = np.clip(residual, -1.0, 1.0)
+        # The prior also acts on a final observation: off-policy algorithms bootstrap from it on truncation.
+        # After a termination that action is never applied, so a prior failing on a diverged state is not fatal.
+        try:
+            self._prior_action = self._prior.act(obs)
+        except Exception:
+            if not terminated:
+                raise
+            self._prior_action = np.zeros(4, np.float32)
+        return self._prior.features(obs, self._prior_action), float(rew), terminated, truncated, info
+
+
+class ResidualPolicy:
+    """A saved residual agent flying the plain ``QuavWind-v0``, behind SB3's ``predict`` (for evaluation).
+
+    It recomputes what :class:`ResidualWrapper` did in training: prior action and augmented observation, the
+    model's deterministic residual on it (through the run's VecNormalize statistics), and returns
+    ``clip(prior + scale * residual, -1, 1)``. The prior restarts whenever ``episode_start`` is True (SB3's
+    ``evaluate_policy`` and :func:`agents.rollout.rollout` pass it on the first step).
+
+    The model is loaded lazily through :func:`agents.evaluate.load_sb3` (cached per process) and is not part
+    of the pickled state, so :func:`agents.evaluate.evaluate`'s per-episode deep copies and worker processes
+    are cheap.
+
+    Args:
+        model_path: The model's ``.zip``.
+        prior: Registry id of the prior (or a Controller instance).
+        scale: The residual scale used in training.
+        env_kwargs: ``gym.make("QuavWind-v0", **env_kwargs)`` of the evaluation (scenario included); read only
+            for the prior's nominal parameters, ``ctrl_dt`` and preset.
+        algo: SB3 algorithm; None reads it from the file.
+        observe_prior: As in training.
+        prior_config: As in training.
+        vecnormalize: VecNormalize statistics; None looks for ``vecnormalize.pkl`` beside the model.
+        name: Label in evaluation tables.
+    """
+
+    def __init__(self, model_path: str | pathlib.Path, prior: str | Controller, scale: float,
+                 env_kwargs: Mapping[str, Any] | None = None, algo: str | None = None, observe_prior: bool = True,
+                 prior_config: Mapping[str, Any] | None = None, vecnormalize: str | None = None,
+                 name: str = "") -> None:
+        import quav_gym  # noqa: F401  (registers QuavWind-v0)
+
+        self.model_path = str(model_path)
+        self.algo = algo
+        self.scale = _check_scale(scale)
+        self.vecnormalize = vecnormalize
+        env = gym.make("QuavWind-v0", **dict(env_kwargs or {}))
+        try:
+            _check_level("wrench", env)
+            self._prior = _Prior(prior, env, observe_prior, prior_config)
+        finally:
+            env.close()
+        self.prior_name = self._prior.name
+        self.name = name or f"{algo or 'sb3'}+{self.prior_name}"
+        self._model: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_model"] = None  # reloaded (from load_sb3's cache) on first use
+        return state
+
+    @property
+    def model(self) -> Any:
+        """The loaded :class:`agents.evaluate.SB3Policy` (model and observation statistics)."""
+        if self._model is None:
+            from agents.evaluate import load_sb3
+
+            self._model = load_sb3(self.model_path, self.algo, self.vecnormalize, self.name)
+        return self._model
+
+    @property
+    def diagnostics(self) -> list[dict[str, Any]]:
+        """The prior controller's diagnostics (its attitude reference is what the rollout logs)."""
+        return self._prior.policy.diagnostics
+
+    def reset(self) -> None:
+        """Restart the prior and its clock."""
+        self._prior.reset()
+
+    def predict(self, observation: npt.ArrayLike, state: Any = None, episode_start: npt.ArrayLike | None = None,
+                deterministic: bool = True) -> tuple[npt.NDArray[np.float32], Any]:
+        """SB3 ``predict`` for one observation (obs_dim,) of the plain env (one env: no batches).
+
+        Returns:
+            (applied action (4,) float32, ``state`` unchanged).
+        """
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.ndim == 2 and obs.shape[0] == 1:
+            obs = obs[0]
+        if obs.shape != (interface.OBS_DIM,):
+            raise ValueError(f"ResidualPolicy flies one env: expected an observation ({interface.OBS_DIM},), "
+                             f"got {obs.shape}")
+        if episode_start is not None and bool(np.atleast_1d(np.asarray(episode_start, dtype=bool))[0]):
+            self._prior.reset()
+        prior_action = self._prior.act(obs)
+        feats = self._prior.features(obs, prior_action)
+        residual, _ = self.model.predict(feats, deterministic=deterministic)
+        return compose(prior_action, np.asarray(residual).reshape(4), self.scale), state

@@ -1,0 +1,444 @@
+"""Train an SB3 agent (from scratch or as a residual on a book controller), save a run folder, evaluate it.
+
+``python train.py train --algo sac --prior st-smc --timesteps 20000`` (or ``quav train ...``) runs
+:func:`train` with a :class:`TrainArgs`; every option of the command line is a field of that dataclass and its
+help text is the field's docstring.
+
+Run folder (``--out``, default ``runs/train/<algo>-<prior or scratch>-seed<seed>``)::
+
+    model.zip            the trained SB3 model
+    vecnormalize.pkl     observation statistics (when the config normalises; evaluation loads them)
+    config.yml           resolved configuration: these arguments, the hyperparameters as used, versions
+    monitor/<rank>.monitor.csv   training episodes (return r, length l, wall time t, termination)
+    timing.json          wall times and steps/s of training and evaluation
+    eval/                agents.evaluate output: episodes.csv, summary.md, summary.csv, benchmark.md, logs
+    summary.md           headline (agent against its prior or the first baseline) + the evaluation overview
+    result.json          the headline numbers
+
+The evaluation flies the trained agent, its prior and a few baselines on the same
+:data:`~agents.evaluate.EVAL_SEEDS` (disjoint from the training seeds), so "residual minus prior" is a paired
+difference with a bootstrap confidence interval. A residual agent is evaluated through
+:class:`agents.residual.ResidualPolicy`, which rebuilds its wrapper's observation around the plain env.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import inspect
+import itertools
+import json
+import math
+import pathlib
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from agents.algos import ALGOS, check_algo
+from agents.evaluate import check_train_seed
+
+#: Baselines evaluated beside every trained agent (and its prior) unless told otherwise.
+DEFAULT_BASELINES: tuple[str, ...] = ("st-smc", "st-pid-ismc")
+
+
+@dataclass
+class TrainArgs:
+    """Everything a training run depends on (the command line maps one option to each field)."""
+
+    algo: str = "sac"
+    """SB3 algorithm: ppo, sac or td3 (hyperparameters from agents/hyperparams/<algo>.yaml)."""
+    prior: str | None = None
+    """Registry id of the controller the agent corrects (residual RL); None trains from scratch."""
+    residual_scale: float = 0.2
+    """Largest change of each normalised action entry the residual can make (applied: clip(prior + scale a))."""
+    observe_prior: bool = True
+    """Append the prior's action, symlog internal state and clock to the agent's observation."""
+    prior_config: dict[str, Any] = field(default_factory=dict)
+    """Constructor options of the prior (e.g. {"gains": "book"}); default: ControllerPolicy's."""
+    total_timesteps: int | None = None
+    """Environment steps to train for; None uses the YAML's n_timesteps."""
+    n_envs: int | None = None
+    """Number of training envs (DummyVecEnv); None uses the YAML's n_envs."""
+    seed: int = 0
+    """The run's one seed: torch, SB3, action sampling, and env resets seed..seed+n_envs-1 (in 0..9999)."""
+    scenario: str = "default"
+    """Scenario of training and evaluation (see `quav scenarios`)."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Further gym.make keywords of training and evaluation (e.g. {"episode_s": 5.0})."""
+    hyperparams: dict[str, Any] = field(default_factory=dict)
+    """Overrides of the YAML hyperparameters (e.g. {"learning_rate": 1e-4}); policy_kwargs merge key by key."""
+    hyperparams_file: str | None = None
+    """YAML file to read instead of agents/hyperparams/<algo>.yaml."""
+    eval_seeds: int = 5
+    """Evaluation episodes per policy: the first n of agents.evaluate.EVAL_SEEDS (0: no evaluation)."""
+    baselines: tuple[str, ...] = DEFAULT_BASELINES
+    """Registry controllers evaluated beside the agent and its prior."""
+    out: str | None = None
+    """Run folder; None: runs/train/<algo>-<prior or scratch>-seed<seed>."""
+    eval_jobs: int = 1
+    """Worker processes of the evaluation (results do not depend on it)."""
+    save_eval_logs: bool = True
+    """Write one .npz log per evaluation episode (for agents.report figures)."""
+    verbose: int = 0
+    """SB3 verbosity (0 silent, 1 tables)."""
+    progress: bool = True
+    """Print a progress line every 10 % of training and an evaluation progress bar."""
+
+    def validate(self) -> TrainArgs:
+        """Check every field (ValueError/TypeError with the reason); returns self for chaining."""
+        import baselines
+        from quav_gym import scenarios
+
+        self.algo = check_algo(self.algo)
+        if self.prior is not None and self.prior not in baselines.REGISTRY:
+            baselines.make(self.prior)  # raises ValueError with suggestions
+        for name in self.baselines:
+            if name not in baselines.REGISTRY:
+                baselines.make(name)
+        if not (isinstance(self.residual_scale, (int, float)) and math.isfinite(self.residual_scale)
+                and self.residual_scale > 0):
+            raise ValueError(f"residual_scale must be a positive number, got {self.residual_scale!r}")
+        if self.total_timesteps is not None and not (isinstance(self.total_timesteps, int)
+                                                     and self.total_timesteps >= 1):
+            raise ValueError(f"total_timesteps must be an integer >= 1, got {self.total_timesteps!r}")
+        if self.n_envs is not None and not (isinstance(self.n_envs, int) and self.n_envs >= 1):
+            raise ValueError(f"n_envs must be an integer >= 1, got {self.n_envs!r}")
+        if not isinstance(self.seed, int):
+            raise TypeError(f"seed must be an int, got {self.seed!r}")
+        check_train_seed(self.seed, self.n_envs or 1)
+        scenarios.get(self.scenario)
+        for name in ("env_kwargs", "hyperparams", "prior_config"):
+            if not isinstance(getattr(self, name), dict):
+                raise TypeError(f"{name} must be a dict, got {getattr(self, name)!r}")
+        if "scenario" in self.env_kwargs:
+            raise ValueError("give the scenario as TrainArgs.scenario, not inside env_kwargs")
+        if not (isinstance(self.eval_seeds, int) and 0 <= self.eval_seeds <= 1000):
+            raise ValueError(f"eval_seeds must be an integer in 0..1000, got {self.eval_seeds!r}")
+        if not (isinstance(self.eval_jobs, int) and self.eval_jobs >= 1):
+            raise ValueError(f"eval_jobs must be an integer >= 1, got {self.eval_jobs!r}")
+        self.baselines = tuple(self.baselines)
+        return self
+
+    @property
+    def run_name(self) -> str:
+        """``<algo>-<prior or scratch>-seed<seed>``."""
+        return f"{self.algo}-{self.prior or 'scratch'}-seed{self.seed}"
+
+    @property
+    def agent_name(self) -> str:
+        """Label of the trained agent in the evaluation tables: ``sac+st-smc`` or ``sac``."""
+        return f"{self.algo}+{self.prior}" if self.prior else self.algo
+
+    def run_dir(self) -> pathlib.Path:
+        """The run folder."""
+        return pathlib.Path(self.out) if self.out else pathlib.Path("runs") / "train" / self.run_name
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` produced.
+
+    Attributes:
+        run_dir: The run folder.
+        model_path: ``run_dir / "model.zip"``.
+        config: The resolved configuration (as in ``config.yml``).
+        timing: Wall times [s] and training steps/s (as in ``timing.json``).
+        evaluation: The :class:`agents.evaluate.Evaluation`, or None with ``eval_seeds = 0``.
+        headline: Agent against its reference (prior, else the first baseline): RMSE means and paired difference.
+    """
+
+    run_dir: pathlib.Path
+    model_path: pathlib.Path
+    config: dict[str, Any]
+    timing: dict[str, float]
+    evaluation: Any = None
+    headline: dict[str, Any] = field(default_factory=dict)
+
+
+def train(args: TrainArgs) -> TrainResult:
+    """Train, save the run folder, and evaluate the agent beside its prior and baselines (module docstring).
+
+    One torch thread, one seed: ``set_random_seed(seed)`` (Python, NumPy's legacy global generator that SB3
+    itself uses, torch) before anything is built, then SB3 seeds the model, its action space and the envs'
+    first resets from the same integer.
+    """
+    import stable_baselines3
+    import torch
+    import yaml
+    from stable_baselines3.common.utils import set_random_seed
+
+    from agents import algos, envs
+
+    args.validate()
+    hp = algos.read_hyperparams(args.algo, envs.ENV_ID, args.hyperparams_file, args.hyperparams)
+    n_envs = int(args.n_envs or hp.get("n_envs", 1))
+    check_train_seed(args.seed, n_envs)
+    total = int(args.total_timesteps or hp.get("n_timesteps", 100_000))
+    env_kwargs = {"scenario": args.scenario, **args.env_kwargs}
+    normalize = hp.get("normalize", False)
+    gamma = float(hp.get("gamma", 0.99))
+
+    torch.set_num_threads(1)
+    set_random_seed(args.seed)
+    run_dir = args.run_dir()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config = {
+        "args": _plain(dataclasses.asdict(args)),
+        "env_id": envs.ENV_ID,
+        "env_kwargs": _plain(env_kwargs),
+        "level": "wrench",
+        "n_envs": n_envs,
+        "total_timesteps": total,
+        "hyperparams": _plain(hp),
+        "hyperparams_file": str(args.hyperparams_file or algos.hyperparams_path(args.algo)),
+        "versions": {"python": sys.version.split()[0], "torch": torch.__version__,
+                     "stable_baselines3": stable_baselines3.__version__, **_versions()},
+        "command": " ".join(sys.argv),
+    }
+    (run_dir / "config.yml").write_text(yaml.safe_dump(_plain(config), sort_keys=False))
+
+    venv = envs.make_vec_env(envs.ENV_ID, n_envs, args.seed, args.prior, args.residual_scale, env_kwargs,
+                             run_dir / "monitor", normalize, gamma, args.observe_prior, args.prior_config or None)
+    model = algos.make_model(args.algo, venv, hp, args.seed, verbose=args.verbose)
+    callback = _progress_callback(total, args.progress)
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=total, callback=callback)
+    train_s = time.perf_counter() - t0
+    model_path = run_dir / "model.zip"
+    model.save(model_path)
+    vecnorm_path = run_dir / "vecnormalize.pkl"
+    if hasattr(venv, "obs_rms"):  # VecNormalize
+        venv.save(str(vecnorm_path))
+    elif vecnorm_path.exists():
+        vecnorm_path.unlink()  # a stale file from an earlier run in the same folder would be loaded by evaluation
+    venv.close()
+    _forget_cached(model_path)
+    timing: dict[str, float] = {"train_s": train_s, "train_steps": float(model.num_timesteps),
+                                "train_steps_per_s": model.num_timesteps / train_s if train_s > 0 else math.nan}
+    if args.progress:
+        print(f"trained {model.num_timesteps} steps in {train_s:.1f} s ({timing['train_steps_per_s']:.0f} steps/s); "
+              f"saved {model_path}", flush=True)
+
+    result = TrainResult(run_dir, model_path, config, timing)
+    if args.eval_seeds > 0:
+        t1 = time.perf_counter()
+        result.evaluation, result.headline = _evaluate(args, model_path, env_kwargs,
+                                                       vecnorm_path if vecnorm_path.exists() else None)
+        timing["eval_s"] = time.perf_counter() - t1
+    timing["total_s"] = timing["train_s"] + timing.get("eval_s", 0.0)
+    (run_dir / "timing.json").write_text(json.dumps(timing, indent=2))
+    if result.evaluation is not None:
+        (run_dir / "result.json").write_text(json.dumps(result.headline, indent=2))
+        (run_dir / "summary.md").write_text(_summary_md(args, result))
+    return result
+
+
+def agent_policy(args: TrainArgs, model_path: str | pathlib.Path, env_kwargs: dict[str, Any],
+                 vecnormalize: str | pathlib.Path | None = None) -> Any:
+    """The evaluable trained agent: a PolicySpec of the saved model, wrapped by ResidualPolicy when it has a prior.
+
+    Args:
+        args: The run's arguments (algo, prior, residual_scale, observe_prior, prior_config).
+        model_path: The saved ``model.zip``.
+        env_kwargs: ``gym.make`` keywords of the evaluation, scenario included.
+        vecnormalize: The run's VecNormalize statistics, or None.
+    """
+    from agents.evaluate import PolicySpec
+
+    vn = str(vecnormalize) if vecnormalize is not None else None
+    if args.prior is None:
+        return PolicySpec(name=args.agent_name, kind="sb3", target=str(model_path), algo=args.algo, vecnormalize=vn)
+    from agents.residual import ResidualPolicy
+
+    policy = ResidualPolicy(model_path, args.prior, args.residual_scale, env_kwargs, args.algo, args.observe_prior,
+                            args.prior_config or None, vn, args.agent_name)
+    return PolicySpec(name=args.agent_name, kind="object", target=policy, algo=args.algo,
+                      config={"prior": args.prior, "residual_scale": args.residual_scale})
+
+
+def load_agent(run_dir: str | pathlib.Path) -> Any:
+    """The evaluable agent of a run folder (reads its ``config.yml``): pass it to :func:`agents.evaluate.evaluate`."""
+    import yaml
+
+    root = pathlib.Path(run_dir)
+    config = yaml.safe_load((root / "config.yml").read_text())
+    a = config["args"]
+    args = TrainArgs(algo=a["algo"], prior=a["prior"], residual_scale=a["residual_scale"],
+                     observe_prior=a["observe_prior"], prior_config=a.get("prior_config") or {}, seed=a["seed"])
+    vn = root / "vecnormalize.pkl"
+    return agent_policy(args, root / "model.zip", config["env_kwargs"], vn if vn.exists() else None)
+
+
+def _evaluate(args: TrainArgs, model_path: pathlib.Path, env_kwargs: dict[str, Any],
+              vecnormalize: pathlib.Path | None) -> tuple[Any, dict[str, Any]]:
+    from agents.evaluate import evaluate
+
+    agent = agent_policy(args, model_path, env_kwargs, vecnormalize)
+    others = [b for b in ([args.prior] if args.prior else []) + list(args.baselines) if b is not None]
+    others = list(dict.fromkeys(others))  # the prior once, even when it is also a baseline
+    reference = args.prior if args.prior else (others[0] if others else None)
+    scenario_kwargs = {k: v for k, v in env_kwargs.items() if k != "scenario"}
+    ev = evaluate([agent, *others], scenario=args.scenario, seeds=args.eval_seeds, env_kwargs=scenario_kwargs,
+                  reference=reference, out=args.run_dir() / "eval", jobs=args.eval_jobs,
+                  save_logs=args.save_eval_logs, progress=args.progress,
+                  title=f"{args.agent_name} ({args.run_name}) on `{args.scenario}`")
+    headline: dict[str, Any] = {"agent": args.agent_name, "reference": reference, "seeds": ev.seeds}
+    for key, name in (("agent", args.agent_name), ("reference", reference)):
+        if name is None:
+            continue
+        for metric in ("rmse_3d", "crashed", "return"):
+            s = ev.stat(name, metric)
+            headline[f"{key}_{metric}"] = s["mean"]
+            headline[f"{key}_{metric}_ci"] = [s["mean_lo"], s["mean_hi"]]
+    if reference is not None:
+        for metric in ("rmse_3d", "crashed", "return"):
+            s = ev.stat(args.agent_name, metric)
+            headline[f"diff_{metric}"] = s["diff_mean"]
+            headline[f"diff_{metric}_ci"] = [s["diff_lo"], s["diff_hi"]]
+        headline["wins_rmse"] = ev.stat(args.agent_name, "rmse_3d")["wins"]
+    return ev, headline
+
+
+def _summary_md(args: TrainArgs, result: TrainResult) -> str:
+    from agents.evaluate import fmt
+
+    h, t = result.headline, result.timing
+    lines = [f"# {args.run_name}", "",
+             f"{args.agent_name} trained {int(t['train_steps'])} steps on `{args.scenario}` "
+             f"{json.dumps(args.env_kwargs)} in {t['train_s']:.0f} s ({t['train_steps_per_s']:.0f} steps/s), "
+             f"seed {args.seed}; evaluated on {len(h['seeds'])} seeds {h['seeds'][0]}..{h['seeds'][-1]}.", ""]
+    if h.get("reference") is not None:
+        lo, hi = h["diff_rmse_3d_ci"]
+        lines += [f"RMSE 3-D: agent {fmt(h['agent_rmse_3d'])} m, `{h['reference']}` {fmt(h['reference_rmse_3d'])} m; "
+                  f"paired difference agent - reference {fmt(h['diff_rmse_3d'])} m [95 % CI {fmt(lo)}, {fmt(hi)}], "
+                  f"agent lower on {int(h['wins_rmse'])}/{len(h['seeds'])} seeds.", ""]
+    md = result.evaluation.markdown.split("## Per metric")[0]
+    return "\n".join(lines) + "\n" + md
+
+
+def _progress_callback(total: int, enabled: bool) -> Any:
+    """An SB3 callback printing steps, steps/s and the recent episodes every 10 % (SB3 imported lazily)."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Progress(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.every = max(1, total // 10)
+            self.next = self.every
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            if enabled and self.num_timesteps >= self.next:
+                self.next += self.every
+                eps = list(self.model.ep_info_buffer or [])[-10:]
+                rate = self.num_timesteps / max(time.perf_counter() - self.t0, 1e-9)
+                txt = ""
+                if eps:
+                    ret = sum(e["r"] for e in eps) / len(eps)
+                    crash = sum(1 for e in eps if e.get("termination")) / len(eps)
+                    txt = f", last {len(eps)} episodes: return {ret:.1f}, crash rate {crash:.1f}"
+                print(f"  {self.num_timesteps}/{total} steps, {rate:.0f} steps/s{txt}", flush=True)
+            return True
+
+    return Progress()
+
+
+def _forget_cached(model_path: pathlib.Path) -> None:
+    """Drop a model re-saved at the same path from agents.evaluate's in-process cache."""
+    from agents import evaluate
+
+    key = str(model_path.resolve())
+    for k in [k for k in evaluate._MODEL_CACHE if k[0] == key]:
+        del evaluate._MODEL_CACHE[k]
+
+
+def _plain(x: Any) -> Any:
+    """Plain YAML data (tuples -> lists, numbers and strings kept)."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if x is None or isinstance(x, bool):
+        return x
+    for t in (int, float, str):  # also their subclasses (numpy scalars, torch's TorchVersion string)
+        if isinstance(x, t):
+            return t(x)
+    return str(x)
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import numpy as np
+
+    return {"numpy": np.__version__, "gymnasium": gymnasium.__version__}
+
+
+# ------------------------------------------------------------------------------------------------- CLI
+
+
+def field_docs(cls: type = TrainArgs) -> dict[str, str]:
+    """The docstring under each field of a dataclass (CleanRL style), read from its source with ``ast``."""
+    tree = ast.parse(inspect.getsource(cls))
+    body = tree.body[0].body  # type: ignore[attr-defined]
+    docs: dict[str, str] = {}
+    for node, nxt in itertools.pairwise(body):
+        if (isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name) and isinstance(nxt, ast.Expr)
+                and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str)):
+            docs[node.target.id] = nxt.value.value
+    return docs
+
+
+def add_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of ``quav train`` (one per :class:`TrainArgs` field; help = the field's docstring)."""
+    d = field_docs()
+    defaults = TrainArgs()
+    ap.add_argument("--algo", default=defaults.algo, choices=sorted(ALGOS), help=d["algo"])
+    ap.add_argument("--prior", default=None, help=d["prior"] + " ('none' also means from scratch)")
+    ap.add_argument("--residual-scale", type=float, default=defaults.residual_scale, help=d["residual_scale"])
+    ap.add_argument("--no-observe-prior", dest="observe_prior", action="store_false", help=d["observe_prior"]
+                    + " (this flag turns it off)")
+    ap.add_argument("--prior-json", default=None, help=d["prior_config"] + " As a JSON object.")
+    ap.add_argument("--timesteps", "--total-timesteps", dest="total_timesteps", type=int, default=None,
+                    help=d["total_timesteps"])
+    ap.add_argument("--n-envs", type=int, default=None, help=d["n_envs"])
+    ap.add_argument("--seed", type=int, default=defaults.seed, help=d["seed"])
+    ap.add_argument("--scenario", default=defaults.scenario, help=d["scenario"])
+    ap.add_argument("--episode-s", type=float, default=None, help="episode length override [s] (an env_kwargs entry)")
+    ap.add_argument("--env-json", default=None, help=d["env_kwargs"] + " As a JSON object.")
+    ap.add_argument("--hyperparams-json", default=None, help=d["hyperparams"] + " As a JSON object.")
+    ap.add_argument("--hyperparams-file", default=None, help=d["hyperparams_file"])
+    ap.add_argument("--eval-seeds", type=int, default=defaults.eval_seeds, help=d["eval_seeds"])
+    ap.add_argument("--baselines", nargs="*", default=list(defaults.baselines), help=d["baselines"])
+    ap.add_argument("--out", default=None, help=d["out"])
+    ap.add_argument("--eval-jobs", type=int, default=defaults.eval_jobs, help=d["eval_jobs"])
+    ap.add_argument("--no-eval-logs", dest="save_eval_logs", action="store_false", help=d["save_eval_logs"])
+    ap.add_argument("--verbose", type=int, default=defaults.verbose, help=d["verbose"])
+    ap.add_argument("--quiet", dest="progress", action="store_false", help="no progress output")
+
+
+def args_from(ns: argparse.Namespace) -> TrainArgs:
+    """A :class:`TrainArgs` from parsed :func:`add_arguments` options."""
+    env_kwargs: dict[str, Any] = json.loads(ns.env_json) if ns.env_json else {}
+    if ns.episode_s is not None:
+        env_kwargs["episode_s"] = ns.episode_s
+    prior = None if ns.prior in (None, "", "none", "None") else ns.prior
+    return TrainArgs(algo=ns.algo, prior=prior, residual_scale=ns.residual_scale, observe_prior=ns.observe_prior,
+                     prior_config=json.loads(ns.prior_json) if ns.prior_json else {},
+                     total_timesteps=ns.total_timesteps, n_envs=ns.n_envs, seed=ns.seed, scenario=ns.scenario,
+                     env_kwargs=env_kwargs, hyperparams=json.loads(ns.hyperparams_json) if ns.hyperparams_json else {},
+                     hyperparams_file=ns.hyperparams_file, eval_seeds=ns.eval_seeds, baselines=tuple(ns.baselines),
+                     out=ns.out, eval_jobs=ns.eval_jobs, save_eval_logs=ns.save_eval_logs, verbose=ns.verbose,
+                     progress=ns.progress)
+
+
+def main(ns: argparse.Namespace) -> int:
+    """Run ``quav train`` with parsed arguments."""
+    res = train(args_from(ns))
+    if res.evaluation is not None:
+        print((res.run_dir / "summary.md").read_text())
+    print(f"wrote {res.run_dir}/: model.zip, config.yml, timing.json, monitor/"
+          + (", vecnormalize.pkl" if (res.run_dir / "vecnormalize.pkl").exists() else "")
+          + (", eval/, summary.md, result.json" if res.evaluation is not None else ""))
+    return 0
