@@ -249,7 +249,7 @@ class SB3Policy:
 
 
 #: Models loaded in this process (path, algo, stats) -> SB3Policy; predict is stateless for MLP policies.
-_MODEL_CACHE: dict[tuple[str, str, str | None], SB3Policy] = {}
+_MODEL_CACHE: dict[tuple[str, int, int, str, str | None], SB3Policy] = {}
 
 
 def load_sb3(path: str | pathlib.Path, algo: str | None = None, vecnormalize: str | None = None,
@@ -274,7 +274,9 @@ def load_sb3(path: str | pathlib.Path, algo: str | None = None, vecnormalize: st
     if vecnormalize is None:
         found = [p.parent / n for n in VECNORMALIZE_NAMES if (p.parent / n).exists()]
         vecnormalize = str(found[0]) if found else None
-    key = (str(p.resolve()), algo, vecnormalize)
+    # The file's identity is part of the key, so a model re-saved at the same path is loaded again, not served stale.
+    st = p.stat()
+    key = (str(p.resolve()), st.st_mtime_ns, st.st_size, algo, vecnormalize)
     if key not in _MODEL_CACHE:
         model = getattr(stable_baselines3, SB3_ALGOS[algo]).load(str(p), device="cpu")
         normalizer = None

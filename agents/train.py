@@ -214,7 +214,6 @@ def train(args: TrainArgs) -> TrainResult:
     elif vecnorm_path.exists():
         vecnorm_path.unlink()  # a stale file from an earlier run in the same folder would be loaded by evaluation
     venv.close()
-    _forget_cached(model_path)
     timing: dict[str, float] = {"train_s": train_s, "train_steps": float(model.num_timesteps),
                                 "train_steps_per_s": model.num_timesteps / train_s if train_s > 0 else math.nan}
     if args.progress:
@@ -343,15 +342,6 @@ def _progress_callback(total: int, enabled: bool) -> Any:
             return True
 
     return Progress()
-
-
-def _forget_cached(model_path: pathlib.Path) -> None:
-    """Drop a model re-saved at the same path from agents.evaluate's in-process cache."""
-    from agents import evaluate
-
-    key = str(model_path.resolve())
-    for k in [k for k in evaluate._MODEL_CACHE if k[0] == key]:
-        del evaluate._MODEL_CACHE[k]
 
 
 def _plain(x: Any) -> Any:
