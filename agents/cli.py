@@ -104,18 +104,16 @@ def build_parser() -> argparse.ArgumentParser:
     b.set_defaults(func=_bench)
     from agents import evaluate, report, sweep, train  # light imports: numpy only until a command runs
 
-    ev = sub.add_parser("eval", help="paired evaluation of policies on the evaluation seeds")
-    evaluate.add_arguments(ev)
-    ev.set_defaults(func=evaluate.main)
-    rp = sub.add_parser("report", help="figures and report of an evaluation folder, or --book tables")
-    report.add_arguments(rp)
-    rp.set_defaults(func=report.main)
-    sw = sub.add_parser("sweep", help="robustness sweep over wind, turbulence and mass/inertia")
-    sweep.add_arguments(sw)
-    sw.set_defaults(func=sweep.main)
-    tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")
-    train.add_arguments(tr)
-    tr.set_defaults(func=train.main)
+    # Each of these modules owns its options (add_arguments) and its entry point (main).
+    for name, module, text in (
+        ("eval", evaluate, "paired evaluation of policies on the evaluation seeds"),
+        ("report", report, "figures and report of an evaluation folder, or --book tables"),
+        ("sweep", sweep, "robustness sweep over wind, turbulence and mass/inertia"),
+        ("train", train, "train an SB3 agent (optionally residual on a controller) and evaluate it"),
+    ):
+        p = sub.add_parser(name, help=text)
+        module.add_arguments(p)
+        p.set_defaults(func=module.main)
     return ap
 
 

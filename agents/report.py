@@ -19,6 +19,15 @@ def _plt() -> Any:
     return plt
 
 
+def save_figure(fig: Any, path: str | pathlib.Path) -> pathlib.Path:
+    """Write ``fig`` as a PNG (creating the folder), close it, and return the path."""
+    out = pathlib.Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=90)
+    _plt().close(fig)
+    return out
+
+
 def plot_episode(log: Mapping[str, Any], path: str | pathlib.Path, title: str = "") -> pathlib.Path:
     """Draw one figure of an episode log and return the written PNG path.
 
@@ -75,11 +84,7 @@ def plot_episode(log: Mapping[str, Any], path: str | pathlib.Path, title: str = 
     end = log.get("termination") or ("truncated" if log.get("truncated") else "completed")
     fig.suptitle(f"{title}  ({n} steps, {end})")
     fig.tight_layout()
-    out = pathlib.Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path)
 
 
 def metrics_markdown(rows: Mapping[str, Mapping[str, float]], keys: list[str]) -> str:
@@ -159,11 +164,7 @@ def plot_comparison(logs: Mapping[str, Mapping[str, Any]], path: str | pathlib.P
     a.legend(fontsize=7, ncol=2, loc="lower right")
     fig.suptitle(title)
     fig.tight_layout()
-    out = pathlib.Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path)
 
 
 def plot_metric_box(rows: Sequence[Mapping[str, Any]], path: str | pathlib.Path, metric: str = "rmse_3d",
@@ -192,11 +193,7 @@ def plot_metric_box(rows: Sequence[Mapping[str, Any]], path: str | pathlib.Path,
     ax.set_xlabel(f"{metric} [{unit}] per episode (o: completed, x: crashed; log scale)")
     ax.set_title(title)
     fig.tight_layout()
-    out = pathlib.Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path)
 
 
 def report(folder: str | pathlib.Path, out: str | pathlib.Path | None = None) -> pathlib.Path:

@@ -219,7 +219,7 @@ def sweep_markdown(stats: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[s
 def plot_sweep(stats: Sequence[Mapping[str, Any]], policies: Sequence[str], grid: SweepGrid,
                path: str | pathlib.Path) -> pathlib.Path:
     """RMSE (mean with its CI) and crash rate against each axis, one line per policy; grey band: in distribution."""
-    from agents.report import _plt
+    from agents.report import _plt, save_figure
 
     plt = _plt()
     axes_present = [a for a in AXES if any(s["axis"] == a for s in stats)]
@@ -256,11 +256,7 @@ def plot_sweep(stats: Sequence[Mapping[str, Any]], policies: Sequence[str], grid
     ax[0, 0].legend(fontsize=8)
     fig.suptitle("Robustness sweep (grey: inside the default task's distribution)")
     fig.tight_layout()
-    out = pathlib.Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=90)
-    plt.close(fig)
-    return out
+    return save_figure(fig, path)
 
 
 # --------------------------------------------------------------------------------------------------- CLI

@@ -7,9 +7,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+import baselines
 import quav_gym  # noqa: F401  (registers QuavWind-v0)
 from agents.policies import ControllerPolicy
 from agents.rollout import rollout
+from quav_gym import scenarios
+from quav_gym.dynamics import divergence
+from quav_gym.simulator import SimConfig, Simulator
 
 #: Env kwargs of calm air on the nominal plant.
 CALM = {"wind_mean": 0.0, "turbulence": "none", "gusts": [], "randomize": False}
@@ -37,3 +41,34 @@ def hover_offset_log(controller: Any, seconds: float = 10.0, ctrl_dt: float = 0.
     a = tilt / np.sqrt(2.0)
     return fly(controller, "hover", episode_s=seconds, ctrl_dt=ctrl_dt, controller_kwargs=controller_kwargs,
                options={"init_pos": [d, -d, 5.0 + d], "init_euler": [a, -a, tilt]}, **CALM)
+
+
+def simulate_direct(cid, scenario, episode_s=None, controller=None, **kw):
+    """Fly a registry controller in a scenario on the physics behind the env (no float32 observation
+    rounding), with the scenario's nominal parameters; returns a dict of logged arrays."""
+    sc = scenarios.get(scenario) if isinstance(scenario, str) else scenario
+    dt = sc.ctrl_dt
+    cfg = SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=dt, sim_dt=sc.sim_dt,
+                    episode_s=episode_s or sc.duration, randomization=sc.randomization, wind=sc.wind,
+                    obs_noise=0.0)
+    sim = Simulator(cfg)
+    sim.reset(*np.random.default_rng(0).spawn(4))
+    ctrl = controller if controller is not None else baselines.make(cid, **kw)
+    ctrl.reset(sim.nominal, dt)
+    log = {k: [] for k in ("t", "pos", "ref", "euler", "att_ref", "u", "mem")}
+    termination = ""
+    for k in range(round(cfg.episode_s / dt)):
+        st, r = sim.observed_state(), sim.reference()
+        u = ctrl(k * dt, st, r)
+        for key, val in (("t", sim.t), ("pos", st.pos), ("ref", r.pos), ("euler", st.euler),
+                         ("att_ref", ctrl.diagnostics["att_ref"]), ("u", u), ("mem", ctrl.internal_state())):
+            log[key].append(np.copy(val))
+        sim.step(u)
+        termination = divergence(sim.x) or ""
+        if termination:
+            break
+    out = {k: np.asarray(v) for k, v in log.items()}
+    out["err"] = out["pos"] - out["ref"]
+    out["termination"] = termination
+    out["controller"] = ctrl
+    return out

@@ -26,14 +26,14 @@ from baselines.common import BookModel, book_vector, omega_r, sig, wrap
 from quav_gym import reference as ref
 from quav_gym import scenarios
 from quav_gym.disturbances import channels
-from quav_gym.dynamics import State, divergence
+from quav_gym.dynamics import State
 from quav_gym.params import BOOK_QUAV
 from quav_gym.reference import RefPoint
 from quav_gym.rotation import euler_to_rotmat
 from quav_gym.scenarios.base import InitialState, Scenario
 from quav_gym.scenarios.ch4_ch5 import DragVariation
-from quav_gym.simulator import SimConfig, Simulator
 from tests.helpers import CALM, fly, hover_offset_log
+from tests.helpers import simulate_direct as simulate
 
 IDS = ["b-itsmc", "agnsmc", "ab-abftsmc"]
 P = BOOK_QUAV
@@ -43,37 +43,6 @@ REL = 0.15  # spec section 9: "use +-10-20 % tolerances"
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def simulate(cid, scenario, episode_s=None, controller=None, **kw):
-    """Fly a registry controller in a scenario on the physics behind the env (no float32 observation
-    rounding), with the scenario's nominal parameters; returns a dict of logged arrays."""
-    sc = scenarios.get(scenario) if isinstance(scenario, str) else scenario
-    dt = sc.ctrl_dt
-    cfg = SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=dt, sim_dt=sc.sim_dt,
-                    episode_s=episode_s or sc.duration, randomization=sc.randomization, wind=sc.wind,
-                    obs_noise=0.0)
-    sim = Simulator(cfg)
-    sim.reset(*np.random.default_rng(0).spawn(4))
-    ctrl = controller if controller is not None else baselines.make(cid, **kw)
-    ctrl.reset(sim.nominal, dt)
-    log = {k: [] for k in ("t", "pos", "ref", "euler", "att_ref", "u", "mem")}
-    termination = ""
-    for k in range(round(cfg.episode_s / dt)):
-        st, r = sim.observed_state(), sim.reference()
-        u = ctrl(k * dt, st, r)
-        for key, val in (("t", sim.t), ("pos", st.pos), ("ref", r.pos), ("euler", st.euler),
-                         ("att_ref", ctrl.diagnostics["att_ref"]), ("u", u), ("mem", ctrl.internal_state())):
-            log[key].append(np.copy(val))
-        sim.step(u)
-        termination = divergence(sim.x) or ""
-        if termination:
-            break
-    out = {k: np.asarray(v) for k, v in log.items()}
-    out["err"] = out["pos"] - out["ref"]
-    out["termination"] = termination
-    out["controller"] = ctrl
-    return out
-
-
 def rmse(log):
     return np.sqrt((log["err"] ** 2).mean(axis=0))
 

@@ -24,13 +24,12 @@ import pytest
 
 import baselines
 from baselines.common import BookModel, book_vector, omega_r, sig, wrap
-from quav_gym import scenarios
-from quav_gym.dynamics import State, divergence
+from quav_gym.dynamics import State
 from quav_gym.params import BOOK_QUAV, CH67_QUAV
 from quav_gym.reference import RefPoint
 from quav_gym.rotation import euler_to_rotmat
-from quav_gym.simulator import SimConfig, Simulator
 from tests.helpers import hover_offset_log
+from tests.helpers import simulate_direct as simulate
 
 REL = 0.15  # spec section 9: "use +-10-20 % tolerances"
 SETS = [("smc", "ch4"), ("smc", "ch7"), ("b-smc", "ch6"), ("b-smc", "ch4"), ("ib-smc", "ch6"), ("ib-smc", "ch4"),
@@ -39,33 +38,6 @@ ALL_IDS = ["b-itsmc", "agnsmc", "ab-abftsmc", "smc", "b-smc", "ib-smc", "smc2"]
 
 
 # ---------------------------------------------------------------------------------------------- helpers
-def simulate(cid, scenario, episode_s=None, **kw):
-    """Fly a registry controller in a scenario on the physics behind the env; returns logged arrays."""
-    sc = scenarios.get(scenario)
-    dt = sc.ctrl_dt
-    cfg = SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=dt, sim_dt=sc.sim_dt,
-                    episode_s=episode_s or sc.duration, randomization=sc.randomization, wind=sc.wind,
-                    obs_noise=0.0)
-    sim = Simulator(cfg)
-    sim.reset(*np.random.default_rng(0).spawn(4))
-    ctrl = baselines.make(cid, sim.nominal, dt, **kw)
-    log = {k: [] for k in ("t", "pos", "ref", "u", "mem")}
-    termination = ""
-    for k in range(round(cfg.episode_s / dt)):
-        st, r = sim.observed_state(), sim.reference()
-        u = ctrl(k * dt, st, r)
-        for key, val in (("t", sim.t), ("pos", st.pos), ("ref", r.pos), ("u", u), ("mem", ctrl.internal_state())):
-            log[key].append(np.copy(val))
-        sim.step(u)
-        termination = divergence(sim.x) or ""
-        if termination:
-            break
-    out = {k: np.asarray(v) for k, v in log.items()}
-    out["err"] = out["pos"] - out["ref"]
-    out["termination"] = termination
-    return out
-
-
 _CACHE: dict = {}
 
 
