@@ -164,6 +164,41 @@ def allocate(u: npt.ArrayLike, p: QuadParams) -> tuple[Array, Array, int]:
     return om, ur, int(flags)
 
 
+@njit(cache=True)
+def allocate_batch(us: Array, p: Array, omega_cmd: Array, u_real: Array, flags: npt.NDArray[np.int64]) -> None:
+    """:func:`allocate_1` over a leading batch axis: us (B, 4) with one parameter vector p (nominal)."""
+    for b in range(us.shape[0]):
+        flags[b] = allocate_1(us[b], p, omega_cmd[b], u_real[b])
+
+
+@njit(cache=True)
+def ideal_rotor_speeds_batch(us: Array, p: Array, out: Array) -> None:
+    """:func:`ideal_rotor_speeds_1` over a leading batch axis: us (B, 4) -> out (B, 4) [rad/s]."""
+    for b in range(us.shape[0]):
+        ideal_rotor_speeds_1(us[b], p, out[b])
+
+
+def allocate_many(u: npt.ArrayLike, p: QuadParams) -> tuple[Array, Array, npt.NDArray[np.int64]]:
+    """Priority allocation of a batch of wrenches (..., 4) onto limited rotors, with one parameter set.
+
+    Args:
+        u: Commanded wrenches (u1 [N], u2, u3, u4 [N m]) with any leading shape.
+        p: Parameters (``omega_max`` must be finite).
+
+    Returns:
+        (rotor speed commands [rad/s] (..., 4), realised wrenches (..., 4), saturation bit flags (...)).
+    """
+    if not math.isfinite(p.omega_max):
+        raise ValueError("allocate needs a finite omega_max (ideal actuators apply the wrench directly)")
+    ua = np.asarray(u, dtype=np.float64)
+    lead = ua.shape[:-1]
+    ub = np.ascontiguousarray(ua.reshape(-1, 4))
+    om, ur = np.empty_like(ub), np.empty_like(ub)
+    flags = np.empty(ub.shape[0], dtype=np.int64)
+    allocate_batch(ub, p.to_array(), om, ur, flags)
+    return om.reshape(ua.shape), ur.reshape(ua.shape), flags.reshape(lead)
+
+
 def wrench_limits(p: QuadParams) -> tuple[float, float, float]:
     """Largest thrust [N], roll/pitch torque [N m] and yaw torque [N m] the rotors can produce, each alone."""
     wmax = p.omega_max**2
