@@ -104,14 +104,17 @@ class State:
                    body_rate=v[OMEGA].copy(), rotor_speeds=v[ROTORS].copy())
 
 
+#: Size of the scratch vector of :func:`substeps` (RK4 stages, a trial state, a rotation and a wrench).
+WORK = 5 * N_STATE + 9 + 4
+
+
 @njit(cache=True)
-def derivative_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Array) -> None:
-    """Write dx/dt of one vehicle into ``dx`` (see the module docstring for every argument)."""
-    rot = np.empty((3, 3))
+def _derivative(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Array, rot: Array,
+                wrench: Array) -> None:
+    """dx/dt of one vehicle, using the caller's scratch ``rot`` (3, 3) and ``wrench`` (4,) (no allocation)."""
     quat_to_rotmat_1(x[6:10], rot)
     m = p[P_M]
     # Wrench actually acting on the body.
-    wrench = np.empty(4)
     if p[P_IDEAL] > 0.5:
         for i in range(4):
             wrench[i] = u[i]
@@ -150,20 +153,28 @@ def derivative_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Arr
 
 
 @njit(cache=True)
-def rk4_step_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float) -> None:
-    """Advance one vehicle's state ``x`` in place by one RK4 step of ``dt`` [s], quaternion renormalised."""
-    n = x.shape[0]
-    k1, k2, k3, k4, xt = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    derivative_1(x, u, wind, dist, p, k1)
+def derivative_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Array) -> None:
+    """Write dx/dt of one vehicle into ``dx`` (see the module docstring for every argument)."""
+    _derivative(x, u, wind, dist, p, dx, np.empty((3, 3)), np.empty(4))
+
+
+@njit(cache=True)
+def _rk4(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float, work: Array) -> None:
+    """One RK4 step of ``dt`` [s] in place, quaternion renormalised, in the scratch ``work`` (WORK,)."""
+    n = N_STATE
+    k1, k2, k3, k4, xt = work[0:n], work[n:2 * n], work[2 * n:3 * n], work[3 * n:4 * n], work[4 * n:5 * n]
+    rot = work[5 * n:5 * n + 9].reshape((3, 3))
+    wrench = work[5 * n + 9:5 * n + 13]
+    _derivative(x, u, wind, dist, p, k1, rot, wrench)
     for i in range(n):
         xt[i] = x[i] + 0.5 * dt * k1[i]
-    derivative_1(xt, u, wind, dist, p, k2)
+    _derivative(xt, u, wind, dist, p, k2, rot, wrench)
     for i in range(n):
         xt[i] = x[i] + 0.5 * dt * k2[i]
-    derivative_1(xt, u, wind, dist, p, k3)
+    _derivative(xt, u, wind, dist, p, k3, rot, wrench)
     for i in range(n):
         xt[i] = x[i] + dt * k3[i]
-    derivative_1(xt, u, wind, dist, p, k4)
+    _derivative(xt, u, wind, dist, p, k4, rot, wrench)
     for i in range(n):
         x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     qn = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
@@ -173,8 +184,17 @@ def rk4_step_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float
 
 
 @njit(cache=True)
-def step_1(x: Array, u: Array, wind_seq: Array, dist: Array, p: Array, dt: float) -> None:
-    """Advance one vehicle over one control step: ``wind_seq.shape[0]`` RK4 sub-steps of ``dt`` [s].
+def rk4_step_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float) -> None:
+    """Advance one vehicle's state ``x`` in place by one RK4 step of ``dt`` [s], quaternion renormalised."""
+    _rk4(x, u, wind, dist, p, dt, np.empty(WORK))
+
+
+@njit(cache=True)
+def substeps(x: Array, u: Array, wind_seq: Array, dist: Array, p: Array, dt: float, work: Array) -> None:
+    """One control step of one vehicle: ``wind_seq.shape[0]`` RK4 sub-steps of ``dt`` [s], in scratch ``work``.
+
+    The one integrator of the project: :func:`step_1`, :func:`step_batch` and the batched engine
+    (:mod:`quav_gym.engine`) all call it.
 
     Args:
         x: State (17,), advanced in place.
@@ -183,6 +203,7 @@ def step_1(x: Array, u: Array, wind_seq: Array, dist: Array, p: Array, dt: float
         dist: Additive disturbance accelerations (6,), held over the step.
         p: Flat parameter vector.
         dt: Integration step [s].
+        work: Scratch of :data:`WORK` floats.
     """
     if p[P_IDEAL] > 0.5:
         ideal_rotor_speeds_1(u, p, x[13:17])
@@ -190,7 +211,13 @@ def step_1(x: Array, u: Array, wind_seq: Array, dist: Array, p: Array, dt: float
         for i in range(4):
             x[13 + i] = min(max(u[i], 0.0), p[P_OMEGA_MAX])
     for k in range(wind_seq.shape[0]):
-        rk4_step_1(x, u, wind_seq[k], dist, p, dt)
+        _rk4(x, u, wind_seq[k], dist, p, dt, work)
+
+
+@njit(cache=True)
+def step_1(x: Array, u: Array, wind_seq: Array, dist: Array, p: Array, dt: float) -> None:
+    """Advance one vehicle over one control step (see :func:`substeps` for the arguments)."""
+    substeps(x, u, wind_seq, dist, p, dt, np.empty(WORK))
 
 
 @njit(cache=True)
@@ -199,8 +226,30 @@ def step_batch(xs: Array, us: Array, winds: Array, dists: Array, ps: Array, dt: 
 
     Shapes: xs (B, 17), us (B, 4), winds (B, n_sub, 3), dists (B, 6), ps (B, N_PARAMS).
     """
+    work = np.empty(WORK)
     for b in range(xs.shape[0]):
-        step_1(xs[b], us[b], winds[b], dists[b], ps[b], dt)
+        substeps(xs[b], us[b], winds[b], dists[b], ps[b], dt, work)
+
+
+#: Termination codes of :func:`divergence_code_1` (0: none).
+DIV_NON_FINITE, DIV_TILT, DIV_OUT_OF_BOUNDS = 1, 2, 3
+DIVERGENCE_REASONS = ("", "non_finite", "tilt", "out_of_bounds")
+
+
+@njit(cache=True)
+def divergence_code_1(x: Array) -> int:
+    """Why the state has diverged as a code: 0 (no), DIV_NON_FINITE, DIV_TILT or DIV_OUT_OF_BOUNDS."""
+    total = 0.0
+    for i in range(x.shape[0]):
+        total += x[i]
+    if not math.isfinite(total):  # a NaN or inf anywhere makes the sum non-finite
+        return DIV_NON_FINITE
+    # cos(tilt) = R[2, 2] = 1 - 2 (qx^2 + qy^2)
+    if 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8]) < math.cos(MAX_TILT):
+        return DIV_TILT
+    if x[0] * x[0] + x[1] * x[1] + x[2] * x[2] > MAX_DISTANCE * MAX_DISTANCE:
+        return DIV_OUT_OF_BOUNDS
+    return 0
 
 
 def _param_array(p: QuadParams | npt.ArrayLike) -> Array:
@@ -261,12 +310,5 @@ def initial_state(pos: npt.ArrayLike = (0.0, 0.0, 0.0), euler: npt.ArrayLike = (
 
 def divergence(x: Array) -> str | None:
     """Why the state has diverged (ERRATA A.4), or None: ``"non_finite"``, ``"tilt"`` or ``"out_of_bounds"``."""
-    total = float(x.sum())
-    if not math.isfinite(total):  # a NaN or inf anywhere makes the sum non-finite
-        return "non_finite"
-    # cos(tilt) = R[2, 2] = 1 - 2 (qx^2 + qy^2)
-    if 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8]) < math.cos(MAX_TILT):
-        return "tilt"
-    if x[0] * x[0] + x[1] * x[1] + x[2] * x[2] > MAX_DISTANCE**2:
-        return "out_of_bounds"
-    return None
+    code = divergence_code_1(np.ascontiguousarray(x, dtype=np.float64))
+    return DIVERGENCE_REASONS[code] or None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -12,17 +13,18 @@ import numpy.typing as npt
 from gymnasium import spaces
 
 from quav_gym import interface, scenarios
-from quav_gym.dynamics import divergence, step_1
-from quav_gym.params import Preset
+from quav_gym.engine import MAX_POS_ERROR, REASONS, Engine, SimConfig
+from quav_gym.params import Preset, QuadParams
 from quav_gym.randomize import RandomizationSpec
-from quav_gym.reward import RewardWeights, reward
+from quav_gym.reward import TERMS, RewardWeights
 from quav_gym.scenarios.base import Scenario, WindSpec
-from quav_gym.simulator import SimConfig, Simulator
 
-#: Position error beyond which the default task terminates [m].
-MAX_POS_ERROR = 5.0
+__all__ = ["MAX_POS_ERROR", "OBS_BOUND", "EnvSettings", "QuavWindEnv", "make_env", "settings_from_kwargs"]
+
 #: Bound of every (scaled) observation entry.
 OBS_BOUND = 1e9
+#: Action modes.
+ACTION_MODES = ("wrench", "rotor_speeds")
 
 
 class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
@@ -95,118 +97,77 @@ class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
                  ctrl_dt: float | None = None, sim_dt: float | None = None, episode_s: float | None = None,
                  action_mode: str = "wrench", obs_noise: float | None = None,
                  reward_weights: Mapping[str, float] | None = None, render_mode: str | None = None) -> None:
-        sc = scenarios.get(scenario)
-        self.scenario: Scenario = sc
-        if preset is not None and preset not in ("book", "realistic"):
-            raise ValueError(f"preset must be 'book' or 'realistic', got {preset!r}")
-        if action_mode not in ("wrench", "rotor_speeds"):
-            raise ValueError(f"action_mode must be 'wrench' or 'rotor_speeds', got {action_mode!r}")
+        st = settings_from_kwargs(scenario=scenario, preset=preset, wind_mean=wind_mean, wind_dir=wind_dir,
+                                  turbulence=turbulence, gusts=gusts, randomize=randomize,
+                                  randomize_ranges=randomize_ranges, ctrl_dt=ctrl_dt, sim_dt=sim_dt,
+                                  episode_s=episode_s, action_mode=action_mode, obs_noise=obs_noise,
+                                  reward_weights=reward_weights)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        ctrl = _positive("ctrl_dt", sc.ctrl_dt if ctrl_dt is None else ctrl_dt)
-        sim = _positive("sim_dt", sc.sim_dt if sim_dt is None else sim_dt)
-        n_sub = ctrl / sim
-        if abs(n_sub - round(n_sub)) > 1e-9 * max(1.0, n_sub) or round(n_sub) < 1:
-            raise ValueError(f"ctrl_dt ({ctrl} s) must be a positive integer multiple of sim_dt ({sim} s)")
-        episode = _positive("episode_s", sc.duration if episode_s is None else episode_s)
-        noise = sc.obs_noise if obs_noise is None else float(obs_noise)
-        if not (math.isfinite(noise) and noise >= 0):
-            raise ValueError(f"obs_noise must be a finite standard deviation >= 0, got {obs_noise!r}")
-        wind = _wind_spec(sc.wind, wind_mean, wind_dir, turbulence, gusts)
-        randomization = sc.randomization
-        if randomize_ranges is not None and randomize is not False:
-            randomization = RandomizationSpec.from_overrides(randomize_ranges)
-        elif randomize is True and randomization is None:
-            randomization = RandomizationSpec()
-        elif randomize is False:
-            randomization = None
-        self.config = SimConfig(scenario=sc, preset=sc.preset if preset is None else preset, ctrl_dt=ctrl,
-                                sim_dt=sim, episode_s=episode, randomization=randomization, wind=wind,
-                                obs_noise=noise)
-        self.sim = Simulator(self.config)
-        self.action_mode = action_mode
-        self.reward_weights = RewardWeights.from_dict(reward_weights)
+        self.settings = st
+        self.config: SimConfig = st.config
+        self.scenario: Scenario = st.config.scenario
+        self.engine = Engine(st.config, 1, st.reward_weights)
+        self.action_mode = st.action_mode
+        self.reward_weights = st.reward_weights
         self.render_mode = render_mode
-        self.max_episode_steps = max(1, round(episode / ctrl))
+        self.max_episode_steps = st.config.max_episode_steps
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         # Finite but unreachable bounds: divergence terminates long before any scaled entry nears 1e9.
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (interface.OBS_DIM,), np.float32)
-        self._prev_action = np.zeros(4)
-        self._noise_rng: np.random.Generator | None = None
+        self._ended = False
         self._renderer: Any = None
         self._trail: list[np.ndarray] = []
+
+    @property
+    def dt(self) -> float:
+        """Control period [s] (as Gymnasium's MuJoCo envs)."""
+        return self.config.ctrl_dt
+
+    @property
+    def nominal(self) -> QuadParams:
+        """Nominal parameters of the scenario and preset: what controllers and the action mapping use."""
+        return self.engine.nominal
+
+    @property
+    def controller_config(self) -> dict[str, dict[str, Any]]:
+        """The scenario's per-controller options (the book's gain set for each compared id)."""
+        return {k: dict(v) for k, v in self.scenario.controller_config.items()}
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
               ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
         """Start an episode; ``options`` as in the class docstring."""
         super().reset(seed=seed)
-        # One independent stream per consumer, in a fixed order (ERRATA F.23); new consumers go at the end.
-        params_rng, init_rng, wind_rng, dist_rng, noise_rng = self.np_random.spawn(5)
-        self.sim.reset(params_rng, init_rng, wind_rng, dist_rng, options)
-        self._noise_rng = noise_rng
-        self._prev_action = np.zeros(4)
-        self._trail = [self.sim.x[0:3].copy()]
-        obs = self._observe()
-        info = self._info(terms=None, termination="")
-        info["params"] = self.sim.plant.to_dict()
-        info["nominal_params"] = self.sim.nominal.to_dict()
-        info["wind_mean"] = self.sim.wind.mean_vector(self.sim.x[0:3])
+        # One independent stream per consumer, in a fixed order, spawned by the engine from np_random.
+        self.engine.reset([0], [self.np_random], options)
+        self._ended = False
+        self._trail = [self.engine.x[0, 0:3].copy()]
+        info = self._info(terms=False)
+        info["params"] = self.engine.plants[0].to_dict()
+        info["nominal_params"] = self.engine.nominal.to_dict()
+        info["wind_mean"] = self.engine.winds[0].mean_vector(self.engine.x[0, 0:3])
         if self.render_mode == "human":
             self.render()
-        return obs, info
+        return self.engine.obs[0].copy(), info
 
     def step(self, action: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
         """Apply a normalised action for one control period."""
-        a = self._check_action(action)
-        u, winds, dist, p = self._prepare(a)
-        step_1(self.sim.x, u, winds, dist, p, self.config.sim_dt)
-        return self._complete(a)
-
-    def _check_action(self, action: npt.ArrayLike) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (4,):
-            raise ValueError(f"action must have 4 entries, got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a.tolist()}")
-        return np.clip(a, -1.0, 1.0)
-
-    def _prepare(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Kernel inputs of this step (split from :meth:`_complete` so the vector env can batch the kernel)."""
-        sim = self.sim
-        if self.action_mode == "wrench":
-            return sim.prepare(interface.action_to_wrench(a, sim.nominal), cmd_is_wrench=True)
-        return sim.prepare(interface.action_to_rotor_speeds(a, sim.nominal), cmd_is_wrench=False)
-
-    def _complete(self, a: np.ndarray) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        """Everything after the kernel ran: time, termination, reward, observation, info."""
-        sim = self.sim
-        sim.finish()
-        ref = sim.reference()
-        termination = self._termination(ref)
-        terminated = termination != ""
-        if termination == "non_finite":
-            # Nothing about a non-finite state is meaningful: zero observation, crash penalty only.
-            state = None
-            rew, terms = reward(np.zeros(3), np.zeros(3), math.pi, 0.0, a, self._prev_action, True,
-                                self.reward_weights)
-            obs = np.zeros(interface.OBS_DIM, np.float32)
-        else:
-            state = sim.observed_state()
-            q = sim.x
-            tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (q[7] * q[7] + q[8] * q[8]))))
-            yaw_err = math.remainder(state.euler[2] - ref.yaw, 2.0 * math.pi)
-            rew, terms = reward(state.pos - ref.pos, state.vel - ref.vel, tilt, yaw_err, a, self._prev_action,
-                                terminated, self.reward_weights)
-            obs = self._observe(state, ref)
-        self._prev_action = a
-        info = self._info(terms, termination, state=state, ref=ref)
+        if self._ended:
+            raise RuntimeError("step() called after the episode terminated; call reset() first")
+        a = check_actions(action, (4,), "action")
+        e = self.engine
+        cmd = commands(a, e.nominal, self.action_mode)
+        e.step(cmd[None], a[None], self.action_mode == "wrench")
+        terminated = bool(e.code[0] != 0)
+        self._ended = terminated
+        info = self._info(terms=True)
         info["action"] = a
         if self.render_mode is not None:
-            self._trail.append(sim.x[0:3].copy())
+            self._trail.append(e.x[0, 0:3].copy())
         if self.render_mode == "human":
             self.render()
-        return obs, rew, terminated, False, info
+        return e.obs[0].copy(), float(e.reward[0]), terminated, False, info
 
     def render(self) -> npt.NDArray[np.uint8] | None:
         """Draw the flown path, the reference, the vehicle and a wind arrow (matplotlib, imported lazily)."""
@@ -217,7 +178,7 @@ class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
 
         if self._renderer is None:
             self._renderer = Renderer(self.render_mode)
-        return self._renderer.draw(self)
+        return self._renderer.draw(self.engine, 0, self._trail)
 
     def close(self) -> None:
         """Close the render window, if any."""
@@ -226,54 +187,51 @@ class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
             self._renderer = None
 
     # -------------------------------------------------------------- helpers
-    def _observe(self, state: Any = None, ref: Any = None) -> npt.NDArray[np.float32]:
-        sim = self.sim
-        state = sim.observed_state() if state is None else state
-        ref = sim.reference() if ref is None else ref
-        sigma = self.config.obs_noise
-        if sigma > 0 and self._noise_rng is not None:
-            n = self._noise_rng.normal(0.0, sigma, 15)
-            state = type(state)(pos=state.pos + n[0:3], vel=state.vel + n[3:6], euler=state.euler + n[6:9],
-                                euler_rate=state.euler_rate + n[9:12], body_rate=state.body_rate + n[12:15],
-                                rotor_speeds=state.rotor_speeds)
-        traj = self.config.scenario.reference
-        preview = np.array([traj.position(sim.t + (k + 1) * interface.PREVIEW_DT) for k in range(interface.PREVIEW_N)])
-        return interface.encode_obs(state, ref, preview)
-
-    def _termination(self, ref: Any) -> str:
-        sim = self.sim
-        reason = divergence(sim.x)
-        if reason is not None:
-            return reason
-        if self.config.scenario.strict_termination:
-            if sim.x[2] < 0.0:
-                return "ground"
-            e0, e1, e2 = sim.x[0] - ref.pos[0], sim.x[1] - ref.pos[1], sim.x[2] - ref.pos[2]
-            if e0 * e0 + e1 * e1 + e2 * e2 > MAX_POS_ERROR**2:
-                return "position_error"
-        return ""
-
-    def _info(self, terms: dict[str, float] | None, termination: str, state: Any = None, ref: Any = None
-              ) -> dict[str, Any]:
-        sim = self.sim
-        ref = sim.reference() if ref is None else ref
-        pos = sim.x[0:3].copy()
+    def _info(self, terms: bool) -> dict[str, Any]:
+        e = self.engine
+        ref_pos = e.ref_pos()[0]
+        pos = e.x[0, 0:3].copy()
         info: dict[str, Any] = {
-            "t": sim.t,
-            "wind": sim.last_wind.copy(),
-            "disturbance": sim.last_dist.copy(),
-            "wrench": sim.last_wrench.copy(),
-            "rotor_speeds": sim.x[13:17].copy(),
-            "pos_error": pos - ref.pos,
-            "ref_pos": ref.pos.copy(),
-            "ref_yaw": ref.yaw,
-            "euler": (state.euler.copy() if state is not None else sim.observed_state().euler),
-            "sat_flags": sim.last_sat,
-            "termination": termination,
+            "t": float(e.t[0]),
+            "wind": e.wind[0].copy(),
+            "disturbance": e.disturbance[0].copy(),
+            "wrench": e.wrench[0].copy(),
+            "rotor_speeds": e.x[0, 13:17].copy(),
+            "pos_error": pos - ref_pos,
+            "ref_pos": ref_pos.copy(),
+            "ref_yaw": float(e.ref_yaw()[0]),
+            "euler": e.euler[0].copy(),
+            "sat_flags": int(e.sat[0]),
+            "termination": REASONS[int(e.code[0])],
         }
-        if terms is not None:
-            info["reward_terms"] = terms
+        if terms:
+            info["reward_terms"] = dict(zip(TERMS, e.terms[0].tolist(), strict=True))
         return info
+
+
+def check_actions(action: npt.ArrayLike, shape: tuple[int, ...], name: str) -> npt.NDArray[np.float64]:
+    """Validate normalised actions of exactly ``shape`` (finite), clipped to [-1, 1], as float64.
+
+    Raises:
+        ValueError: Wrong shape (naming the expected one) or a non-finite entry (naming its index).
+    """
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {np.shape(action)}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        where = np.argwhere(bad)[0]
+        if a.ndim == 2:
+            raise ValueError(f"{name} must be finite: sub-env {int(where[0])} has {a[where[0]].tolist()}")
+        raise ValueError(f"{name} must be finite, got {a.tolist()}")
+    return np.clip(a, -1.0, 1.0)
+
+
+def commands(actions: npt.NDArray[np.float64], nominal: QuadParams, action_mode: str) -> npt.NDArray[np.float64]:
+    """Physical commands of normalised actions (..., 4): wrenches [N, N m] or rotor speeds [rad/s]."""
+    if action_mode == "wrench":
+        return interface.action_to_wrench(actions, nominal)
+    return interface.action_to_rotor_speeds(actions, nominal)
 
 
 def _positive(name: str, value: Any) -> float:
@@ -316,6 +274,54 @@ def _wind_spec(base: WindSpec | None, wind_mean: Any, wind_dir: Any, turbulence:
     import dataclasses
 
     return dataclasses.replace(spec, **changes)
+
+
+@dataclass(frozen=True)
+class EnvSettings:
+    """Validated keyword arguments of ``QuavWind-v0`` (shared by the single and the vector env)."""
+
+    config: SimConfig
+    action_mode: str
+    reward_weights: RewardWeights
+
+
+def settings_from_kwargs(scenario: str = "default", preset: Preset | None = None,
+                         wind_mean: float | tuple[float, float] | None = None, wind_dir: float | None = None,
+                         turbulence: str | float | None = None, gusts: list[dict[str, Any]] | None = None,
+                         randomize: bool | None = None, randomize_ranges: Mapping[str, float] | None = None,
+                         ctrl_dt: float | None = None, sim_dt: float | None = None, episode_s: float | None = None,
+                         action_mode: str = "wrench", obs_noise: float | None = None,
+                         reward_weights: Mapping[str, float] | None = None) -> EnvSettings:
+    """Validate the env's keyword arguments (see :class:`QuavWindEnv`) and resolve them against the scenario.
+
+    Raises:
+        ValueError: A value outside what is accepted (the message names the argument and the accepted values).
+    """
+    sc = scenarios.get(scenario)
+    if preset is not None and preset not in ("book", "realistic"):
+        raise ValueError(f"preset must be 'book' or 'realistic', got {preset!r}")
+    if action_mode not in ACTION_MODES:
+        raise ValueError(f"action_mode must be 'wrench' or 'rotor_speeds', got {action_mode!r}")
+    ctrl = _positive("ctrl_dt", sc.ctrl_dt if ctrl_dt is None else ctrl_dt)
+    sim = _positive("sim_dt", sc.sim_dt if sim_dt is None else sim_dt)
+    n_sub = ctrl / sim
+    if abs(n_sub - round(n_sub)) > 1e-9 * max(1.0, n_sub) or round(n_sub) < 1:
+        raise ValueError(f"ctrl_dt ({ctrl} s) must be a positive integer multiple of sim_dt ({sim} s)")
+    episode = _positive("episode_s", sc.duration if episode_s is None else episode_s)
+    noise = sc.obs_noise if obs_noise is None else float(obs_noise)
+    if not (math.isfinite(noise) and noise >= 0):
+        raise ValueError(f"obs_noise must be a finite standard deviation >= 0, got {obs_noise!r}")
+    wind = _wind_spec(sc.wind, wind_mean, wind_dir, turbulence, gusts)
+    randomization = sc.randomization
+    if randomize_ranges is not None and randomize is not False:
+        randomization = RandomizationSpec.from_overrides(randomize_ranges)
+    elif randomize is True and randomization is None:
+        randomization = RandomizationSpec()
+    elif randomize is False:
+        randomization = None
+    config = SimConfig(scenario=sc, preset=sc.preset if preset is None else preset, ctrl_dt=ctrl, sim_dt=sim,
+                       episode_s=episode, randomization=randomization, wind=wind, obs_noise=noise)
+    return EnvSettings(config=config, action_mode=action_mode, reward_weights=RewardWeights.from_dict(reward_weights))
 
 
 def make_env(**kwargs: Any) -> gym.Env:

@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from quav_gym.dynamics import State
 from quav_gym.motors import wrench_limits
@@ -79,20 +80,55 @@ class Observation:
     preview: Array  # (PREVIEW_N, 3) reference positions at t + k * PREVIEW_DT [m]
 
 
+#: Layout of a reference row (what the engine tabulates per control step): obs slices 19:38 unscaled, i.e.
+#: position (3) [m], velocity (3), acceleration (3), yaw, yaw rate, yaw acceleration, direct attitude
+#: reference (6) and its flag.
+REF_DIM = 19
+SCALES = _SCALES
+
+
+def ref_row(ref: RefPoint) -> Array:
+    """The :data:`REF_DIM` row of a reference point (zeros and flag 0 without a direct attitude reference)."""
+    row = np.zeros(REF_DIM)
+    row[0:3], row[3:6], row[6:9] = ref.pos, ref.vel, ref.acc
+    row[9:12] = (ref.yaw, ref.yaw_rate, ref.yaw_acc)
+    if ref.att is not None:
+        row[12:18], row[18] = ref.att, 1.0
+    return row
+
+
+@njit(cache=True)
+def encode_1(meas: Array, rotors: Array, ref: Array, preview: Array, scales: Array, out: npt.NDArray[np.float32]
+             ) -> None:
+    """Write one scaled float32 observation into ``out`` (the one encoder; :func:`encode_obs` wraps it).
+
+    Args:
+        meas: Measured position, velocity, Euler angles, Euler rates and body rates (15,), SI.
+        rotors: Measured rotor speeds (4,) [rad/s].
+        ref: Reference row (:data:`REF_DIM`,), see :func:`ref_row`.
+        preview: Preview positions, flattened (3 * PREVIEW_N,) [m].
+        scales: :data:`SCALES`.
+        out: Output (OBS_DIM,) float32.
+    """
+    for i in range(15):
+        out[i] = meas[i] / scales[i]
+    for i in range(4):
+        out[15 + i] = rotors[i] / scales[15 + i]
+    for i in range(REF_DIM):
+        out[19 + i] = ref[i] / scales[19 + i]
+    for i in range(3):
+        out[38 + i] = (meas[i] - ref[i]) / scales[38 + i]
+    for i in range(preview.shape[0]):
+        out[41 + i] = preview[i] / scales[41 + i]
+
+
 def encode_obs(state: State, ref: RefPoint, preview: Array) -> npt.NDArray[np.float32]:
     """Pack a state, reference and preview (PREVIEW_N, 3) [m] into the scaled float32 observation."""
-    raw = np.empty(OBS_DIM)
-    raw[S_POS], raw[S_VEL], raw[S_EULER] = state.pos, state.vel, state.euler
-    raw[S_EULER_RATE], raw[S_BODY_RATE], raw[S_ROTORS] = state.euler_rate, state.body_rate, state.rotor_speeds
-    raw[S_REF_POS], raw[S_REF_VEL], raw[S_REF_ACC] = ref.pos, ref.vel, ref.acc
-    raw[S_REF_YAW] = (ref.yaw, ref.yaw_rate, ref.yaw_acc)
-    if ref.att is None:
-        raw[S_ATT], raw[S_ATT_FLAG] = 0.0, 0.0
-    else:
-        raw[S_ATT], raw[S_ATT_FLAG] = ref.att, 1.0
-    raw[S_POS_ERR] = state.pos - ref.pos
-    raw[S_PREVIEW] = np.asarray(preview, dtype=np.float64).ravel()
-    return (raw / _SCALES).astype(np.float32)
+    meas = np.concatenate([state.pos, state.vel, state.euler, state.euler_rate, state.body_rate]).astype(np.float64)
+    out = np.empty(OBS_DIM, np.float32)
+    encode_1(meas, np.ascontiguousarray(state.rotor_speeds, np.float64), ref_row(ref),
+             np.ascontiguousarray(preview, np.float64).ravel(), _SCALES, out)
+    return out
 
 
 def decode_obs(obs: npt.ArrayLike) -> Observation:

@@ -36,27 +36,27 @@ class Renderer:
         self.ax = self.fig.add_subplot(projection="3d")
         self._ref_path: npt.NDArray[np.float64] | None = None
 
-    def draw(self, env: Any) -> npt.NDArray[np.uint8] | None:
-        """Redraw the scene of ``env`` (a QuavWindEnv)."""
+    def draw(self, engine: Any, row: int, trail: Any) -> npt.NDArray[np.uint8] | None:
+        """Redraw vehicle ``row`` of a :class:`~quav_gym.engine.Engine` with its flown ``trail`` (M, 3) [m]."""
         from quav_gym.rotation import quat_to_rotmat
 
-        sim = env.sim
+        traj = engine.scenario.reference
         if self._ref_path is None:
-            ts = np.linspace(0.0, env.config.episode_s, 200)
-            self._ref_path = np.array([sim.reference(float(t)).pos for t in ts])
+            ts = np.linspace(0.0, engine.config.episode_s, 200)
+            self._ref_path = np.array([traj.position(float(t)) for t in ts])
         ax = self.ax
         ax.cla()
         ref = self._ref_path
         ax.plot(ref[:, 0], ref[:, 1], ref[:, 2], "k--", lw=0.8, label="reference")
-        trail = np.array(env._trail)
+        trail = np.asarray(trail)
         ax.plot(trail[:, 0], trail[:, 1], trail[:, 2], "C0", lw=1.2, label="flown")
-        pos = sim.x[0:3]
-        rot = quat_to_rotmat(sim.quaternion)
+        pos = engine.x[row, 0:3]
+        rot = quat_to_rotmat(engine.x[row, 6:10])
         arm = 0.25 * 2.0  # drawn twice the real arm length so it is visible at the plot's scale
         for axis, colour in ((0, "C3"), (1, "C2")):
             d = rot[:, axis] * arm
             ax.plot(*[[pos[i] - d[i], pos[i] + d[i]] for i in range(3)], color=colour, lw=2)
-        w = sim.last_wind
+        w = engine.wind[row]
         ax.quiver(pos[0], pos[1], pos[2] + 1.0, w[0] * 0.2, w[1] * 0.2, w[2] * 0.2, color="C1", label="wind x0.2 s")
         lo = np.minimum(ref.min(axis=0), trail.min(axis=0)) - 0.5
         hi = np.maximum(ref.max(axis=0), trail.max(axis=0)) + 0.5
@@ -66,7 +66,7 @@ class Renderer:
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
-        ax.set_title(f"{env.scenario.name}  t = {sim.t:5.2f} s  |wind| = {np.linalg.norm(w):4.1f} m/s")
+        ax.set_title(f"{engine.scenario.name}  t = {engine.t[row]:5.2f} s  |wind| = {np.linalg.norm(w):4.1f} m/s")
         ax.legend(loc="upper left", fontsize=7)
         self.fig.canvas.draw()
         if self.mode == "rgb_array":

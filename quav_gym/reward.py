@@ -28,6 +28,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 Array = npt.NDArray[np.float64]
 
@@ -62,6 +63,44 @@ class RewardWeights:
         return cls(**{k: float(v) for k, v in d.items()})
 
 
+#: Reward terms in the order of :class:`RewardWeights` (and of the engine's (N, 8) term arrays).
+TERMS = ("alive", "tracking", "velocity", "attitude", "yaw", "effort", "smoothness", "crash")
+
+
+def weight_vector(w: RewardWeights) -> Array:
+    """The weights as a float vector in :data:`TERMS` order (what the compiled engine reads)."""
+    return np.array([getattr(w, name) for name in TERMS], dtype=np.float64)
+
+
+@njit(cache=True)
+def reward_terms_1(pos_err: Array, vel_err: Array, tilt: float, yaw_err: float, action: Array,
+                   prev_action: Array, crashed: bool, w: Array, out: Array) -> float:
+    """Write the signed reward terms (TERMS order) of one control step into ``out``; return their sum.
+
+    The one implementation of the reward: :func:`reward` and the batched engine call it.
+    """
+    e2 = pos_err[0] * pos_err[0] + pos_err[1] * pos_err[1] + pos_err[2] * pos_err[2]
+    v2 = vel_err[0] * vel_err[0] + vel_err[1] * vel_err[1] + vel_err[2] * vel_err[2]
+    a2 = 0.0
+    d2 = 0.0
+    for i in range(4):
+        a2 += action[i] * action[i]
+        d = action[i] - prev_action[i]
+        d2 += d * d
+    out[0] = w[0]
+    out[1] = -w[1] * math.sqrt(e2)
+    out[2] = -w[2] * math.sqrt(v2)
+    out[3] = -w[3] * tilt
+    out[4] = -w[4] * abs(yaw_err)
+    out[5] = -w[5] * a2
+    out[6] = -w[6] * d2
+    out[7] = -w[7] if crashed else 0.0
+    total = 0.0
+    for i in range(8):
+        total += out[i]
+    return total
+
+
 def reward(pos_err: Array, vel_err: Array, tilt: float, yaw_err: float, action: Array, prev_action: Array,
            crashed: bool, w: RewardWeights) -> tuple[float, dict[str, float]]:
     """Reward of one control step and its terms (signed contributions that sum to the reward).
@@ -79,15 +118,9 @@ def reward(pos_err: Array, vel_err: Array, tilt: float, yaw_err: float, action: 
     Returns:
         (reward, terms).
     """
-    da = action - prev_action
-    terms = {
-        "alive": w.alive,
-        "tracking": -w.tracking * float(np.sqrt(pos_err @ pos_err)),
-        "velocity": -w.velocity * float(np.sqrt(vel_err @ vel_err)),
-        "attitude": -w.attitude * float(tilt),
-        "yaw": -w.yaw * abs(float(yaw_err)),
-        "effort": -w.effort * float(action @ action),
-        "smoothness": -w.smoothness * float(da @ da),
-        "crash": -w.crash if crashed else 0.0,
-    }
-    return float(sum(terms.values())), terms
+    out = np.empty(8)
+    f64 = np.float64
+    total = reward_terms_1(np.ascontiguousarray(pos_err, f64), np.ascontiguousarray(vel_err, f64), float(tilt),
+                           float(yaw_err), np.ascontiguousarray(action, f64), np.ascontiguousarray(prev_action, f64),
+                           bool(crashed), weight_vector(w), out)
+    return float(total), dict(zip(TERMS, out.tolist(), strict=True))

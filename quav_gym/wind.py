@@ -264,6 +264,20 @@ class DrydenTurbulence:
         c = gain / tau**2 * np.array([1.0, math.sqrt(3.0) * tau])
         return a, np.array([0.0, 1.0]), c
 
+    @property
+    def filters(self) -> tuple[Array, Array, Array]:
+        """Discrete filters (Ad (3, 2, 2), Bd (3, 2) scaled for standard-normal input, C (3, 2)).
+
+        Sample k is ``C x_k`` and ``x_{k+1} = Ad x_k + Bd xi_k`` with xi_k ~ N(0, 1) (the u filter uses only
+        its first state). The batched engine runs the same recursion in compiled code.
+        """
+        return self._ad, self._bd, self._c
+
+    @property
+    def state(self) -> Array:
+        """Current filter state (3, 2) (after :meth:`reset`: the stationary draw)."""
+        return self._x.copy()
+
     def stationary_std(self) -> Array:
         """Exact stationary standard deviation (3,) [m/s] of the discrete-time samples (≈ sigma)."""
         return np.sqrt(np.einsum("ij,ijk,ik->i", self._c, self._p0, self._c))
@@ -385,19 +399,24 @@ class WindField:
         """Start an episode: fix the step ``dt`` [s] and draw a new turbulence realisation from ``rng``."""
         self.dt = _check_finite("dt", dt, low=0.0, strict=True)
         self._inv_dt = 1.0 / self.dt
-        if self.w20 > 0.0:
-            old = self.turbulence
-            # Reuse the discretised filters when nothing changed (expm + Lyapunov cost ~0.3 ms per reset).
-            if old is None or (old.w20, old.altitude, old.airspeed, old.dt) != (
-                self.w20, self.altitude, self.airspeed, self.dt
-            ):
-                self.turbulence = DrydenTurbulence(self.w20, self.altitude, self.airspeed, self.dt)
-            assert self.turbulence is not None
-            self.turbulence.reset(rng)
-        else:
-            self.turbulence = None
+        self.turbulence = self.turbulence_filter(rng, self.dt)
         self._buf = np.empty((2 * CHUNK, 3)) if self._varying else None
         self._n = 0
+
+    def turbulence_filter(self, rng: np.random.Generator, dt: float) -> DrydenTurbulence | None:
+        """The episode's Dryden filters at sample period ``dt`` [s], reset from ``rng`` (None without turbulence).
+
+        Both :meth:`reset` and the batched engine (which runs the filter recursion itself) start here, so
+        they draw the same stationary initial state from the same stream.
+        """
+        if self.w20 <= 0.0:
+            return None
+        old = self.turbulence
+        # Reuse the discretised filters when nothing changed (expm + Lyapunov cost ~0.3 ms per reset).
+        if old is None or (old.w20, old.altitude, old.airspeed, old.dt) != (self.w20, self.altitude, self.airspeed, dt):
+            old = DrydenTurbulence(self.w20, self.altitude, self.airspeed, dt)
+        old.reset(rng)
+        return old
 
     def _extend(self, k_end: int) -> None:
         """Generate the time-varying rows up to k_end (exclusive), rounded up to whole chunks."""

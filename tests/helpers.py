@@ -12,8 +12,8 @@ import quav_gym  # noqa: F401  (registers QuavWind-v0)
 from agents.policies import ControllerPolicy
 from agents.rollout import rollout
 from quav_gym import scenarios
-from quav_gym.dynamics import divergence
-from quav_gym.simulator import SimConfig, Simulator
+from quav_gym.dynamics import State, divergence
+from quav_gym.engine import Engine, SimConfig
 
 #: Env kwargs of calm air on the nominal plant.
 CALM = {"wind_mean": 0.0, "turbulence": "none", "gusts": [], "randomize": False}
@@ -51,20 +51,21 @@ def simulate_direct(cid, scenario, episode_s=None, controller=None, **kw):
     cfg = SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=dt, sim_dt=sc.sim_dt,
                     episode_s=episode_s or sc.duration, randomization=sc.randomization, wind=sc.wind,
                     obs_noise=0.0)
-    sim = Simulator(cfg)
-    sim.reset(*np.random.default_rng(0).spawn(4))
+    eng = Engine(cfg, 1)
+    eng.reset([0], [np.random.default_rng(0)])
     ctrl = controller if controller is not None else baselines.make(cid, **kw)
-    ctrl.reset(sim.nominal, dt)
+    ctrl.reset(eng.nominal, dt)
+    no_action = np.zeros((1, 4))
     log = {k: [] for k in ("t", "pos", "ref", "euler", "att_ref", "u", "mem")}
     termination = ""
     for k in range(round(cfg.episode_s / dt)):
-        st, r = sim.observed_state(), sim.reference()
+        st, r = State.from_vector(eng.x[0]), eng.reference(k)
         u = ctrl(k * dt, st, r)
-        for key, val in (("t", sim.t), ("pos", st.pos), ("ref", r.pos), ("euler", st.euler),
+        for key, val in (("t", k * dt), ("pos", st.pos), ("ref", r.pos), ("euler", st.euler),
                          ("att_ref", ctrl.diagnostics["att_ref"]), ("u", u), ("mem", ctrl.internal_state())):
             log[key].append(np.copy(val))
-        sim.step(u)
-        termination = divergence(sim.x) or ""
+        eng.step(np.asarray(u, dtype=np.float64)[None], no_action)
+        termination = divergence(eng.x[0]) or ""
         if termination:
             break
     out = {k: np.asarray(v) for k, v in log.items()}

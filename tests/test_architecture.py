@@ -8,7 +8,7 @@ import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PURE = {"params", "rotation", "dynamics", "motors", "aero", "wind", "disturbances", "randomize", "reference",
-        "scenarios", "interface", "reward", "metrics", "simulator"}
+        "scenarios", "interface", "reward", "metrics", "engine"}
 BASELINES_MAY_IMPORT = {"quav_gym.params", "quav_gym.rotation", "quav_gym.reference", "quav_gym.dynamics",
                         "quav_gym.motors"}
 

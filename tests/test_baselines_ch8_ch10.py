@@ -41,7 +41,8 @@ from quav_gym.params import BOOK_QUAV
 from quav_gym.randomize import sample_params
 from quav_gym.reference import RefPoint
 from quav_gym.scenarios.ch8_ch10 import Ch8LoadSchedule, RandomDrag
-from quav_gym.simulator import SimConfig, Simulator
+from quav_gym.dynamics import State
+from quav_gym.engine import Engine, SimConfig
 from tests.helpers import fly, hover_offset_log
 
 FO_IDS = ["fo-st-pid-smc", "fogsmc", "afonftsmc", "fo-bsmc", "nlimc"]
@@ -275,15 +276,15 @@ def test_ch8_load_schedule_and_ch10_uncertainty():
 
 def _sim_run(ctrl, name, steps, seed=0):
     sc = scenarios.get(name)
-    sim = Simulator(SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=sc.ctrl_dt, sim_dt=sc.sim_dt,
-                              episode_s=sc.duration, randomization=sc.randomization, wind=None, obs_noise=0.0))
-    sim.reset(*np.random.default_rng(seed).spawn(4))
-    ctrl.reset(sim.nominal, sc.ctrl_dt)
+    eng = Engine(SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=sc.ctrl_dt, sim_dt=sc.sim_dt,
+                           episode_s=sc.duration, randomization=sc.randomization, wind=None, obs_noise=0.0))
+    eng.reset([0], [np.random.default_rng(seed)])
+    ctrl.reset(eng.nominal, sc.ctrl_dt)
     out = []
-    for _ in range(steps):
-        u = ctrl(sim.t, sim.observed_state(), sim.reference())
+    for k in range(steps):
+        u = ctrl(k * sc.ctrl_dt, State.from_vector(eng.x[0]), eng.reference(k))
         out.append(u)
-        sim.step(u)
+        eng.step(np.asarray(u, dtype=np.float64)[None], np.zeros((1, 4)))
     return np.array(out), ctrl.internal_state()
 
 

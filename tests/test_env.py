@@ -181,7 +181,7 @@ def test_non_finite_action_raises_and_box_clips():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="finite"):
         env.step(np.array([np.nan, 0, 0, 0], np.float32))
-    with pytest.raises(ValueError, match="4 entries"):
+    with pytest.raises(ValueError, match=r"shape \(4,\)"):
         env.step(np.zeros(3, np.float32))
     info = env.step(np.array([5.0, 0, 0, 0], np.float32))[4]
     assert info["action"][0] == 1.0

@@ -7,7 +7,7 @@ from quav_gym.vector import QuavWindVectorEnv
 
 
 def test_make_vec_entry_point():
-    venv = gym.make_vec("QuavWind-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec("QuavWind-v0", num_envs=3, vectorization_mode="vector_entry_point", diagnostics=True)
     assert isinstance(venv, QuavWindVectorEnv)
     obs, info = venv.reset(seed=0)
     assert obs.shape == (3, 50) and info["params"]["m"].shape == (3,)
@@ -15,7 +15,7 @@ def test_make_vec_entry_point():
 
 def test_vector_matches_single_envs_bit_for_bit():
     n, steps = 3, 40
-    venv = QuavWindVectorEnv(num_envs=n)
+    venv = QuavWindVectorEnv(num_envs=n, diagnostics=True)
     obs_v, _ = venv.reset(seed=10)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-0.1, 0.1, (steps, n, 4)).astype(np.float32)
@@ -38,7 +38,10 @@ def test_autoreset_next_step_and_truncation():
     assert trunc == [[False, False], [False, False], [True, True]]
     obs, rew, term, tr, _ = venv.step(a)  # the autoreset step
     assert np.all(rew == 0) and not tr.any()
-    assert obs[0] == pytest.approx(venv.envs[0]._observe())
+    single = gym.make("QuavWind-v0", scenario="helix", episode_s=0.03)
+    single.reset(seed=0)
+    single.reset()  # the second episode of sub-env 0's own generator
+    assert np.array_equal(obs[0], single.unwrapped.engine.obs[0])
 
 
 def test_bad_vector_args():
