@@ -4,7 +4,7 @@
 
     QuavWind-v0:
       n_timesteps: 100000          # default budget of `quav train` (not an SB3 keyword)
-      n_envs: 1                    # number of envs in the DummyVecEnv (not an SB3 keyword)
+      n_envs: 1                    # sub-envs of the batched vector env (not an SB3 keyword)
       normalize: {norm_obs: true, norm_reward: false}   # VecNormalize options, or true / false
       policy: MlpPolicy
       zero_action_init: true       # zero the policy's last layer: the initial (mean) action is 0 (not SB3)

@@ -1,25 +1,31 @@
-"""Training environments: one ``make_env`` thunk where every wrapper is visible (CleanRL style), and the vec env.
+"""Training environments: the batched vector env behind SB3's VecEnv API, and a one-env thunk (CleanRL style).
 
-Wrapper stack of one training env, innermost first::
+Training stack of :func:`make_vec_env`, innermost first (:mod:`agents.vec`)::
 
-    gym.make("QuavWind-v0", **env_kwargs)   # QuavWindEnv inside TimeLimit (episode_s / ctrl_dt steps)
-    ResidualWrapper(prior, scale)           # only with a prior: action = residual, observation augmented
-    Monitor(<monitor_dir>/<rank>)           # episode return, length, time and termination reason -> CSV
+    agents.vec.batched_env(env_id, n_envs, env_kwargs)  # one gymnasium VectorEnv, autoreset SAME_STEP
+    GymnasiumVecEnv                                     # SB3 VecEnv API (dones, infos, terminal_observation)
+    VecResidual(prior, scale)                           # only with a prior: action = residual, obs augmented
+    VecMonitor(<monitor_dir>/monitor.csv)               # episode return, length, time, termination -> CSV
+    VecNormalize(norm_obs=True, ...)                    # optional: running mean/std of the observation
 
-and around the ``n_envs`` of them::
+The vector env is the registered batched engine (``gym.make_vec(..., vectorization_mode="vector_entry_point",
+autoreset_mode="same_step")``) when it supports Gymnasium's SAME_STEP autoreset, else gymnasium's
+``SyncVectorEnv`` of ``gym.make`` envs in that mode (``vector="auto"``, with a warning; ``vector="engine"``
+raises :class:`agents.vec.AutoresetModeError` instead, ``vector="sync"`` always takes the SyncVectorEnv).
 
-    DummyVecEnv                             # in-process; never SubprocVecEnv on this 2-core machine
-    VecNormalize(norm_obs=True, ...)        # optional: running mean/std of the observation
+:func:`make_env` is the single-env stack (``gym.make`` -> ``ResidualWrapper`` -> ``Monitor``) for one-env
+debugging; :func:`make_vec_env` no longer uses it (no per-env ``DummyVecEnv`` path is left).
 
 VecNormalize: the observation is always normalised when ``normalize`` is on (the raw entries range over
 orders of magnitude: scaled positions ~0.5, symlog internal states ~3). The **reward is not normalised by
 default**: SAC and TD3 learn from a replay buffer whose old rewards would be rescaled by the drifting running
 statistics, and the QuavWind reward is already of order 1 per step. PPO may turn ``norm_reward`` on in its YAML.
 
-Seeds: ``make_vec_env(seed=s, n_envs=n)`` gives env ``i`` the reset seed ``s + i`` on its first reset (SB3's
-``VecEnv.seed``) and seeds its action space with ``s + i``; later resets continue each env's own generator.
-``s .. s + n - 1`` must lie in :data:`agents.evaluate.TRAIN_SEED_RANGE`
-(:func:`agents.evaluate.check_train_seed`), so no training episode starts from an evaluation seed.
+Seeds: ``make_vec_env(seed=s, n_envs=n)`` gives sub-env ``i`` the reset seed ``s + i`` on its first reset (SB3's
+``VecEnv.seed``, applied by the vector env's ``reset(seed=s)``) and seeds the action space with ``s``; later
+resets continue each sub-env's own generator. ``s .. s + n - 1`` must lie in
+:data:`agents.evaluate.TRAIN_SEED_RANGE` (:func:`agents.evaluate.check_train_seed`), so no training episode
+starts from an evaluation seed.
 """
 
 from __future__ import annotations
@@ -56,7 +62,7 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
         prior_config: Constructor options of the prior (e.g. ``{"gains": "book"}``).
 
     Returns:
-        A function of no arguments returning the wrapped env (what ``DummyVecEnv`` takes).
+        A function of no arguments returning the wrapped env (what SB3's ``DummyVecEnv`` takes).
     """
     kwargs = dict(env_kwargs or {})
 
@@ -86,34 +92,52 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
                  residual_scale: float = 0.2, env_kwargs: Mapping[str, Any] | None = None,
                  monitor_dir: str | pathlib.Path | None = None, normalize: bool | Mapping[str, Any] = False,
                  gamma: float = 0.99, observe_prior: bool = True,
-                 prior_config: Mapping[str, Any] | None = None) -> Any:
-    """``n_envs`` training envs in a ``DummyVecEnv``, optionally inside ``VecNormalize``, seeded from ``seed``.
+                 prior_config: Mapping[str, Any] | None = None, vector: str = "auto") -> Any:
+    """``n_envs`` training envs as one batched vector env behind SB3's VecEnv API, seeded from ``seed``.
 
     Args:
         env_id: Gymnasium id.
-        n_envs: Number of envs (stepped in turn in this process).
+        n_envs: Number of sub-envs of the vector env.
         seed: Base training seed; ``seed .. seed + n_envs - 1`` must lie in TRAIN_SEED_RANGE (ValueError).
         prior: Registry id of the residual's prior; None trains from scratch.
-        residual_scale: Residual scale (see :class:`agents.residual.ResidualWrapper`).
-        env_kwargs: ``gym.make`` keywords.
-        monitor_dir: Folder of the Monitor CSV files.
+        residual_scale: Residual scale (see :class:`agents.vec.VecResidual`).
+        env_kwargs: ``gym.make`` keywords of every sub-env.
+        monitor_dir: Folder of the VecMonitor CSV (``<monitor_dir>/monitor.csv``, all sub-envs); None keeps the
+            episode statistics in memory only.
         normalize: False; True (observation only, ``clip_obs=10``); or VecNormalize keywords
             (``norm_obs``, ``norm_reward``, ``clip_obs``, ``clip_reward``, ``epsilon``).
         gamma: Discount of VecNormalize's return statistics (used only with ``norm_reward``).
-        observe_prior: See :func:`make_env`.
-        prior_config: See :func:`make_env`.
+        observe_prior: Append the prior's action, internal state and clock to the observation.
+        prior_config: Constructor options of the prior (e.g. ``{"gains": "book"}``).
+        vector: Vector backend of :func:`agents.vec.batched_env`: ``"auto"``, ``"engine"`` or ``"sync"``.
 
     Returns:
-        A ``DummyVecEnv`` or a ``VecNormalize`` around it; the first reset uses the seeds.
+        A ``VecMonitor`` (around ``VecResidual`` with a prior, around ``GymnasiumVecEnv``), or a
+        ``VecNormalize`` around it; the first reset uses the seeds.
     """
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from agents.vec import GymnasiumVecEnv, VecResidual, batched_env
 
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
     check_train_seed(seed, n_envs)
-    venv = DummyVecEnv([make_env(env_id, rank, seed, prior, residual_scale, env_kwargs, monitor_dir, observe_prior,
-                                 prior_config) for rank in range(n_envs)])
+    kwargs = dict(env_kwargs or {})
+    venv: Any = GymnasiumVecEnv(batched_env(env_id, n_envs, kwargs, backend=vector), info_keys=MONITOR_KEYWORDS)
+    if prior is not None:
+        single = gym.make(env_id, **kwargs)  # the prior reads the nominal parameters, ctrl_dt, scenario from it
+        try:
+            venv = VecResidual(venv, prior, single, scale=residual_scale, level="wrench",
+                               observe_prior=observe_prior, prior_config=prior_config)
+        finally:
+            single.close()
+    filename = None
+    if monitor_dir is not None:
+        pathlib.Path(monitor_dir).mkdir(parents=True, exist_ok=True)
+        filename = str(pathlib.Path(monitor_dir) / "monitor.csv")
+    venv = VecMonitor(venv, filename=filename, info_keywords=MONITOR_KEYWORDS)
     venv.seed(seed)
+    venv.action_space.seed(seed)
     if normalize:
         opts = normalize_options(normalize)
         return VecNormalize(venv, gamma=gamma, **opts)

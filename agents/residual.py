@@ -97,12 +97,32 @@ class _Prior:
         internal = np.asarray(self.policy.controller.internal_state(), dtype=np.float64).reshape(-1)
         if internal.size != self.n_internal:
             raise RuntimeError(f"{self.name}: internal_state() changed size from {self.n_internal} to {internal.size}")
-        clock = self.steps * self.policy.ctrl_dt / CLOCK_SCALE
-        extra = np.concatenate([np.asarray(prior_action, dtype=np.float64), symlog(internal), [clock]])
-        # After a non-finite termination the env observes zeros and the prior may return garbage: keep the
-        # observation finite (the applied action is not touched, so a zero residual still equals the prior).
-        extra = np.nan_to_num(extra, nan=0.0, posinf=OBS_BOUND, neginf=-OBS_BOUND)
-        return np.concatenate([base, extra.astype(np.float32)])
+        return prior_features(base, prior_action, internal, self.steps * self.policy.ctrl_dt)
+
+
+def prior_features(obs: npt.ArrayLike, prior_action: npt.ArrayLike, internal: npt.ArrayLike,
+                   clock_s: npt.ArrayLike) -> npt.NDArray[np.float32]:
+    """The augmented observation (module docstring) of one env or of a batch (leading axis = env).
+
+    Shared by :class:`ResidualWrapper` (one env) and :class:`agents.vec.VecResidual` (all sub-envs at once),
+    so both build the same float32 observation bit for bit.
+
+    Args:
+        obs: The env's observation(s), (obs_dim,) or (n, obs_dim).
+        prior_action: The prior's normalised action(s) for this step, (4,) or (n, 4).
+        internal: The prior's ``internal_state()`` after that call, (n_int,) or (n, n_int).
+        clock_s: The prior's clock(s) [s]: control steps since reset times ``ctrl_dt``, scalar or (n,).
+
+    Returns:
+        ``[obs, prior_action, symlog(internal), clock_s / CLOCK_SCALE]`` along the last axis, float32.
+    """
+    base = np.asarray(obs, dtype=np.float32)
+    clock = np.asarray(clock_s, dtype=np.float64)[..., None] / CLOCK_SCALE
+    extra = np.concatenate([np.asarray(prior_action, dtype=np.float64), symlog(internal), clock], axis=-1)
+    # After a non-finite termination the env observes zeros and the prior may return garbage: keep the
+    # observation finite (the applied action is not touched, so a zero residual still equals the prior).
+    extra = np.nan_to_num(extra, nan=0.0, posinf=OBS_BOUND, neginf=-OBS_BOUND)
+    return np.concatenate([base, extra.astype(np.float32)], axis=-1)
 
 
 def _check_level(level: str, env: Any) -> None:

@@ -9,7 +9,7 @@ Run folder (``--out``, default ``runs/train/<algo>-<prior or scratch>-seed<seed>
     model.zip            the trained SB3 model
     vecnormalize.pkl     observation statistics (when the config normalises; evaluation loads them)
     config.yml           resolved configuration: these arguments, the hyperparameters as used, versions
-    monitor/<rank>.monitor.csv   training episodes (return r, length l, wall time t, termination)
+    monitor/monitor.csv  training episodes of all sub-envs (return r, length l, wall time t, termination)
     timing.json          wall times and steps/s of training and evaluation
     eval/                agents.evaluate output: episodes.csv, summary.md, summary.csv, benchmark.md, logs
     summary.md           headline (agent against its prior or the first baseline) + the evaluation overview
@@ -60,7 +60,7 @@ class TrainArgs:
     total_timesteps: int | None = None
     """Environment steps to train for; None uses the YAML's n_timesteps."""
     n_envs: int | None = None
-    """Number of training envs (DummyVecEnv); None uses the YAML's n_envs."""
+    """Number of training sub-envs (one batched vector env, agents.vec); None uses the YAML's n_envs."""
     seed: int = 0
     """The run's one seed: torch, SB3, action sampling, and env resets seed..seed+n_envs-1 (in 0..9999)."""
     scenario: str = "default"

@@ -153,20 +153,22 @@ def test_wrapper_rejects_unimplemented_levels_and_modes():
 
 
 def test_make_vec_env_seeds_wrappers_and_normalisation(tmp_path):
-    from stable_baselines3.common.monitor import Monitor
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from agents.vec import VecResidual
 
     with pytest.raises(ValueError, match="reserved for evaluation"):
         envs.make_vec_env(n_envs=2, seed=9_999, env_kwargs=SHORT)
     venv = envs.make_vec_env(n_envs=2, seed=5, prior="st-smc", env_kwargs={"episode_s": 0.05},
                              monitor_dir=tmp_path / "mon", normalize=True)
-    assert isinstance(venv, VecNormalize) and isinstance(venv.venv, DummyVecEnv)
+    assert isinstance(venv, VecNormalize) and isinstance(venv.venv, VecMonitor)
     assert venv.norm_obs and not venv.norm_reward
-    assert isinstance(venv.venv.envs[0], Monitor) and isinstance(venv.venv.envs[0].env, ResidualWrapper)
+    assert isinstance(venv.venv.venv, VecResidual)
     venv.reset()
     for _ in range(6):  # 5-step episodes
         venv.step(np.zeros((2, 4), np.float32))
-    lines = (tmp_path / "mon" / "0.monitor.csv").read_text().splitlines()
+    venv.close()
+    lines = (tmp_path / "mon" / "monitor.csv").read_text().splitlines()
     assert lines[1].startswith("r,l,t,termination") and len(lines) >= 3
     # First resets use seeds 5 and 6: env 0 starts like a plain env reset with seed 5.
     raw = envs.make_vec_env(n_envs=2, seed=5, env_kwargs=SHORT)
@@ -253,7 +255,7 @@ def test_tiny_residual_run_saves_reloads_and_evaluates(tmp_path):
     res = tr.train(args)
     run = res.run_dir
     for name in ("model.zip", "vecnormalize.pkl", "config.yml", "timing.json", "summary.md", "result.json",
-                 "monitor/0.monitor.csv", "eval/episodes.csv", "eval/summary.md", "eval/summary.csv"):
+                 "monitor/monitor.csv", "eval/episodes.csv", "eval/summary.md", "eval/summary.csv"):
         assert (run / name).exists(), name
     import yaml
 
@@ -302,7 +304,7 @@ def test_cli_trains_ppo_from_scratch_and_the_model_evaluates(tmp_path, capsys):
     assert rc == 0
     text = capsys.readouterr().out
     assert "paired difference agent - reference" in text and "`st-smc`" in text
-    assert (out / "vecnormalize.pkl").exists() and (out / "monitor" / "1.monitor.csv").exists()
+    assert (out / "vecnormalize.pkl").exists() and (out / "monitor" / "monitor.csv").exists()
     spec = ev.parse_policy(f"ppo:{out / 'model.zip'}")
     e = ev.evaluate([spec], seeds=2, env_kwargs={"episode_s": 0.3}, progress=False, n_boot=100)
     rows = {int(r["seed"]): float(r["rmse_3d"]) for r in ev.read_csv(out / "eval" / "episodes.csv")
