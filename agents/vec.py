@@ -132,8 +132,15 @@ def _value(x: Any) -> Any:
     return x
 
 
-def _entry(info: Mapping[str, Any], key: str, i: int) -> tuple[bool, Any]:
-    """(present, value) of ``info[key]`` for sub-env ``i`` of a Gymnasium vector info dict."""
+def _entry(info: Any, key: str, i: int) -> tuple[bool, Any]:
+    """(present, value) of ``info[key]`` for sub-env ``i`` of a Gymnasium vector info dict.
+
+    ``info`` is Gymnasium 1.x's dict of batched values with ``_key`` masks; a sequence of per-sub-env dicts (a
+    layout some vector envs use for ``final_info``) is accepted too.
+    """
+    if not isinstance(info, Mapping):
+        sub = info[i]
+        return (False, None) if not isinstance(sub, Mapping) or key not in sub else (True, _value(sub[key]))
     if key not in info:
         return False, None
     mask = info.get(f"_{key}")
@@ -243,7 +250,7 @@ class GymnasiumVecEnv(VecEnv):
         if ended.size:
             final_obs = info.get("final_obs")
             final_mask = info.get("_final_obs")
-            final_info = info.get("final_info") or {}
+            final_info = info.get("final_info", {})
             for i in ended:
                 if final_obs is None or (final_mask is not None and not final_mask[i]):
                     raise RuntimeError(f"sub-env {i} ended without info['final_obs']: the vector env must run "
@@ -274,6 +281,15 @@ class GymnasiumVecEnv(VecEnv):
         self.venv.close()
 
     # ------------------------------------------------------------------------------ attributes, render
+    @property
+    def spec(self) -> Any:
+        """The vector env's ``EnvSpec``, else its first sub-env's (VecMonitor writes its id in the CSV header)."""
+        spec = getattr(self.venv, "spec", None)
+        subs = getattr(self.venv, "envs", None)
+        if spec is None and isinstance(subs, (list, tuple)) and subs:
+            spec = getattr(subs[0], "spec", None)
+        return spec
+
     def _target(self, attr_name: str) -> Any:
         for obj in (self.venv, self.venv.unwrapped):
             if hasattr(obj, attr_name):

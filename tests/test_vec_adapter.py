@@ -170,6 +170,24 @@ def test_seed_lists_and_options_reach_the_vector_env():
         venv.reset()
 
 
+def test_render_tiles_the_sub_env_frames_and_infos_accept_both_layouts():
+    from agents.vec import _entry
+
+    venv = adapter(2, render_mode="rgb_array")
+    venv.reset()
+    frame = venv.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8
+    assert venv.spec.id == "QuavWind-v0"
+    venv.close()
+    batched = {"termination": np.array(["", "tilt"], dtype=object), "_termination": np.array([False, True])}
+    assert _entry(batched, "termination", 0) == (False, None) and _entry(batched, "termination", 1) == (True, "tilt")
+    listed = [{}, {"termination": "ground"}]
+    assert _entry(listed, "termination", 0) == (False, None) and _entry(listed, "termination", 1) == (True, "ground")
+    row = np.arange(6.0).reshape(2, 3)
+    present, value = _entry({"wind": row}, "wind", 1)
+    assert present and np.array_equal(value, row[1]) and not np.shares_memory(value, row)
+
+
 # ------------------------------------------------------------------------------------------ residual
 
 
