@@ -34,12 +34,12 @@ class ControllerPolicy:
 
     def __init__(self, controller: str | Controller, env: Any, **config: Any) -> None:
         base = _unwrap(env)
-        self.nominal = base.sim.nominal
-        self.ctrl_dt = float(base.config.ctrl_dt)
+        self.nominal = base.nominal
+        self.ctrl_dt = float(base.dt)
         self.action_mode = base.action_mode
         if isinstance(controller, str):
             # The scenario's per-controller options (the book's gain set for that chapter), then the caller's.
-            config = {**base.scenario.controller_config.get(controller, {}), **config}
+            config = {**base.controller_config.get(controller, {}), **config}
             if not self.nominal.ideal_actuators:
                 config.setdefault("gains", "realistic")
             self._proto: Controller = baselines.make(controller, **config)
@@ -120,6 +120,6 @@ def _unwrap(env: Any) -> Any:
     if hasattr(env, "envs"):  # SB3 VecEnv (DummyVecEnv)
         env = env.envs[0]
     base = env.unwrapped if isinstance(env, gym.Env) else env
-    if not hasattr(base, "sim"):
+    if not hasattr(base, "nominal"):
         raise TypeError(f"ControllerPolicy needs a QuavWind environment, got {type(base).__name__}")
     return base

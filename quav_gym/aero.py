@@ -25,18 +25,20 @@ Array = npt.NDArray[np.float64]
 
 
 @njit(cache=True)
-def drag_force_1(rot: Array, vr0: float, vr1: float, vr2: float, p: Array) -> tuple[float, float, float]:
-    """Aerodynamic force [N] in E on a body with attitude ``rot`` moving at (vr0, vr1, vr2) [m/s] through air.
+def drag_force_1(r: tuple[float, float, float, float, float, float, float, float, float], vr0: float, vr1: float,
+                 vr2: float, p: Array) -> tuple[float, float, float]:
+    """Aerodynamic force [N] in E on a body moving at (vr0, vr1, vr2) [m/s] through the air.
 
-    Scalars in and a tuple out, so the compiled integrator allocates nothing per evaluation.
+    ``r`` is the body-to-world rotation matrix row by row. Scalars in and a tuple out, so the compiled
+    integrator allocates nothing per evaluation.
     """
-    fb0 = -p[P_K1] * (rot[0, 0] * vr0 + rot[1, 0] * vr1 + rot[2, 0] * vr2)
-    fb1 = -p[P_K1 + 1] * (rot[0, 1] * vr0 + rot[1, 1] * vr1 + rot[2, 1] * vr2)
-    fb2 = -p[P_K1 + 2] * (rot[0, 2] * vr0 + rot[1, 2] * vr1 + rot[2, 2] * vr2)
+    fb0 = -p[P_K1] * (r[0] * vr0 + r[3] * vr1 + r[6] * vr2)
+    fb1 = -p[P_K1 + 1] * (r[1] * vr0 + r[4] * vr1 + r[7] * vr2)
+    fb2 = -p[P_K1 + 2] * (r[2] * vr0 + r[5] * vr1 + r[8] * vr2)
     quad = 0.5 * p[P_RHO] * p[P_CDA] * math.sqrt(vr0 * vr0 + vr1 * vr1 + vr2 * vr2)
-    return (rot[0, 0] * fb0 + rot[0, 1] * fb1 + rot[0, 2] * fb2 - quad * vr0,
-            rot[1, 0] * fb0 + rot[1, 1] * fb1 + rot[1, 2] * fb2 - quad * vr1,
-            rot[2, 0] * fb0 + rot[2, 1] * fb1 + rot[2, 2] * fb2 - quad * vr2)
+    return (r[0] * fb0 + r[1] * fb1 + r[2] * fb2 - quad * vr0,
+            r[3] * fb0 + r[4] * fb1 + r[5] * fb2 - quad * vr1,
+            r[6] * fb0 + r[7] * fb1 + r[8] * fb2 - quad * vr2)
 
 
 @njit(cache=True)

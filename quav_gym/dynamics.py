@@ -43,7 +43,7 @@ import numpy.typing as npt
 from numba import njit
 
 from quav_gym.aero import drag_force_1, drag_moment_1
-from quav_gym.motors import ideal_rotor_speeds_1, mix_1
+from quav_gym.motors import ideal_rotor_speeds_1, mix_scalars
 from quav_gym.params import (
     P_G,
     P_IDEAL,
@@ -56,11 +56,7 @@ from quav_gym.params import (
     P_TAU_M,
     QuadParams,
 )
-from quav_gym.rotation import (
-    body_to_euler_rates_1,
-    quat_to_euler_1,
-    quat_to_rotmat_1,
-)
+from quav_gym.rotation import body_to_euler_rates_1, quat_to_euler_1, quat_to_rotmat_scalars
 
 Array = npt.NDArray[np.float64]
 Vec3 = npt.NDArray[np.float64]
@@ -104,79 +100,86 @@ class State:
                    body_rate=v[OMEGA].copy(), rotor_speeds=v[ROTORS].copy())
 
 
-#: Size of the scratch vector of :func:`substeps` (RK4 stages, a trial state, a rotation and a wrench).
-WORK = 5 * N_STATE + 9 + 4
+#: Size of the scratch vector of :func:`substeps`: four RK4 stages and a trial state.
+WORK = 5 * N_STATE
 
 
 @njit(cache=True)
-def _derivative(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Array, rot: Array,
-                wrench: Array) -> None:
-    """dx/dt of one vehicle, using the caller's scratch ``rot`` (3, 3) and ``wrench`` (4,) (no allocation)."""
-    quat_to_rotmat_1(x[6:10], rot)
+def _derivative(x: Array, xo: int, u: Array, w0: float, w1: float, w2: float, dist: Array, p: Array, out: Array,
+                oo: int) -> None:
+    """dx/dt of the state stored at ``x[xo:xo + 17]``, written to ``out[oo:oo + 17]``; wind (w0, w1, w2) [m/s].
+
+    States are addressed by offset rather than sliced, so the integrator creates no array views (whose
+    reference counting would cost more than the arithmetic).
+    """
+    qw, qx, qy, qz = x[xo + 6], x[xo + 7], x[xo + 8], x[xo + 9]
+    rot = quat_to_rotmat_scalars(qw, qx, qy, qz)
     m = p[P_M]
     # Wrench actually acting on the body.
     if p[P_IDEAL] > 0.5:
-        for i in range(4):
-            wrench[i] = u[i]
+        thrust, tq1, tq2, tq3 = u[0], u[1], u[2], u[3]
     else:
-        mix_1(x[13:17], p, wrench)
+        thrust, tq1, tq2, tq3 = mix_scalars(x[xo + 13], x[xo + 14], x[xo + 15], x[xo + 16], p)
     # Translational: thrust along b_z, gravity, aerodynamic drag on the air-relative velocity (aero.py).
-    fa0, fa1, fa2 = drag_force_1(rot, x[3] - wind[0], x[4] - wind[1], x[5] - wind[2], p)
-    for i in range(3):
-        dx[i] = x[3 + i]
-    dx[3] = (rot[0, 2] * wrench[0] + fa0) / m + dist[0]
-    dx[4] = (rot[1, 2] * wrench[0] + fa1) / m + dist[1]
-    dx[5] = (rot[2, 2] * wrench[0] + fa2) / m - p[P_G] + dist[2]
+    vx, vy, vz = x[xo + 3], x[xo + 4], x[xo + 5]
+    fa0, fa1, fa2 = drag_force_1(rot, vx - w0, vy - w1, vz - w2, p)
+    out[oo] = vx
+    out[oo + 1] = vy
+    out[oo + 2] = vz
+    out[oo + 3] = (rot[2] * thrust + fa0) / m + dist[0]
+    out[oo + 4] = (rot[5] * thrust + fa1) / m + dist[1]
+    out[oo + 5] = (rot[8] * thrust + fa2) / m - p[P_G] + dist[2]
     # Quaternion kinematics q_dot = 1/2 q (x) (0, omega).
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    wp, wq, wr = x[10], x[11], x[12]
-    dx[6] = 0.5 * (-qx * wp - qy * wq - qz * wr)
-    dx[7] = 0.5 * (qw * wp + qy * wr - qz * wq)
-    dx[8] = 0.5 * (qw * wq - qx * wr + qz * wp)
-    dx[9] = 0.5 * (qw * wr + qx * wq - qy * wp)
+    wp, wq, wr = x[xo + 10], x[xo + 11], x[xo + 12]
+    out[oo + 6] = 0.5 * (-qx * wp - qy * wq - qz * wr)
+    out[oo + 7] = 0.5 * (qw * wp + qy * wr - qz * wq)
+    out[oo + 8] = 0.5 * (qw * wq - qx * wr + qz * wp)
+    out[oo + 9] = 0.5 * (qw * wr + qx * wq - qy * wp)
     # Rotational: Euler's equation with gyroscopic and drag moments.
     ixx, iyy, izz, ir = p[P_IXX], p[P_IYY], p[P_IZZ], p[P_IR]
-    om_r = x[13] - x[14] + x[15] - x[16]
+    om_r = x[xo + 13] - x[xo + 14] + x[xo + 15] - x[xo + 16]
     md0, md1, md2 = drag_moment_1(qw, qx, qy, qz, wp, wq, wr, p)
-    dx[10] = ((iyy - izz) * wq * wr - ir * wq * om_r + md0 + wrench[1]) / ixx + dist[3]
-    dx[11] = ((izz - ixx) * wp * wr + ir * wp * om_r + md1 + wrench[2]) / iyy + dist[4]
-    dx[12] = ((ixx - iyy) * wp * wq + md2 + wrench[3]) / izz + dist[5]
+    out[oo + 10] = ((iyy - izz) * wq * wr - ir * wq * om_r + md0 + tq1) / ixx + dist[3]
+    out[oo + 11] = ((izz - ixx) * wp * wr + ir * wp * om_r + md1 + tq2) / iyy + dist[4]
+    out[oo + 12] = ((ixx - iyy) * wp * wq + md2 + tq3) / izz + dist[5]
     # First-order motors; rotor speeds are algebraic with ideal actuators or tau_m = 0.
     tau = p[P_TAU_M]
     if p[P_IDEAL] > 0.5 or tau <= 0.0:
         for i in range(4):
-            dx[13 + i] = 0.0
+            out[oo + 13 + i] = 0.0
     else:
         om_max = p[P_OMEGA_MAX]
         for i in range(4):
-            dx[13 + i] = (min(max(u[i], 0.0), om_max) - x[13 + i]) / tau
+            out[oo + 13 + i] = (min(max(u[i], 0.0), om_max) - x[xo + 13 + i]) / tau
 
 
 @njit(cache=True)
 def derivative_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dx: Array) -> None:
     """Write dx/dt of one vehicle into ``dx`` (see the module docstring for every argument)."""
-    _derivative(x, u, wind, dist, p, dx, np.empty((3, 3)), np.empty(4))
+    _derivative(x, 0, u, wind[0], wind[1], wind[2], dist, p, dx, 0)
 
 
 @njit(cache=True)
-def _rk4(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float, work: Array) -> None:
-    """One RK4 step of ``dt`` [s] in place, quaternion renormalised, in the scratch ``work`` (WORK,)."""
+def _rk4(x: Array, u: Array, w0: float, w1: float, w2: float, dist: Array, p: Array, dt: float, work: Array
+         ) -> None:
+    """One RK4 step of ``dt`` [s] in place, quaternion renormalised.
+
+    The stages k1..k4 and the trial state live in ``work`` at offsets 0, n, 2n, 3n and 4n.
+    """
     n = N_STATE
-    k1, k2, k3, k4, xt = work[0:n], work[n:2 * n], work[2 * n:3 * n], work[3 * n:4 * n], work[4 * n:5 * n]
-    rot = work[5 * n:5 * n + 9].reshape((3, 3))
-    wrench = work[5 * n + 9:5 * n + 13]
-    _derivative(x, u, wind, dist, p, k1, rot, wrench)
+    t = 4 * n
+    _derivative(x, 0, u, w0, w1, w2, dist, p, work, 0)
     for i in range(n):
-        xt[i] = x[i] + 0.5 * dt * k1[i]
-    _derivative(xt, u, wind, dist, p, k2, rot, wrench)
+        work[t + i] = x[i] + 0.5 * dt * work[i]
+    _derivative(work, t, u, w0, w1, w2, dist, p, work, n)
     for i in range(n):
-        xt[i] = x[i] + 0.5 * dt * k2[i]
-    _derivative(xt, u, wind, dist, p, k3, rot, wrench)
+        work[t + i] = x[i] + 0.5 * dt * work[n + i]
+    _derivative(work, t, u, w0, w1, w2, dist, p, work, 2 * n)
     for i in range(n):
-        xt[i] = x[i] + dt * k3[i]
-    _derivative(xt, u, wind, dist, p, k4, rot, wrench)
+        work[t + i] = x[i] + dt * work[2 * n + i]
+    _derivative(work, t, u, w0, w1, w2, dist, p, work, 3 * n)
     for i in range(n):
-        x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        x[i] += dt / 6.0 * (work[i] + 2.0 * work[n + i] + 2.0 * work[2 * n + i] + work[3 * n + i])
     qn = math.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)
     if qn > 0.0:
         for i in range(6, 10):
@@ -186,7 +189,7 @@ def _rk4(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float, work
 @njit(cache=True)
 def rk4_step_1(x: Array, u: Array, wind: Array, dist: Array, p: Array, dt: float) -> None:
     """Advance one vehicle's state ``x`` in place by one RK4 step of ``dt`` [s], quaternion renormalised."""
-    _rk4(x, u, wind, dist, p, dt, np.empty(WORK))
+    _rk4(x, u, wind[0], wind[1], wind[2], dist, p, dt, np.empty(WORK))
 
 
 @njit(cache=True)
@@ -211,7 +214,7 @@ def substeps(x: Array, u: Array, wind_seq: Array, dist: Array, p: Array, dt: flo
         for i in range(4):
             x[13 + i] = min(max(u[i], 0.0), p[P_OMEGA_MAX])
     for k in range(wind_seq.shape[0]):
-        _rk4(x, u, wind_seq[k], dist, p, dt, work)
+        _rk4(x, u, wind_seq[k, 0], wind_seq[k, 1], wind_seq[k, 2], dist, p, dt, work)
 
 
 @njit(cache=True)

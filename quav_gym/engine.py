@@ -47,7 +47,7 @@ from quav_gym.randomize import RandomizationSpec, sample_params
 from quav_gym.reward import RewardWeights, reward_terms_1, weight_vector
 from quav_gym.rotation import body_to_euler_rates_1, quat_to_euler_1
 from quav_gym.scenarios.base import Scenario, WindSpec
-from quav_gym.wind import SHEAR_Z_MIN, Gust, WindField
+from quav_gym.wind import SHEAR_Z_MIN, Gust, WindField, dryden_filters, dryden_scales, stationary_state
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -125,8 +125,11 @@ class NormalStream:
 @njit(cache=True)
 def wind_at(mean: Array, shear: float, frame: Array, turb_on: bool, c: Array, xf: Array, gusts: Array,
             t: float, out: Array) -> None:
-    """Wind (3,) in E [m/s] at time t [s]: Dryden output of filter state ``xf`` rotated by ``frame``, plus the
-    1-cosine gusts (rows t_start, duration, A_x, A_y, A_z), plus the mean wind times the shear factor."""
+    """Write the wind (3,) in E [m/s] at time t [s] into ``out``.
+
+    It is the Dryden output of filter state ``xf`` rotated by ``frame``, plus the 1-cosine gusts (rows t_start,
+    duration, A_x, A_y, A_z), plus the mean wind times the shear factor.
+    """
     for i in range(3):
         out[i] = 0.0
     if turb_on:
@@ -186,117 +189,143 @@ def observe_1(x: Array, ref: Array, preview: Array, noise: Array, sigma: float, 
         interface.encode_1(meas, x[13:17], ref, preview, scales, obs)
 
 
-@njit(cache=True, parallel=True)
-def _step_kernel(rows: IntArray, cmd: Array, cmd_is_wrench: bool, action: Array, x: Array, p: Array,
-                 p_nom: Array, k: IntArray, prev_action: Array, ref_tab: Array, prev_tab: Array,
-                 has_dist: bool, dist_tab: Array, has_sched: bool, sched_tab: Array,
-                 mean: Array, alpha: float, z_ref: float, frame: Array, turb_on: npt.NDArray[np.bool_],
-                 ad: Array, bd: Array, c: Array, xf: Array, tbuf: Array, tused: IntArray,
-                 gusts: Array, sim_dt: float, n_sub: int,
-                 sigma: float, obuf: Array, oused: IntArray, scales: Array, weights: Array, strict: bool,
-                 max_err2: float, work: Array, obs: npt.NDArray[np.float32], rew: Array, code: IntArray,
-                 terms: Array, wind_last: Array, dist_last: Array, wrench: Array, sat: IntArray, euler: Array,
-                 ) -> None:
-    """One control step of the vehicles ``rows`` (see the module docstring); writes every output row."""
+@njit(cache=True)
+def _step_one(b: int, inputs: tuple, flags: tuple, state: tuple, tables: tuple, wind: tuple,  # type: ignore[type-arg]
+              out: tuple) -> None:  # type: ignore[type-arg]
+    """One control step of vehicle ``b`` (see the module docstring); writes its output rows.
+
+    The arguments are tuples so that the serial and the parallel batch loops below pass them through
+    unchanged: inputs (cmd, action), flags (cmd_is_wrench, has_dist, has_sched, strict, sigma, sim_dt, n_sub,
+    alpha, z_ref, max_err2), state (x, p, k, prev_action), tables (p_nom, ref_tab, prev_tab, dist_tab, sched_tab,
+    gusts, scales, weights), wind (mean, frame, turb_on, ad, bd, c, xf, tbuf, tused, obuf, oused) and out (work,
+    obs, rew, code, terms, wind_last, dist_last, wrench, sat, euler).
+    """
+    cmd, action = inputs
+    cmd_is_wrench, has_dist, has_sched, strict, sigma, sim_dt, n_sub, alpha, z_ref, max_err2 = flags
+    x, p, k, prev_action = state
+    p_nom, ref_tab, prev_tab, dist_tab, sched_tab, gusts, scales, weights = tables
+    mean, frame, turb_on, ad, bd, c, xf, tbuf, tused, obuf, oused = wind
+    work, obs, rew, code, terms, wind_last, dist_last, wrench, sat, euler = out
     ring_t = tbuf.shape[1]
     ring_o = obuf.shape[1]
-    for j in prange(rows.shape[0]):
-        b = rows[j]
-        w = work[b]
-        u = w[0:4]
-        tmp = w[4:8]
-        dvec = w[8:14]
-        wseq = w[14:14 + 3 * n_sub].reshape((n_sub, 3))
-        meas = w[14 + 3 * n_sub:29 + 3 * n_sub]
-        rk = w[29 + 3 * n_sub:29 + 3 * n_sub + WORK]
-        xb = x[b]
-        pb = p[b]
-        kk = k[b]
-        if has_sched:
-            for i in range(pb.shape[0]):
-                pb[i] = sched_tab[b, kk, i]
-        ideal = pb[P_IDEAL] > 0.5
-        # Command -> rotor speed command (real actuators) or applied wrench (ideal actuators).
-        sat[b] = 0
-        if cmd_is_wrench:
-            if ideal:
-                for i in range(4):
-                    u[i] = cmd[b, i]
-            else:
-                # The flight controller's mixer only knows the nominal coefficients.
-                sat[b] = allocate_1(cmd[b], p_nom, u, tmp)
-        elif ideal:
-            for i in range(4):
-                tmp[i] = max(cmd[b, i], 0.0)
-            mix_1(tmp, pb, u)
-        else:
-            for i in range(4):
-                u[i] = min(max(cmd[b, i], 0.0), pb[P_OMEGA_MAX])
-        # Wind on every sub-step (shear at the height at the start of the step), turbulence advanced.
-        shear = shear_factor(xb[2], alpha, z_ref)
-        for s in range(n_sub):
-            idx = kk * n_sub + s
-            wind_at(mean[b], shear, frame[b], turb_on[b], c[b], xf[b], gusts, idx * sim_dt, wseq[s])
-            if turb_on[b]:
-                _advance_filter(ad[b], bd[b], xf[b], tbuf[b, tused[b] % ring_t])
-                tused[b] += 1
-        if has_dist:
-            for i in range(6):
-                dvec[i] = dist_tab[b, kk, i]
-        else:
-            for i in range(6):
-                dvec[i] = 0.0
-        substeps(xb, u, wseq, dvec, pb, sim_dt, rk)
-        kk += 1
-        k[b] = kk
+    w = work[b]
+    u = w[0:4]
+    tmp = w[4:8]
+    dvec = w[8:14]
+    wseq = w[14:14 + 3 * n_sub].reshape((n_sub, 3))
+    meas = w[14 + 3 * n_sub:29 + 3 * n_sub]
+    rk = w[29 + 3 * n_sub:29 + 3 * n_sub + WORK]
+    xb = x[b]
+    pb = p[b]
+    kk = k[b]
+    if has_sched:
+        for i in range(pb.shape[0]):
+            pb[i] = sched_tab[b, kk, i]
+    ideal = pb[P_IDEAL] > 0.5
+    # Command -> rotor speed command (real actuators) or applied wrench (ideal actuators).
+    sat[b] = 0
+    if cmd_is_wrench:
         if ideal:
             for i in range(4):
-                wrench[b, i] = u[i]
+                u[i] = cmd[b, i]
         else:
-            mix_1(xb[13:17], pb, wrench[b])
-        for i in range(3):
-            wind_last[b, i] = wseq[n_sub - 1, i]
-        for i in range(6):
-            dist_last[b, i] = dvec[i]
-        # Termination.
-        ref = ref_tab[kk]
-        cd = divergence_code_1(xb)
-        if cd == 0 and strict:
-            if xb[2] < 0.0:
-                cd = TERM_GROUND
-            else:
-                e0, e1, e2 = xb[0] - ref[0], xb[1] - ref[1], xb[2] - ref[2]
-                if e0 * e0 + e1 * e1 + e2 * e2 > max_err2:
-                    cd = TERM_POSITION_ERROR
-        code[b] = cd
-        crashed = cd != 0
-        pe = tmp[0:3]
-        ve = w[8:11]
-        if cd == 1:
-            # Nothing about a non-finite state is meaningful: zero observation, crash penalty only.
-            for i in range(3):
-                pe[i] = 0.0
-                ve[i] = 0.0
-                euler[b, i] = math.nan
-            rew[b] = reward_terms_1(pe, ve, math.pi, 0.0, action[b], prev_action[b], True, weights, terms[b])
-            for i in range(obs.shape[1]):
-                obs[b, i] = 0.0
-        else:
-            noise = obuf[b, oused[b] % ring_o] if sigma > 0.0 else obuf[0, 0]
-            observe_1(xb, ref, prev_tab[kk], noise, sigma, scales, meas, obs[b])
-            if sigma > 0.0:
-                oused[b] += 1
-            for i in range(3):
-                pe[i] = xb[i] - ref[i]
-                ve[i] = xb[3 + i] - ref[3 + i]
-                euler[b, i] = meas[6 + i]
-            tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (xb[7] * xb[7] + xb[8] * xb[8]))))
-            two_pi = 2.0 * math.pi
-            yaw_err = meas[8] - ref[9]
-            yaw_err = yaw_err - two_pi * np.rint(yaw_err / two_pi)
-            rew[b] = reward_terms_1(pe, ve, tilt, yaw_err, action[b], prev_action[b], crashed, weights, terms[b])
+            # The flight controller's mixer only knows the nominal coefficients.
+            sat[b] = allocate_1(cmd[b], p_nom, u, tmp)
+    elif ideal:
         for i in range(4):
-            prev_action[b, i] = action[b, i]
+            tmp[i] = max(cmd[b, i], 0.0)
+        mix_1(tmp, pb, u)
+    else:
+        for i in range(4):
+            u[i] = min(max(cmd[b, i], 0.0), pb[P_OMEGA_MAX])
+    # Wind on every sub-step (shear at the height at the start of the step), turbulence advanced.
+    shear = shear_factor(xb[2], alpha, z_ref)
+    for s in range(n_sub):
+        idx = kk * n_sub + s
+        wind_at(mean[b], shear, frame[b], turb_on[b], c[b], xf[b], gusts, idx * sim_dt, wseq[s])
+        if turb_on[b]:
+            _advance_filter(ad[b], bd[b], xf[b], tbuf[b, tused[b] % ring_t])
+            tused[b] += 1
+    if has_dist:
+        for i in range(6):
+            dvec[i] = dist_tab[b, kk, i]
+    else:
+        for i in range(6):
+            dvec[i] = 0.0
+    substeps(xb, u, wseq, dvec, pb, sim_dt, rk)
+    kk += 1
+    k[b] = kk
+    if ideal:
+        for i in range(4):
+            wrench[b, i] = u[i]
+    else:
+        mix_1(xb[13:17], pb, wrench[b])
+    for i in range(3):
+        wind_last[b, i] = wseq[n_sub - 1, i]
+    for i in range(6):
+        dist_last[b, i] = dvec[i]
+    # Termination.
+    ref = ref_tab[kk]
+    cd = divergence_code_1(xb)
+    if cd == 0 and strict:
+        if xb[2] < 0.0:
+            cd = TERM_GROUND
+        else:
+            e0, e1, e2 = xb[0] - ref[0], xb[1] - ref[1], xb[2] - ref[2]
+            if e0 * e0 + e1 * e1 + e2 * e2 > max_err2:
+                cd = TERM_POSITION_ERROR
+    code[b] = cd
+    crashed = cd != 0
+    pe = tmp[0:3]
+    ve = w[8:11]
+    if cd == 1:
+        # Nothing about a non-finite state is meaningful: zero observation, crash penalty only.
+        for i in range(3):
+            pe[i] = 0.0
+            ve[i] = 0.0
+            euler[b, i] = math.nan
+        rew[b] = reward_terms_1(pe, ve, math.pi, 0.0, action[b], prev_action[b], True, weights, terms[b])
+        for i in range(obs.shape[1]):
+            obs[b, i] = 0.0
+    else:
+        noise = obuf[b, oused[b] % ring_o] if sigma > 0.0 else obuf[0, 0]
+        observe_1(xb, ref, prev_tab[kk], noise, sigma, scales, meas, obs[b])
+        if sigma > 0.0:
+            oused[b] += 1
+        for i in range(3):
+            pe[i] = xb[i] - ref[i]
+            ve[i] = xb[3 + i] - ref[3 + i]
+            euler[b, i] = meas[6 + i]
+        tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (xb[7] * xb[7] + xb[8] * xb[8]))))
+        two_pi = 2.0 * math.pi
+        yaw_err = meas[8] - ref[9]
+        yaw_err = yaw_err - two_pi * np.rint(yaw_err / two_pi)
+        rew[b] = reward_terms_1(pe, ve, tilt, yaw_err, action[b], prev_action[b], crashed, weights, terms[b])
+    for i in range(4):
+        prev_action[b, i] = action[b, i]
+
+
+@njit(cache=True)
+def _step_serial(rows: IntArray, inputs: tuple, flags: tuple, state: tuple, tables: tuple, wind: tuple,  # type: ignore[type-arg]
+                 out: tuple) -> None:  # type: ignore[type-arg]
+    """:func:`_step_one` for every vehicle in ``rows``, in this thread (small batches, the single env)."""
+    for j in range(rows.shape[0]):
+        _step_one(rows[j], inputs, flags, state, tables, wind, out)
+
+
+@njit(cache=True, parallel=True)
+def _step_parallel(rows: IntArray, inputs: tuple, flags: tuple, state: tuple, tables: tuple, wind: tuple,  # type: ignore[type-arg]
+                   out: tuple) -> None:  # type: ignore[type-arg]
+    """:func:`_step_one` for every vehicle in ``rows``, spread over numba's threads.
+
+    Vehicles are independent, so the result does not depend on the number of threads.
+    """
+    for j in prange(rows.shape[0]):
+        _step_one(rows[j], inputs, flags, state, tables, wind, out)
+
+
+#: Batches at least this large are stepped on all of numba's threads (below, thread start-up costs more).
+PARALLEL_MIN = 64
 
 
 # ------------------------------------------------------------------------------------------------------ engine
@@ -479,8 +508,8 @@ class Engine:
         if len(rngs) != idx.size:
             raise ValueError(f"reset needs one generator per row: {idx.size} rows, {len(rngs)} generators")
         opts = self._check_options(options)
-        for b, rng in zip(idx.tolist(), rngs, strict=True):
-            self._reset_one(b, rng, opts)
+        wind_rngs = [self._reset_one(b, rng, opts) for b, rng in zip(idx.tolist(), rngs, strict=True)]
+        self._reset_turbulence(idx, wind_rngs)
         self._turb.ensure(idx[self._turb_on[idx]], self.n_sub)
         self.k[idx] = 0
         self.prev_action[idx] = 0.0
@@ -508,7 +537,8 @@ class Engine:
                 opts[key] = v
         return opts
 
-    def _reset_one(self, b: int, rng: np.random.Generator, opts: Mapping[str, Any]) -> None:
+    def _reset_one(self, b: int, rng: np.random.Generator, opts: Mapping[str, Any]) -> np.random.Generator:
+        """Draw vehicle b's plant, disturbance, mean wind and initial state; return its wind stream."""
         cfg, sc = self.config, self.scenario
         params_rng, init_rng, wind_rng, dist_rng, noise_rng = rng.spawn(5)
         base = self._plant_base
@@ -524,7 +554,7 @@ class Engine:
         if self._has_sched:
             self._sched_objs[b].reset(plant, sched_stream)
             self._fill_sched(b, 0)
-        self._reset_wind(b, opts, wind_rng)
+        self._reset_mean_wind(b, opts, wind_rng)
         # Initial state: on the reference (at rest) or at the scenario's point, plus optional random offsets.
         init = sc.init
         ref0 = self._ref_tab[0, 0:3]
@@ -542,8 +572,9 @@ class Engine:
         self.wrench[b] = (plant.m * plant.g, 0.0, 0.0, 0.0)
         if self._sigma > 0:
             self._onoise.start(b, noise_rng)
+        return wind_rng
 
-    def _reset_wind(self, b: int, opts: Mapping[str, Any], rng: np.random.Generator) -> None:
+    def _reset_mean_wind(self, b: int, opts: Mapping[str, Any], rng: np.random.Generator) -> None:
         spec = self.config.wind
         mean = opts.get("wind_mean", spec.mean if spec else 0.0)
         direction = opts.get("wind_dir", spec.direction if spec else 0.0)
@@ -560,11 +591,23 @@ class Engine:
         self.winds[b] = field
         self._mean[b] = field.mean_vector()
         self._frame[b] = field.frame
-        turb = field.turbulence_filter(rng, self.config.sim_dt)
-        self._turb_on[b] = turb is not None
-        if turb is not None:
-            self._ad[b], self._bd[b], self._c[b] = turb.filters
-            self._xf[b] = turb.state
+        self._turb_on[b] = field.w20 > 0.0
+
+    def _reset_turbulence(self, rows: IntArray, wind_rngs: Sequence[np.random.Generator]) -> None:
+        """Dryden filters, stationary initial states and driving-noise streams of the reset vehicles.
+
+        The filters are discretised for all of them in one batched call; each vehicle's draws come from its
+        own wind stream.
+        """
+        turb = [(b, rng) for b, rng in zip(rows.tolist(), wind_rngs, strict=True) if self._turb_on[b]]
+        if not turb:
+            return
+        first = self.winds[turb[0][0]]
+        sigma, length = dryden_scales(first.altitude, first.w20)  # the same options apply to every row
+        f = dryden_filters(sigma, length, [self.winds[b].airspeed for b, _ in turb], self.config.sim_dt)
+        for j, (b, rng) in enumerate(turb):
+            self._ad[b], self._bd[b], self._c[b] = f.ad[j], f.bd[j], f.c[j]
+            self._xf[b] = stationary_state(f.p0_sqrt[j], rng)
             self._turb.start(b, rng)
 
     def _observe_rows(self, rows: IntArray) -> None:
@@ -604,12 +647,15 @@ class Engine:
         if self._sigma > 0:
             self._onoise.ensure(idx, 1)
         cfg = self.config
-        _step_kernel(idx, np.ascontiguousarray(commands, dtype=np.float64), bool(commands_are_wrench),
-                     np.ascontiguousarray(actions, dtype=np.float64), self.x, self.p, self._p_nom, self.k,
-                     self.prev_action, self._ref_tab, self._prev_tab, self._has_dist, self._dist_tab,
-                     self._has_sched, self._sched_tab, self._mean, self._alpha, self._z_ref, self._frame,
-                     self._turb_on, self._ad, self._bd, self._c, self._xf, self._turb.buf, self._turb.used,
-                     self._gusts, cfg.sim_dt, self.n_sub, self._sigma, self._onoise.buf, self._onoise.used,
-                     interface.SCALES, self.weights, bool(cfg.scenario.strict_termination), MAX_POS_ERROR**2,
-                     self._work, self.obs, self.reward, self.code, self.terms, self.wind, self.disturbance,
-                     self.wrench, self.sat, self.euler)
+        inputs = (np.ascontiguousarray(commands, dtype=np.float64), np.ascontiguousarray(actions, dtype=np.float64))
+        flags = (bool(commands_are_wrench), self._has_dist, self._has_sched, bool(cfg.scenario.strict_termination),
+                 self._sigma, cfg.sim_dt, self.n_sub, self._alpha, self._z_ref, MAX_POS_ERROR**2)
+        state = (self.x, self.p, self.k, self.prev_action)
+        tables = (self._p_nom, self._ref_tab, self._prev_tab, self._dist_tab, self._sched_tab, self._gusts,
+                  interface.SCALES, self.weights)
+        wind = (self._mean, self._frame, self._turb_on, self._ad, self._bd, self._c, self._xf, self._turb.buf,
+                self._turb.used, self._onoise.buf, self._onoise.used)
+        out = (self._work, self.obs, self.reward, self.code, self.terms, self.wind, self.disturbance, self.wrench,
+               self.sat, self.euler)
+        kernel = _step_parallel if idx.size >= PARALLEL_MIN else _step_serial
+        kernel(idx, inputs, flags, state, tables, wind, out)

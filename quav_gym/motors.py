@@ -31,14 +31,17 @@ SAT_THRUST, SAT_ROLL, SAT_PITCH, SAT_YAW = 1, 2, 4, 8
 
 
 @njit(cache=True)
+def mix_scalars(o1: float, o2: float, o3: float, o4: float, p: Array) -> tuple[float, float, float, float]:
+    """Wrench (u1 [N], u2, u3, u4 [N m]) of rotor speeds o1..o4 [rad/s] (the one mixer formula)."""
+    kp, cd, arm = p[P_KP], p[P_CD], p[P_L]
+    w1, w2, w3, w4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
+    return kp * (w1 + w2 + w3 + w4), arm * kp * (w2 - w4), arm * kp * (w3 - w1), cd * (-w1 + w2 - w3 + w4)
+
+
+@njit(cache=True)
 def mix_1(omega: Array, p: Array, out: Array) -> None:
     """Write the wrench (u1 [N], u2, u3, u4 [N m]) produced by rotor speeds ``omega`` [rad/s] into ``out``."""
-    kp, cd, arm = p[P_KP], p[P_CD], p[P_L]
-    w1, w2, w3, w4 = omega[0] ** 2, omega[1] ** 2, omega[2] ** 2, omega[3] ** 2
-    out[0] = kp * (w1 + w2 + w3 + w4)
-    out[1] = arm * kp * (w2 - w4)
-    out[2] = arm * kp * (w3 - w1)
-    out[3] = cd * (-w1 + w2 - w3 + w4)
+    out[0], out[1], out[2], out[3] = mix_scalars(omega[0], omega[1], omega[2], omega[3], p)
 
 
 @njit(cache=True)

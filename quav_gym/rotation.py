@@ -25,18 +25,24 @@ Array = npt.NDArray[np.float64]
 
 
 @njit(cache=True)
+def quat_to_rotmat_scalars(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float, float, float,
+                                                                             float, float, float]:
+    """Body-to-world rotation matrix of a unit quaternion (w, x, y, z), row by row as nine scalars.
+
+    The one formula of the rotation matrix; the compiled integrator uses the scalars directly (no array).
+    """
+    return (1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y))
+
+
+@njit(cache=True)
 def quat_to_rotmat_1(q: Array, out: Array) -> None:
     """Write the body-to-world rotation matrix of a unit quaternion (w, x, y, z) into ``out`` (3x3)."""
-    w, x, y, z = q[0], q[1], q[2], q[3]
-    out[0, 0] = 1.0 - 2.0 * (y * y + z * z)
-    out[0, 1] = 2.0 * (x * y - w * z)
-    out[0, 2] = 2.0 * (x * z + w * y)
-    out[1, 0] = 2.0 * (x * y + w * z)
-    out[1, 1] = 1.0 - 2.0 * (x * x + z * z)
-    out[1, 2] = 2.0 * (y * z - w * x)
-    out[2, 0] = 2.0 * (x * z - w * y)
-    out[2, 1] = 2.0 * (y * z + w * x)
-    out[2, 2] = 1.0 - 2.0 * (x * x + y * y)
+    r = quat_to_rotmat_scalars(q[0], q[1], q[2], q[3])
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = r[3 * i + j]
 
 
 @njit(cache=True)

@@ -14,7 +14,7 @@ Everything here is in the inertial East-North-Up frame E and in m/s unless state
   mean-wind frame R_w = [e_wind, e_z x e_wind, e_z] (identity without mean wind), then rotated to E.
 
 Discretisation (spec 1.6.2, "noise scaling"): each filter is realised in state space and discretised
-exactly with a zero-order hold on its input (matrix exponential of the augmented system); the input is
+exactly with a zero-order hold on its input (closed form of the matrix exponential, see :func:`_zoh`); the input is
 n_k ~ N(0, pi / dt), held over the step. This is white noise of two-sided PSD pi, for which the stationary
 output standard deviation of the continuous MIL-F-8785C filters is exactly sigma; the discrete samples match
 it to O((dt / tau)^2) (1e-5 relative for w at dt = 10 ms), whatever dt is. Two mistakes of
@@ -38,11 +38,10 @@ import difflib
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
 from numba import njit
 
 Array = npt.NDArray[np.float64]
@@ -183,14 +182,96 @@ def _filter_chunk(ad: Array, bd: Array, c: Array, x: Array, xi: Array, out: Arra
             x[i, 1] = ad[i, 1, 0] * x0 + ad[i, 1, 1] * x1 + bd[i, 1] * e
 
 
-def _zoh(a: Array, b: Array, dt: float) -> tuple[Array, Array]:
-    """Exact zero-order-hold discretisation (Ad, Bd) of x' = A x + B u over dt [s]."""
-    n = a.shape[0]
-    m = np.zeros((n + 1, n + 1))
-    m[:n, :n] = a * dt
-    m[:n, n] = b * dt
-    e = scipy.linalg.expm(m)
-    return e[:n, :n], e[:n, n]
+def _one_minus_e1x(x: Array) -> Array:
+    """1 - e^-x (1 + x), elementwise, without cancellation for small x (series below 0.1)."""
+    direct = 1.0 - np.exp(-x) * (1.0 + x)
+    # sum_{n>=2} (-1)^n (n-1) x^n / n!: 14 terms are exact to rounding for x < 0.1.
+    term, series = x.copy(), np.zeros_like(x)
+    for n in range(2, 16):
+        term = term * (-x / n)  # (-1)^(n-1) x^n / n!
+        series = series - (n - 1) * term
+    return np.where(x >= 0.1, direct, series)
+
+
+class DrydenFilters(NamedTuple):
+    """Discrete Dryden filters of M episodes (u padded to two states so one recursion runs all three axes).
+
+    Sample k is ``C x_k`` and ``x_{k+1} = Ad x_k + Bd xi_k`` with xi_k ~ N(0, 1).
+
+    Attributes:
+        ad: (M, 3, 2, 2) state transition over one step.
+        bd: (M, 3, 2) input vector, scaled for standard-normal input.
+        c: (M, 3, 2) output vector [m/s].
+        p0: (M, 3, 2, 2) stationary state covariance, P = Ad P Ad^T + Bd Bd^T.
+        p0_sqrt: (M, 3, 2, 2) a square root of p0 (eigen-decomposition), for the stationary initial draw.
+    """
+
+    ad: Array
+    bd: Array
+    c: Array
+    p0: Array
+    p0_sqrt: Array
+
+
+def dryden_filters(sigma: Array, length: Array, airspeed: npt.ArrayLike, dt: float) -> DrydenFilters:
+    """Exact ZOH discretisation of the MIL-F-8785C filters for M airspeeds at once, in closed form.
+
+    With tau = L / V and h = dt / tau, for unit-PSD-pi input held over dt (noise n_k ~ N(0, pi / dt)):
+
+    * u, H_u = sigma sqrt(2 L / (pi V)) / (1 + tau s), state x' = -x / tau + n, output (gain / tau) x:
+      Ad = e^-h, Bd = tau (1 - e^-h).
+    * v, w, H = sigma sqrt(L / (pi V)) (1 + sqrt(3) tau s) / (1 + tau s)^2 in companion form (double pole at
+      -1 / tau): with a = 1 / tau and E = e^-h, Ad = E [[1 + h, dt], [-a^2 dt, 1 - h]],
+      Bd = [(1 - E (1 + h)) tau^2, E dt], C = gain / tau^2 [1, sqrt(3) tau].
+
+    The stationary covariance solves the discrete Lyapunov equation (Kronecker form, batched).
+
+    Args:
+        sigma: Intensities (3,) [m/s].
+        length: Length scales (3,) [m].
+        airspeed: Airspeeds V (M,) [m/s], > 0.
+        dt: Sample period [s].
+
+    Returns:
+        The filters of every airspeed.
+    """
+    v = np.atleast_1d(np.asarray(airspeed, dtype=np.float64))
+    m = v.shape[0]
+    tau = length[None, :] / v[:, None]  # (M, 3) s
+    h = dt / tau
+    e = np.exp(-h)
+    ad = np.zeros((m, 3, 2, 2))
+    bd = np.zeros((m, 3, 2))
+    c = np.zeros((m, 3, 2))
+    gain_u = sigma[0] * np.sqrt(2.0 * length[0] / (math.pi * v))
+    ad[:, 0, 0, 0] = e[:, 0]
+    bd[:, 0, 0] = -tau[:, 0] * np.expm1(-h[:, 0])
+    c[:, 0, 0] = gain_u / tau[:, 0]
+    for i in (1, 2):
+        ti, hi, ei = tau[:, i], h[:, i], e[:, i]
+        ad[:, i, 0, 0] = ei * (1.0 + hi)
+        ad[:, i, 0, 1] = ei * dt
+        ad[:, i, 1, 0] = -ei * dt / ti**2
+        ad[:, i, 1, 1] = ei * (1.0 - hi)
+        bd[:, i, 0] = _one_minus_e1x(hi) * ti * ti
+        bd[:, i, 1] = ei * dt
+        gain = sigma[i] * np.sqrt(length[i] / (math.pi * v))
+        c[:, i, 0] = gain / ti**2
+        c[:, i, 1] = gain / ti**2 * math.sqrt(3.0) * ti
+    bd *= math.sqrt(math.pi / dt)  # std of n_k: two-sided PSD pi over a hold of dt
+    # P = Ad P Ad^T + Bd Bd^T  <=>  (I - Ad (x) Ad) vec(P) = vec(Bd Bd^T).
+    kron = np.einsum("...ij,...kl->...ikjl", ad, ad).reshape(m, 3, 4, 4)
+    q = np.einsum("...i,...j->...ij", bd, bd).reshape(m, 3, 4, 1)
+    p0 = np.linalg.solve(np.eye(4) - kron, q).reshape(m, 3, 2, 2)
+    w, vec = np.linalg.eigh(0.5 * (p0 + np.swapaxes(p0, -1, -2)))
+    p0_sqrt = vec * np.sqrt(np.clip(w, 0.0, None))[..., None, :]
+    return DrydenFilters(ad=ad, bd=bd, c=c, p0=p0, p0_sqrt=p0_sqrt)
+
+
+def stationary_state(p0_sqrt: Array, rng: np.random.Generator) -> Array:
+    """A filter state (3, 2) drawn from the stationary distribution (square root ``p0_sqrt`` (3, 2, 2))."""
+    z = rng.standard_normal((3, 2))
+    return np.einsum("ijk,ik->ij", p0_sqrt, z)
 
 
 class DrydenTurbulence:
@@ -202,7 +283,7 @@ class DrydenTurbulence:
     * H_v(s) = sigma_v sqrt(L_v / (pi V)) (1 + sqrt(3) tau_v s) / (1 + tau_v s)^2, and H_w likewise,
 
     driven by white noise of two-sided PSD pi, realised as n_k ~ N(0, pi / dt) held over each step and
-    discretised exactly (ZOH, matrix exponential). The stationary standard deviations are sigma (to
+    discretised exactly (ZOH, in closed form). The stationary standard deviations are sigma (to
     O((dt / tau)^2)), and :meth:`psd` is the one-sided PSD of the continuous filters.
 
     Args:
@@ -225,44 +306,12 @@ class DrydenTurbulence:
         self.dt = _check_finite("dt", dt, low=0.0, strict=True)
         self.sigma, self.length = dryden_scales(self.altitude, self.w20)
         self.tau = self.length / self.airspeed  # s, time constants of the frozen turbulence
-        # All three filters as 2-state systems (u padded with an unused state) so one kernel runs them.
-        self._ad = np.zeros((3, 2, 2))
-        self._bd = np.zeros((3, 2))
-        self._c = np.zeros((3, 2))
-        noise_std = math.sqrt(math.pi / self.dt)  # std of n_k: two-sided PSD pi over a hold of dt
-        for i in range(3):
-            a, b, c = self._continuous(i)
-            ad, bd = _zoh(a, b, self.dt)
-            n = a.shape[0]
-            self._ad[i, :n, :n] = ad
-            self._bd[i, :n] = bd * noise_std  # driven by standard normals
-            self._c[i, :n] = c
-        # Stationary covariance of each discrete filter state: P = Ad P Ad^T + Bd Bd^T.
-        self._p0 = np.stack([
-            scipy.linalg.solve_discrete_lyapunov(self._ad[i], np.outer(self._bd[i], self._bd[i]))
-            for i in range(3)
-        ])
-        self._p0_sqrt = np.zeros((3, 2, 2))
-        for i in range(3):
-            w, v = np.linalg.eigh(0.5 * (self._p0[i] + self._p0[i].T))
-            self._p0_sqrt[i] = v * np.sqrt(np.clip(w, 0.0, None))
+        f = dryden_filters(self.sigma, self.length, self.airspeed, self.dt)
+        self._ad, self._bd, self._c, self._p0, self._p0_sqrt = f.ad[0], f.bd[0], f.c[0], f.p0[0], f.p0_sqrt[0]
         self._rng: np.random.Generator | None = None
         self._x = np.zeros((3, 2))
         self._chunk = np.zeros((CHUNK, 3))
         self._pos = CHUNK  # next unread row of _chunk; CHUNK means "generate a new chunk"
-
-    def _continuous(self, axis: int) -> tuple[Array, Array, Array]:
-        """Continuous state space (A, B, C) of one filter (controllable canonical form)."""
-        sigma, length, tau = self.sigma[axis], self.length[axis], self.tau[axis]
-        v = self.airspeed
-        if axis == 0:
-            gain = sigma * math.sqrt(2.0 * length / (math.pi * v))
-            return np.array([[-1.0 / tau]]), np.array([1.0]), np.array([gain / tau])
-        gain = sigma * math.sqrt(length / (math.pi * v))
-        # (1 + sqrt3 tau s) / (1 + tau s)^2 = (1/tau^2)(1 + sqrt3 tau s) / (s^2 + (2/tau) s + 1/tau^2)
-        a = np.array([[0.0, 1.0], [-1.0 / tau**2, -2.0 / tau]])
-        c = gain / tau**2 * np.array([1.0, math.sqrt(3.0) * tau])
-        return a, np.array([0.0, 1.0]), c
 
     @property
     def filters(self) -> tuple[Array, Array, Array]:
@@ -290,8 +339,7 @@ class DrydenTurbulence:
         if not isinstance(rng, np.random.Generator):
             raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         self._rng = rng
-        z = rng.standard_normal((3, 2))
-        self._x = np.einsum("ijk,ik->ij", self._p0_sqrt, z)
+        self._x = stationary_state(self._p0_sqrt, rng)
         self._pos = CHUNK
 
     def _refill(self) -> None:
@@ -412,7 +460,7 @@ class WindField:
         if self.w20 <= 0.0:
             return None
         old = self.turbulence
-        # Reuse the discretised filters when nothing changed (expm + Lyapunov cost ~0.3 ms per reset).
+        # Reuse the discretised filters when nothing changed.
         if old is None or (old.w20, old.altitude, old.airspeed, old.dt) != (self.w20, self.altitude, self.airspeed, dt):
             old = DrydenTurbulence(self.w20, self.altitude, self.airspeed, dt)
         old.reset(rng)

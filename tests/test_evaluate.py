@@ -144,7 +144,7 @@ def _direct_log(name, seed, episode_s):
     """Drive the controller ourselves on the same float32 observations (ERRATA F.25)."""
     env = gym.make("QuavWind-v0", episode_s=episode_s)
     base = env.unwrapped
-    nominal, dt = base.sim.nominal, base.config.ctrl_dt
+    nominal, dt = base.nominal, base.dt
     ctrl = baselines.make(name, gains="realistic")
     ctrl.reset(nominal, dt)
     obs, info = env.reset(seed=seed)
