@@ -1,9 +1,15 @@
-"""The ``Controller`` protocol every baseline implements, and the cascade base class most of them share.
+"""The ``Controller`` protocol every baseline implements, and the base class that batches them.
 
 A controller is a control law in physical units. It is told the **nominal** parameters (never the true,
-randomised plant) and the control period at :meth:`Controller.reset`, then called once per control step with
-the time since reset, the observed :class:`~quav_gym.dynamics.State` and the
-:class:`~quav_gym.reference.RefPoint`, and returns the wrench (u1 [N], u2, u3, u4 [N m]).
+randomised plant), the control period and the batch size ``n`` at :meth:`Controller.reset`, then called once
+per control step with the time since each vehicle's episode start, the observed
+:class:`~quav_gym.dynamics.State` and the :class:`~quav_gym.reference.RefPoint`, and returns the wrench
+(u1 [N], u2, u3, u4 [N m]).
+
+Batching (``_spec/batched_controllers.md``): every field of the state and reference carries a leading batch
+axis of ``n`` vehicles and the wrench is (n, 4). Single mode (``state.pos.ndim == 1``, only with n = 1) is
+promoted to a batch of one here, in :meth:`ControllerBase.__call__` only, and returns (4,). Rows are
+independent: :meth:`ControllerBase.reset_rows` restarts some of them (vehicles whose episode ended).
 
 Whether the plant has real actuator limits is read from the nominal parameters: with
 ``params.ideal_actuators = False`` (the ``realistic`` preset) controllers apply the realistic virtual-control
@@ -13,84 +19,299 @@ the nominal parameters, saturates (ERRATA B.8, F.26).
 
 from __future__ import annotations
 
-from typing import Any, Protocol, runtime_checkable
+import copy
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
+from baselines.common import row_mask
 from quav_gym.dynamics import State
 from quav_gym.params import QuadParams
 from quav_gym.reference import RefPoint
 
 Array = npt.NDArray[np.float64]
 
+_STATE_FIELDS = ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds")
+_STATE_WIDTH = {"pos": 3, "vel": 3, "euler": 3, "euler_rate": 3, "body_rate": 3, "rotor_speeds": 4}
+#: Attributes of a ControllerBase that reset_rows never touches (configuration and bookkeeping).
+_NOT_STATE = frozenset({"config", "params", "dt", "n", "diagnostics", "_fresh", "_rows", "_row_proto"})
+
 
 @runtime_checkable
 class Controller(Protocol):
-    """A feedback law u = k(t, state, ref) with internal state (integrators, adaptive gains, filters)."""
+    """A feedback law u = k(t, state, ref) over a batch of n vehicles, with per-row internal state."""
 
     #: Stable registry id, e.g. ``"st-pid-ismc"``.
     name: str
 
-    def reset(self, params: QuadParams, dt: float) -> None:
-        """Clear all internal state and set the nominal parameters and the control period ``dt`` [s]."""
+    def reset(self, params: QuadParams, dt: float, n: int = 1) -> None:
+        """Clear all internal state; set the nominal parameters, the control period ``dt`` [s], batch size n."""
         ...
 
-    def __call__(self, t: float, state: State, ref: RefPoint) -> Array:
-        """Return the wrench (u1 [N], u2, u3, u4 [N m]) for time ``t`` [s] since reset."""
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
+        """Restart rows (bool mask (n,) or indices): they become exactly as after :meth:`reset`."""
+        ...
+
+    def __call__(self, t: float | Array, state: State, ref: RefPoint) -> Array:
+        """Return the wrench(es) (u1 [N], u2, u3, u4 [N m]), (n, 4), or (4,) in single mode."""
         ...
 
     def internal_state(self) -> Array:
-        """A fixed-size float vector of the controller's memory (for residual policies' observations)."""
+        """A fixed-size float array (n, k) of the controller's memory (for residual policies' observations)."""
         ...
 
 
-class ControllerBase:
-    """Common plumbing: stores the configuration, checks that ``reset`` was called, logs diagnostics.
+def batch_state(state: State) -> State:
+    """``state`` promoted to a batch of one (fields (1, 3) / (1, 4)) when it is a single state."""
+    return State(**{f: np.asarray(getattr(state, f), dtype=np.float64)[None] for f in _STATE_FIELDS})
 
-    Subclasses implement :meth:`_reset` and :meth:`_compute`. After every call, :attr:`diagnostics` holds
-    the quantities evaluation logs (raw and filtered attitude references, saturation flags, sliding
-    variables), as floats or small arrays.
+
+def batch_ref(ref: RefPoint) -> RefPoint:
+    """``ref`` promoted to a batch of one: pos, vel, acc (1, 3), yaw fields (1,), att (1, 6) or None."""
+    return RefPoint(pos=np.asarray(ref.pos, dtype=np.float64)[None], vel=np.asarray(ref.vel, dtype=np.float64)[None],
+                    acc=np.asarray(ref.acc, dtype=np.float64)[None],
+                    yaw=np.asarray([ref.yaw], dtype=np.float64).reshape(1),
+                    yaw_rate=np.asarray([ref.yaw_rate], dtype=np.float64).reshape(1),
+                    yaw_acc=np.asarray([ref.yaw_acc], dtype=np.float64).reshape(1),
+                    att=None if ref.att is None else np.asarray(ref.att, dtype=np.float64)[None])
+
+
+def state_row(state: State, i: int) -> State:
+    """Row ``i`` of a batched state, as a single state (fields (3,) / (4,))."""
+    return State(**{f: np.asarray(getattr(state, f), dtype=np.float64)[i].copy() for f in _STATE_FIELDS})
+
+
+def ref_row(ref: RefPoint, i: int) -> RefPoint:
+    """Row ``i`` of a batched reference, as a single reference (yaw fields floats)."""
+    return RefPoint(pos=np.asarray(ref.pos)[i].copy(), vel=np.asarray(ref.vel)[i].copy(),
+                    acc=np.asarray(ref.acc)[i].copy(), yaw=float(np.asarray(ref.yaw)[i]),
+                    yaw_rate=float(np.asarray(ref.yaw_rate)[i]), yaw_acc=float(np.asarray(ref.yaw_acc)[i]),
+                    att=None if ref.att is None else np.asarray(ref.att)[i].copy())
+
+
+def internal_states(ctrl: Any) -> Array:
+    """The (n, k) internal state of any controller, batched or transitional (``batched = False``).
+
+    Transitional classes return their (k,) vector from ``internal_state()``; their per-row copies are stacked.
+    """
+    if getattr(ctrl, "batched", False):
+        out = np.asarray(ctrl.internal_state(), dtype=np.float64)
+        return out.reshape(getattr(ctrl, "n", 1), -1)
+    rows = getattr(ctrl, "_rows", None)
+    if rows:
+        return np.stack([np.asarray(r.internal_state(), dtype=np.float64).reshape(-1) for r in rows])
+    return np.asarray(ctrl.internal_state(), dtype=np.float64).reshape(1, -1)
+
+
+class ControllerBase:
+    """Common plumbing: configuration, the reset check, batch promotion, row resets and diagnostics.
+
+    Subclasses implement :meth:`_reset` (allocate every internal-state array with leading axis :attr:`n`) and
+    :meth:`_compute` (``t`` (n,) [s], batched state and reference -> (n, 4)), and set ``batched = True``.
+    After every call, :attr:`diagnostics` holds the quantities evaluation logs (raw and filtered attitude
+    references, saturation flags, sliding variables) as arrays with leading axis n; after a single-mode call
+    they are row 0 of those (0-d values as Python scalars), as before batching.
+
+    Transitional legacy path (deleted once every module is converted; do not build on it): a class with
+    ``batched = False`` keeps its single-vehicle ``_compute(t: float, state, ref) -> (4,)`` and
+    ``internal_state() -> (k,)``. With n > 1 the base runs one deep copy of it per row; use
+    :func:`internal_states` for its (n, k) memory.
     """
 
     name: str = "controller"
+    #: True for classes whose _compute works on a leading batch axis (the target); False: legacy single law.
+    batched: ClassVar[bool] = False
 
     def __init__(self, **config: Any) -> None:
         self.config = dict(config)
         self.params: QuadParams | None = None
         self.dt: float = 0.0
+        self.n: int = 1
         self.diagnostics: dict[str, Any] = {}
+        self._fresh: dict[str, Any] | None = None
+        self._rows: list[ControllerBase] | None = None
+        self._row_proto: ControllerBase | None = None
 
-    def reset(self, params: QuadParams, dt: float) -> None:
-        """Clear all internal state and set the nominal parameters and the control period ``dt`` [s]."""
+    # Protocol --------------------------------------------------------------------------------------------
+    def reset(self, params: QuadParams, dt: float, n: int = 1) -> None:
+        """Clear all internal state; set the nominal parameters, the control period ``dt`` [s], batch size n."""
         if not isinstance(params, QuadParams):
             raise TypeError(f"{self.name}: params must be a QuadParams, got {type(params).__name__}")
         if not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"{self.name}: dt must be a positive finite number of seconds, got {dt!r}")
+        if isinstance(n, bool) or int(n) != n or n < 1:
+            raise ValueError(f"{self.name}: batch size n must be a positive integer, got {n!r}")
         self.params = params
         self.dt = float(dt)
+        self.n = int(n)
         self.diagnostics = {}
+        self._fresh, self._rows, self._row_proto = None, None, None
+        if self.batched:
+            self._reset()
+            self._fresh = copy.deepcopy({k: v for k, v in vars(self).items() if k not in _NOT_STATE})
+            return
+        # Legacy: the law itself is single-vehicle; self is row 0's state when n == 1.
+        self.n = 1
         self._reset()
+        self.n = int(n)
+        if self.n > 1:
+            proto = copy.copy(self)
+            proto.__dict__ = {k: v for k, v in vars(self).items() if k not in ("_rows", "_row_proto")}
+            proto.n, proto._rows, proto._row_proto = 1, None, None
+            self._row_proto = copy.deepcopy(proto)
+            self._rows = [copy.deepcopy(self._row_proto) for _ in range(self.n)]
 
-    def __call__(self, t: float, state: State, ref: RefPoint) -> Array:
-        """Return the wrench (u1 [N], u2, u3, u4 [N m]) for time ``t`` [s] since reset."""
-        if self.params is None:
-            raise RuntimeError(f"{self.name}: call reset(params, dt) before using the controller")
-        u = np.asarray(self._compute(float(t), state, ref), dtype=np.float64)
-        if u.shape != (4,):
-            raise RuntimeError(f"{self.name}: control law returned shape {u.shape}, expected (4,)")
-        return u
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
+        """Restart rows (bool mask (n,) or int indices): they become exactly as after :meth:`reset`.
+
+        The generic implementation copies the selected rows of a snapshot taken at :meth:`reset` into every
+        ndarray attribute whose leading dimension is n, and calls ``reset_rows`` on helper objects (command
+        filters, fractional operators) found in attributes, lists, tuples and dicts. Subclasses whose state
+        is held otherwise override it.
+        """
+        self._require_reset()
+        mask = row_mask(rows, self.n)
+        if not mask.any():
+            return
+        if not self.batched:
+            if self._rows is None:
+                self._reset()
+            else:
+                for i in np.flatnonzero(mask):
+                    self._rows[i] = copy.deepcopy(self._row_proto)  # type: ignore[assignment]
+            return
+        assert self._fresh is not None
+        for key, fresh in self._fresh.items():
+            if key in vars(self):
+                setattr(self, key, _reset_rows_in(getattr(self, key), fresh, mask, self.n))
+
+    def __call__(self, t: float | Array, state: State, ref: RefPoint) -> Array:
+        """Return the wrench (u1 [N], u2, u3, u4 [N m]): (4,) for a single state, (n, 4) for a batch.
+
+        Args:
+            t: Time since each vehicle's episode start [s]: a float or (n,).
+            state: Observed state, fields (3,)/(4,) (single mode, n must be 1) or (n, 3)/(n, 4).
+            ref: Reference, pos/vel/acc (3,) or (n, 3), yaw fields float or (n,), att (6,)/(n, 6) or None.
+        """
+        self._require_reset()
+        single = np.ndim(state.pos) == 1
+        if single and self.n != 1:
+            raise ValueError(f"{self.name}: a single state was passed to a controller reset with n={self.n}")
+        if single and not self.batched:
+            u = np.asarray(self._compute(float(t), state, ref), dtype=np.float64)  # type: ignore[arg-type]
+            return self._check(u, (4,))
+        if single:
+            state, ref = batch_state(state), batch_ref(ref)
+        else:
+            state, ref = self._as_batch(state, ref)
+        tb = np.array(np.broadcast_to(np.asarray(t, dtype=np.float64), (self.n,)))
+        if self.batched:
+            u = self._check(np.asarray(self._compute(tb, state, ref), dtype=np.float64), (self.n, 4))
+            if single:
+                self.diagnostics = {k: _row0(v) for k, v in self.diagnostics.items()}
+                return u[0]
+            return u
+        return self._legacy_batch(tb, state, ref)
 
     def internal_state(self) -> Array:
-        """A fixed-size float vector of the controller's memory."""
-        return np.zeros(0)
+        """The controller's memory, (n, k) (k = 0 here)."""
+        return np.zeros((self.n, 0))
 
+    # Subclass hooks --------------------------------------------------------------------------------------
     def _reset(self) -> None:
         raise NotImplementedError
 
-    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
+    def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
         raise NotImplementedError
+
+    # Internals -------------------------------------------------------------------------------------------
+    def _require_reset(self) -> None:
+        if self.params is None:
+            raise RuntimeError(f"{self.name}: call reset(params, dt) before using the controller")
+
+    def _check(self, u: Array, shape: tuple[int, ...]) -> Array:
+        if u.shape != shape:
+            raise RuntimeError(f"{self.name}: control law returned shape {u.shape}, expected {shape}")
+        return u
+
+    def _as_batch(self, state: State, ref: RefPoint) -> tuple[State, RefPoint]:
+        """Check the batch shapes (n, ...) and broadcast the reference's yaw fields to (n,)."""
+        n = self.n
+        fields = {}
+        for f in _STATE_FIELDS:
+            a = np.asarray(getattr(state, f), dtype=np.float64)
+            if a.shape != (n, _STATE_WIDTH[f]):
+                raise ValueError(f"{self.name}: state.{f} has shape {a.shape}, expected ({n}, {_STATE_WIDTH[f]})")
+            fields[f] = a
+        vecs = {}
+        for f in ("pos", "vel", "acc"):
+            a = np.asarray(getattr(ref, f), dtype=np.float64)
+            if a.shape != (n, 3):
+                raise ValueError(f"{self.name}: ref.{f} has shape {a.shape}, expected ({n}, 3)")
+            vecs[f] = a
+        yaws = {f: np.array(np.broadcast_to(np.asarray(getattr(ref, f), dtype=np.float64), (n,)))
+                for f in ("yaw", "yaw_rate", "yaw_acc")}
+        att = None if ref.att is None else np.asarray(ref.att, dtype=np.float64).reshape(n, 6)
+        return State(**fields), RefPoint(**vecs, **yaws, att=att)
+
+    def _legacy_batch(self, t: Array, state: State, ref: RefPoint) -> Array:
+        """Transitional: run a single-vehicle law row by row (self for n = 1, the per-row copies otherwise)."""
+        if self._rows is None:
+            u = self._check(np.asarray(self._compute(float(t[0]), state_row(state, 0), ref_row(ref, 0)),
+                                       dtype=np.float64), (4,))
+            self.diagnostics = {k: np.asarray(v)[None] for k, v in self.diagnostics.items()}
+            return u[None]
+        out = np.stack([r(float(t[i]), state_row(state, i), ref_row(ref, i)) for i, r in enumerate(self._rows)])
+        diags = [r.diagnostics for r in self._rows]
+        merged: dict[str, Any] = {}
+        for k in diags[0]:
+            try:
+                merged[k] = np.stack([np.asarray(d[k]) for d in diags])
+            except (KeyError, ValueError):
+                continue
+        self.diagnostics = merged
+        return out
 
     def __repr__(self) -> str:
         cfg = ", ".join(f"{k}={v!r}" for k, v in self.config.items())
         return f"{type(self).__name__}({cfg})"
+
+
+def _row0(v: Any) -> Any:
+    """Row 0 of a batched diagnostic (0-d results as Python scalars), for single-mode calls."""
+    a = np.asarray(v)
+    if a.ndim == 0:
+        return v
+    r = a[0]
+    return r.item() if r.ndim == 0 else r
+
+
+def _reset_rows_in(cur: Any, fresh: Any, mask: npt.NDArray[np.bool_], n: int) -> Any:
+    """``cur`` with the masked rows restored from its reset-time snapshot ``fresh``; returns the new value."""
+    if hasattr(cur, "reset_rows") and not isinstance(cur, type):
+        cur.reset_rows(mask)
+        return cur
+    if isinstance(cur, np.ndarray):
+        if cur.ndim >= 1 and cur.shape[0] == n and isinstance(fresh, np.ndarray) and fresh.shape == cur.shape:
+            if not cur.flags.writeable:
+                cur = cur.copy()
+            cur[mask] = fresh[mask]
+        return cur
+    if isinstance(cur, list) and isinstance(fresh, list) and len(cur) == len(fresh):
+        for i, (c, f) in enumerate(zip(cur, fresh, strict=True)):
+            cur[i] = _reset_rows_in(c, f, mask, n)
+        return cur
+    if isinstance(cur, tuple) and isinstance(fresh, tuple) and len(cur) == len(fresh):
+        return type(cur)(_reset_rows_in(c, f, mask, n) for c, f in zip(cur, fresh, strict=True)) \
+            if not hasattr(cur, "_fields") else cur
+    if isinstance(cur, dict) and isinstance(fresh, dict):
+        for k in cur:
+            if k in fresh:
+                cur[k] = _reset_rows_in(cur[k], fresh[k], mask, n)
+        return cur
+    if type(cur).__module__.startswith("baselines") and hasattr(cur, "__dict__") and type(cur) is type(fresh):
+        for k, v in vars(cur).items():
+            if k in vars(fresh):
+                object.__setattr__(cur, k, _reset_rows_in(v, vars(fresh)[k], mask, n))
+    return cur

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from quav_gym.dynamics import State
-from quav_gym.motors import SAT_PITCH, SAT_ROLL, SAT_THRUST, SAT_YAW, allocate, omega_r
+from quav_gym.motors import SAT_PITCH, SAT_ROLL, SAT_THRUST, SAT_YAW, allocate_many, omega_r
 from quav_gym.params import QuadParams
 
 Array = npt.NDArray[np.float64]
@@ -36,6 +37,7 @@ __all__ = [
     "extract",
     "extract_limits",
     "omega_r",
+    "row_mask",
     "saturation_flags",
     "sig",
     "switch",
@@ -43,21 +45,44 @@ __all__ = [
 ]
 
 
+def row_mask(rows: npt.ArrayLike, n: int) -> npt.NDArray[np.bool_]:
+    """A boolean mask (n,) of batch rows, from a boolean mask (n,) or an array of row indices.
+
+    Args:
+        rows: Boolean mask of shape (n,), or integer row indices (a scalar index is accepted).
+        n: Batch size.
+
+    Returns:
+        The mask; True marks a selected row.
+    """
+    r = np.asarray(rows)
+    if r.dtype == np.bool_:
+        if r.shape != (n,):
+            raise ValueError(f"a boolean row mask must have shape ({n},), got {r.shape}")
+        return r.copy()
+    mask = np.zeros(n, dtype=bool)
+    idx = r.astype(np.int64).reshape(-1)
+    if idx.size and (idx.min() < -n or idx.max() >= n):
+        raise IndexError(f"row index out of range for a batch of {n}: {idx.tolist()}")
+    mask[idx] = True
+    return mask
+
+
 def sig(x: float | Array, a: float) -> float | Array:
-    """sig^a(x) = |x|^a sign(x), odd and continuous for a > 0."""
+    """sig^a(x) = |x|^a sign(x), odd and continuous for a > 0 (elementwise)."""
     return np.sign(x) * np.abs(x) ** a
 
 
 def switch(s: float | Array, kind: str = "tanh", xi: float = 0.05) -> float | Array:
-    """Switching function of a sliding variable.
+    """Switching function of a sliding variable, elementwise.
 
     Args:
-        s: Sliding variable(s).
+        s: Sliding variable(s), any shape.
         kind: ``"sign"`` (discontinuous, chatters), ``"tanh"`` (tanh(s / xi)) or ``"sat"`` (clip(s / xi, -1, 1)).
         xi: Boundary-layer width, in the units of s.
 
     Returns:
-        A value in [-1, 1].
+        A value in [-1, 1] of the shape of ``s``.
     """
     if kind == "sign":
         return np.sign(s)
@@ -68,18 +93,30 @@ def switch(s: float | Array, kind: str = "tanh", xi: float = 0.05) -> float | Ar
     raise ValueError(f"switching function must be 'sign', 'tanh' or 'sat', got {kind!r}")
 
 
-def wrap(a: float) -> float:
-    """Wrap an angle error into (-pi, pi] [rad] (ERRATA A.4: e_psi is wrapped)."""
-    return math.pi - (math.pi - a) % (2.0 * math.pi)
+def wrap(a: float | Array) -> float | Array:
+    """Wrap angle error(s) into (-pi, pi] [rad], elementwise (ERRATA A.4: e_psi is wrapped).
+
+    A Python float in gives a Python float out; arrays keep their shape.
+    """
+    out = np.pi - np.remainder(np.pi - np.asarray(a, dtype=np.float64), 2.0 * np.pi)
+    return float(out) if out.ndim == 0 else out
 
 
 def book_vector(state: State) -> Array:
     """The book's state X = (phi, phi', theta, theta', psi, psi', x, x', y, y', z, z') (ERRATA A.4).
 
     The angle rates are Euler rates eta_dot = W(eta) omega, not body rates.
+
+    Args:
+        state: A state whose fields have shape (3,) or a leading batch axis (n, 3).
+
+    Returns:
+        X of shape (12,) or (n, 12).
     """
-    e, ed, p, v = state.euler, state.euler_rate, state.pos, state.vel
-    return np.array([e[0], ed[0], e[1], ed[1], e[2], ed[2], p[0], v[0], p[1], v[1], p[2], v[2]])
+    e, ed = np.asarray(state.euler, dtype=np.float64), np.asarray(state.euler_rate, dtype=np.float64)
+    p, v = np.asarray(state.pos, dtype=np.float64), np.asarray(state.vel, dtype=np.float64)
+    return np.stack([e[..., 0], ed[..., 0], e[..., 1], ed[..., 1], e[..., 2], ed[..., 2],
+                     p[..., 0], v[..., 0], p[..., 1], v[..., 1], p[..., 2], v[..., 2]], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -89,6 +126,8 @@ class BookModel:
     X2' = rho1 X4 X6 + rho2 Omega_r X4 + rho3 X2^2 + b1 u2 + d_phi, and likewise for theta and psi;
     X8' = rho_X X8 + V_x + d_x with V = (u1/m) R e3 - g e3. rho2 = -I_r/Ixx and rho5 = +I_r/Iyy use the one
     Omega_r of :func:`quav_gym.motors.omega_r` (ERRATA A.1).
+
+    Every method is shape-polymorphic: book states ``x`` of shape (..., 12) with Omega_r of shape (...).
     """
 
     rho1: float
@@ -119,20 +158,35 @@ class BookModel:
                    b1=1.0 / p.ixx, b2=1.0 / p.iyy, b3=1.0 / p.izz,
                    rho_x=-k1 / p.m, rho_y=-k2 / p.m, rho_z=-k3 / p.m, m=p.m, g=p.g)
 
-    def attitude_drift(self, x: Array, om_r: float) -> Array:
-        """Drift (f_phi, f_theta, f_psi) [rad/s^2] of the attitude channels at book state ``x``."""
-        return np.array([self.rho1 * x[3] * x[5] + self.rho2 * om_r * x[3] + self.rho3 * x[1] ** 2,
-                         self.rho4 * x[1] * x[5] + self.rho5 * om_r * x[1] + self.rho6 * x[3] ** 2,
-                         self.rho7 * x[1] * x[3] + self.rho8 * x[5] ** 2])
+    def attitude_drift(self, x: Array, om_r: float | Array) -> Array:
+        """Drift (f_phi, f_theta, f_psi) [rad/s^2] (..., 3) of the attitude channels at book state ``x``.
 
-    def torques(self, a_att: Array, x: Array, om_r: float) -> Array:
-        """Torques (u2, u3, u4) [N m] that give the commanded angular accelerations ``a_att`` [rad/s^2]."""
+        Args:
+            x: Book state(s) (..., 12).
+            om_r: Signed rotor speed sum Omega_r [rad/s] (...).
+        """
+        x = np.asarray(x, dtype=np.float64)
+        return np.stack([self.rho1 * x[..., 3] * x[..., 5] + self.rho2 * om_r * x[..., 3] + self.rho3 * x[..., 1] ** 2,
+                         self.rho4 * x[..., 1] * x[..., 5] + self.rho5 * om_r * x[..., 1] + self.rho6 * x[..., 3] ** 2,
+                         self.rho7 * x[..., 1] * x[..., 3] + self.rho8 * x[..., 5] ** 2], axis=-1)
+
+    def torques(self, a_att: Array, x: Array, om_r: float | Array) -> Array:
+        """Torques (u2, u3, u4) [N m] (..., 3) that give the commanded angular accelerations ``a_att`` [rad/s^2].
+
+        Args:
+            a_att: Commanded (phi'', theta'', psi'') [rad/s^2] (..., 3).
+            x: Book state(s) (..., 12).
+            om_r: Signed rotor speed sum Omega_r [rad/s] (...).
+        """
+        a = np.asarray(a_att, dtype=np.float64)
         f = self.attitude_drift(x, om_r)
-        return np.array([(a_att[0] - f[0]) / self.b1, (a_att[1] - f[1]) / self.b2, (a_att[2] - f[2]) / self.b3])
+        return np.stack([(a[..., 0] - f[..., 0]) / self.b1, (a[..., 1] - f[..., 1]) / self.b2,
+                         (a[..., 2] - f[..., 2]) / self.b3], axis=-1)
 
     def position_drift(self, x: Array) -> Array:
-        """Drift (rho_X x', rho_Y y', rho_Z z') [m/s^2] of the position channels (gravity is in V_z)."""
-        return np.array([self.rho_x * x[7], self.rho_y * x[9], self.rho_z * x[11]])
+        """Drift (rho_X x', rho_Y y', rho_Z z') [m/s^2] (..., 3) of the position channels (gravity is in V_z)."""
+        x = np.asarray(x, dtype=np.float64)
+        return np.stack([self.rho_x * x[..., 7], self.rho_y * x[..., 9], self.rho_z * x[..., 11]], axis=-1)
 
 
 @dataclass(frozen=True)
@@ -179,8 +233,9 @@ def extract_limits(params: QuadParams, scope: str) -> ExtractLimits:
     raise ValueError(f"scope must be 'ch3', 'ch4' or 'ch6', got {scope!r}")
 
 
-def extract(v: Array, psi_d: float, m: float, g: float, limits: ExtractLimits) -> tuple[float, float, float, bool]:
-    """Invert the virtual control V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3 (ERRATA B.8).
+def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractLimits
+            ) -> tuple[Any, Any, Any, Any]:
+    """Invert the virtual control V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3 (ERRATA B.8), elementwise.
 
     V_z excludes gravity: controllers whose law contains g (B-ITSMC, FOGSMC) pass V_z - g. With W =
     max(V_z + g, w_min) and the horizontal part scaled (never the angles clipped alone) so that its norm is at
@@ -188,34 +243,42 @@ def extract(v: Array, psi_d: float, m: float, g: float, limits: ExtractLimits) -
     theta_d = atan((V_x cos psi_d + V_y sin psi_d) / W), phi_d = asin(m (V_x sin psi_d - V_y cos psi_d) / u1).
 
     Args:
-        v: Virtual control (V_x, V_y, V_z) [m/s^2].
-        psi_d: Desired yaw [rad].
+        v: Virtual control(s) (V_x, V_y, V_z) [m/s^2], shape (..., 3).
+        psi_d: Desired yaw(s) [rad], shape (...) (or broadcastable to it).
         m: Nominal mass [kg].
         g: Gravitational acceleration [m/s^2].
         limits: See :func:`extract_limits`.
 
     Returns:
-        (u1 [N], phi_d [rad], theta_d [rad], limited): ``limited`` is True when any limit was active; the
-        position integrators and adaptive laws must then be frozen.
+        (u1 [N], phi_d [rad], theta_d [rad], limited), each of shape (...): Python floats and a bool for a
+        single (3,) input, arrays (float64, float64, float64, bool) otherwise. ``limited`` is True where any
+        limit was active; the position integrators and adaptive laws must then be frozen.
     """
-    vx, vy, vz = float(v[0]), float(v[1]), float(v[2])
-    limited = False
-    if limits.vz_min is not None and vz < limits.vz_min:
-        vz, limited = limits.vz_min, True
-    if limits.vz_max is not None and vz > limits.vz_max:
-        vz, limited = limits.vz_max, True
+    va = np.asarray(v, dtype=np.float64)
+    vx, vy, vz = va[..., 0], va[..., 1], va[..., 2]
+    psi = np.broadcast_to(np.asarray(psi_d, dtype=np.float64), vx.shape)
+    limited = np.zeros(vx.shape, dtype=bool)
+    if limits.vz_min is not None:
+        low = vz < limits.vz_min
+        vz, limited = np.where(low, limits.vz_min, vz), limited | low
+    if limits.vz_max is not None:
+        high = vz > limits.vz_max
+        vz, limited = np.where(high, limits.vz_max, vz), limited | high
     w = vz + g
-    if w < limits.w_min:
-        w, limited = limits.w_min, True
+    low = w < limits.w_min
+    w, limited = np.where(low, limits.w_min, w), limited | low
     if limits.tilt_max is not None:
-        h = math.hypot(vx, vy)
+        h = np.hypot(vx, vy)
         hmax = w * math.tan(limits.tilt_max)
-        if h > hmax:
-            vx, vy, limited = vx * hmax / h, vy * hmax / h, True
-    u1 = m * math.sqrt(vx * vx + vy * vy + w * w)
-    s, c = math.sin(psi_d), math.cos(psi_d)
-    theta_d = math.atan((vx * c + vy * s) / w)
-    phi_d = math.asin(max(-1.0, min(1.0, m * (vx * s - vy * c) / u1)))
+        over = h > hmax
+        hs = np.where(over, h, 1.0)
+        vx, vy, limited = np.where(over, vx * hmax / hs, vx), np.where(over, vy * hmax / hs, vy), limited | over
+    u1 = m * np.sqrt(vx * vx + vy * vy + w * w)
+    s, c = np.sin(psi), np.cos(psi)
+    theta_d = np.arctan((vx * c + vy * s) / w)
+    phi_d = np.arcsin(np.clip(m * (vx * s - vy * c) / u1, -1.0, 1.0))
+    if vx.ndim == 0:
+        return float(u1), float(phi_d), float(theta_d), bool(limited)
     return u1, phi_d, theta_d, limited
 
 
@@ -226,14 +289,21 @@ class CommandFilter:
     any control period and needs no sub-steps (ERRATA B.9). Each call returns the filtered value, its rate
     and its acceleration at the current instant, then advances the filter over one period with the new input.
 
+    The filter runs a batch of ``n`` independent rows, each with its own "started" flag: a row initialises
+    at its first call after construction, :meth:`reset` or :meth:`reset_rows`. Called with a Python float
+    (batch of 1, the transitional single-vehicle use) it returns floats and :attr:`state` is (2,); called
+    with an (n,) array, or after ``reset(n)``, it returns (n,) arrays and :attr:`state` is (n, 2).
+
     Args:
         omega_n: Natural frequency [rad/s] (40 for Ch. 3-7, 50 for Ch. 8-10).
         dt: Control period [s].
         zeta: Damping ratio.
         init: ``"ref"`` initialises at (r(0), 0) on the first call; ``"zero"`` at (0, 0) (Ch. 6 option).
+        n: Batch size; None is a batch of 1 that adopts the size of the first array it is fed.
     """
 
-    def __init__(self, omega_n: float, dt: float, zeta: float = 1.0, init: str = "ref") -> None:
+    def __init__(self, omega_n: float, dt: float, zeta: float = 1.0, init: str = "ref",
+                 n: int | None = None) -> None:
         if omega_n <= 0 or dt <= 0:
             raise ValueError("CommandFilter needs omega_n > 0 and dt > 0")
         if init not in ("ref", "zero"):
@@ -243,28 +313,60 @@ class CommandFilter:
         self._phi = _expm2(a * dt)
         # Input matrix of the ZOH: the equilibrium (r, 0) is a fixed point, so Gamma = (I - Phi)[:, 0].
         self._gamma = (np.eye(2) - self._phi)[:, 0]
-        self._x = np.zeros(2)
-        self._started = False
+        self._batched = False
+        self.n = 1
+        self.reset(n)
 
-    def reset(self) -> None:
-        """Forget the filter state; the next call initialises it."""
-        self._x = np.zeros(2)
-        self._started = False
+    def reset(self, n: int | None = None) -> None:
+        """Forget the filter state of every row; the next call initialises it.
 
-    def __call__(self, r: float) -> tuple[float, float, float]:
-        """Feed the raw reference r; return (x_f, x_f', x_f'') at this instant."""
-        if not self._started:
-            self._x = np.array([r, 0.0]) if self.init == "ref" else np.zeros(2)
-            self._started = True
-        x, xd = float(self._x[0]), float(self._x[1])
-        xdd = self.omega_n**2 * (r - x) - 2.0 * self.zeta * self.omega_n * xd
-        self._x = self._phi @ self._x + self._gamma * r
+        Args:
+            n: New batch size (switches to batched outputs); None keeps the current size and mode.
+        """
+        if n is not None:
+            if int(n) < 1:
+                raise ValueError(f"CommandFilter batch size must be >= 1, got {n!r}")
+            self.n, self._batched = int(n), True
+        self._x = np.zeros((self.n, 2))
+        self._started = np.zeros(self.n, dtype=bool)
+
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
+        """Forget the state of the selected rows (bool mask (n,) or indices); they re-initialise at their next call."""
+        mask = row_mask(rows, self.n)
+        self._x[mask] = 0.0
+        self._started[mask] = False
+
+    def __call__(self, r: float | Array) -> tuple[Any, Any, Any]:
+        """Feed the raw reference r (a float, or (n,)); return (x_f, x_f', x_f'') at this instant, each like r."""
+        ra = np.asarray(r, dtype=np.float64)
+        scalar = ra.ndim == 0
+        if not scalar and not self._batched and not self._started.any() and ra.shape != (self.n,):
+            self.reset(ra.shape[0])
+        rb = ra.reshape(1) if scalar else ra
+        if rb.shape != (self.n,):
+            raise ValueError(f"CommandFilter of batch {self.n} fed shape {ra.shape}")
+        if not scalar:
+            self._batched = True
+        new = ~self._started
+        if new.any():
+            self._x[new, 0] = rb[new] if self.init == "ref" else 0.0
+            self._x[new, 1] = 0.0
+            self._started[new] = True
+        x, xd = self._x[:, 0].copy(), self._x[:, 1].copy()
+        w, z = self.omega_n, self.zeta
+        xdd = w**2 * (rb - x) - 2.0 * z * w * xd
+        ph, ga = self._phi, self._gamma
+        # Written out (not a matmul) so every row sums in the same order whatever the batch size.
+        self._x = np.stack([ph[0, 0] * x + ph[0, 1] * xd + ga[0] * rb, ph[1, 0] * x + ph[1, 1] * xd + ga[1] * rb],
+                           axis=-1)
+        if scalar:
+            return float(x[0]), float(xd[0]), float(xdd[0])
         return x, xd, xdd
 
     @property
     def state(self) -> Array:
-        """(x_f, x_f') of the filter."""
-        return self._x.copy()
+        """(x_f, x_f') of the filter: (n, 2) in batched use, (2,) in single (float) use."""
+        return self._x.copy() if self._batched else self._x[0].copy()
 
 
 def _expm2(a: Array) -> Array:
@@ -281,12 +383,16 @@ def _expm2(a: Array) -> Array:
     return out
 
 
-def saturation_flags(u: Array, params: QuadParams) -> int:
-    """Saturation bit flags of wrench ``u`` allocated with the nominal parameters (0 with ideal actuators).
+def saturation_flags(u: Array, params: QuadParams) -> Any:
+    """Saturation bit flags of wrench(es) ``u`` (..., 4) allocated with the nominal parameters.
 
-    The flags are ``SAT_THRUST | SAT_ROLL | SAT_PITCH | SAT_YAW``. Controllers freeze an attitude channel's
-    integrators while its torque is limited (``model_ch2_ch3.md`` section 4.7).
+    The flags are ``SAT_THRUST | SAT_ROLL | SAT_PITCH | SAT_YAW`` (0 with ideal actuators). Controllers freeze
+    an attitude channel's integrators while its torque is limited (``model_ch2_ch3.md`` section 4.7).
+
+    Returns:
+        An int for a single (4,) wrench, else an int64 array of shape (...).
     """
-    if params.ideal_actuators:
-        return 0
-    return allocate(u, params)[2]
+    ua = np.asarray(u, dtype=np.float64)
+    lead = ua.shape[:-1]
+    flags = np.zeros(lead, dtype=np.int64) if params.ideal_actuators else allocate_many(ua, params)[2]
+    return int(flags) if flags.ndim == 0 else flags

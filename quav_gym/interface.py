@@ -76,7 +76,7 @@ class Observation:
 
     state: State
     ref: RefPoint
-    preview: Array  # (PREVIEW_N, 3) reference positions at t + k * PREVIEW_DT [m]
+    preview: Array  # (PREVIEW_N, 3) or (n, PREVIEW_N, 3) reference positions at t + k * PREVIEW_DT [m]
 
 
 def encode_obs(state: State, ref: RefPoint, preview: Array) -> npt.NDArray[np.float32]:
@@ -96,19 +96,35 @@ def encode_obs(state: State, ref: RefPoint, preview: Array) -> npt.NDArray[np.fl
 
 
 def decode_obs(obs: npt.ArrayLike) -> Observation:
-    """Exact inverse of :func:`encode_obs` (up to float32 rounding); accepts a single observation."""
+    """Exact inverse of :func:`encode_obs` (up to float32 rounding), for one observation or a batch.
+
+    Args:
+        obs: One observation (OBS_DIM,) or a batch (n, OBS_DIM).
+
+    Returns:
+        For one observation: state fields (3,)/(4,), reference yaw fields floats, att (6,) or None, preview
+        (PREVIEW_N, 3). For a batch, the same with a leading axis n (yaw fields (n,)); ``ref.att`` is None iff
+        the attitude-reference flag is 0 in every row (rows without the flag then carry their encoded zeros).
+    """
     o = np.asarray(obs, dtype=np.float64)
-    if o.shape != (OBS_DIM,):
-        raise ValueError(f"decode_obs expects one observation of shape ({OBS_DIM},), got {o.shape}")
+    if o.ndim not in (1, 2) or o.shape[-1] != OBS_DIM:
+        raise ValueError(f"decode_obs expects an observation ({OBS_DIM},) or a batch (n, {OBS_DIM}), got {o.shape}")
+    single = o.ndim == 1
     raw = o * _SCALES
-    state = State(pos=raw[S_POS].copy(), vel=raw[S_VEL].copy(), euler=raw[S_EULER].copy(),
-                  euler_rate=raw[S_EULER_RATE].copy(), body_rate=raw[S_BODY_RATE].copy(),
-                  rotor_speeds=raw[S_ROTORS].copy())
-    yaw = raw[S_REF_YAW]
-    ref = RefPoint(pos=raw[S_REF_POS].copy(), vel=raw[S_REF_VEL].copy(), acc=raw[S_REF_ACC].copy(),
-                   yaw=float(yaw[0]), yaw_rate=float(yaw[1]), yaw_acc=float(yaw[2]),
-                   att=raw[S_ATT].copy() if raw[S_ATT_FLAG][0] > 0.5 else None)
-    return Observation(state=state, ref=ref, preview=raw[S_PREVIEW].reshape(PREVIEW_N, 3).copy())
+    state = State(pos=raw[..., S_POS].copy(), vel=raw[..., S_VEL].copy(), euler=raw[..., S_EULER].copy(),
+                  euler_rate=raw[..., S_EULER_RATE].copy(), body_rate=raw[..., S_BODY_RATE].copy(),
+                  rotor_speeds=raw[..., S_ROTORS].copy())
+    yaw = raw[..., S_REF_YAW]
+    has_att = bool(np.any(raw[..., S_ATT_FLAG] > 0.5))
+    att = raw[..., S_ATT].copy() if has_att else None
+    if single:
+        ref = RefPoint(pos=raw[S_REF_POS].copy(), vel=raw[S_REF_VEL].copy(), acc=raw[S_REF_ACC].copy(),
+                       yaw=float(yaw[0]), yaw_rate=float(yaw[1]), yaw_acc=float(yaw[2]), att=att)
+    else:
+        ref = RefPoint(pos=raw[:, S_REF_POS].copy(), vel=raw[:, S_REF_VEL].copy(), acc=raw[:, S_REF_ACC].copy(),
+                       yaw=yaw[:, 0].copy(), yaw_rate=yaw[:, 1].copy(), yaw_acc=yaw[:, 2].copy(), att=att)
+    preview = raw[..., S_PREVIEW].reshape(*o.shape[:-1], PREVIEW_N, 3).copy()
+    return Observation(state=state, ref=ref, preview=preview)
 
 
 def wrench_scale(p: QuadParams) -> tuple[float, float, Array]:

@@ -41,3 +41,28 @@ def test_action_mapping(p):
     assert interface.action_to_rotor_speeds(np.zeros(4), p) == pytest.approx([hover_rotor_speed(p)] * 4)
     om = interface.action_to_rotor_speeds(a, p)
     assert interface.rotor_speeds_to_action(om, p) == pytest.approx(a)
+
+
+def test_decode_batch_matches_rows():
+    rng = np.random.default_rng(1)
+    obs = []
+    for k in range(3):
+        st = State(pos=rng.normal(size=3), vel=rng.normal(size=3), euler=rng.uniform(-1, 1, 3),
+                   euler_rate=rng.normal(size=3), body_rate=rng.normal(size=3), rotor_speeds=rng.uniform(0, 400, 4))
+        ref = RefPoint(pos=rng.normal(size=3), vel=rng.normal(size=3), acc=rng.normal(size=3), yaw=0.1 * k,
+                       att=rng.normal(size=6) * 0.1 if k == 1 else None)
+        obs.append(interface.encode_obs(st, ref, rng.normal(size=(interface.PREVIEW_N, 3))))
+    batch = np.stack(obs)
+    o = interface.decode_obs(batch)
+    assert o.state.pos.shape == (3, 3) and o.state.rotor_speeds.shape == (3, 4) and o.ref.yaw.shape == (3,)
+    assert o.preview.shape == (3, interface.PREVIEW_N, 3) and o.ref.att.shape == (3, 6)
+    for k in range(3):
+        r = interface.decode_obs(batch[k])
+        for name in ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds"):
+            np.testing.assert_array_equal(getattr(o.state, name)[k], getattr(r.state, name))
+        assert o.ref.yaw[k] == r.ref.yaw and o.ref.yaw_acc[k] == r.ref.yaw_acc
+        np.testing.assert_array_equal(o.preview[k], r.preview)
+        np.testing.assert_array_equal(o.ref.att[k], r.ref.att if r.ref.att is not None else np.zeros(6))
+    assert interface.decode_obs(batch[[0, 2]]).ref.att is None
+    with pytest.raises(ValueError):
+        interface.decode_obs(batch[None])
