@@ -46,6 +46,7 @@ from baselines.common import (
     extract_limits,
     omega_r,
     saturation_flags,
+    switch,
     wrap,
 )
 from quav_gym.dynamics import State
@@ -128,95 +129,101 @@ class ChannelGains:
             raise ValueError(f"mu must be >= 1 (its derivative |e|^(mu-1) must stay finite), got {self.mu!r}")
 
 
-def _sign(x: float) -> float:
-    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
-
-
 class SlidingChannel:
-    """One channel of the generic law with its three integrators (``model_ch2_ch3.md`` sections 4.0, 9).
+    """Channels of the generic law sharing one set of gains, with their three integrators each.
 
-    :meth:`output` returns the commanded channel acceleration; :meth:`integrate` then advances the
-    integrators by forward Euler (after the output, so the caller can freeze them under anti-windup).
+    The law (``model_ch2_ch3.md`` sections 4.0, 9) is written once, elementwise over arrays of any shape
+    ``(n, c)``: n vehicles times c channels of one loop (the cascade uses c = 3). :meth:`output` returns the
+    commanded channel accelerations; :meth:`integrate` then advances the integrators by forward Euler (after
+    the output, so the caller can freeze them under anti-windup).
+
+    Args:
+        gains: The channels' gains.
+        shape: Shape of the integrator arrays, e.g. (n, 3).
 
     Attributes:
-        gains: The channel's gains.
+        gains: The channels' gains.
         ie: int(e) of the PID surface [units of e times s].
         ist: int(sign s) of the super-twisting term [s].
         imst: int(C3 sign s + C4 s) of the modified super-twisting term (already a term of R).
     """
 
-    __slots__ = ("_e", "_s", "gains", "ie", "imst", "ist")
-
-    def __init__(self, gains: ChannelGains) -> None:
+    def __init__(self, gains: ChannelGains, shape: tuple[int, ...] = (1, 3)) -> None:
         self.gains = gains
-        self.reset()
+        self.reset(shape)
 
-    def reset(self) -> None:
-        """Zero the integrators."""
-        self.ie = self.ist = self.imst = 0.0
-        self._e = self._s = 0.0
+    def reset(self, shape: tuple[int, ...] | None = None) -> None:
+        """Zero the integrators (of a new ``shape`` if given)."""
+        shape = self.ie.shape if shape is None else tuple(shape)
+        self.ie, self.ist, self.imst = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+        self._e, self._s = np.zeros(shape), np.zeros(shape)
 
-    def sliding_variable(self, e: float, ed: float) -> tuple[float, float]:
-        """(s, alpha): the sliding variable and the part of s' without Kd e'' (eqs. 3.18-3.19, 3.48-3.51)."""
+    def reset_rows(self, rows: Array) -> None:
+        """Zero the integrators of the selected rows (bool mask or indices along the first axis)."""
+        for a in (self.ie, self.ist, self.imst, self._e, self._s):
+            a[rows] = 0.0
+
+    def sliding_variable(self, e: Array, ed: Array) -> tuple[Array, Array]:
+        """(s, alpha): the sliding variables and the part of s' without Kd e'' (eqs. 3.18-3.19, 3.48-3.51)."""
         g = self.gains
         if g.surface == "pid":
             return g.kp * e + g.ki * self.ie + g.kd * ed, g.kp * ed + g.ki * e
         if g.surface == "pd":
             return g.kp * e + g.kd * ed, g.kp * ed
         # Nonlinear surface: beyond e_nl the term saturates, so its derivative vanishes (spec section 4.4).
-        if abs(e) <= g.e_nl:
-            ec, edc = e, ed
-        else:
-            ec, edc = math.copysign(g.e_nl, e), 0.0
+        inside = np.abs(e) <= g.e_nl
+        ec = np.where(inside, e, np.copysign(g.e_nl, e))
+        edc = np.where(inside, ed, 0.0)
         if g.odd_power:
-            nl = g.gam * abs(ec) ** g.mu * _sign(ec)
-            dnl = g.gam * g.mu * abs(ec) ** (g.mu - 1.0) * edc
+            nl = g.gam * np.abs(ec) ** g.mu * np.sign(ec)
+            dnl = g.gam * g.mu * np.abs(ec) ** (g.mu - 1.0) * edc
         else:
             nl = g.gam * ec**g.mu
             dnl = g.gam * g.mu * ec ** (g.mu - 1.0) * edc
         return g.kp * e + g.kd * ed + nl, g.kp * ed + dnl
 
-    def reaching(self, s: float) -> float:
+    def reaching(self, s: Array) -> Array:
         """Reaching law R(s) at the s' level, with the current integrator values (spec section 4.0 table)."""
         g = self.gains
-        if g.sw == "sign":
-            w = _sign(s)
-        elif g.sw == "tanh":
-            w = math.tanh(s / g.xi)
-        else:
-            w = min(1.0, max(-1.0, s / g.xi))
-        return (g.ks * w + (g.k1 + g.c1) * math.sqrt(abs(s)) * _sign(s) + g.k2 * self.ist + g.c2 * s
+        w = switch(s, g.sw, g.xi)
+        return (g.ks * w + (g.k1 + g.c1) * np.sqrt(np.abs(s)) * np.sign(s) + g.k2 * self.ist + g.c2 * s
                 + self.imst)
 
-    def output(self, e: float, ed: float, rdd: float) -> tuple[float, float]:
-        """Commanded channel acceleration a = r'' - (alpha + R(s)) / Kd, and s.
+    def output(self, e: Array, ed: Array, rdd: Array) -> tuple[Array, Array]:
+        """Commanded channel accelerations a = r'' - (alpha + R(s)) / Kd, and s.
 
         Args:
-            e: Tracking error, state minus reference [m or rad].
-            ed: Its derivative [m/s or rad/s].
-            rdd: The reference's second derivative [m/s^2 or rad/s^2].
+            e: Tracking errors, state minus reference [m or rad], shape of the integrators.
+            ed: Their derivatives [m/s or rad/s].
+            rdd: The references' second derivatives [m/s^2 or rad/s^2].
 
         Returns:
-            (a [m/s^2 or rad/s^2], s).
+            (a [m/s^2 or rad/s^2], s), each of the shape of ``e``.
         """
         s, alpha = self.sliding_variable(e, ed)
         self._e, self._s = e, s
         return rdd - (alpha + self.reaching(s)) / self.gains.kd, s
 
-    def integrate(self, dt: float) -> None:
-        """Advance the integrators used by these gains over ``dt`` [s] with the last output's e and s."""
+    def integrate(self, dt: float, active: Array | None = None) -> None:
+        """Advance the integrators these gains use over ``dt`` [s] with the last output's e and s.
+
+        Args:
+            dt: Control period [s].
+            active: Boolean array of the integrators' shape; False holds that channel (anti-windup).
+        """
         g, s = self.gains, self._s
+        on = np.ones(s.shape, dtype=bool) if active is None else active
         if g.surface == "pid":
-            self.ie += self._e * dt
+            self.ie = np.where(on, self.ie + self._e * dt, self.ie)
         if g.k2 != 0.0:
-            self.ist += _sign(s) * dt
+            self.ist = np.where(on, self.ist + np.sign(s) * dt, self.ist)
         if g.c3 != 0.0 or g.c4 != 0.0:
-            self.imst += (g.c3 * _sign(s) + g.c4 * s) * dt
+            self.imst = np.where(on, self.imst + (g.c3 * np.sign(s) + g.c4 * s) * dt, self.imst)
 
     @property
-    def state(self) -> tuple[float, float, float]:
-        """(int e, int sign s, int(C3 sign s + C4 s))."""
-        return self.ie, self.ist, self.imst
+    def state(self) -> Array:
+        """(int e, int sign s, int(C3 sign s + C4 s)) stacked on a new last axis: shape (..., 3)."""
+        return np.stack([self.ie, self.ist, self.imst], axis=-1)
 
 
 # --- Gain tables ------------------------------------------------------------------------------------------
@@ -252,16 +259,21 @@ class Ch3Cascade(ControllerBase):
             read like table entries (so ``st_placement="control"`` still multiplies K1, K2, C1..C4 by Kd).
         att_gains: Overrides for the phi, theta, psi channels.
 
-    ``internal_state()`` is 22 floats: (int e, int sign s, int mst) for x, y, z, phi, theta, psi (18), then
-    the command filter states (phi_f, phi_f', theta_f, theta_f') (4). Unused integrators stay 0.
+    The cascade is batched (``batched = True``): every quantity carries a leading axis of the n vehicles and
+    the law is evaluated once for all of them (two :class:`SlidingChannel` blocks of shape (n, 3)).
 
-    ``diagnostics`` after each call: ``att_ref_raw`` (phi_d, theta_d, psi_d) [rad] from the extraction,
-    ``att_ref`` (filtered phi_d, theta_d, and psi_d) [rad], ``s`` (6 sliding variables), ``v`` (V_x, V_y, V_z)
-    [m/s^2], ``limited`` (extraction limit active), ``sat_flags`` (nominal mixer saturation bits) and
-    ``frozen`` (6 booleans: integrators held this step).
+    ``internal_state()`` is (n, 22): per row (int e, int sign s, int mst) for x, y, z, phi, theta, psi (18),
+    then the command filter states (phi_f, phi_f', theta_f, theta_f') (4). Unused integrators stay 0.
+
+    ``diagnostics`` after each call, each with leading axis n (row 0 alone after a single-mode call):
+    ``att_ref_raw`` (phi_d, theta_d, psi_d) [rad] from the extraction, ``att_ref`` (filtered phi_d, theta_d,
+    and psi_d) [rad], ``s`` (6 sliding variables), ``v`` (V_x, V_y, V_z) [m/s^2], ``limited`` (extraction
+    limit active), ``sat_flags`` (nominal mixer saturation bits) and ``frozen`` (6 booleans: integrators
+    held this step).
     """
 
     name = "ch3-cascade"
+    batched = True
     _default_sw = "tanh"
     _configurable = frozenset({"gains", "literal", "sw", "xi", "st_placement", "pos_gains", "att_gains"})
 
@@ -287,8 +299,8 @@ class Ch3Cascade(ControllerBase):
         #: Gains of the x, y, z and phi, theta, psi channels (identical within a loop).
         self.pos_gains = self._finish(pos_table)
         self.att_gains = self._finish(att_table)
-        self._channels = [SlidingChannel(self.pos_gains) for _ in range(3)] + \
-                         [SlidingChannel(self.att_gains) for _ in range(3)]
+        self._pos = SlidingChannel(self.pos_gains)
+        self._att = SlidingChannel(self.att_gains)
 
     # Subclass hook ---------------------------------------------------------------------------------------
     def _gain_tables(self) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -311,53 +323,49 @@ class Ch3Cascade(ControllerBase):
         self.limits = extract_limits(self.params, "ch3")
         self._nominal: QuadParams = self.params
         self._limited_actuators = not self.params.ideal_actuators
-        for ch in self._channels:
-            ch.reset()
-        self._filters = (CommandFilter(FILTER_OMEGA_N, self.dt), CommandFilter(FILTER_OMEGA_N, self.dt))
+        self._pos.reset((self.n, 3))
+        self._att.reset((self.n, 3))
+        self._filters = (CommandFilter(FILTER_OMEGA_N, self.dt, n=self.n),
+                         CommandFilter(FILTER_OMEGA_N, self.dt, n=self.n))
 
-    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
-        x = book_vector(state)
-        ch = self._channels
+    def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
+        x = book_vector(state)  # (n, 12)
         # Outer loop: commanded accelerations, drift cancelled, inverted into thrust and attitude references.
-        a_pos, s = [0.0] * 3, [0.0] * 6
-        for i in range(3):
-            a_pos[i], s[i] = ch[i].output(x[6 + 2 * i] - ref.pos[i], x[7 + 2 * i] - ref.vel[i], ref.acc[i])
-        drift = self.model.position_drift(x)
-        v = np.array([a_pos[0] - drift[0], a_pos[1] - drift[1], a_pos[2] - drift[2]])
-        psi_d = float(ref.yaw)
+        a_pos, s_pos = self._pos.output(x[:, 6::2] - ref.pos, x[:, 7::2] - ref.vel, ref.acc)
+        v = a_pos - self.model.position_drift(x)
+        psi_d = ref.yaw
         u1, phi_d, theta_d, limited = extract(v, psi_d, self.model.m, self.model.g, self.limits)
         phi_f, phid_f, phidd_f = self._filters[0](phi_d)
         th_f, thd_f, thdd_f = self._filters[1](theta_d)
         # Inner loop: attitude errors against the filtered references (psi analytic, error wrapped).
-        a_att = np.empty(3)
-        a_att[0], s[3] = ch[3].output(x[0] - phi_f, x[1] - phid_f, phidd_f)
-        a_att[1], s[4] = ch[4].output(x[2] - th_f, x[3] - thd_f, thdd_f)
-        a_att[2], s[5] = ch[5].output(wrap(x[4] - psi_d), x[5] - ref.yaw_rate, ref.yaw_acc)
-        torques = self.model.torques(a_att, x, float(omega_r(state.rotor_speeds)))
-        u = np.array([u1, torques[0], torques[1], torques[2]])
+        e_att = np.stack([x[:, 0] - phi_f, x[:, 2] - th_f, wrap(x[:, 4] - psi_d)], axis=-1)
+        ed_att = np.stack([x[:, 1] - phid_f, x[:, 3] - thd_f, x[:, 5] - ref.yaw_rate], axis=-1)
+        a_att, s_att = self._att.output(e_att, ed_att, np.stack([phidd_f, thdd_f, ref.yaw_acc], axis=-1))
+        torques = self.model.torques(a_att, x, omega_r(state.rotor_speeds))
+        u = np.column_stack([u1, torques])
         # Anti-windup (spec section 4.7, ERRATA B.8): hold the position integrators while the extraction
         # limited V, an attitude channel's while the nominal mixer clips its torque. Thrust clipping by the
         # priority mixer is deliberately not a position freeze: the spec does not ask for it, and it made the
         # realistic Scenario 1 landing limit-cycle (z IAE 11.9 against 1.8 m s without it).
-        flags = saturation_flags(u, self._nominal) if self._limited_actuators else 0
-        frozen = (limited, limited, limited, bool(flags & SAT_ROLL), bool(flags & SAT_PITCH),
-                  bool(flags & SAT_YAW))
-        for c, f in zip(ch, frozen, strict=True):
-            if not f:
-                c.integrate(self.dt)
-        self.diagnostics = {"att_ref_raw": np.array([phi_d, theta_d, psi_d]),
-                            "att_ref": np.array([phi_f, th_f, psi_d]), "s": np.array(s), "v": v,
-                            "limited": bool(limited), "sat_flags": int(flags), "frozen": np.array(frozen)}
+        flags = saturation_flags(u, self._nominal) if self._limited_actuators else np.zeros(self.n, np.int64)
+        frozen = np.column_stack([limited, limited, limited, (flags & SAT_ROLL) != 0, (flags & SAT_PITCH) != 0,
+                                  (flags & SAT_YAW) != 0])
+        self._pos.integrate(self.dt, ~frozen[:, :3])
+        self._att.integrate(self.dt, ~frozen[:, 3:])
+        self.diagnostics = {"att_ref_raw": np.column_stack([phi_d, theta_d, psi_d]),
+                            "att_ref": np.column_stack([phi_f, th_f, psi_d]),
+                            "s": np.concatenate([s_pos, s_att], axis=1), "v": v, "limited": limited,
+                            "sat_flags": flags, "frozen": frozen}
         return u
 
     def internal_state(self) -> Array:
-        """22 floats: 3 integrators each of x, y, z, phi, theta, psi; phi_f, phi_f', theta_f, theta_f'."""
-        out = np.zeros(22)
-        for i, c in enumerate(self._channels):
-            out[3 * i:3 * i + 3] = c.state
+        """(n, 22): 3 integrators each of x, y, z, phi, theta, psi; phi_f, phi_f', theta_f, theta_f'."""
+        out = np.zeros((self.n, 22))
         if self.params is not None:
-            out[18:20] = self._filters[0].state
-            out[20:22] = self._filters[1].state
+            out[:, :9] = self._pos.state.reshape(self.n, 9)
+            out[:, 9:18] = self._att.state.reshape(self.n, 9)
+            out[:, 18:20] = self._filters[0].state
+            out[:, 20:22] = self._filters[1].state
         return out
 
 

@@ -137,7 +137,7 @@ def test_closed_loop_sliding_dynamics(cid, sw):
         ctrl(k * 0.001, _state(rng), _ref(k * 0.001))
     st, t = _state(rng), 0.004
     r = _ref(t)
-    mem = ctrl.internal_state()
+    mem = ctrl.internal_state()[0]
     u = ctrl(t, st, r)
     d = ctrl.diagnostics
     # Position: X8' = rho_X X8 + V with V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3 (spec section 2.2).
@@ -193,24 +193,24 @@ def test_hover_equilibrium_is_exact(cid):
     for k in range(50):
         u = ctrl(k * 0.001, st, r)
         np.testing.assert_allclose(u, [BOOK_QUAV.m * BOOK_QUAV.g, 0, 0, 0], rtol=0, atol=1e-12)
-    assert not np.any(ctrl.internal_state())
+    assert not np.any(ctrl.internal_state()[0])
 
 
 @pytest.mark.parametrize("cid", IDS)
 def test_internal_state_and_diagnostics(cid):
     rng = np.random.default_rng(3)
     ctrl = baselines.make(cid, BOOK_QUAV, 0.001)
-    assert ctrl.internal_state().shape == (22,) and not np.any(ctrl.internal_state())
+    assert ctrl.internal_state().shape == (1, 22) and not np.any(ctrl.internal_state())
     for k in range(20):
         ctrl(k * 0.001, _state(rng), _ref(k * 0.001))
-    z = ctrl.internal_state()
+    z = ctrl.internal_state()[0]
     assert z.shape == (22,) and np.all(np.isfinite(z)) and np.any(z[18:])
     assert np.any(z[:18]) == (cid != "nsmc")  # NSMC is the only one without integrators
     d = ctrl.diagnostics
     assert d["att_ref_raw"].shape == (3,) and d["att_ref"].shape == (3,)
     assert d["att_ref"][2] == d["att_ref_raw"][2] == pytest.approx(_ref(0.019).yaw)
     ctrl.reset(BOOK_QUAV, 0.001)
-    assert not np.any(ctrl.internal_state())
+    assert not np.any(ctrl.internal_state()[0])
 
 
 def test_reset_repeats_outputs_exactly():
@@ -236,8 +236,8 @@ def test_anti_windup_realistic():
         real(k * 0.001, st, r)
         book(k * 0.001, st, r)
     assert real.diagnostics["limited"] and real.diagnostics["frozen"][:3].all()
-    assert not np.any(real.internal_state()[:9])
-    assert book.internal_state()[0] == pytest.approx(50.0 * 0.01)
+    assert not np.any(real.internal_state()[0][:9])
+    assert book.internal_state()[0][0] == pytest.approx(50.0 * 0.01)
     # The realistic tilt limit holds: |phi_d|, |theta_d| <= 0.6 rad.
     assert np.all(np.abs(real.diagnostics["att_ref_raw"][:2]) <= 0.6 + 1e-12)
     # A yaw error far beyond the yaw authority (+-0.05 N m at hover) freezes only the yaw integrators.
@@ -247,7 +247,7 @@ def test_anti_windup_realistic():
     for k in range(10):
         ctrl(k * 0.001, st_yaw, r)
     assert ctrl.diagnostics["frozen"].tolist() == [False] * 5 + [True]
-    assert not np.any(ctrl.internal_state()[15:18]) and ctrl.internal_state()[9] == 0.0
+    assert not np.any(ctrl.internal_state()[0][15:18]) and ctrl.internal_state()[0][9] == 0.0
 
 
 # ------------------------------------------------------------------------------------------ scenarios
