@@ -46,7 +46,7 @@ def envs():
 def test_batched_equals_single_rollouts(cid, envs):
     policy = ControllerPolicy(cid, envs[0])  # the configuration ControllerPolicy gives the default task
     base = envs[0].unwrapped
-    nominal, dt = base.sim.nominal, float(base.config.ctrl_dt)
+    nominal, dt = base.nominal, float(base.dt)
     proto = policy._proto
     batch = copy.deepcopy(proto)
     batch.reset(nominal, dt, N)
@@ -92,7 +92,7 @@ def test_batched_equals_single_rollouts(cid, envs):
 def test_reset_rows_forms_and_single_mode(cid, envs):
     """reset_rows accepts a bool mask or indices; a batch of one equals single mode; n mismatch is refused."""
     base = envs[0].unwrapped
-    nominal, dt = base.sim.nominal, float(base.config.ctrl_dt)
+    nominal, dt = base.nominal, float(base.dt)
     proto = ControllerPolicy(cid, envs[0])._proto
     obs = envs[0].reset(seed=7)[0]
     single, one = copy.deepcopy(proto), copy.deepcopy(proto)
