@@ -29,6 +29,7 @@ engine at N; neither adds physics or episode logic of its own.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -38,7 +39,7 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit, prange
 
-from quav_gym import interface
+from quav_gym import checks, interface
 from quav_gym.disturbances import NoDisturbance
 from quav_gym.dynamics import DIVERGENCE_REASONS, WORK, divergence_code_1, initial_state, substeps
 from quav_gym.motors import allocate_1, mix_1
@@ -47,7 +48,7 @@ from quav_gym.randomize import RandomizationSpec, sample_params
 from quav_gym.reward import RewardWeights, reward_terms_1, weight_vector
 from quav_gym.rotation import body_to_euler_rates_1, quat_to_euler_1
 from quav_gym.scenarios.base import Scenario, WindSpec
-from quav_gym.wind import SHEAR_Z_MIN, Gust, WindField, dryden_filters, dryden_scales, stationary_state
+from quav_gym.wind import SHEAR_Z_MIN, Gust, WindField, dryden_filters, dryden_scales, stationary_state, w20_of
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -59,6 +60,8 @@ TERM_GROUND, TERM_POSITION_ERROR = 4, 5
 REASONS: tuple[str, ...] = (*DIVERGENCE_REASONS, "ground", "position_error")
 #: Rows of standard-normal noise drawn ahead per vehicle and stream (memory: N x 2 blocks x width x 8 bytes).
 NOISE_BLOCK = 1024
+#: Plant fields a ``plant_factors`` option may scale.
+SCALABLE = tuple(f.name for f in dataclasses.fields(QuadParams) if f.name not in ("ideal_actuators", "rot_drag_book"))
 #: Per-vehicle reset options and what they hold.
 RESET_OPTIONS = ("wind_mean", "wind_dir", "turbulence", "plant_factors", "init_pos", "init_euler")
 
@@ -531,10 +534,21 @@ class Engine:
             raise ValueError(f"reset(options=...): unknown keys {unknown}; known: {', '.join(RESET_OPTIONS)}")
         for key in ("init_pos", "init_euler"):
             if key in opts:
-                v = np.asarray(opts[key], dtype=np.float64)
-                if v.shape != (3,) or not np.all(np.isfinite(v)):
-                    raise ValueError("init_pos and init_euler must be three finite numbers each")
-                opts[key] = v
+                v = opts[key]
+                if not (isinstance(v, (list, tuple, np.ndarray)) and len(v) == 3 and all(checks.is_real(c) for c in v)
+                        and all(math.isfinite(float(c)) for c in v)):
+                    raise ValueError(f"reset option {key} must be three finite numbers [m or rad], got {v!r}")
+                opts[key] = np.asarray(v, dtype=np.float64)
+        if "wind_mean" in opts:
+            opts["wind_mean"] = checks.speed_or_range("reset option wind_mean", opts["wind_mean"])
+        if "wind_dir" in opts:
+            opts["wind_dir"] = checks.real("reset option wind_dir", opts["wind_dir"])
+        if "turbulence" in opts:
+            t = opts["turbulence"]
+            if t not in ("none", "off"):
+                w20_of(t)  # validates names (with a suggestion) and values
+        if "plant_factors" in opts:
+            opts["plant_factors"] = checks.factors("reset option plant_factors", opts["plant_factors"], SCALABLE)
         return opts
 
     def _reset_one(self, b: int, rng: np.random.Generator, opts: Mapping[str, Any]) -> np.random.Generator:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import math
+import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -12,12 +12,13 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from quav_gym import interface, scenarios
+from quav_gym import checks, interface, scenarios
 from quav_gym.engine import MAX_POS_ERROR, REASONS, Engine, SimConfig
 from quav_gym.params import Preset, QuadParams
 from quav_gym.randomize import RandomizationSpec
 from quav_gym.reward import TERMS, RewardWeights
 from quav_gym.scenarios.base import Scenario, WindSpec
+from quav_gym.wind import Gust, w20_of
 
 __all__ = ["MAX_POS_ERROR", "OBS_BOUND", "EnvSettings", "QuavWindEnv", "make_env", "settings_from_kwargs"]
 
@@ -235,10 +236,7 @@ def commands(actions: npt.NDArray[np.float64], nominal: QuadParams, action_mode:
 
 
 def _positive(name: str, value: Any) -> float:
-    v = float(value)
-    if not (math.isfinite(v) and v > 0):
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return v
+    return checks.real(name, value, low=0.0, strict=True)
 
 
 def _wind_spec(base: WindSpec | None, wind_mean: Any, wind_dir: Any, turbulence: Any, gusts: Any) -> WindSpec | None:
@@ -247,33 +245,29 @@ def _wind_spec(base: WindSpec | None, wind_mean: Any, wind_dir: Any, turbulence:
     spec = base or WindSpec()
     changes: dict[str, Any] = {}
     if wind_mean is not None:
-        values = tuple(wind_mean) if isinstance(wind_mean, (tuple, list)) else (wind_mean,)
-        if len(values) not in (1, 2) or not all(isinstance(v, (int, float)) and math.isfinite(v) and v >= 0
-                                                for v in values):
-            raise ValueError(f"wind_mean must be a speed >= 0 m/s or a (low, high) range, got {wind_mean!r}")
-        changes["mean"] = float(values[0]) if len(values) == 1 else (float(values[0]), float(values[1]))
+        changes["mean"] = checks.speed_or_range("wind_mean", wind_mean)
     if wind_dir is not None:
-        if not (isinstance(wind_dir, (int, float)) and math.isfinite(wind_dir)):
-            raise ValueError(f"wind_dir must be a finite angle in rad, got {wind_dir!r}")
-        changes["direction"] = float(wind_dir)
+        changes["direction"] = checks.real("wind_dir", wind_dir)
     if turbulence is not None:
-        from quav_gym.wind import w20_of
-
-        if turbulence not in ("none", "off"):
-            w20_of(turbulence)  # validates names (with a suggestion) and values
-        changes["turbulence"] = None if turbulence in ("none", "off") else turbulence
+        changes["turbulence"] = turbulence_setting(turbulence)
     if gusts is not None:
-        from quav_gym.wind import Gust
-
+        if not isinstance(gusts, (list, tuple)):
+            raise ValueError(f"gusts must be a list of dicts with t_start, duration, amplitude, got {gusts!r}")
         try:
             for g in gusts:
                 Gust(**g)
         except TypeError as exc:
             raise ValueError(f"gusts must be a list of dicts with t_start, duration, amplitude: {exc}") from exc
         changes["gusts"] = tuple(dict(g) for g in gusts)
-    import dataclasses
-
     return dataclasses.replace(spec, **changes)
+
+
+def turbulence_setting(turbulence: Any) -> str | float | None:
+    """A validated turbulence setting: a severity name, W20 [m/s] >= 0, or None for ``"none"``/``"off"``."""
+    if turbulence in ("none", "off"):
+        return None
+    w20_of(turbulence)  # validates names (with a suggestion) and values
+    return turbulence
 
 
 @dataclass(frozen=True)
@@ -298,19 +292,18 @@ def settings_from_kwargs(scenario: str = "default", preset: Preset | None = None
         ValueError: A value outside what is accepted (the message names the argument and the accepted values).
     """
     sc = scenarios.get(scenario)
-    if preset is not None and preset not in ("book", "realistic"):
-        raise ValueError(f"preset must be 'book' or 'realistic', got {preset!r}")
-    if action_mode not in ACTION_MODES:
-        raise ValueError(f"action_mode must be 'wrench' or 'rotor_speeds', got {action_mode!r}")
+    if preset is not None:
+        checks.choice("preset", preset, ("book", "realistic"))
+    checks.choice("action_mode", action_mode, ACTION_MODES)
     ctrl = _positive("ctrl_dt", sc.ctrl_dt if ctrl_dt is None else ctrl_dt)
     sim = _positive("sim_dt", sc.sim_dt if sim_dt is None else sim_dt)
     n_sub = ctrl / sim
     if abs(n_sub - round(n_sub)) > 1e-9 * max(1.0, n_sub) or round(n_sub) < 1:
         raise ValueError(f"ctrl_dt ({ctrl} s) must be a positive integer multiple of sim_dt ({sim} s)")
     episode = _positive("episode_s", sc.duration if episode_s is None else episode_s)
-    noise = sc.obs_noise if obs_noise is None else float(obs_noise)
-    if not (math.isfinite(noise) and noise >= 0):
-        raise ValueError(f"obs_noise must be a finite standard deviation >= 0, got {obs_noise!r}")
+    noise = sc.obs_noise if obs_noise is None else checks.real("obs_noise", obs_noise, low=0.0)
+    if randomize is not None:
+        checks.flag("randomize", randomize)
     wind = _wind_spec(sc.wind, wind_mean, wind_dir, turbulence, gusts)
     randomization = sc.randomization
     if randomize_ranges is not None and randomize is not False:
