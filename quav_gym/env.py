@@ -65,7 +65,16 @@ class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     ## Episode End
     Terminated when the state diverges (non-finite, tilt > 1.5 rad, |position| > 1 km) and, in the default
     and wind tasks, on ground contact (z < 0) or a position error > 5 m; the reason is in
-    ``info["termination"]`` ("" otherwise). Truncated by ``TimeLimit`` after ``episode_s``.
+    ``info["termination"]`` ("" otherwise). Truncated by ``TimeLimit`` after ``episode_s``. Stepping a
+    terminated episode raises until ``reset``.
+
+    ## Engine and vector env
+    The env is the batched engine :class:`quav_gym.engine.Engine` with one vehicle: the whole control step
+    (mixer, wind, disturbance, RK4 sub-steps, termination, reward, observation) is one compiled call.
+    ``gym.make_vec("QuavWind-v0", num_envs=N, vectorization_mode="vector_entry_point")`` is the same engine
+    with N vehicles (:class:`quav_gym.vector.QuavWindVectorEnv`); sub-env i reproduces this env reset with
+    ``seed + i`` bit for bit. Public seams: ``env.unwrapped.dt`` (control period [s]), ``.nominal`` (nominal
+    parameters) and ``.controller_config`` (the scenario's per-controller options).
 
     ## Arguments
     All plain data; ``None`` means "the scenario's value" (ERRATA F.22). Unknown keywords raise TypeError.
@@ -86,7 +95,8 @@ class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     ``init_pos`` and ``init_euler`` for per-episode sweeps.
 
     ## Version History
-    * v0: initial release.
+    * v0: initial release. The batched engine (same v0 task) reproduces the earlier per-env implementation to
+      within 1e-13 in the wind (closed-form Dryden discretisation) and bit for bit elsewhere.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}  # noqa: RUF012
