@@ -20,7 +20,8 @@ from quav_gym.reward import TERMS, RewardWeights
 from quav_gym.scenarios.base import Scenario, WindSpec
 from quav_gym.wind import Gust, w20_of
 
-__all__ = ["MAX_POS_ERROR", "OBS_BOUND", "EnvSettings", "QuavWindEnv", "make_env", "settings_from_kwargs"]
+__all__ = ["MAX_POS_ERROR", "OBS_BOUND", "EngineSeams", "EnvSettings", "QuavWindEnv", "check_actions", "commands",
+           "make_env", "settings_from_kwargs"]
 
 #: Bound of every (scaled) observation entry.
 OBS_BOUND = 1e9
@@ -28,7 +29,28 @@ OBS_BOUND = 1e9
 ACTION_MODES = ("wrench", "rotor_speeds")
 
 
-class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
+class EngineSeams:
+    """The public seams of an env built on an :class:`~quav_gym.engine.Engine` (single and vector env alike)."""
+
+    engine: Engine
+
+    @property
+    def dt(self) -> float:
+        """Control period [s] (as Gymnasium's MuJoCo envs)."""
+        return self.engine.config.ctrl_dt
+
+    @property
+    def nominal(self) -> QuadParams:
+        """Nominal parameters of the scenario and preset: what controllers and the action mapping use."""
+        return self.engine.nominal
+
+    @property
+    def controller_config(self) -> dict[str, dict[str, Any]]:
+        """The scenario's per-controller options (the book's gain set for each compared id)."""
+        return {k: dict(v) for k, v in self.engine.scenario.controller_config.items()}
+
+
+class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     """Track a 3-D reference with a quadrotor in wind, on the full wind-disturbed model.
 
     ## Description
@@ -129,21 +151,6 @@ class QuavWindEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self._ended = False
         self._renderer: Any = None
         self._trail: list[np.ndarray] = []
-
-    @property
-    def dt(self) -> float:
-        """Control period [s] (as Gymnasium's MuJoCo envs)."""
-        return self.config.ctrl_dt
-
-    @property
-    def nominal(self) -> QuadParams:
-        """Nominal parameters of the scenario and preset: what controllers and the action mapping use."""
-        return self.engine.nominal
-
-    @property
-    def controller_config(self) -> dict[str, dict[str, Any]]:
-        """The scenario's per-controller options (the book's gain set for each compared id)."""
-        return {k: dict(v) for k, v in self.scenario.controller_config.items()}
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None

@@ -39,7 +39,7 @@ from gymnasium.vector.utils import batch_space
 
 from quav_gym import interface
 from quav_gym.engine import REASONS, Engine
-from quav_gym.env import OBS_BOUND, check_actions, commands, settings_from_kwargs
+from quav_gym.env import OBS_BOUND, EngineSeams, check_actions, commands, settings_from_kwargs
 from quav_gym.reward import TERMS
 
 _REASON_ARRAY = np.array(REASONS, dtype=object)
@@ -54,7 +54,7 @@ def _autoreset_mode(value: Any) -> AutoresetMode:
     raise ValueError(f"autoreset_mode must be 'next_step' or 'same_step', got {value!r}")
 
 
-class QuavWindVectorEnv(VectorEnv):
+class QuavWindVectorEnv(EngineSeams, VectorEnv):
     """Batched ``QuavWind-v0`` on one engine of ``num_envs`` vehicles.
 
     Args:
@@ -103,21 +103,6 @@ class QuavWindVectorEnv(VectorEnv):
         self._all = np.arange(self.num_envs, dtype=np.int64)
         self._ones = np.ones(self.num_envs, dtype=bool)
         self._renderer: Any = None
-
-    @property
-    def dt(self) -> float:
-        """Control period [s]."""
-        return self.config.ctrl_dt
-
-    @property
-    def nominal(self) -> Any:
-        """Nominal parameters of the scenario and preset (what controllers and the action mapping use)."""
-        return self.engine.nominal
-
-    @property
-    def controller_config(self) -> dict[str, dict[str, Any]]:
-        """The scenario's per-controller options (the book's gain set for each compared id)."""
-        return {k: dict(v) for k, v in self.scenario.controller_config.items()}
 
     # ------------------------------------------------------------------ API
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
