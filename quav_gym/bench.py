@@ -39,6 +39,7 @@ import numpy as np
 import quav_gym  # noqa: F401  (registers the env)
 from quav_gym.dynamics import step_batch
 from quav_gym.env import commands
+from quav_gym.vector import QuavWindVectorEnv
 
 #: Vector sizes measured.
 SIZES = (1, 64, 1024, 4096)
@@ -125,8 +126,8 @@ def components(n: int = 1024, seconds: float = 2.0) -> dict[str, float]:
         a32 = np.zeros((n, 4), np.float32)
         a = np.zeros((n, 4))
         out: dict[str, float] = {}
-        for label, kwargs in (("full", {}), ("no_turbulence", {"turbulence": "none"})):
-            venv = gym.make_vec("QuavWind-v0", num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+        for label, turbulence in (("full", None), ("no_turbulence", "none")):
+            venv = QuavWindVectorEnv(num_envs=n, turbulence=turbulence)
             venv.reset(seed=0)
             eng = venv.engine
             cmd = commands(a, eng.nominal, "wrench")

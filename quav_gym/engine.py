@@ -44,7 +44,7 @@ from quav_gym.disturbances import NoDisturbance
 from quav_gym.dynamics import DIVERGENCE_REASONS, WORK, divergence_code_1, initial_state, substeps
 from quav_gym.motors import allocate_1, mix_1
 from quav_gym.params import P_IDEAL, P_OMEGA_MAX, Preset, QuadParams, hover_rotor_speed
-from quav_gym.randomize import RandomizationSpec, sample_params
+from quav_gym.randomize import ParamSchedule, RandomizationSpec, sample_params
 from quav_gym.reward import RewardWeights, reward_terms_1, weight_vector
 from quav_gym.rotation import body_to_euler_rates_1, quat_to_euler_1
 from quav_gym.scenarios.base import Scenario, WindSpec
@@ -402,7 +402,8 @@ class Engine:
         self._has_dist = not isinstance(sc.disturbance, NoDisturbance)
         self._has_sched = sc.param_schedule is not None
         self._dist_objs = [copy.deepcopy(sc.disturbance) for _ in range(n)] if self._has_dist else []
-        self._sched_objs = [copy.deepcopy(sc.param_schedule) for _ in range(n)] if self._has_sched else []
+        self._sched_objs: list[ParamSchedule] = (
+            [copy.deepcopy(sc.param_schedule) for _ in range(n)] if sc.param_schedule is not None else [])
         self._horizon = config.max_episode_steps
         rows_t = self._horizon + 1
         self._dist_tab = np.zeros((n, rows_t, 6) if self._has_dist else (1, 1, 6))
@@ -433,7 +434,7 @@ class Engine:
     @property
     def t(self) -> Array:
         """Time since each vehicle's reset [s] (N,)."""
-        return self.k * self.config.ctrl_dt
+        return np.asarray(self.k * self.config.ctrl_dt, dtype=np.float64)
 
     def _extend_reference(self, rows: int) -> None:
         """Tabulate the reference and its preview on the control grid for steps 0..rows-1."""
