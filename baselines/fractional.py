@@ -18,6 +18,14 @@ G.28 (meaning of ``order``).
   identity), for expressions such as the book's ``D^(alpha - 1) e_dot`` (eq. 8.4).
 * :func:`oustaloup_zpk`: the continuous-time corner frequencies and gain of the approximation.
 
+Batch axis: every operator keeps its state with a leading batch axis, one row per vehicle. ``reset(n)`` sizes it
+(default 1), each call takes samples of shape ``(n, *shape)`` (``shape``, the per-row signal shape, is given at
+construction; default ``()``), and ``reset_rows(rows)`` restarts the selected rows (their next call is their
+lower terminal) while the others continue. Every element is an independent operator: the Oustaloup cascade
+runs elementwise over the batch (numpy), so a row's outputs equal those of a separate scalar operator bit for
+bit. With ``n = 1`` an input of shape ``shape`` (a plain float for ``shape = ()``) is a batch of one, the same
+code. An optional ``hold`` mask leaves elements un-advanced (frozen integrators, anti-windup).
+
 Orders above one (ERRATA G.28, spec 2.3, book line 360): ``D^alpha = s * D^(alpha - 1)`` and
 ``I^alpha = (1/s) * I^(alpha - 1)``, where only the fractional part is approximated. The integer factor is
 discretised with the Grünwald–Letnikov rule of that integer order, the backward difference ``(1 - z^-1)/dt`` and
@@ -31,6 +39,9 @@ Typical use (a controller step of 1 ms, the Ch. 8/10 settings of ERRATA G.28)::
     d = FractionalDerivative(0.5, 1e-3, band=(0.01, 100.0), order=5)
     i = FractionalIntegral(0.9, 1e-3, band=(0.02, 50.0), order=2)      # Ch. 9 settings
     y = d(x_k)                       # once per control step
+    bank = FractionalIntegral(0.1, 1e-3, shape=(3,))
+    bank.reset(8)                    # 8 vehicles, 3 signals each
+    y8 = bank(x)                     # x of shape (8, 3); bank.reset_rows(done) at episode ends
     cd = CaputoDerivative(0.99, 1e-3)
     v = cd(c1 * p * abs(e) ** (p - 1) * e_dot)   # = D^0.99 [c1 sig^p(e)] with the Caputo lower terminal
 """
@@ -39,6 +50,7 @@ from __future__ import annotations
 
 import math
 from numbers import Integral, Real
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -65,19 +77,6 @@ FORMS: tuple[str, ...] = ("standard", "crone")
 
 # Full-memory GL buffers start with this many samples and double when full.
 _GL_INITIAL_CAPACITY = 4096
-# OpenBLAS runs a dot product above ~10^4 elements on several threads, which is slower for one short call and much
-# slower on a loaded machine; long GL sums are therefore taken in blocks of this many samples.
-_DOT_BLOCK = 8192
-
-
-def _dot(a: Array, b: Array) -> float:
-    """Single-threaded dot product of two equal-length 1-D arrays."""
-    n = a.shape[0]
-    if n <= _DOT_BLOCK:
-        return float(np.dot(a, b))
-    return float(sum(np.dot(a[i : i + _DOT_BLOCK], b[i : i + _DOT_BLOCK]) for i in range(0, n, _DOT_BLOCK)))
-
-
 def _is_real(x: object) -> bool:
     """True for a real number that is not a bool (numpy scalars included)."""
     return isinstance(x, Real) and not isinstance(x, bool)
@@ -86,6 +85,30 @@ def _is_real(x: object) -> bool:
 def _is_int(x: object) -> bool:
     """True for an integer that is not a bool (numpy integers included)."""
     return isinstance(x, Integral) and not isinstance(x, bool)
+
+
+def _check_shape(shape: tuple[int, ...], name: str) -> tuple[int, ...]:
+    """Validate the per-row signal shape of an operator."""
+    try:
+        out = tuple(int(s) for s in shape)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{name}: shape must be a tuple of non-negative integers, got {shape!r}") from exc
+    if any(s < 0 for s in out):
+        raise ValueError(f"{name}: shape must be a tuple of non-negative integers, got {shape!r}")
+    return out
+
+
+def _row_mask(rows: npt.ArrayLike, n: int) -> npt.NDArray[np.bool_]:
+    """Boolean mask (n,) of ``rows``, given as a boolean mask (n,) or integer row indices."""
+    # TODO(common): the shared row normaliser of reset_rows belongs in baselines/base.py or common.py.
+    r = np.asarray(rows)
+    if r.dtype == bool:
+        if r.shape != (n,):
+            raise ValueError(f"reset_rows: a boolean mask must have shape ({n},), got {r.shape}")
+        return r.copy()
+    mask = np.zeros(n, dtype=bool)
+    mask[r.astype(np.int64, casting="safe") if r.size else np.zeros(0, dtype=np.int64)] = True
+    return mask
 
 
 def _check_band(band: tuple[float, float], sigma: float) -> tuple[float, float]:
@@ -192,7 +215,13 @@ def gl_weights(q: float, n: int) -> Array:
 
 
 class _FractionalOperator:
-    """Shared implementation of ``D^q``, ``q = sign * alpha``, streaming at a fixed step ``dt``."""
+    """Shared implementation of ``D^q``, ``q = sign * alpha``, streaming at a fixed step ``dt``.
+
+    The state has a leading batch axis: after ``reset(n)`` each call takes ``x`` of shape ``(n, *shape)`` (one
+    row per vehicle, ``shape`` the per-row signal shape given at construction) and advances every element by one
+    sample. With ``n = 1`` an input of shape ``shape`` (a plain float for ``shape = ()``) is a batch of one and
+    the output has the input's shape. Every element is an independent operator with its own lower terminal.
+    """
 
     _sign: float = 1.0
     _name: str = "operator"
@@ -209,6 +238,7 @@ class _FractionalOperator:
         *,
         prewarp: float | None = None,
         sigma: float = 1.0,
+        shape: tuple[int, ...] = (),
     ) -> None:
         if not _is_real(alpha) or not (math.isfinite(alpha) and 0 < alpha < 2):
             raise ValueError(f"{self._name}: alpha must be in the open interval (0, 2), got {alpha!r}")
@@ -224,6 +254,8 @@ class _FractionalOperator:
         self.band = (float(band[0]), float(band[1]))
         self.form = form
         self.sigma = float(sigma)
+        #: Shape of one row's signal (``()``: one scalar signal per vehicle).
+        self.shape = _check_shape(shape, self._name)
         if prewarp is not None and (
             not _is_real(prewarp) or not (math.isfinite(prewarp) and 0 < prewarp < math.pi / self.dt)
         ):
@@ -259,15 +291,14 @@ class _FractionalOperator:
         self._b0 = (c + z) / den
         self._b1 = (z - c) / den
         self._a1 = (p - c) / den
-        # Python floats: a plain loop over ~11 sections is faster than numpy calls on arrays this small.
-        self._coeffs = list(zip(self._b0.tolist(), self._b1.tolist(), self._a1.tolist(), strict=True))
-        self._m = len(self._coeffs)
-        self._step = self._step_oustaloup
+        self._m = int(self._b0.size)
+        self._b0_list = self._b0.tolist()
+        self._b1_col = self._b1[:, None]
+        self._a1_col = self._a1[:, None]
 
     def _init_gl(self, memory: float | int | None) -> None:
         if memory is None:
             self.memory_samples = None
-            self._step = self._step_gl_full
         else:
             if not _is_real(memory) or not math.isfinite(memory):
                 raise ValueError(f"{self._name}: memory must be seconds (float), samples (int) or None")
@@ -277,92 +308,168 @@ class _FractionalOperator:
             self.memory_samples = n
             # Weights already scaled by dt^-q and reversed (oldest sample first) for the ring-buffer window.
             self._wrev = (gl_weights(self.q, n + 1) * self.dt ** (-self.q))[::-1].copy()
-            self._step = self._step_gl_short
         self.zeros, self.poles, self.gain = np.zeros(0), np.zeros(0), 1.0
 
     # ------------------------------------------------------------------ streaming
-    def reset(self) -> None:
-        """Return to the zero initial state; the next call is ``t = 0`` (the lower terminal)."""
-        self._k = 0
-        self._x_last = 0.0
-        self._y_last = 0.0
+    def reset(self, n: int = 1) -> None:
+        """Zero initial state for a batch of ``n`` rows; each element's next call is its ``t = 0`` (lower terminal).
+
+        Args:
+            n: Batch size (number of vehicles); calls then take inputs of shape ``(n, *shape)``.
+        """
+        if not _is_int(n) or n < 1:
+            raise ValueError(f"{self._name}: the batch size n must be an integer >= 1, got {n!r}")
+        self.n = int(n)
+        size = self.n * math.prod(self.shape)
+        self._cols = np.arange(size)
+        self._x_last = np.zeros(size)
+        self._y_last = np.zeros(size)
         if self.method == "gl":
+            #: Samples seen per element since its reset.
+            self._k = np.zeros(size, dtype=np.int64)
             if self.memory_samples is None:
                 cap = _GL_INITIAL_CAPACITY
                 self._w = gl_weights(self.q, cap) * self.dt ** (-self.q)
-                # Samples are written right to left, so buf[cap - k - 1:] is newest-first, matching w[:k + 1].
-                self._buf = np.zeros(cap)
+                # Element i's sample k is written at row cap - 1 - k, so rows cap - 1 - k .. are newest-first,
+                # matching w[:k + 1]; rows cap .. 2 cap - 1 stay zero (before every element's lower terminal).
+                self._buf = np.zeros((2 * cap, size))
             else:
-                n = self.memory_samples + 1
-                # Each sample is written twice, so buf[pos + 1:pos + 1 + n] is always the contiguous window.
-                self._buf = np.zeros(2 * n)
-                self._pos = 0
+                m = self.memory_samples + 1
+                # Each sample is written twice, so rows pos + 1 .. pos + m are always the contiguous window.
+                self._buf = np.zeros((2 * m, size))
+                self._pos = np.zeros(size, dtype=np.int64)
         else:
-            self._s = [0.0] * self._m
-            self._v_prev = 0.0
-            self._acc = 0.0
+            self._s = np.zeros((self._m, size))
+            self._work = np.zeros((self._m + 1, size))
+            self._work_rows = list(self._work)
+            self._s_rows = list(self._s)
+            self._v_prev = np.zeros(size)
+            self._acc = np.zeros(size)
 
-    def __call__(self, x: float) -> float:
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
+        """Return the selected rows to the state just after :meth:`reset` (their next call is their ``t = 0``).
+
+        Args:
+            rows: Boolean mask of shape (n,) or integer row indices.
+        """
+        sel = np.repeat(_row_mask(rows, self.n), math.prod(self.shape))
+        self._x_last[sel] = 0.0
+        self._y_last[sel] = 0.0
+        if self.method == "gl":
+            self._k[sel] = 0
+            self._buf[:, sel] = 0.0
+            if self.memory_samples is not None:
+                self._pos[sel] = 0
+        else:
+            self._s[:, sel] = 0.0
+            self._v_prev[sel] = 0.0
+            self._acc[sel] = 0.0
+
+    def __call__(self, x: npt.ArrayLike, hold: npt.ArrayLike | None = None) -> Any:
         """Advance one sample.
 
         Args:
-            x: Input sample at ``t_k = k dt`` (the k-th call since reset), in the signal's unit ``[u]``.
+            x: Input samples at ``t_k = k dt`` (the k-th call since the element's reset), in the signal's unit
+                ``[u]``: shape ``(n, *shape)``, or ``shape`` (a float for ``shape = ()``) when ``n = 1``.
+            hold: Optional boolean mask broadcastable to ``x``'s shape: where True the element is not advanced
+                (its state and sample count stay) and returns its last output (a frozen integrator).
 
         Returns:
-            The operator output at ``t_k`` [u / s^alpha] for a derivative, [u s^alpha] for an integral.
+            The operator output at ``t_k`` [u / s^alpha] for a derivative, [u s^alpha] for an integral, with the
+            shape of ``x`` (a float for a scalar ``x``).
         """
-        xf = float(x)
-        y = self._step(xf)
-        self._k += 1
-        self._x_last = xf
+        xa = np.asarray(x, dtype=np.float64)
+        if xa.shape != (self.n, *self.shape) and not (self.n == 1 and xa.shape == self.shape):
+            raise ValueError(
+                f"{self._name}: input shape {xa.shape} does not match the batch ({self.n}, *{self.shape})"
+            )
+        xf = xa.reshape(-1)
+        if hold is None:
+            y = self._step(xf, None)
+            self._x_last = xf.copy()
+        else:
+            h = np.broadcast_to(np.asarray(hold, dtype=bool), xa.shape).reshape(-1)
+            y = np.where(h, self._y_last, self._step(xf, h))
+            self._x_last = np.where(h, self._x_last, xf)
         self._y_last = y
-        return y
+        if xa.ndim == 0:
+            return float(y[0])
+        return y.reshape(xa.shape)
+
+    def _step(self, x: Array, h: Array | None) -> Array:
+        if self.method == "oustaloup":
+            return self._step_oustaloup(x, h)
+        if self.memory_samples is None:
+            return self._step_gl_full(x, h)
+        return self._step_gl_short(x, h)
 
     def process(self, x: npt.ArrayLike) -> Array:
-        """Feed a whole sequence sample by sample (continuing from the current state) and return the outputs."""
-        xs = np.asarray(x, dtype=np.float64).ravel()
-        return np.array([self(v) for v in xs.tolist()], dtype=np.float64)
+        """Feed a whole sequence sample by sample (continuing from the current state) and return the outputs.
 
-    def _step_oustaloup(self, x: float) -> float:
-        s = self._s
-        i = 0
-        # Transposed direct form II per section: y = b0 x + s, s <- b1 x - a1 y.
-        for b0, b1, a1 in self._coeffs:
-            y = b0 * x + s[i]
-            s[i] = b1 * x - a1 * y
-            x = y
-            i += 1
-        v = self.gain * x
+        ``x`` is a sequence of samples, i.e. of shape ``(T, n, *shape)``, or ``(T, *shape)`` with ``n = 1`` (any
+        array of floats is raveled when the operator is one scalar signal, ``n = 1`` and ``shape = ()``).
+        """
+        xs = np.asarray(x, dtype=np.float64)
+        if self.n == 1 and not self.shape:
+            return np.array([self(v) for v in xs.ravel().tolist()], dtype=np.float64)
+        return np.array([self(v) for v in xs], dtype=np.float64)
+
+    def _step_oustaloup(self, x: Array, h: Array | None) -> Array:
+        work, rows, s_rows = self._work, self._work_rows, self._s_rows
+        # Transposed direct form II per section: y = b0 x + s, s <- b1 x - a1 y (section inputs in work rows).
+        np.copyto(rows[0], x)
+        for i, b0 in enumerate(self._b0_list):
+            nxt = rows[i + 1]
+            np.multiply(rows[i], b0, out=nxt)
+            nxt += s_rows[i]
+        if self._m:
+            new = self._b1_col * work[:-1]
+            new -= self._a1_col * work[1:]
+            if h is None:
+                np.copyto(self._s, new)
+            else:
+                np.copyto(self._s, new, where=~h)
+        v = self.gain * rows[-1]
         if self.n_int == 1:
             y = (v - self._v_prev) / self.dt
-            self._v_prev = v
+            self._v_prev = v if h is None else np.where(h, self._v_prev, v)
             return y
         if self.n_int == -1:
-            self._acc += self.dt * v
-            return self._acc
+            acc = self._acc + self.dt * v
+            self._acc = acc if h is None else np.where(h, self._acc, acc)
+            return acc.copy()
         return v
 
-    def _step_gl_short(self, x: float) -> float:
-        n = self.memory_samples + 1  # type: ignore[operator]
-        p = self._pos
-        buf = self._buf
-        buf[p] = x
-        buf[p + n] = x
-        y = _dot(self._wrev, buf[p + 1 : p + 1 + n])
-        self._pos = p + 1 if p + 1 < n else 0
+    def _step_gl_short(self, x: Array, h: Array | None) -> Array:
+        m = self.memory_samples + 1  # type: ignore[operator]
+        p, buf, cols = self._pos, self._buf, self._cols
+        adv = slice(None) if h is None else ~h
+        buf[p[adv], cols[adv]] = x[adv]
+        buf[p[adv] + m, cols[adv]] = x[adv]
+        window = np.lib.stride_tricks.sliding_window_view(buf, m, axis=0)[p + 1, cols]
+        y = np.einsum("ij,j->i", window, self._wrev)
+        nxt = np.where(p + 1 < m, p + 1, 0)
+        self._pos = nxt if h is None else np.where(h, p, nxt)
         return y
 
-    def _step_gl_full(self, x: float) -> float:
+    def _step_gl_full(self, x: Array, h: Array | None) -> Array:
         k = self._k
-        cap = self._buf.shape[0]
-        if k == cap:
-            new = np.zeros(2 * cap)
-            new[cap:] = self._buf
+        cap = self._buf.shape[0] // 2
+        kmax = int(k.max() if h is None else np.max(k, initial=0, where=~h))
+        if kmax >= cap:
+            new = np.zeros((4 * cap, k.size))
+            new[cap : 3 * cap] = self._buf
             self._buf = new
             self._w = gl_weights(self.q, 2 * cap) * self.dt ** (-self.q)
             cap *= 2
-        self._buf[cap - k - 1] = x
-        return _dot(self._w[: k + 1], self._buf[cap - k - 1 :])
+        buf, cols = self._buf, self._cols
+        p = cap - 1 - k
+        adv = slice(None) if h is None else ~h
+        buf[p[adv], cols[adv]] = x[adv]
+        window = np.lib.stride_tricks.sliding_window_view(buf, kmax + 1, axis=0)[p, cols]
+        y = np.einsum("ij,j->i", window, self._w[: kmax + 1])
+        self._k = k + 1 if h is None else np.where(h, k, k + 1)
+        return y
 
     # ------------------------------------------------------------------ analysis
     def frequency_response(self, w: npt.ArrayLike, discrete: bool = False) -> ComplexArray:
@@ -409,16 +516,17 @@ class _FractionalOperator:
         return int(self.zeros.size)
 
     def internal_state(self) -> Array:
-        """Fixed-size summary of the operator's memory.
+        """Fixed-size summary of the operator's memory, shape ``(n, *shape, k)``.
 
         Returns:
-            Oustaloup: the section states and the integer part's state (2N + 2 values); GL: the last input and
-            output (its buffer is too long to expose).
+            Oustaloup: per element the section states and the integer part's state (k = 2N + 2 values); GL: the
+            last input and output (k = 2; its buffer is too long to expose).
         """
+        lead = (self.n, *self.shape)
         if self.method == "gl":
-            return np.array([self._x_last, self._y_last])
+            return np.stack([self._x_last, self._y_last], axis=-1).reshape(*lead, 2)
         extra = self._v_prev if self.n_int == 1 else self._acc
-        return np.array([*self._s, extra], dtype=np.float64)
+        return np.concatenate([self._s, extra[None]], axis=0).T.reshape(*lead, self._m + 1)
 
     def __repr__(self) -> str:
         extra = (
@@ -455,6 +563,7 @@ class FractionalDerivative(_FractionalOperator):
             ``None`` (default, spec 2.3): plain Tustin, ``s = (2/dt)(1 - z^-1)/(1 + z^-1)``.
         sigma: Oustaloup band widening of book eq. 2.66 (``wb = w_A / sigma``, ``wh = sigma w_B``); 1 = none
             (spec 2.4).
+        shape: Shape of one row's signal (default ``()``); after ``reset(n)`` calls take ``(n, *shape)``.
 
     Raises:
         ValueError: Naming the argument, for alpha outside (0, 2), dt <= 0, a reversed or non-positive band,
@@ -499,20 +608,51 @@ class FractionalIntegral(_FractionalOperator):
 
 
 class IdentityOperator:
-    """``D^0``: passes the input through, with the streaming interface of the fractional operators."""
+    """``D^0``: passes the input through, with the (batched) streaming interface of the fractional operators.
+
+    Args:
+        shape: Shape of one row's signal, as for :class:`FractionalDerivative`.
+    """
 
     q: float = 0.0
 
-    def __call__(self, x: float) -> float:
-        """Return ``x``."""
-        return float(x)
+    def __init__(self, shape: tuple[int, ...] = ()) -> None:
+        self.shape = _check_shape(shape, "IdentityOperator")
+        self.reset()
 
-    def reset(self) -> None:
-        """Nothing to clear."""
+    def __call__(self, x: npt.ArrayLike, hold: npt.ArrayLike | None = None) -> Any:
+        """Return ``x`` (a float for a scalar ``x``); held elements return their last output."""
+        xa = np.asarray(x, dtype=np.float64)
+        if xa.shape != (self.n, *self.shape) and not (self.n == 1 and xa.shape == self.shape):
+            raise ValueError(
+                f"IdentityOperator: input shape {xa.shape} does not match the batch ({self.n}, *{self.shape})"
+            )
+        xf = xa.reshape(-1)
+        y = xf.copy() if hold is None else np.where(
+            np.broadcast_to(np.asarray(hold, dtype=bool), xa.shape).reshape(-1), self._y_last, xf
+        )
+        self._y_last = y
+        if xa.ndim == 0:
+            return float(y[0])
+        return y.reshape(xa.shape)
+
+    def reset(self, n: int = 1) -> None:
+        """Set the batch size ``n``; there is no memory to clear."""
+        if not _is_int(n) or n < 1:
+            raise ValueError(f"IdentityOperator: the batch size n must be an integer >= 1, got {n!r}")
+        self.n = int(n)
+        self._y_last = np.zeros(self.n * math.prod(self.shape))
+
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
+        """Nothing to clear but the last outputs of the selected rows."""
+        self._y_last[np.repeat(_row_mask(rows, self.n), math.prod(self.shape))] = 0.0
 
     def process(self, x: npt.ArrayLike) -> Array:
         """Return the sequence ``x`` as floats."""
-        return np.asarray(x, dtype=np.float64).ravel().copy()
+        xs = np.asarray(x, dtype=np.float64)
+        if self.n == 1 and not self.shape:
+            return xs.ravel().copy()
+        return xs.copy()
 
     def frequency_response(self, w: npt.ArrayLike, discrete: bool = False) -> ComplexArray:
         """Unit response at every ``w`` [rad/s]."""
@@ -523,8 +663,8 @@ class IdentityOperator:
         return np.ones(np.shape(w), dtype=np.complex128)
 
     def internal_state(self) -> Array:
-        """No memory."""
-        return np.zeros(0)
+        """No memory: shape ``(n, *shape, 0)``."""
+        return np.zeros((self.n, *self.shape, 0))
 
 
 def fractional_operator(
@@ -538,6 +678,7 @@ def fractional_operator(
     *,
     prewarp: float | None = None,
     sigma: float = 1.0,
+    shape: tuple[int, ...] = (),
 ) -> FractionalDerivative | FractionalIntegral | IdentityOperator:
     """``D^q`` for a signed order ``q`` in (-2, 2): a derivative for ``q > 0``, ``I^|q|`` for ``q < 0``, identity at 0.
 
@@ -550,9 +691,9 @@ def fractional_operator(
     if not _is_real(q) or not (math.isfinite(q) and -2.0 < q < 2.0):
         raise ValueError(f"fractional_operator: q must be in (-2, 2), got {q!r}")
     if q == 0:
-        return IdentityOperator()
+        return IdentityOperator(shape)
     cls = FractionalDerivative if q > 0 else FractionalIntegral
-    return cls(abs(float(q)), dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma)
+    return cls(abs(float(q)), dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma, shape=shape)
 
 
 class CaputoDerivative:
@@ -569,8 +710,8 @@ class CaputoDerivative:
         alpha: Order in (0, 2); ``n = 1`` for ``alpha <= 1`` (feed ``x_dot``), ``n = 2`` above (feed ``x_ddot``).
             ``alpha = 1`` returns the fed derivative unchanged.
         dt: Sample period [s].
-        method, band, order, form, memory, prewarp, sigma: As for :class:`FractionalIntegral` (of order
-            ``n - alpha``).
+        method, band, order, form, memory, prewarp, sigma, shape: As for :class:`FractionalIntegral` (of order
+            ``n - alpha``); the batch works as there (:meth:`reset` with ``n`` rows, inputs ``(n, *shape)``).
 
     Raises:
         ValueError: As :class:`FractionalIntegral`, naming ``alpha`` when it is outside (0, 2).
@@ -588,6 +729,7 @@ class CaputoDerivative:
         *,
         prewarp: float | None = None,
         sigma: float = 1.0,
+        shape: tuple[int, ...] = (),
     ) -> None:
         if not _is_real(alpha) or not (math.isfinite(alpha) and 0 < alpha < 2):
             raise ValueError(f"CaputoDerivative: alpha must be in the open interval (0, 2), got {alpha!r}")
@@ -597,27 +739,40 @@ class CaputoDerivative:
         self._op: FractionalIntegral | IdentityOperator
         if self.n - self.alpha > 0:
             self._op = FractionalIntegral(
-                self.n - self.alpha, dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma
+                self.n - self.alpha, dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma,
+                shape=shape,
             )
         else:
             # Validate dt and the rest even though D^1 needs no filter.
-            FractionalIntegral(0.5, dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma)
-            self._op = IdentityOperator()
+            FractionalIntegral(0.5, dt, method, band, order, form, memory, prewarp=prewarp, sigma=sigma, shape=shape)
+            self._op = IdentityOperator(shape)
+        self.shape = self._op.shape
 
-    def __call__(self, dnx: float) -> float:
+    @property
+    def batch(self) -> int:
+        """The batch size (rows) set by :meth:`reset` (:attr:`n` is the derivative order)."""
+        return self._op.n
+
+    def __call__(self, dnx: npt.ArrayLike, hold: npt.ArrayLike | None = None) -> Any:
         """Advance one sample.
 
         Args:
-            dnx: The n-th time derivative of the signal at this sample [u / s^n] (``n`` = :attr:`n`).
+            dnx: The n-th time derivative of the signal at this sample [u / s^n] (``n`` = :attr:`n`), shape
+                ``(batch, *shape)`` or, for a batch of one, ``shape`` (a float for ``shape = ()``).
+            hold: As for :class:`FractionalIntegral`.
 
         Returns:
-            ``cD^alpha x`` at this sample [u / s^alpha].
+            ``cD^alpha x`` at this sample [u / s^alpha], with the shape of ``dnx``.
         """
-        return self._op(dnx)
+        return self._op(dnx, hold)
 
-    def reset(self) -> None:
-        """Zero initial state; the next call is the lower terminal ``t = 0``."""
-        self._op.reset()
+    def reset(self, n: int = 1) -> None:
+        """Zero initial state for ``n`` rows; each element's next call is its lower terminal ``t = 0``."""
+        self._op.reset(n)
+
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
+        """Return the selected rows (mask (batch,) or indices) to the state just after :meth:`reset`."""
+        self._op.reset_rows(rows)
 
     def process(self, dnx: npt.ArrayLike) -> Array:
         """Feed a whole sequence of n-th derivatives and return the outputs."""

@@ -561,3 +561,91 @@ def test_bad_inputs_raise_naming_the_argument(cls):
     for w0 in (True, 0.0, -1.0, 4000.0):  # pi/dt = 3142 rad/s
         with pytest.raises(ValueError, match="prewarp"):
             cls(0.5, DT, prewarp=w0)
+
+
+# ----------------------------------------------------------------------------------------------- batch axis
+BATCH_MAKERS = {
+    "oustaloup-D": lambda **kw: FractionalDerivative(0.7, DT, **kw),
+    "crone-D1.5": lambda **kw: FractionalDerivative(1.5, DT, form="crone", order=4, **kw),
+    "oustaloup-I1.2": lambda **kw: FractionalIntegral(1.2, DT, band=(0.02, 50.0), order=2, **kw),
+    "gl-short": lambda **kw: FractionalDerivative(0.7, DT, method="gl", memory=50, **kw),
+    "gl-full": lambda **kw: FractionalIntegral(0.7, DT, method="gl", **kw),
+    "caputo": lambda **kw: CaputoDerivative(0.9, DT, **kw),
+    "caputo-identity": lambda **kw: CaputoDerivative(1.0, DT, **kw),
+}
+
+
+def _singles(make, xs, hold=None):
+    """Feed each element of xs (T, n, *shape) to its own scalar operator; held samples are skipped."""
+    out = np.zeros_like(xs)
+    for idx in np.ndindex(xs.shape[1:]):
+        op, last = make(), 0.0
+        for k in range(xs.shape[0]):
+            if hold is None or not hold[(k, *idx)]:
+                last = op(xs[(k, *idx)])
+            out[(k, *idx)] = last
+    return out
+
+
+@pytest.mark.parametrize("name", list(BATCH_MAKERS))
+def test_batch_rows_equal_single_operators(name):
+    # Every element of an (n, *shape) operator is an independent copy of the scalar one, through reset_rows (a
+    # row's new lower terminal) and hold. Oustaloup is bit for bit (the operations are elementwise and in the same
+    # order); the GL sum is taken over the longest history in the batch, zero-padded, whose different SIMD
+    # grouping changes the rounding: ~1e-16 of sum |w_j x_j|.
+    make = BATCH_MAKERS[name]
+    if "gl" in name:
+        def check(a, b):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-13)
+    else:
+        check = np.testing.assert_array_equal
+    rng = np.random.default_rng(4)
+    steps, cut = 600, 250
+    xs = rng.normal(size=(steps, 3, 2))
+    hold = rng.random(size=xs.shape) < 0.2
+    op = make(shape=(2,))
+    op.reset(3)
+    ys = np.array([op(xs[k], hold[k]) for k in range(cut)])
+    op.reset_rows(np.array([False, True, False]))
+    ys2 = np.array([op(xs[k], hold[k]) for k in range(cut, steps)])
+    assert ys.shape == (cut, 3, 2)
+    whole = _singles(make, xs, hold)
+    check(ys, whole[:cut])
+    check(ys2[:, [0, 2]], whole[cut:, [0, 2]])
+    check(ys2[:, 1], _singles(make, xs[cut:, 1:2], hold[cut:, 1:2])[:, 0])
+    op.reset_rows([0, 2])  # integer rows: those rows restart, row 1 does not
+    y0 = op(xs[0])
+    check(y0[[0, 2]], np.array([[make()(v) for v in row] for row in xs[0, [0, 2]]]))
+    assert op.internal_state().shape[:2] == (3, 2) and np.all(np.isfinite(op.internal_state()))
+
+
+def test_batch_gl_full_memory_grows_with_rows_at_different_ages():
+    # The full-memory buffer doubles at 4096 samples; rows reset at different times keep their own lengths.
+    rng = np.random.default_rng(5)
+    xs = rng.normal(size=(4200, 2))
+    op = FractionalDerivative(0.4, DT, method="gl")
+    op.reset(2)
+    first = np.array([op(xs[k]) for k in range(100)])
+    op.reset_rows([1])
+    rest = np.array([op(xs[k]) for k in range(100, 4200)])
+    y = np.concatenate([first, rest])
+    ref0 = FractionalDerivative(0.4, DT, method="gl").process(xs[:, 0])
+    ref1 = FractionalDerivative(0.4, DT, method="gl").process(xs[100:, 1])
+    np.testing.assert_allclose(y[:, 0], ref0, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose(y[100:, 1], ref1, rtol=1e-13, atol=1e-12)
+
+
+def test_batch_shapes_and_errors():
+    op = FractionalIntegral(0.5, DT, shape=(3,))
+    assert op(np.ones(3)).shape == (3,)  # n = 1: an unbatched (3,) input is a batch of one
+    op.reset(4)
+    assert op(np.ones((4, 3))).shape == (4, 3)
+    with pytest.raises(ValueError, match="shape"):
+        op(np.ones(3))
+    with pytest.raises(ValueError, match="batch size"):
+        op.reset(0)
+    with pytest.raises(ValueError, match="mask"):
+        op.reset_rows(np.ones(3, dtype=bool))
+    scalar = FractionalDerivative(0.5, DT)
+    assert isinstance(scalar(1.0), float) and scalar(np.ones(1)).shape == (1,)
+    assert IdentityOperator(shape=(2,))(np.ones(2)).shape == (2,)
