@@ -320,6 +320,7 @@ class _FractionalOperator:
         if not _is_int(n) or n < 1:
             raise ValueError(f"{self._name}: the batch size n must be an integer >= 1, got {n!r}")
         self.n = int(n)
+        self._full = (self.n, *self.shape)
         size = self.n * math.prod(self.shape)
         self._cols = np.arange(size)
         self._x_last = np.zeros(size)
@@ -340,11 +341,31 @@ class _FractionalOperator:
                 self._pos = np.zeros(size, dtype=np.int64)
         else:
             self._s = np.zeros((self._m, size))
+            # Section inputs of the current sample (row 0 = x, row i + 1 = output of section i); scratch only.
             self._work = np.zeros((self._m + 1, size))
-            self._work_rows = list(self._work)
-            self._s_rows = list(self._s)
+            self._tmp = np.zeros((self._m, size))
             self._v_prev = np.zeros(size)
             self._acc = np.zeros(size)
+        self._make_views()
+
+    # Views into the Oustaloup arrays, cached because building them costs as much as a section's arithmetic.
+    # They are not part of the pickled/copied state: a copy rebuilds its own (views of a copied array would
+    # still point into the original).
+    _VIEWS = ("_plan", "_head", "_tail", "_x0", "_last")
+
+    def _make_views(self) -> None:
+        if self.method != "oustaloup":
+            return
+        w = self._work
+        self._head, self._tail, self._x0, self._last = w[:-1], w[1:], w[0], w[-1]
+        self._plan = list(zip(w[:-1], w[1:], self._s, self._b0_list, strict=True))
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._make_views()
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Return the selected rows to the state just after :meth:`reset` (their next call is their ``t = 0``).
@@ -379,29 +400,26 @@ class _FractionalOperator:
             shape of ``x`` (a float for a scalar ``x``).
         """
         xa = np.asarray(x, dtype=np.float64)
-        if xa.shape != (self.n, *self.shape) and not (self.n == 1 and xa.shape == self.shape):
-            raise ValueError(
-                f"{self._name}: input shape {xa.shape} does not match the batch ({self.n}, *{self.shape})"
-            )
+        shape = xa.shape
+        if shape != self._full and not (self.n == 1 and shape == self.shape):
+            raise ValueError(f"{self._name}: input shape {shape} does not match the batch ({self.n}, *{self.shape})")
         xf = xa.reshape(-1)
-        if hold is None:
-            y = self._step(xf, None)
-            self._x_last = xf.copy()
-        else:
-            h = np.broadcast_to(np.asarray(hold, dtype=bool), xa.shape).reshape(-1)
-            y = np.where(h, self._y_last, self._step(xf, h))
-            self._x_last = np.where(h, self._x_last, xf)
-        self._y_last = y
-        if xa.ndim == 0:
-            return float(y[0])
-        return y.reshape(xa.shape)
-
-    def _step(self, x: Array, h: Array | None) -> Array:
+        h = None
+        if hold is not None:
+            hm = np.asarray(hold, dtype=bool)
+            if hm.any():  # an all-False mask gives the same result as no mask, without the masking
+                h = np.broadcast_to(hm, shape).reshape(-1)
         if self.method == "oustaloup":
-            return self._step_oustaloup(x, h)
-        if self.memory_samples is None:
-            return self._step_gl_full(x, h)
-        return self._step_gl_short(x, h)
+            y = self._step_oustaloup(xf, h)
+        else:
+            y = self._step_gl_full(xf, h) if self.memory_samples is None else self._step_gl_short(xf, h)
+            self._x_last = xf.copy() if h is None else np.where(h, self._x_last, xf)
+        if h is not None:
+            y = np.where(h, self._y_last, y)
+        self._y_last = y
+        if not shape:
+            return float(y[0])
+        return y.reshape(shape)
 
     def process(self, x: npt.ArrayLike) -> Array:
         """Feed a whole sequence sample by sample (continuing from the current state) and return the outputs.
@@ -415,21 +433,21 @@ class _FractionalOperator:
         return np.array([self(v) for v in xs], dtype=np.float64)
 
     def _step_oustaloup(self, x: Array, h: Array | None) -> Array:
-        work, rows, s_rows = self._work, self._work_rows, self._s_rows
         # Transposed direct form II per section: y = b0 x + s, s <- b1 x - a1 y (section inputs in work rows).
-        np.copyto(rows[0], x)
-        for i, b0 in enumerate(self._b0_list):
-            nxt = rows[i + 1]
-            np.multiply(rows[i], b0, out=nxt)
-            nxt += s_rows[i]
+        np.copyto(self._x0, x)
+        for xin, xout, si, b0 in self._plan:
+            np.multiply(xin, b0, out=xout)
+            xout += si
         if self._m:
-            new = self._b1_col * work[:-1]
-            new -= self._a1_col * work[1:]
             if h is None:
-                np.copyto(self._s, new)
+                np.multiply(self._b1_col, self._head, out=self._s)
+                np.multiply(self._a1_col, self._tail, out=self._tmp)
+                self._s -= self._tmp
             else:
+                new = self._b1_col * self._head
+                new -= self._a1_col * self._tail
                 np.copyto(self._s, new, where=~h)
-        v = self.gain * rows[-1]
+        v = self.gain * self._last
         if self.n_int == 1:
             y = (v - self._v_prev) / self.dt
             self._v_prev = v if h is None else np.where(h, self._v_prev, v)

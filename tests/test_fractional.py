@@ -649,3 +649,21 @@ def test_batch_shapes_and_errors():
     scalar = FractionalDerivative(0.5, DT)
     assert isinstance(scalar(1.0), float) and scalar(np.ones(1)).shape == (1,)
     assert IdentityOperator(shape=(2,))(np.ones(2)).shape == (2,)
+
+
+def test_copies_are_independent_operators():
+    # A deep copy (controllers are copied for per-env policies and row snapshots) continues exactly like the
+    # original and shares no state with it.
+    import copy
+    import pickle
+
+    rng = np.random.default_rng(6)
+    xs = rng.normal(size=(300, 2, 3))
+    op = FractionalIntegral(0.9, DT, shape=(3,))
+    op.reset(2)
+    for k in range(100):
+        op(xs[k])
+    twin, pickled = copy.deepcopy(op), pickle.loads(pickle.dumps(op))
+    a = np.array([op(xs[k]) for k in range(100, 300)])
+    np.testing.assert_array_equal(np.array([twin(xs[k]) for k in range(100, 300)]), a)
+    np.testing.assert_array_equal(np.array([pickled(xs[k]) for k in range(100, 300)]), a)
