@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from baselines.common import switch
-from baselines.fractional_smc import OMEGA_N, OPS_CH8_CH10, FOBank, FOCascade, OperatorSettings
+from baselines.fractional_smc import OMEGA_N, OPS_CH8_CH10, FOBank, FOCascade, OperatorSettings, lead_shape
 
 Array = npt.NDArray[np.float64]
 
@@ -53,11 +53,13 @@ FOBSMC_ATT = FOBSMCGains(c1=10.0, lam=0.5, k1=10.0, k2=1.5)
 
 
 class _FOBSMCLoop:
-    def __init__(self, g: FOBSMCGains, dt: float, ops: OperatorSettings, sw: str) -> None:
+    """One FO-BSMC loop; arrays (n, 3) for a batch of n vehicles, (3,) with ``n=None`` (unbatched)."""
+
+    def __init__(self, g: FOBSMCGains, dt: float, ops: OperatorSettings, sw: str, n: int | None = None) -> None:
         self.g, self.sw = g, sw
-        self.i_e = FOBank(-(1.0 - g.alpha), dt, ops)  # D^(alpha-1) z1 = I^(1-alpha) e
-        self.i_de = FOBank(-(1.0 - g.alpha), dt, ops)  # D^alpha z1 = I^(1-alpha) e' (Caputo composition)
-        self.s = np.zeros(3)
+        self.i_e = FOBank(-(1.0 - g.alpha), dt, ops, n)  # D^(alpha-1) z1 = I^(1-alpha) e
+        self.i_de = FOBank(-(1.0 - g.alpha), dt, ops, n)  # D^alpha z1 = I^(1-alpha) e' (Caputo composition)
+        self.s = np.zeros((*lead_shape(n), 3))
 
     def __call__(self, e: Array, de: Array) -> Array:
         g = self.g
@@ -106,23 +108,23 @@ class FOBSMC(FOCascade):
         self.sw, self.operators = sw, operators
 
     def _make_loops(self) -> None:
-        self.pos = _FOBSMCLoop(self.pos_gains, self.dt, self.operators, self.sw)
-        self.att = _FOBSMCLoop(self.att_gains, self.dt, self.operators, self.sw)
+        self.pos = _FOBSMCLoop(self.pos_gains, self.dt, self.operators, self.sw, self.n)
+        self.att = _FOBSMCLoop(self.att_gains, self.dt, self.operators, self.sw, self.n)
 
-    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _position(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.pos(e, de)
 
-    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _attitude(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.att(e, de)
 
     def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
-        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s], axis=1)
 
     def internal_state(self) -> Array:
-        """Sliding variables of both loops and the command filter states: 10 floats."""
+        """Sliding variables of both loops and the command filter states: (n, 10)."""
         if self.params is None:
-            return np.zeros(10)
-        return np.concatenate([self.pos.s, self.att.s, self._filter_state()])
+            return np.zeros((self.n, 10))
+        return np.concatenate([self.pos.s, self.att.s, self._filter_state()], axis=1)
 
 
 @dataclass(frozen=True)
@@ -151,21 +153,25 @@ NLIMC_ATT = NLIMCGains(kp=100.0, kd=20.0)
 
 
 class _NLIMCLoop:
-    def __init__(self, g: NLIMCGains, dt: float) -> None:
-        self.g, self.dt = g, dt
+    """One NLIMC loop; arrays (n, 3) for a batch of n vehicles, (3,) with ``n=None`` (unbatched)."""
+
+    def __init__(self, g: NLIMCGains, dt: float, n: int | None = None) -> None:
+        self.g, self.dt, lead = g, dt, lead_shape(n)
         self.a = 1.0 - math.exp(-dt / g.tau)  # exact ZOH discretisation of F(s)
-        self.dhat = np.zeros(3)
-        self.rate_prev: Array | None = None
-        self.acc_cmd_prev = np.zeros(3)
-        self.acc_cmd = np.zeros(3)
+        self.dhat = np.zeros((*lead, 3))
+        self.started = np.zeros(lead, dtype=bool)  # per row: rate_prev holds a measurement
+        self.rate_prev = np.zeros((*lead, 3))
+        self.acc_cmd_prev = np.zeros((*lead, 3))
+        self.acc_cmd = np.zeros((*lead, 3))
 
     def __call__(self, e: Array, de: Array, rate: Array, ref_acc: Array, freeze: Array) -> Array:
         g = self.g
-        if self.rate_prev is not None:
-            # Model mismatch over the last step: measured acceleration (velocity difference) minus the
-            # acceleration the inverted model promised, low-passed by F(s).
-            raw = (rate - self.rate_prev) / self.dt - self.acc_cmd_prev
-            self.dhat = np.where(freeze, self.dhat, self.dhat + self.a * (raw - self.dhat))
+        # Model mismatch over the last step (rows past their first call): measured acceleration (velocity
+        # difference) minus the acceleration the inverted model promised, low-passed by F(s).
+        raw = (rate - self.rate_prev) / self.dt - self.acc_cmd_prev
+        update = self.started[..., None] & ~np.asarray(freeze, dtype=bool)
+        self.dhat = np.where(update, self.dhat + self.a * (raw - self.dhat), self.dhat)
+        self.started = np.ones_like(self.started)
         self.rate_prev = rate.copy()
         w = -g.kd * de - g.kp * e - self.dhat
         self.acc_cmd = ref_acc + w
@@ -212,25 +218,25 @@ class NLIMC(FOCascade):
         self.pos_gains, self.att_gains = pos_gains or NLIMC_POS, att_gains or NLIMC_ATT
 
     def _make_loops(self) -> None:
-        self.pos = _NLIMCLoop(self.pos_gains, self.dt)
-        self.att = _NLIMCLoop(self.att_gains, self.dt)
+        self.pos = _NLIMCLoop(self.pos_gains, self.dt, self.n)
+        self.att = _NLIMCLoop(self.att_gains, self.dt, self.n)
 
-    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _position(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.pos(e, de, rate, racc, hold)
 
-    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _attitude(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.att(e, de, rate, racc, hold)
 
     def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
         self.pos.commit()
         self.att.commit()
-        self.diagnostics["dhat"] = np.concatenate([self.pos.dhat, self.att.dhat])
+        self.diagnostics["dhat"] = np.concatenate([self.pos.dhat, self.att.dhat], axis=1)
 
     def internal_state(self) -> Array:
-        """Disturbance estimates of both loops and the command filter states: 10 floats."""
+        """Disturbance estimates of both loops and the command filter states: (n, 10)."""
         if self.params is None:
-            return np.zeros(10)
-        return np.concatenate([self.pos.dhat, self.att.dhat, self._filter_state()])
+            return np.zeros((self.n, 10))
+        return np.concatenate([self.pos.dhat, self.att.dhat, self._filter_state()], axis=1)
 
 
 CONTROLLERS: dict[str, type] = {"fo-bsmc": FOBSMC, "nlimc": NLIMC}

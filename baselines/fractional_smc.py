@@ -54,7 +54,7 @@ from quav_gym.reference import RefPoint
 
 Array = npt.NDArray[np.float64]
 
-_ATT_BITS = (SAT_ROLL, SAT_PITCH, SAT_YAW)
+_ATT_BITS = np.array([SAT_ROLL, SAT_PITCH, SAT_YAW], dtype=np.int64)
 
 #: Command filter natural frequency of Ch. 8-10 [rad/s] (ERRATA B.9).
 OMEGA_N = 50.0
@@ -79,10 +79,13 @@ class OperatorSettings:
     form: str = "standard"
     memory: float | None = None
 
-    def make(self, r: float, dt: float) -> Any:
-        """An operator of real order ``r`` (r > 0 derivative D^r, r < 0 integral I^|r|) at period ``dt`` [s]."""
+    def make(self, r: float, dt: float, shape: tuple[int, ...] = ()) -> Any:
+        """An operator of real order ``r`` (r > 0 derivative D^r, r < 0 integral I^|r|) at period ``dt`` [s].
+
+        ``shape`` is the per-row signal shape of the batched operator (:mod:`baselines.fractional`).
+        """
         kw: dict[str, Any] = {"method": self.method, "band": tuple(self.band), "order": int(self.order),
-                              "form": self.form, "memory": self.memory}
+                              "form": self.form, "memory": self.memory, "shape": shape}
         if r > 0:
             return FractionalDerivative(float(r), dt, **kw)
         if r < 0:
@@ -96,46 +99,54 @@ OPS_CH8_CH10 = OperatorSettings(band=(0.01, 100.0), order=5)
 OPS_CH9 = OperatorSettings(band=(0.02, 50.0), order=2)
 
 
+def _columns(*cols: Array) -> Array:
+    """Stack (n,) arrays as the columns of an (n, k) array (a cheaper np.stack(cols, axis=1) for small n)."""
+    # TODO(common): a shared column-stacking helper for every batched cascade.
+    out = np.empty((np.shape(cols[0])[0], len(cols)))
+    for i, c in enumerate(cols):
+        out[:, i] = c
+    return out
+
+
+def lead_shape(n: int | None) -> tuple[int, ...]:
+    """Leading shape of a loop's arrays: (n,) for a batch of n vehicles, () for one unbatched vehicle."""
+    return () if n is None else (int(n),)
+
+
 class FOBank:
-    """One fractional operator applied to three signals (the three axes of a loop), with an optional hold.
+    """One fractional operator applied to the three axes of a loop, for a batch of vehicles, with an optional hold.
 
     Args:
         r: Order (> 0 derivative, < 0 integral).
         dt: Control period [s].
         settings: Approximation settings.
-        n: Number of independent signals.
+        n: Batch size (inputs (n, width)); None (default): one vehicle with inputs of shape (width,).
+        width: Signals per vehicle.
     """
 
-    def __init__(self, r: float, dt: float, settings: OperatorSettings, n: int = 3) -> None:
+    def __init__(self, r: float, dt: float, settings: OperatorSettings, n: int | None = None, width: int = 3) -> None:
         self.r = float(r)
-        self.ops = [settings.make(r, dt) for _ in range(n)]
-        self._y = [0.0] * n
+        self.op = settings.make(r, dt, (int(width),))
+        self.op.reset(1 if n is None else int(n))
+        self._y = np.zeros((*lead_shape(n), int(width)))
 
     @property
     def y(self) -> Array:
-        """The last outputs."""
-        return np.array(self._y)
+        """The last outputs, (n, width) (or (width,) unbatched)."""
+        return self._y.copy()
 
     def reset(self) -> None:
         """Return every operator to its zero initial state."""
-        for op in self.ops:
-            op.reset()
-        self._y = [0.0] * len(self.ops)
+        self.op.reset(self.op.n)
+        self._y = np.zeros_like(self._y)
 
     def __call__(self, x: Array, hold: Array | None = None) -> Array:
         """Feed one sample per signal and return the outputs.
 
         Where ``hold`` is True the operator is not advanced and keeps its last output (a frozen integrator).
         """
-        xs, y = np.asarray(x, dtype=np.float64).tolist(), self._y
-        if hold is None or not hold.any():
-            for i, op in enumerate(self.ops):
-                y[i] = op(xs[i])
-        else:
-            for i, op in enumerate(self.ops):
-                if not hold[i]:
-                    y[i] = op(xs[i])
-        return np.array(y)
+        self._y = self.op(x, hold)
+        return self._y
 
 
 class FOCascade(ControllerBase):
@@ -158,6 +169,8 @@ class FOCascade(ControllerBase):
     """
 
     name = "fo-cascade"
+    #: The laws run on a leading batch axis of n vehicles (``_spec/batched_controllers.md``).
+    batched = True
 
     def __init__(self, omega_n: float = OMEGA_N, scope: str = "ch6", tilt_max: float | None = None,
                  **config: Any) -> None:
@@ -172,21 +185,21 @@ class FOCascade(ControllerBase):
     def _make_loops(self) -> None:
         raise NotImplementedError
 
-    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
-        """Position-loop part w of V = r'' - rho x' + w (3,) [m/s^2].
+    def _position(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        """Position-loop part w of V = r'' - rho x' + w, (n, 3) [m/s^2].
 
         Args:
-            t: Time since reset [s].
-            e: Position errors (actual - desired) [m].
-            de: Their rates [m/s].
-            hold: Per axis, True while the previous step was limited (hold integrator-like operators).
-            racc: Reference accelerations [m/s^2].
-            rate: Measured velocity [m/s].
+            t: Time since each row's reset, (n,) [s].
+            e: Position errors (actual - desired), (n, 3) [m].
+            de: Their rates, (n, 3) [m/s].
+            hold: (n, 3), True while the row's previous step was limited (hold integrator-like operators).
+            racc: Reference accelerations, (n, 3) [m/s^2].
+            rate: Measured velocity, (n, 3) [m/s].
         """
         raise NotImplementedError
 
-    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
-        """Attitude-loop part w of the commanded angular acceleration r'' + w (3,) [rad/s^2].
+    def _attitude(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+        """Attitude-loop part w of the commanded angular acceleration r'' + w, (n, 3) [rad/s^2].
 
         Same arguments as :meth:`_position` for (phi, theta, psi), with the filtered references' accelerations
         and the measured Euler rates.
@@ -205,18 +218,20 @@ class FOCascade(ControllerBase):
             own = self.limits.tilt_max
             self.limits = replace(self.limits, tilt_max=self.tilt_max if own is None else min(own, self.tilt_max))
         self.filters = (CommandFilter(self.omega_n, self.dt), CommandFilter(self.omega_n, self.dt))
+        for f in self.filters:
+            f.reset(self.n)
         # The position loop cannot know whether this step's inversion will be limited before it runs; it
         # uses the previous step's flag for the operators it holds and the current one for the Euler updates.
-        self._limited_prev = False
-        self._sat_prev = 0
+        self._limited_prev = np.zeros(self.n, dtype=bool)
+        self._sat_prev = np.zeros(self.n, dtype=np.int64)
         self._make_loops()
 
-    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
+    def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
         x = book_vector(state)
         m = self.model
-        om_r = float(omega_r(state.rotor_speeds))
-        hold_p = np.full(3, self._limited_prev or bool(self._sat_prev & SAT_THRUST))
-        hold_a = np.array([bool(self._sat_prev & b) for b in _ATT_BITS])
+        om_r = omega_r(state.rotor_speeds)
+        hold_p = np.repeat((self._limited_prev | (self._sat_prev & SAT_THRUST).astype(bool))[:, None], 3, axis=1)
+        hold_a = (self._sat_prev[:, None] & _ATT_BITS) != 0
         # 1. position loop -> V (gravity excluded).
         e_p, de_p = state.pos - ref.pos, state.vel - ref.vel
         v = ref.acc - m.position_drift(x) + self._position(t, e_p, de_p, hold_p, ref.acc, state.vel)
@@ -225,26 +240,26 @@ class FOCascade(ControllerBase):
         phi_d, dphi_d, ddphi_d = self.filters[0](phi_raw)
         theta_d, dtheta_d, ddtheta_d = self.filters[1](theta_raw)
         # 3. attitude loop with this step's phi_d, theta_d (ch8_ch10.md section 1.6).
-        e_a = np.array([x[0] - phi_d, x[2] - theta_d, wrap(x[4] - ref.yaw)])
-        de_a = np.array([x[1] - dphi_d, x[3] - dtheta_d, x[5] - ref.yaw_rate])
-        dd_a = np.array([ddphi_d, ddtheta_d, ref.yaw_acc])
+        e_a = _columns(x[:, 0] - phi_d, x[:, 2] - theta_d, wrap(x[:, 4] - ref.yaw))
+        de_a = _columns(x[:, 1] - dphi_d, x[:, 3] - dtheta_d, x[:, 5] - ref.yaw_rate)
+        dd_a = _columns(ddphi_d, ddtheta_d, ref.yaw_acc)
         a_cmd = dd_a + self._attitude(t, e_a, de_a, hold_a, dd_a, state.euler_rate)
         tau = m.torques(a_cmd, x, om_r)
-        u = np.array([u1, tau[0], tau[1], tau[2]])
-        sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
+        u = _columns(u1, tau[:, 0], tau[:, 1], tau[:, 2])
+        sat = np.asarray(saturation_flags(u, self.params), dtype=np.int64)  # type: ignore[arg-type]
         # 4. integrators and adaptive laws, frozen while limited (ERRATA B.8).
-        freeze_p = np.full(3, limited or bool(sat & SAT_THRUST))
-        freeze_a = np.array([bool(sat & b) for b in _ATT_BITS])
+        freeze_p = np.repeat((limited | (sat & SAT_THRUST).astype(bool))[:, None], 3, axis=1)
+        freeze_a = (sat[:, None] & _ATT_BITS) != 0
         self._limited_prev, self._sat_prev = limited, sat
-        self.diagnostics = {"att_ref_raw": np.array([phi_raw, theta_raw, ref.yaw]),
-                            "att_ref": np.array([phi_d, theta_d, ref.yaw]), "phi_d_raw": phi_raw,
+        self.diagnostics = {"att_ref_raw": _columns(phi_raw, theta_raw, ref.yaw),
+                            "att_ref": _columns(phi_d, theta_d, ref.yaw), "phi_d_raw": phi_raw,
                             "theta_d_raw": theta_raw, "phi_d": phi_d, "theta_d": theta_d, "v": v,
                             "limited": limited, "sat": sat}
         self._commit(freeze_p, freeze_a)
         return u
 
     def _filter_state(self) -> Array:
-        return np.concatenate([self.filters[0].state, self.filters[1].state])
+        return np.concatenate([self.filters[0].state, self.filters[1].state], axis=1)
 
 
 # ================================================================================================ Chapter 8
@@ -298,18 +313,21 @@ FOSTPID_ATT_REALISTIC = replace(FOSTPID_ATT, xi=6.0)
 
 
 class _FOSTPIDLoop:
-    """Operators and integrators of one FO-ST-PID-SMC loop (``ch8_ch10.md`` section 3.6)."""
+    """Operators and integrators of one FO-ST-PID-SMC loop (``ch8_ch10.md`` section 3.6).
 
-    def __init__(self, g: FOSTPIDGains, dt: float, ops: OperatorSettings, sw: str) -> None:
-        self.g, self.dt, self.sw = g, dt, sw
-        self.i_lam_e = FOBank(-g.lam, dt, ops)  # I^lambda e
-        self.d_alpha_e = FOBank(-(1.0 - g.alpha), dt, ops)  # D^alpha e = I^(1 - alpha) e'
-        self.d_1ml_e = FOBank(-g.lam, dt, ops)  # D^(1 - lambda) e = I^lambda e'
-        self.d_1ma = FOBank(1.0 - g.alpha, dt, ops)  # D^(1 - alpha)[k0 e' + k1 D^(1 - lambda) e], direct
-        self.d_q_sw = FOBank(g.q, dt, ops)  # D^q sw(s), direct
-        self.ist = np.zeros(3)  # integral of sw(s)
-        self.s = np.zeros(3)
-        self._sw = np.zeros(3)
+    Arrays are (n, 3) for a batch of ``n`` vehicles, or (3,) with ``n=None`` (one vehicle, unbatched).
+    """
+
+    def __init__(self, g: FOSTPIDGains, dt: float, ops: OperatorSettings, sw: str, n: int | None = None) -> None:
+        self.g, self.dt, self.sw, self.lead = g, dt, sw, lead_shape(n)
+        self.i_lam_e = FOBank(-g.lam, dt, ops, n)  # I^lambda e
+        self.d_alpha_e = FOBank(-(1.0 - g.alpha), dt, ops, n)  # D^alpha e = I^(1 - alpha) e'
+        self.d_1ml_e = FOBank(-g.lam, dt, ops, n)  # D^(1 - lambda) e = I^lambda e'
+        self.d_1ma = FOBank(1.0 - g.alpha, dt, ops, n)  # D^(1 - alpha)[k0 e' + k1 D^(1 - lambda) e], direct
+        self.d_q_sw = FOBank(g.q, dt, ops, n)  # D^q sw(s), direct
+        self.ist = np.zeros((*self.lead, 3))  # integral of sw(s)
+        self.s = np.zeros((*self.lead, 3))
+        self._sw = np.zeros((*self.lead, 3))
 
     def __call__(self, e: Array, de: Array, hold: Array) -> Array:
         g = self.g
@@ -330,10 +348,10 @@ class _FOSTPIDLoop:
     def reset(self) -> None:
         for bank in (self.i_lam_e, self.d_alpha_e, self.d_1ml_e, self.d_1ma, self.d_q_sw):
             bank.reset()
-        self.ist = np.zeros(3)
+        self.ist = np.zeros((*self.lead, 3))
 
     def state(self) -> Array:
-        return np.concatenate([self.s, self.ist, self.i_lam_e.y])
+        return np.concatenate([self.s, self.ist, self.i_lam_e.y], axis=-1)
 
 
 class FOSTPIDSMC(FOCascade):
@@ -397,28 +415,28 @@ class FOSTPIDSMC(FOCascade):
         self.sw, self.operators = sw, operators
 
     def _make_loops(self) -> None:
-        self.pos = _FOSTPIDLoop(self.pos_gains, self.dt, self.operators, self.sw)
-        self.att = _FOSTPIDLoop(self.att_gains, self.dt, self.operators, self.sw)
+        self.pos = _FOSTPIDLoop(self.pos_gains, self.dt, self.operators, self.sw, self.n)
+        self.att = _FOSTPIDLoop(self.att_gains, self.dt, self.operators, self.sw, self.n)
 
-    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _position(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.pos(e, de, hold)
 
-    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _attitude(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.att(e, de, hold)
 
     def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
         self.pos.commit(freeze_pos)
         self.att.commit(freeze_att)
-        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s], axis=1)
 
     def internal_state(self) -> Array:
         """The loops' sliding variables, super-twisting integrals and I^lambda e, then the filter states.
 
-        22 floats.
+        (n, 22).
         """
         if self.params is None:
-            return np.zeros(22)
-        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
+            return np.zeros((self.n, 22))
+        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()], axis=1)
 
 
 # ================================================================================================ Chapter 9
@@ -464,7 +482,7 @@ FOGSMC_POS = FOGSMCGains(gamma=0.99, beta=0.0171, kappa=16.3958, sigma=0.6, eps=
 FOGSMC_ATT = FOGSMCGains(gamma=0.99, beta=0.1124, kappa=39.1590, sigma=0.8, eps=35.6089, q=0.7)
 
 
-def bending(t: float, e0: Array, de0: Array, ts: float) -> tuple[Array, Array, Array]:
+def bending(t: float | Array, e0: Array, de0: Array, ts: float) -> tuple[Array, Array, Array]:
     """The bending polynomial Upsilon(t) of eqs. 9.3-9.5 and its first two derivatives.
 
     Upsilon = b0 + b1 t + b2 t^2 + b3 t^3 on [0, ts] with b0 = e(0), b1 = e'(0), b2 = -3 e(0)/ts^2 - 2 e'(0)/ts,
@@ -472,39 +490,47 @@ def bending(t: float, e0: Array, de0: Array, ts: float) -> tuple[Array, Array, A
     Upsilon'(ts) = 0.
 
     Args:
-        t: Time since the controller started [s].
-        e0: Errors at t = 0.
-        de0: Error rates at t = 0.
+        t: Time since the controller started [s]: a float, or one per row (shape of ``e0`` without its last axis).
+        e0: Errors at t = 0, (..., k).
+        de0: Error rates at t = 0, (..., k).
         ts: Bending duration [s].
 
     Returns:
-        (Upsilon, Upsilon', Upsilon'').
+        (Upsilon, Upsilon', Upsilon''), each (..., k).
     """
-    if t > ts:
-        z = np.zeros_like(e0)
-        return z, z.copy(), z.copy()
+    tt = np.asarray(t, dtype=np.float64)[..., None]
+    # float_power: the libm pow of the scalar t**2, t**3 (numpy's ** 2 is t * t, which rounds differently).
+    t2, t3 = np.float_power(tt, 2.0), np.float_power(tt, 3.0)
     b2 = -3.0 * e0 / ts**2 - 2.0 * de0 / ts
     b3 = 2.0 * e0 / ts**3 + de0 / ts**2
-    return (e0 + de0 * t + b2 * t**2 + b3 * t**3, de0 + 2.0 * b2 * t + 3.0 * b3 * t**2, 2.0 * b2 + 6.0 * b3 * t)
+    after = tt > ts
+    return (np.where(after, 0.0, e0 + de0 * tt + b2 * t2 + b3 * t3),
+            np.where(after, 0.0, de0 + 2.0 * b2 * tt + 3.0 * b3 * t2),
+            np.where(after, 0.0, 2.0 * b2 + 6.0 * b3 * tt))
 
 
 class _FOGSMCLoop:
-    """Operators of one FOGSMC loop (``ch8_ch10.md`` section 4.6)."""
+    """Operators of one FOGSMC loop (``ch8_ch10.md`` section 4.6).
 
-    def __init__(self, g: FOGSMCGains, dt: float, ops: OperatorSettings, sw: str) -> None:
-        self.g, self.sw = g, sw
-        self.i_z = FOBank(-g.gamma, dt, ops)  # I^gamma Z
-        self.d_z = FOBank(-g.gamma, dt, ops)  # D^(1-gamma) Z = I^gamma Z' (Z(0) = 0)
-        self.d_z2 = FOBank(1.0 - g.gamma, dt, ops)  # D^(1-gamma) Z_{i+1}, direct (Z_{i+1}(0) = 0)
-        self.i_reach = FOBank(-(1.0 - g.gamma), dt, ops)  # I^(1-gamma)[eps sw |s|^q + delta sw + sigma s]
-        self.e0: Array | None = None
-        self.de0 = np.zeros(3)
-        self.s = np.zeros(3)
+    Arrays are (n, 3) for a batch of ``n`` vehicles, or (3,) with ``n=None`` (one vehicle, unbatched).
+    """
 
-    def __call__(self, t: float, e: Array, de: Array, hold: Array) -> Array:
+    def __init__(self, g: FOGSMCGains, dt: float, ops: OperatorSettings, sw: str, n: int | None = None) -> None:
+        self.g, self.sw, self.lead = g, sw, lead_shape(n)
+        self.i_z = FOBank(-g.gamma, dt, ops, n)  # I^gamma Z
+        self.d_z = FOBank(-g.gamma, dt, ops, n)  # D^(1-gamma) Z = I^gamma Z' (Z(0) = 0)
+        self.d_z2 = FOBank(1.0 - g.gamma, dt, ops, n)  # D^(1-gamma) Z_{i+1}, direct (Z_{i+1}(0) = 0)
+        self.i_reach = FOBank(-(1.0 - g.gamma), dt, ops, n)  # I^(1-gamma)[eps sw |s|^q + delta sw + sigma s]
+        self.latched = np.zeros(self.lead, dtype=bool)  # per row: e0, de0 latched since its reset
+        self.e0 = np.zeros((*self.lead, 3))
+        self.de0 = np.zeros((*self.lead, 3))
+        self.s = np.zeros((*self.lead, 3))
+
+    def __call__(self, t: float | Array, e: Array, de: Array, hold: Array) -> Array:
         g = self.g
-        if self.e0 is None:  # latch on the first call after reset (ERRATA F.24)
-            self.e0, self.de0 = e.copy(), de.copy()
+        first = ~self.latched[..., None]  # latch on each row's first call after its reset (ERRATA F.24)
+        self.e0, self.de0 = np.where(first, e, self.e0), np.where(first, de, self.de0)
+        self.latched = np.ones_like(self.latched)
         y, dy, ddy = bending(t, self.e0, self.de0, g.ts)
         z, z2 = e - y, de - dy
         s = g.beta * self.i_z(z, hold) + g.kappa * self.d_z(z2) + self.d_z2(z2)
@@ -517,10 +543,10 @@ class _FOGSMCLoop:
     def reset(self) -> None:
         for bank in (self.i_z, self.d_z, self.d_z2, self.i_reach):
             bank.reset()
-        self.e0 = None
+        self.latched = np.zeros_like(self.latched)
 
     def state(self) -> Array:
-        return np.concatenate([self.s, self.i_z.y])
+        return np.concatenate([self.s, self.i_z.y], axis=-1)
 
 
 class FOGSMC(FOCascade):
@@ -584,25 +610,25 @@ class FOGSMC(FOCascade):
         self.sw, self.operators = sw, operators
 
     def _make_loops(self) -> None:
-        self.pos = _FOGSMCLoop(self.pos_gains, self.dt, self.operators, self.sw)
-        self.att = _FOGSMCLoop(self.att_gains, self.dt, self.operators, self.sw)
+        self.pos = _FOGSMCLoop(self.pos_gains, self.dt, self.operators, self.sw, self.n)
+        self.att = _FOGSMCLoop(self.att_gains, self.dt, self.operators, self.sw, self.n)
 
-    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _position(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         # The book's V_z contains +g (9.27c); the cascade adds the remaining terms and passes V_z - g on, which
         # is the same as returning w unchanged here.
         return self.pos(t, e, de, hold)
 
-    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _attitude(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.att(t, e, de, hold)
 
     def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
-        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s], axis=1)
 
     def internal_state(self) -> Array:
-        """Sliding variables and I^gamma Z of both loops, then the command filter states: 16 floats."""
+        """Sliding variables and I^gamma Z of both loops, then the command filter states: (n, 16)."""
         if self.params is None:
-            return np.zeros(16)
-        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
+            return np.zeros((self.n, 16))
+        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()], axis=1)
 
 
 # =============================================================================================== Chapter 10
@@ -660,20 +686,24 @@ AFONFTSMC_ATT_REALISTIC = replace(AFONFTSMC_ATT, xi=3.0)
 
 
 class _AFONFTSMCLoop:
-    """Operators and adaptive estimates of one AFONFTSMC loop (``ch8_ch10.md`` section 5.7)."""
+    """Operators and adaptive estimates of one AFONFTSMC loop (``ch8_ch10.md`` section 5.7).
 
-    def __init__(self, g: AFONFTSMCGains, dt: float, ops: OperatorSettings, sw: str) -> None:
-        self.g, self.dt, self.sw = g, dt, sw
+    Arrays are (n, 3) (bhat (n, 3, 3)) for a batch of ``n`` vehicles, or without the leading n with ``n=None``
+    (one vehicle, unbatched).
+    """
+
+    def __init__(self, g: AFONFTSMCGains, dt: float, ops: OperatorSettings, sw: str, n: int | None = None) -> None:
+        self.g, self.dt, self.sw, self.lead = g, dt, sw, lead_shape(n)
         self.c1, self.c2 = np.asarray(g.c1), np.asarray(g.c2)
         self.k1, self.k2 = np.asarray(g.kappa1), np.asarray(g.kappa2)
-        self.op_a = FOBank(-(1.0 - g.gamma1), dt, ops)  # I^(1-gamma1)[c1 sig^(p/q)(e)]
-        self.op_b = FOBank(-g.gamma2, dt, ops)  # I^gamma2[c2 sig^phi(e)]
+        self.op_a = FOBank(-(1.0 - g.gamma1), dt, ops, n)  # I^(1-gamma1)[c1 sig^(p/q)(e)]
+        self.op_b = FOBank(-g.gamma2, dt, ops, n)  # I^gamma2[c2 sig^phi(e)]
         # D^gamma1[c1 sig^(p/q)(e)] = I^(1-gamma1)[c1 p/q |e|^(p/q-1) e']
-        self.op_c = FOBank(-(1.0 - g.gamma1), dt, ops)
-        self.op_e = FOBank(-g.gamma2, dt, ops)  # I^gamma2[c2 phi |e|^(phi-1) e']
-        self.bhat = np.zeros((3, 3))  # rows: axes; columns: (b0, b1, b2)
-        self.s = np.zeros(3)
-        self._rate = np.zeros((3, 3))
+        self.op_c = FOBank(-(1.0 - g.gamma1), dt, ops, n)
+        self.op_e = FOBank(-g.gamma2, dt, ops, n)  # I^gamma2[c2 phi |e|^(phi-1) e']
+        self.bhat = np.zeros((*self.lead, 3, 3))  # per row: axes x (b0, b1, b2)
+        self.s = np.zeros((*self.lead, 3))
+        self._rate = np.zeros((*self.lead, 3, 3))
 
     def __call__(self, e: Array, de: Array) -> Array:
         g = self.g
@@ -685,24 +715,24 @@ class _AFONFTSMCLoop:
         ee = self.op_e(self.c2 * g.phi * ae ** (g.phi - 1.0) * de)
         s = de + a + b
         sw = np.asarray(switch(s, self.sw, g.xi))
-        k = self.bhat[:, 0] + self.bhat[:, 1] * ae + self.bhat[:, 2] * ade + g.mu
+        k = self.bhat[..., 0] + self.bhat[..., 1] * ae + self.bhat[..., 2] * ade + g.mu
         self.s = s
         abs_s = np.abs(s)
         eta = np.asarray(g.eta)
-        self._rate = np.stack([eta[0] * abs_s, eta[1] * ae * abs_s, eta[2] * ade * abs_s], axis=1)
+        self._rate = np.stack([eta[0] * abs_s, eta[1] * ae * abs_s, eta[2] * ade * abs_s], axis=-1)
         # (10.8)-(10.9), (10.25)-(10.27).
         return -c - ee - self.k1 * sw - self.k2 * s - k * sw
 
     def commit(self, freeze: Array) -> None:
-        self.bhat = np.where(freeze[:, None], self.bhat, self.bhat + self.dt * self._rate)
+        self.bhat = np.where(freeze[..., None], self.bhat, self.bhat + self.dt * self._rate)
 
     def reset(self) -> None:
         for bank in (self.op_a, self.op_b, self.op_c, self.op_e):
             bank.reset()
-        self.bhat = np.zeros((3, 3))
+        self.bhat = np.zeros((*self.lead, 3, 3))
 
     def state(self) -> Array:
-        return np.concatenate([self.s, self.bhat.ravel()])
+        return np.concatenate([self.s, self.bhat.reshape(*self.lead, 9)], axis=-1)
 
 
 class AFONFTSMC(FOCascade):
@@ -761,30 +791,30 @@ class AFONFTSMC(FOCascade):
         self.sw, self.operators = sw, operators
 
     def _make_loops(self) -> None:
-        self.pos = _AFONFTSMCLoop(self.pos_gains, self.dt, self.operators, self.sw)
-        self.att = _AFONFTSMCLoop(self.att_gains, self.dt, self.operators, self.sw)
+        self.pos = _AFONFTSMCLoop(self.pos_gains, self.dt, self.operators, self.sw, self.n)
+        self.att = _AFONFTSMCLoop(self.att_gains, self.dt, self.operators, self.sw, self.n)
 
-    def _position(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _position(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.pos(e, de)
 
-    def _attitude(self, t: float, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
+    def _attitude(self, t: Array, e: Array, de: Array, hold: Array, racc: Array, rate: Array) -> Array:
         return self.att(e, de)
 
     def _commit(self, freeze_pos: Array, freeze_att: Array) -> None:
         self.pos.commit(freeze_pos)
         self.att.commit(freeze_att)
-        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s])
+        self.diagnostics["s"] = np.concatenate([self.pos.s, self.att.s], axis=1)
         self.diagnostics["bhat_pos"] = self.pos.bhat.copy()
         self.diagnostics["bhat_att"] = self.att.bhat.copy()
 
     def internal_state(self) -> Array:
         """The loops' sliding variables and adaptive estimates (b0, b1, b2 per axis), then the filter states.
 
-        28 floats.
+        (n, 28).
         """
         if self.params is None:
-            return np.zeros(28)
-        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()])
+            return np.zeros((self.n, 28))
+        return np.concatenate([self.pos.state(), self.att.state(), self._filter_state()], axis=1)
 
 
 CONTROLLERS: dict[str, type] = {"fo-st-pid-smc": FOSTPIDSMC, "fogsmc": FOGSMC, "afonftsmc": AFONFTSMC}
