@@ -55,6 +55,8 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from baselines.common import row_mask
+
 Array = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
 
@@ -96,19 +98,6 @@ def _check_shape(shape: tuple[int, ...], name: str) -> tuple[int, ...]:
     if any(s < 0 for s in out):
         raise ValueError(f"{name}: shape must be a tuple of non-negative integers, got {shape!r}")
     return out
-
-
-def _row_mask(rows: npt.ArrayLike, n: int) -> npt.NDArray[np.bool_]:
-    """Boolean mask (n,) of ``rows``, given as a boolean mask (n,) or integer row indices."""
-    # TODO(common): the shared row normaliser of reset_rows belongs in baselines/base.py or common.py.
-    r = np.asarray(rows)
-    if r.dtype == bool:
-        if r.shape != (n,):
-            raise ValueError(f"reset_rows: a boolean mask must have shape ({n},), got {r.shape}")
-        return r.copy()
-    mask = np.zeros(n, dtype=bool)
-    mask[r.astype(np.int64, casting="safe") if r.size else np.zeros(0, dtype=np.int64)] = True
-    return mask
 
 
 def _check_band(band: tuple[float, float], sigma: float) -> tuple[float, float]:
@@ -373,7 +362,7 @@ class _FractionalOperator:
         Args:
             rows: Boolean mask of shape (n,) or integer row indices.
         """
-        sel = np.repeat(_row_mask(rows, self.n), math.prod(self.shape))
+        sel = np.repeat(row_mask(rows, self.n), math.prod(self.shape))
         self._x_last[sel] = 0.0
         self._y_last[sel] = 0.0
         if self.method == "gl":
@@ -663,7 +652,7 @@ class IdentityOperator:
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Nothing to clear but the last outputs of the selected rows."""
-        self._y_last[np.repeat(_row_mask(rows, self.n), math.prod(self.shape))] = 0.0
+        self._y_last[np.repeat(row_mask(rows, self.n), math.prod(self.shape))] = 0.0
 
     def process(self, x: npt.ArrayLike) -> Array:
         """Return the sequence ``x`` as floats."""

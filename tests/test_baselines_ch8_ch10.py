@@ -159,7 +159,7 @@ def test_fo_st_pid_smc_freezes_position_integrators_while_the_inversion_is_limit
     assert np.all(c.pos.ist == 0.0)
     np.testing.assert_array_equal(c.pos.i_lam_e.y, held[0])
     np.testing.assert_array_equal(c.pos.d_1ml_e.y, held[1])
-    assert c.att.ist[2] != 0.0  # the yaw channel was not frozen
+    assert c.att.ist[0, 2] != 0.0  # the yaw channel was not frozen (loop arrays are (n, 3), here n = 1)
 
 
 def test_realistic_gain_sets_meet_the_errata_discrete_rules():
@@ -400,3 +400,72 @@ def test_t11_fo_st_pid_smc_ch8_s1_iae():
     book = np.array([0.6388, 0.6433, 0.6286])
     assert np.all(iae < 1.5 * book) and np.all(iae > book / 1.5)
 
+
+
+# ------------------------------------------------------------------------------------------------ batching
+
+def _stack_states(states):
+    return State(**{f: np.stack([getattr(s, f) for s in states])
+                    for f in ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds")})
+
+
+def _stack_refs(refs):
+    return RefPoint(pos=np.stack([r.pos for r in refs]), vel=np.stack([r.vel for r in refs]),
+                    acc=np.stack([r.acc for r in refs]), yaw=np.array([r.yaw for r in refs]),
+                    yaw_rate=np.array([r.yaw_rate for r in refs]), yaw_acc=np.array([r.yaw_acc for r in refs]))
+
+
+@pytest.mark.parametrize("preset", ["book", "realistic"])
+@pytest.mark.parametrize("cid", FO_IDS)
+def test_batch_of_three_equals_three_single_controllers(cid, preset):
+    # One controller with n = 3 on three different plants, row 1 restarted (reset_rows) a third of the way in,
+    # against three single controllers (row 1's re-created): wrench, internal state and diagnostics agree at every
+    # step. The realistic preset at 10 ms drives the inversion limits and the mixer saturation flags (held
+    # operators, frozen integrators) in some rows and not others.
+    name, dt, steps = ("ch8-s1", 1e-3, 150) if preset == "book" else ("hover", 1e-2, 120)
+    kw = {"gains": preset if preset == "realistic" else "book"}
+    sc = scenarios.get(name)
+    init = {"init_pos": [0.3, -0.3, 5.3], "init_euler": [0.14, -0.14, 0.2]} if preset == "realistic" else {}
+    options = [dict(init), {**init, "plant_factors": {"m": 1.2}}, {**init, "plant_factors": {"ixx": 1.4, "m": 0.9}}]
+
+    def make_sims():
+        out = []
+        for i, o in enumerate(options):
+            s = Simulator(SimConfig(scenario=sc, preset=preset, ctrl_dt=dt, sim_dt=sc.sim_dt, episode_s=100.0,
+                                    randomization=None, wind=None, obs_noise=0.0))
+            s.reset(*np.random.default_rng(i).spawn(4), options=o)
+            out.append(s)
+        return out
+
+    sims_b, sims_s = make_sims(), make_sims()
+    nominal = sims_b[0].nominal
+    batched = baselines.make(cid, **kw)
+    assert batched.batched
+    batched.reset(nominal, dt, 3)
+    singles = [baselines.make(cid, **kw) for _ in range(3)]
+    for c in singles:
+        c.reset(nominal, dt)
+    t0 = np.zeros(3)
+    exercised = False
+    for k in range(steps):
+        if k == steps // 3:
+            batched.reset_rows(np.array([False, True, False]))
+            singles[1].reset(nominal, dt)
+            t0[1] = sims_b[1].t
+        ub = batched(np.array([s.t for s in sims_b]) - t0, _stack_states([s.observed_state() for s in sims_b]),
+                     _stack_refs([s.reference() for s in sims_b]))
+        us = np.stack([c(s.t - t0[i], s.observed_state(), s.reference())
+                       for i, (c, s) in enumerate(zip(singles, sims_s, strict=True))])
+        np.testing.assert_allclose(ub, us, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(batched.internal_state(), np.concatenate([c.internal_state() for c in singles]),
+                                   rtol=0, atol=1e-9)
+        for key, val in batched.diagnostics.items():
+            np.testing.assert_allclose(np.asarray(val, float),
+                                       np.stack([np.asarray(c.diagnostics[key], float) for c in singles]),
+                                       rtol=0, atol=1e-9, err_msg=key)
+        exercised |= bool(np.any(batched.diagnostics["sat"]) or np.any(batched.diagnostics["limited"]))
+        for u, s in zip(ub, sims_b, strict=True):
+            s.step(u)
+        for u, s in zip(us, sims_s, strict=True):
+            s.step(u)
+    assert exercised == (preset == "realistic")  # the realistic runs did drive the limits and flags
