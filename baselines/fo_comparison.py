@@ -4,7 +4,8 @@ The book cites them (Ch. 8 refs. [2], [6]; Ch. 9 ref. [9]; Ch. 10 ref. [11]) and
 tuned with MATLAB's optimisation toolbox. The forms are the spec's [ASSUMED] minimal versions of the cited papers
 (``ch8_ch10.md`` section 6) and the gains are ERRATA C.13's [ours]; both run the Ch. 8-10 cascade of
 :class:`baselines.fractional_smc.FOCascade` (inversion W >= 0.1 g, command filter omega_n = 50 rad/s, this
-step's phi_d in the attitude errors, Omega_r from the measured rotor speeds).
+step's phi_d in the attitude errors, Omega_r from the measured rotor speeds). Like it, they are batched: the
+loops' arrays have a leading axis of n vehicles (NLIMC's first-call skip of the estimate is a per-row flag).
 """
 
 from __future__ import annotations

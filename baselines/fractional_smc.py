@@ -20,6 +20,13 @@ Fractional operators are the online Oustaloup filters of :mod:`baselines.fractio
 zero initial state). Following ``ch8_ch10.md`` section 2.5, a derivative of a signal whose derivative is known
 is computed as an integral of that derivative ("Caputo composition", e.g. D^alpha e = I^(1 - alpha) e'); direct
 D^r filters are used only where the book's law has no analytic derivative.
+
+Batching (``_spec/batched_controllers.md``): every law runs on a leading batch axis of n vehicles, written once.
+The loops' arrays are (n, 3) (AFONFTSMC's estimates (n, 3, 3)), each :class:`FOBank` is one operator with
+(n, 3) state, per-row branches (holds, freezes, FOGSMC's latch of e(0), the bending polynomial's end) are masks,
+and rows restart independently through :meth:`~baselines.base.ControllerBase.reset_rows`. Every row's numbers
+are those of a single controller bit for bit (the arithmetic is elementwise, in the single-vehicle order). The
+loop classes also accept ``n=None``: one vehicle with (3,) arrays, for tests of a loop on its own.
 """
 
 from __future__ import annotations
