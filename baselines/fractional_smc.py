@@ -726,7 +726,9 @@ class _AFONFTSMCLoop:
         self.s = s
         abs_s = np.abs(s)
         eta = np.asarray(g.eta)
-        self._rate = np.stack([eta[0] * abs_s, eta[1] * ae * abs_s, eta[2] * ade * abs_s], axis=-1)
+        rate = np.empty((*abs_s.shape, 3))  # (..., axis, (b0, b1, b2)); cheaper than np.stack for small arrays
+        rate[..., 0], rate[..., 1], rate[..., 2] = eta[0] * abs_s, eta[1] * ae * abs_s, eta[2] * ade * abs_s
+        self._rate = rate
         # (10.8)-(10.9), (10.25)-(10.27).
         return -c - ee - self.k1 * sw - self.k2 * s - k * sw
 
