@@ -363,8 +363,9 @@ class _FractionalOperator:
             rows: Boolean mask of shape (n,) or integer row indices.
         """
         sel = np.repeat(row_mask(rows, self.n), math.prod(self.shape))
-        self._x_last[sel] = 0.0
-        self._y_last[sel] = 0.0
+        # New arrays, not in-place writes: the last outputs were handed to the caller.
+        self._x_last = np.where(sel, 0.0, self._x_last)
+        self._y_last = np.where(sel, 0.0, self._y_last)
         if self.method == "gl":
             self._k[sel] = 0
             self._buf[:, sel] = 0.0
@@ -652,7 +653,7 @@ class IdentityOperator:
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Nothing to clear but the last outputs of the selected rows."""
-        self._y_last[np.repeat(row_mask(rows, self.n), math.prod(self.shape))] = 0.0
+        self._y_last = np.where(np.repeat(row_mask(rows, self.n), math.prod(self.shape)), 0.0, self._y_last)
 
     def process(self, x: npt.ArrayLike) -> Array:
         """Return the sequence ``x`` as floats."""

@@ -152,8 +152,9 @@ class FOBank:
 
         Where ``hold`` is True the operator is not advanced and keeps its last output (a frozen integrator).
         """
-        self._y = self.op(x, hold)
-        return self._y
+        y = self.op(x, hold)
+        self._y = y.copy()  # restored in place by reset_rows; the caller's array stays as returned
+        return y
 
 
 class FOCascade(ControllerBase):
@@ -257,7 +258,7 @@ class FOCascade(ControllerBase):
         # 4. integrators and adaptive laws, frozen while limited (ERRATA B.8).
         freeze_p = np.repeat((limited | (sat & SAT_THRUST).astype(bool))[:, None], 3, axis=1)
         freeze_a = (sat[:, None] & _ATT_BITS) != 0
-        self._limited_prev, self._sat_prev = limited, sat
+        self._limited_prev, self._sat_prev = limited.copy(), sat.copy()  # diagnostics keep their own arrays
         self.diagnostics = {"att_ref_raw": _columns(phi_raw, theta_raw, ref.yaw),
                             "att_ref": _columns(phi_d, theta_d, ref.yaw), "phi_d_raw": phi_raw,
                             "theta_d_raw": theta_raw, "phi_d": phi_d, "theta_d": theta_d, "v": v,
