@@ -667,3 +667,13 @@ def test_copies_are_independent_operators():
     a = np.array([op(xs[k]) for k in range(100, 300)])
     np.testing.assert_array_equal(np.array([twin(xs[k]) for k in range(100, 300)]), a)
     np.testing.assert_array_equal(np.array([pickled(xs[k]) for k in range(100, 300)]), a)
+
+
+def test_reset_rows_leaves_returned_outputs_alone():
+    op = FractionalIntegral(0.5, DT, shape=(2,))
+    op.reset(3)
+    y = op(np.ones((3, 2)))
+    kept = y.copy()
+    op.reset_rows([0, 2])
+    np.testing.assert_array_equal(y, kept)
+    np.testing.assert_array_equal(op(np.ones((3, 2)), hold=np.ones((3, 2), dtype=bool)), [[0, 0], kept[1], [0, 0]])
