@@ -463,7 +463,7 @@ class _FractionalOperator:
     def _step_gl_full(self, x: Array, h: Array | None) -> Array:
         k = self._k
         cap = self._buf.shape[0] // 2
-        kmax = int(k.max() if h is None else np.max(k, initial=0, where=~h))
+        kmax = int(np.max(k, initial=0) if h is None else np.max(k, initial=0, where=~h))
         if kmax >= cap:
             new = np.zeros((4 * cap, k.size))
             new[cap : 3 * cap] = self._buf
