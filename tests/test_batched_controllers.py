@@ -120,3 +120,34 @@ def test_reset_rows_forms_and_single_mode(cid, envs):
     np.testing.assert_allclose(ua[1:], np.stack([uf, uf]), rtol=TOL, atol=TOL)
     with pytest.raises(ValueError):
         a(0.0, o1.state, o1.ref)  # a single state for a batch of 3
+
+
+@pytest.mark.parametrize("action_mode", ["wrench", "rotor_speeds"])
+@pytest.mark.parametrize("preset", ["realistic", "book"])
+@pytest.mark.parametrize("cid", ["st-smc", "smc"])
+def test_policy_batch_equals_single_policies(cid, preset, action_mode):
+    """ControllerPolicy on a batch of 3 observations (one controller, per-row clocks and episode starts)
+    gives the actions of three single-env policies, in both action modes."""
+    envs = [gym.make("QuavWind-v0", preset=preset, action_mode=action_mode) for _ in range(N)]
+    batched = ControllerPolicy(cid, envs[0])
+    singles = [ControllerPolicy(cid, e) for e in envs]
+    obs = [e.reset(seed=20 + i)[0] for i, e in enumerate(envs)]
+    starts = np.ones(N, dtype=bool)
+    for k in range(30):
+        if k == 12:
+            starts[2] = True  # row 2 restarts its episode (same env state: only the controller restarts)
+        a_b, _ = batched.predict(np.stack(obs), episode_start=starts)
+        assert a_b.shape == (N, 4) and a_b.dtype == np.float32
+        for i in range(N):
+            a_i, _ = singles[i].predict(obs[i], episode_start=np.array([starts[i]]))
+            np.testing.assert_allclose(a_b[i], a_i, rtol=0, atol=1e-6)
+            obs[i] = envs[i].step(a_i)[0]
+        starts[:] = False
+    mem = batched.internal_state()
+    assert mem.shape[0] == N
+    np.testing.assert_allclose(mem[1], singles[1].controller.internal_state(), rtol=TOL, atol=TOL)
+    assert len(batched.diagnostics) == N and set(batched.diagnostics[0]) == set(singles[0].diagnostics[0])
+    batched.predict(np.stack(obs[:2]))  # a new batch size rebuilds the controller with n = 2
+    assert batched.internal_state().shape[0] == 2
+    for e in envs:
+        e.close()
