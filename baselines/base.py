@@ -156,11 +156,11 @@ class ControllerBase:
         self._reset()
         self.n = int(n)
         if self.n > 1:
-            proto = copy.copy(self)
-            proto.__dict__ = {k: v for k, v in vars(self).items() if k not in ("_rows", "_row_proto")}
-            proto.n, proto._rows, proto._row_proto = 1, None, None
-            self._row_proto = copy.deepcopy(proto)
-            self._rows = [copy.deepcopy(self._row_proto) for _ in range(self.n)]
+            # One freshly reset single-vehicle copy per row (and a spare for reset_rows).
+            proto = copy.deepcopy(self)
+            proto.n = 1
+            self._row_proto = proto
+            self._rows = [copy.deepcopy(proto) for _ in range(self.n)]
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Restart rows (bool mask (n,) or int indices): they become exactly as after :meth:`reset`.
