@@ -43,6 +43,32 @@ def hover_offset_log(controller: Any, seconds: float = 10.0, ctrl_dt: float = 0.
                options={"init_pos": [d, -d, 5.0 + d], "init_euler": [a, -a, tilt]}, **CALM)
 
 
+class DirectSim:
+    """One vehicle of the engine driven directly with physical wrenches (no float32 observation rounding)."""
+
+    def __init__(self, config: SimConfig, seed: int = 0, options: dict[str, Any] | None = None) -> None:
+        self.engine = Engine(config, 1)
+        self.engine.reset([0], [np.random.default_rng(seed)], options)
+        self.nominal = self.engine.nominal
+
+    @property
+    def t(self) -> float:
+        return float(self.engine.t[0])
+
+    @property
+    def x(self) -> np.ndarray:
+        return self.engine.x[0]
+
+    def observed_state(self) -> State:
+        return State.from_vector(self.engine.x[0])
+
+    def reference(self):
+        return self.engine.reference(int(self.engine.k[0]))
+
+    def step(self, u) -> None:
+        self.engine.step(np.asarray(u, dtype=np.float64).reshape(1, 4), np.zeros((1, 4)))
+
+
 def simulate_direct(cid, scenario, episode_s=None, controller=None, **kw):
     """Fly a registry controller in a scenario on the physics behind the env (no float32 observation
     rounding), with the scenario's nominal parameters; returns a dict of logged arrays."""
@@ -51,21 +77,19 @@ def simulate_direct(cid, scenario, episode_s=None, controller=None, **kw):
     cfg = SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=dt, sim_dt=sc.sim_dt,
                     episode_s=episode_s or sc.duration, randomization=sc.randomization, wind=sc.wind,
                     obs_noise=0.0)
-    eng = Engine(cfg, 1)
-    eng.reset([0], [np.random.default_rng(0)])
+    sim = DirectSim(cfg)
     ctrl = controller if controller is not None else baselines.make(cid, **kw)
-    ctrl.reset(eng.nominal, dt)
-    no_action = np.zeros((1, 4))
+    ctrl.reset(sim.nominal, dt)
     log = {k: [] for k in ("t", "pos", "ref", "euler", "att_ref", "u", "mem")}
     termination = ""
     for k in range(round(cfg.episode_s / dt)):
-        st, r = State.from_vector(eng.x[0]), eng.reference(k)
+        st, r = sim.observed_state(), sim.reference()
         u = ctrl(k * dt, st, r)
-        for key, val in (("t", k * dt), ("pos", st.pos), ("ref", r.pos), ("euler", st.euler),
+        for key, val in (("t", sim.t), ("pos", st.pos), ("ref", r.pos), ("euler", st.euler),
                          ("att_ref", ctrl.diagnostics["att_ref"]), ("u", u), ("mem", ctrl.internal_state())):
             log[key].append(np.copy(val))
-        eng.step(np.asarray(u, dtype=np.float64)[None], no_action)
-        termination = divergence(eng.x[0]) or ""
+        sim.step(u)
+        termination = divergence(sim.x) or ""
         if termination:
             break
     out = {k: np.asarray(v) for k, v in log.items()}

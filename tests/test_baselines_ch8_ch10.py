@@ -37,13 +37,12 @@ from baselines.fractional_smc import (
 )
 from quav_gym import scenarios
 from quav_gym.dynamics import State
+from quav_gym.engine import SimConfig
 from quav_gym.params import BOOK_QUAV
 from quav_gym.randomize import sample_params
 from quav_gym.reference import RefPoint
 from quav_gym.scenarios.ch8_ch10 import Ch8LoadSchedule, RandomDrag
-from quav_gym.dynamics import State
-from quav_gym.engine import Engine, SimConfig
-from tests.helpers import fly, hover_offset_log
+from tests.helpers import DirectSim, fly, hover_offset_log
 
 FO_IDS = ["fo-st-pid-smc", "fogsmc", "afonftsmc", "fo-bsmc", "nlimc"]
 CH_IDS = ["ch8-s1", "ch8-s2", "ch8-s2-nominal", "ch8-s3", "ch9-s1", "ch9-s2", "ch9-s3", "ch10-s1", "ch10-s2",
@@ -276,15 +275,14 @@ def test_ch8_load_schedule_and_ch10_uncertainty():
 
 def _sim_run(ctrl, name, steps, seed=0):
     sc = scenarios.get(name)
-    eng = Engine(SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=sc.ctrl_dt, sim_dt=sc.sim_dt,
-                           episode_s=sc.duration, randomization=sc.randomization, wind=None, obs_noise=0.0))
-    eng.reset([0], [np.random.default_rng(seed)])
-    ctrl.reset(eng.nominal, sc.ctrl_dt)
+    sim = DirectSim(SimConfig(scenario=sc, preset=sc.preset, ctrl_dt=sc.ctrl_dt, sim_dt=sc.sim_dt,
+                              episode_s=sc.duration, randomization=sc.randomization, wind=None, obs_noise=0.0), seed)
+    ctrl.reset(sim.nominal, sc.ctrl_dt)
     out = []
-    for k in range(steps):
-        u = ctrl(k * sc.ctrl_dt, State.from_vector(eng.x[0]), eng.reference(k))
+    for _ in range(steps):
+        u = ctrl(sim.t, sim.observed_state(), sim.reference())
         out.append(u)
-        eng.step(np.asarray(u, dtype=np.float64)[None], np.zeros((1, 4)))
+        sim.step(u)
     return np.array(out), ctrl.internal_state()
 
 
@@ -432,10 +430,8 @@ def test_batch_of_three_equals_three_single_controllers(cid, preset):
     def make_sims():
         out = []
         for i, o in enumerate(options):
-            s = Simulator(SimConfig(scenario=sc, preset=preset, ctrl_dt=dt, sim_dt=sc.sim_dt, episode_s=100.0,
-                                    randomization=None, wind=None, obs_noise=0.0))
-            s.reset(*np.random.default_rng(i).spawn(4), options=o)
-            out.append(s)
+            out.append(DirectSim(SimConfig(scenario=sc, preset=preset, ctrl_dt=dt, sim_dt=sc.sim_dt, episode_s=100.0,
+                                           randomization=None, wind=None, obs_noise=0.0), seed=i, options=o))
         return out
 
     sims_b, sims_s = make_sims(), make_sims()
