@@ -66,8 +66,9 @@ class BITSMC(ChannelCascade):
     }
 
     def _reset_states(self) -> None:
-        self.dz_hat = 0.0  # m/s^2, estimate of the altitude disturbance d_z
-        self.integral = np.zeros(3)  # rad/s, the integral terms I1, I3, I5 of the attitude surfaces
+        self.dz_hat = np.zeros(self.n)  # m/s^2, estimate of the altitude disturbance d_z
+        self.integral = np.zeros((self.n, 3))  # rad/s, the integral terms I1, I3, I5 of the attitude surfaces
+        self._di = np.zeros((self.n, 3))  # rad/s^2, the integrands of the current call
         g = self.gains
         if np.ptp(g["p"]) > 0 or np.ptp(g["q"]) > 0:
             raise ValueError("b-itsmc: p and q are common to the three attitude channels (Table A.3)")
@@ -75,7 +76,7 @@ class BITSMC(ChannelCascade):
         self._a = q / p  # exponent of e' (52/54)
         self._b = q / (2.0 * p - q)  # exponent of e (52/56)
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         g, mdl = self.gains, self.model
         c1, c2 = g["c1_pos"], g["c2_pos"]
         e2 = ed + c1 * e  # ex2, ey2, ez2: second backstepping errors [m/s]
@@ -83,11 +84,11 @@ class BITSMC(ChannelCascade):
         drift = mdl.position_drift(x)
         # Virtual controls (4.14), (4.15) and (4.5) as printed (corrected); only V_z contains + g.
         v_book = -(e + c1 * (e2 - c1 * e) + c2 * e2) - drift + rdd
-        v_book[2] += mdl.g - self.dz_hat
+        v_book[:, 2] += mdl.g - self.dz_hat
         # extract takes V_z without g (ERRATA B.8); the cascade expects accelerations (it subtracts drift).
         return v_book - np.array([0.0, 0.0, mdl.g]) + drift
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         g = self.gains
         di = g["alpha"] * np.asarray(sig(ed, self._a)) + g["beta"] * np.asarray(sig(e, self._b))
         s = ed + self.integral
@@ -95,16 +96,16 @@ class BITSMC(ChannelCascade):
         self._s["att"] = s
         return rdd - di - g["lam"] * s - g["k"] * self._sw(s, "att")
 
-    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
-        if not frozen_p[2]:
-            self.dz_hat += self.dt * float(self.gains["gamma_z"][2] * self._s["pos"][2])
+    def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
+        self.dz_hat = self.dz_hat + self.dt * np.where(frozen_p[:, 2], 0.0,
+                                                       self.gains["gamma_z"][2] * self._s["pos"][:, 2])
         self.integral = self.integral + self.dt * np.where(frozen_a, 0.0, self._di)
 
     def _memory(self) -> Array:
-        return np.concatenate([self.integral, [self.dz_hat]])
+        return np.concatenate([self.integral, self.dz_hat[:, None]], axis=1)
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_att": self._s["att"], "s_pos": self._s["pos"], "dz_hat": self.dz_hat}
+        return {"s_att": self._s["att"], "s_pos": self._s["pos"], "dz_hat": self.dz_hat.copy()}
 
 
 class ABABFTSMC(ChannelCascade):
@@ -165,8 +166,8 @@ class ABABFTSMC(ChannelCascade):
 
     def _reset_states(self) -> None:
         g = self.gains
-        self.c2_hat = np.zeros(3)  # 1/s, adaptive second backstepping gains of x, y, z
-        self.k_hat = np.zeros(3)  # rad/s^2, adaptive switching gains of phi, theta, psi
+        self.c2_hat = np.zeros((self.n, 3))  # 1/s, adaptive second backstepping gains of x, y, z
+        self.k_hat = np.zeros((self.n, 3))  # rad/s^2, adaptive switching gains of phi, theta, psi
         self._r = g["p"] / g["q"]
         mu = g["mu"]
         self._l1 = (2.0 - self._r) * mu ** (self._r - 1.0)
@@ -182,13 +183,13 @@ class ABABFTSMC(ChannelCascade):
         db = np.where(outer, r * safe ** (r - 1.0), self._l1 + 2.0 * self._l2 * ae)
         return b, db
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         c1 = self.gains["c1_pos"]
         e8 = ed + c1 * e
         self._s["pos"] = e8
         return rdd - e - self.c2_hat * e8 - c1 * (e8 - c1 * e)
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         g = self.gains
         b, db = self.beta(e)
         s = ed + g["ups"] * e + g["lam"] * b
@@ -199,13 +200,13 @@ class ABABFTSMC(ChannelCascade):
             core = -g["ups"] * ed - e - g["c"] * s
         return rdd + core - g["lam"] * db * ed - self.k_hat * self._sw(s, "att")
 
-    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
+    def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
         g = self.gains
         self.c2_hat = self.c2_hat + self.dt * np.where(frozen_p, 0.0, g["gamma_pos"] * self._s["pos"] ** 2)
         self.k_hat = self.k_hat + self.dt * np.where(frozen_a, 0.0, g["gamma_att"] * np.abs(self._s["att"]))
 
     def _memory(self) -> Array:
-        return np.concatenate([self.c2_hat, self.k_hat])
+        return np.concatenate([self.c2_hat, self.k_hat], axis=1)
 
     def _diag(self) -> dict[str, Any]:
         return {"s_att": self._s["att"], "s_pos": self._s["pos"], "c2_hat": self.c2_hat.copy(),

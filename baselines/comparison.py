@@ -29,7 +29,6 @@ at 0.2).
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -80,7 +79,9 @@ class ChannelCascade(ControllerBase):
 
     Subclasses define ``GAIN_SETS`` (name -> gains and options), ``DEFAULT_SET``, and implement
     :meth:`_position_law`, :meth:`_attitude_law` and :meth:`_advance`. Gains of a set are scalars (same for
-    the three channels of the loop) or 3-tuples (x, y, z or phi, theta, psi).
+    the three channels of the loop) or 3-tuples (x, y, z or phi, theta, psi). Every law works on a batch of
+    n vehicles: errors, states and masks carry a leading axis n, the subclasses' states are (n, 2, 3) arrays
+    indexed ``[:, LOOP[loop]]`` (or (n, 3) / (n,) ones), and a row of every state belongs to one vehicle.
 
     Args:
         gains: Gain-set name; ``"book"`` (the spec's defaults including its fixes) and ``"realistic"`` (no
@@ -93,6 +94,7 @@ class ChannelCascade(ControllerBase):
             ``filter_init`` (``"ref"`` or ``"zero"``).
     """
 
+    batched = True
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {}
     DEFAULT_SET: ClassVar[str] = "book"
     #: Set used by ``gains="realistic"`` (what ControllerPolicy picks on the realistic preset); the default set
@@ -137,7 +139,8 @@ class ChannelCascade(ControllerBase):
         self.clip_wrench = bool(clip_wrench)
         self.gains: dict[str, Array] = {k: np.broadcast_to(np.asarray(v, dtype=np.float64), (3,)).copy()
                                         for k, v in cfg.items() if k not in _OPTION_KEYS}
-        self._s: dict[str, Array] = {"pos": np.zeros(3), "att": np.zeros(3)}  # sliding variables of the last call
+        # Sliding variables (n, 3) of the last call, per loop.
+        self._s: dict[str, Array] = {"pos": np.zeros((self.n, 3)), "att": np.zeros((self.n, 3))}
         self._reset_states()  # so internal_state() has its fixed size even before reset()
 
     # ------------------------------------------------------------------ plumbing
@@ -147,100 +150,108 @@ class ChannelCascade(ControllerBase):
         self.model = BookModel.from_params(p)
         self.limits = extract_limits(p, self.scope)
         self._filters = [CommandFilter(FILTER_OMEGA_N, self.dt, init=self.filter_init) for _ in range(3)]
-        self._first = True
-        self._s = {"pos": np.zeros(3), "att": np.zeros(3)}
+        for f in self._filters:
+            f.reset(self.n)
+        self._s = {"pos": np.zeros((self.n, 3)), "att": np.zeros((self.n, 3))}
         self._reset_states()
 
     def _sw(self, s: Array, loop: str) -> Array:
         """Switching function of loop ``"pos"`` or ``"att"`` with that loop's boundary-layer width."""
         return np.asarray(switch(s, self.sw_kind, self.xi_loop[loop]))
 
-    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
+    def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
         p, mdl = self.params, self.model
         assert p is not None
-        x = book_vector(state)
-        om_r = float(omega_r(state.rotor_speeds))
+        x = book_vector(state)  # (n, 12)
+        om_r = omega_r(state.rotor_speeds)  # (n,)
         e_p = state.pos - ref.pos
         ed_p = state.vel - ref.vel
         a_p = self._position_law(t, e_p, ed_p, np.asarray(ref.acc, dtype=np.float64), x)
-        v = a_p - mdl.position_drift(x)
+        v = a_p - mdl.position_drift(x)  # (n, 3)
+        yaw = np.asarray(ref.yaw, dtype=np.float64)
         if ref.att is None:
-            u1, phi_raw, theta_raw, limited = extract(v, ref.yaw, p.m, p.g, self.limits)
+            u1, phi_raw, theta_raw, limited = extract(v, yaw, p.m, p.g, self.limits)
             f_phi, f_theta = self._filters[0](phi_raw), self._filters[1](theta_raw)
-            r = [f_phi[0], f_theta[0]]
-            rd = [f_phi[1], f_theta[1]]
-            rdd = [f_phi[2], f_theta[2]]
         else:
-            att = ref.att
-            phi_raw, theta_raw = float(att[0]), float(att[1])
-            r, rd, rdd = [att[0], att[1]], [att[2], att[3]], [att[4], att[5]]
-            cc = max(math.cos(state.euler[0]) * math.cos(state.euler[1]), COS_FLOOR)
-            w = float(v[2]) + p.g
+            att = np.asarray(ref.att, dtype=np.float64)
+            phi_raw, theta_raw = att[:, 0], att[:, 1]
+            f_phi, f_theta = (att[:, 0], att[:, 2], att[:, 4]), (att[:, 1], att[:, 3], att[:, 5])
+            cc = np.maximum(np.cos(state.euler[:, 0]) * np.cos(state.euler[:, 1]), COS_FLOOR)
+            w = v[:, 2] + p.g
             limited = w < 0.0
-            u1 = p.m * max(w, 0.0) / cc
+            u1 = p.m * np.maximum(w, 0.0) / cc
         if self.filter_yaw:
-            f_psi = self._filters[2](ref.yaw)
+            f_psi = self._filters[2](yaw)
         else:
-            f_psi = (ref.yaw, ref.yaw_rate, ref.yaw_acc)
-        r_att = np.array([r[0], r[1], f_psi[0]])
-        rd_att = np.array([rd[0], rd[1], f_psi[1]])
-        rdd_att = np.array([rdd[0], rdd[1], f_psi[2]])
+            f_psi = (yaw, np.asarray(ref.yaw_rate, dtype=np.float64), np.asarray(ref.yaw_acc, dtype=np.float64))
+        r_att, rd_att, rdd_att = (np.stack([f_phi[i], f_theta[i], f_psi[i]], axis=-1) for i in range(3))
         e_a = state.euler - r_att
-        e_a[2] = wrap(float(e_a[2]))
+        e_a[:, 2] = wrap(e_a[:, 2])
         ed_a = state.euler_rate - rd_att
         a_a = self._attitude_law(t, e_a, ed_a, rdd_att, x)
         tau = mdl.torques(a_a, x, om_r)
-        u = np.array([u1, tau[0], tau[1], tau[2]])
+        u = np.concatenate([u1[:, None], tau], axis=1)
         flags = saturation_flags(u, p)
         if self.clip_wrench:
             u, clip_flags = _clip_wrench(u, p.m * p.g)
-            flags |= clip_flags
-        frozen_p = np.array([limited, limited, limited or bool(flags & SAT_THRUST)])
-        frozen_a = np.array([bool(flags & SAT_ROLL), bool(flags & SAT_PITCH), bool(flags & SAT_YAW)])
+            flags = flags | clip_flags
+        frozen_p = np.stack([limited, limited, limited | ((flags & SAT_THRUST) != 0)], axis=-1)
+        frozen_a = (flags[:, None] & _ATT_BITS) != 0
         self._advance(t, frozen_p, frozen_a)
-        self._first = False
-        self.diagnostics = {"att_ref_raw": np.array([phi_raw, theta_raw, ref.yaw]), "att_ref": r_att,
+        self.diagnostics = {"att_ref_raw": np.stack([phi_raw, theta_raw, yaw], axis=-1), "att_ref": r_att,
                             "att_ref_rate": rd_att, "att_ref_acc": rdd_att, "v_cmd": v,
-                            "limited": bool(limited), "sat_flags": int(flags), **self._diag()}
+                            "limited": limited, "sat_flags": flags, **self._diag()}
         return u
 
     def internal_state(self) -> Array:
-        """Controller memory: the subclass's integrators/adaptive gains, then the three filters' (x, x')."""
-        filt = np.concatenate([f.state for f in self._filters]) if hasattr(self, "_filters") else np.zeros(6)
-        return np.concatenate([self._memory(), filt])
+        """Controller memory (n, k): the subclass's integrators/adaptive gains, then the three filters' (x, x')."""
+        if hasattr(self, "_filters"):
+            filt = np.concatenate([f.state for f in self._filters], axis=1)
+        else:
+            filt = np.zeros((self.n, 6))
+        return np.concatenate([self._memory(), filt], axis=1)
 
     # ------------------------------------------------------------------ subclass hooks
     def _reset_states(self) -> None:
-        """Clear the integrators and adaptive gains."""
+        """Clear the integrators and adaptive gains (arrays with leading axis ``self.n``)."""
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
-        """Commanded accelerations (a_x, a_y, a_z) [m/s^2] from position errors e [m] and rates ed [m/s]."""
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        """Commanded accelerations (n, 3) [m/s^2] from position errors e [m] and rates ed [m/s], each (n, 3)."""
         raise NotImplementedError
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
-        """Commanded angular accelerations [rad/s^2] from attitude errors e [rad] and rates ed [rad/s]."""
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+        """Commanded angular accelerations (n, 3) [rad/s^2] from attitude errors e [rad] and rates ed [rad/s]."""
         raise NotImplementedError
 
-    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
-        """Forward-Euler update of the states, skipping frozen channels (masks over x/y/z, phi/theta/psi)."""
+    def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
+        """Forward-Euler update of the states, skipping frozen channels (masks (n, 3) over x/y/z, phi/theta/psi)."""
 
     def _memory(self) -> Array:
-        return np.zeros(0)
+        return np.zeros((self.n, 0))
 
     def _diag(self) -> dict[str, Any]:
         return {}
 
 
-def _clip_wrench(u: Array, mg: float) -> tuple[Array, int]:
-    """Clip a wrench to the limits suggested in ``ch4_ch5.md`` section 1.6; return it and the clip flags."""
+#: Saturation bits of the wrench channels (u1, u2, u3, u4) and of the attitude channels (u2, u3, u4).
+_WRENCH_BITS = np.array([SAT_THRUST, SAT_ROLL, SAT_PITCH, SAT_YAW], dtype=np.int64)
+_ATT_BITS = _WRENCH_BITS[1:]
+
+#: Index of a loop in the (n, 2, 3) state arrays of the subclasses: [:, 0] position (x, y, z), [:, 1] attitude.
+LOOP = {"pos": 0, "att": 1}
+
+
+def frozen_loops(frozen_p: Array, frozen_a: Array) -> Array:
+    """The (n, 2, 3) freeze mask of the (n, 2, 3) state arrays (position loop, then attitude loop)."""
+    return np.stack([frozen_p, frozen_a], axis=1)
+
+
+def _clip_wrench(u: Array, mg: float) -> tuple[Array, Array]:
+    """Clip wrenches (n, 4) to the limits suggested in ``ch4_ch5.md`` section 1.6; return them and the flags (n,)."""
     lo = np.array([0.0, -CLIP_TORQUE[0], -CLIP_TORQUE[1], -CLIP_TORQUE[2]])
     hi = np.array([CLIP_THRUST_FACTOR * mg, *CLIP_TORQUE])
     c = np.clip(u, lo, hi)
-    flags = 0
-    for i, bit in enumerate((SAT_THRUST, SAT_ROLL, SAT_PITCH, SAT_YAW)):
-        if c[i] != u[i]:
-            flags |= bit
-    return c, flags
+    return c, np.bitwise_or.reduce(np.where(c != u, _WRENCH_BITS, 0), axis=-1)
 
 
 def _ch4(**gains: Any) -> dict[str, Any]:
@@ -300,10 +311,10 @@ class SMC(ChannelCascade):
         self._s[loop] = s
         return rdd - g["lam_" + loop] * ed - g["eta_" + loop] * s - g["k_" + loop] * self._sw(s, loop)
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "att")
 
     def _diag(self) -> dict[str, Any]:
@@ -352,10 +363,10 @@ class BSMC(ChannelCascade):
         self._s[loop] = z2
         return rdd - g["c1_" + loop] * ed - e - g["c2_" + loop] * z2 - g["k_" + loop] * self._sw(z2, loop)
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "att")
 
     def _diag(self) -> dict[str, Any]:
@@ -404,30 +415,29 @@ class IBSMC(ChannelCascade):
     }
 
     def _reset_states(self) -> None:
-        # Integrals of the errors: m s (x, y, z) and rad s (phi, theta, psi).
-        self.chi = {"pos": np.zeros(3), "att": np.zeros(3)}
-        self._e: dict[str, Array] = {}
+        # Integrals of the errors: m s (x, y, z) in [:, 0] and rad s (phi, theta, psi) in [:, 1].
+        self.chi = np.zeros((self.n, 2, 3))
+        self._e = np.zeros((self.n, 2, 3))  # errors of the current call, integrated by _advance
 
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
-        z2 = ed + g["c1_" + loop] * e + g["lam_" + loop] * self.chi[loop]
+        z2 = ed + g["c1_" + loop] * e + g["lam_" + loop] * self.chi[:, LOOP[loop]]
         self._s[loop] = z2
-        self._e[loop] = e
+        self._e[:, LOOP[loop]] = e
         return (rdd - g["c1_" + loop] * ed - (1.0 + g["lam_" + loop]) * e - g["c2_" + loop] * z2
                 - g["k_" + loop] * self._sw(z2, loop))
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "att")
 
-    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
-        for loop, frozen in (("pos", frozen_p), ("att", frozen_a)):
-            self.chi[loop] = self.chi[loop] + self.dt * np.where(frozen, 0.0, self._e[loop])
+    def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
+        self.chi = self.chi + self.dt * np.where(frozen_loops(frozen_p, frozen_a), 0.0, self._e)
 
     def _memory(self) -> Array:
-        return np.concatenate([self.chi["pos"], self.chi["att"]])
+        return self.chi.reshape(self.n, 6)
 
     def _diag(self) -> dict[str, Any]:
         return {"s_pos": self._s["pos"], "s_att": self._s["att"]}
@@ -459,28 +469,27 @@ class SMC2(ChannelCascade):
     }
 
     def _reset_states(self) -> None:
-        # Super-twisting integral states: m/s^2 (x, y, z) and rad/s^2 (phi, theta, psi).
-        self.w = {"pos": np.zeros(3), "att": np.zeros(3)}
+        # Super-twisting integral states: m/s^2 (x, y, z) in [:, 0] and rad/s^2 (phi, theta, psi) in [:, 1].
+        self.w = np.zeros((self.n, 2, 3))
 
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
         s = ed + g["lam_" + loop] * e
         self._s[loop] = s
-        return rdd - g["lam_" + loop] * ed - g["k1_" + loop] * np.asarray(sig(s, 0.5)) - self.w[loop]
+        return rdd - g["lam_" + loop] * ed - g["k1_" + loop] * np.asarray(sig(s, 0.5)) - self.w[:, LOOP[loop]]
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "pos")
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(e, ed, rdd, "att")
 
-    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
-        for loop, frozen in (("pos", frozen_p), ("att", frozen_a)):
-            dw = self.gains["k2_" + loop] * np.sign(self._s[loop])
-            self.w[loop] = self.w[loop] + self.dt * np.where(frozen, 0.0, dw)
+    def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
+        dw = np.stack([self.gains["k2_" + loop] * np.sign(self._s[loop]) for loop in LOOP], axis=1)
+        self.w = self.w + self.dt * np.where(frozen_loops(frozen_p, frozen_a), 0.0, dw)
 
     def _memory(self) -> Array:
-        return np.concatenate([self.w["pos"], self.w["att"]])
+        return self.w.reshape(self.n, 6)
 
     def _diag(self) -> dict[str, Any]:
         return {"s_pos": self._s["pos"], "s_att": self._s["att"]}
@@ -488,4 +497,4 @@ class SMC2(ChannelCascade):
 
 CONTROLLERS: dict[str, type] = {"smc": SMC, "b-smc": BSMC, "ib-smc": IBSMC, "smc2": SMC2}
 
-__all__ = ["BSMC", "CONTROLLERS", "IBSMC", "SMC", "SMC2", "ChannelCascade"]
+__all__ = ["BSMC", "CONTROLLERS", "IBSMC", "LOOP", "SMC", "SMC2", "ChannelCascade"]

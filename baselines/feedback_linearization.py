@@ -57,6 +57,7 @@ class FeedbackLinearization(ControllerBase):
     """
 
     name = "fl"
+    batched = True
 
     def __init__(self, gains: str = "book", kp_pos: float = FL_POS_GAINS[0], kd_pos: float = FL_POS_GAINS[1],
                  kp_att: float = FL_ATT_GAINS[0], kd_att: float = FL_ATT_GAINS[1], scope: str = "ch6",
@@ -77,30 +78,34 @@ class FeedbackLinearization(ControllerBase):
         self.limits = extract_limits(self.params, self.scope)
         self.filters = (CommandFilter(self.omega_n, self.dt, init=self.filter_init),
                         CommandFilter(self.omega_n, self.dt, init=self.filter_init))
+        for f in self.filters:
+            f.reset(self.n)
 
-    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
-        x = book_vector(state)
+    def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
+        x = book_vector(state)  # (n, 12)
         m = self.model
+        yaw = np.asarray(ref.yaw, dtype=np.float64)
         e_p, de_p = state.pos - ref.pos, state.vel - ref.vel
         v = ref.acc - m.position_drift(x) - self.kd_pos * de_p - self.kp_pos * e_p
-        u1, phi_d, theta_d, limited = extract(v, ref.yaw, m.m, m.g, self.limits)
+        u1, phi_d, theta_d, limited = extract(v, yaw, m.m, m.g, self.limits)
         phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
         theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
-        e_a = np.array([x[0] - phi_c, x[2] - theta_c, wrap(x[4] - ref.yaw)])
-        de_a = np.array([x[1] - dphi_c, x[3] - dtheta_c, x[5] - ref.yaw_rate])
-        a_cmd = np.array([ddphi_c, ddtheta_c, ref.yaw_acc]) - self.kd_att * de_a - self.kp_att * e_a
-        tau = m.torques(a_cmd, x, float(omega_r(state.rotor_speeds)))
-        u = np.array([u1, tau[0], tau[1], tau[2]])
-        self.diagnostics = {"att_ref_raw": np.array([phi_d, theta_d, ref.yaw]),
-                            "att_ref": np.array([phi_c, theta_c, ref.yaw]), "limited": bool(limited),
+        e_a = np.stack([x[:, 0] - phi_c, x[:, 2] - theta_c, wrap(x[:, 4] - yaw)], axis=-1)
+        de_a = np.stack([x[:, 1] - dphi_c, x[:, 3] - dtheta_c, x[:, 5] - ref.yaw_rate], axis=-1)
+        a_cmd = np.stack([ddphi_c, ddtheta_c, np.broadcast_to(ref.yaw_acc, yaw.shape)], axis=-1)
+        a_cmd = a_cmd - self.kd_att * de_a - self.kp_att * e_a
+        tau = m.torques(a_cmd, x, omega_r(state.rotor_speeds))
+        u = np.concatenate([u1[:, None], tau], axis=1)
+        self.diagnostics = {"att_ref_raw": np.stack([phi_d, theta_d, yaw], axis=-1),
+                            "att_ref": np.stack([phi_c, theta_c, yaw], axis=-1), "limited": limited,
                             "sat_flags": saturation_flags(u, self.params), "v": v}  # type: ignore[arg-type]
         return u
 
     def internal_state(self) -> Array:
-        """The two command filter states (phi_c, phi_c', theta_c, theta_c'): 4 floats."""
+        """The two command filter states (phi_c, phi_c', theta_c, theta_c'): (n, 4) floats."""
         if self.params is None:
-            return np.zeros(4)
-        return np.concatenate([self.filters[0].state, self.filters[1].state])
+            return np.zeros((self.n, 4))
+        return np.concatenate([self.filters[0].state, self.filters[1].state], axis=1)
 
 
 CONTROLLERS: dict[str, type] = {"fl": FeedbackLinearization}

@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.comparison import Array, ChannelCascade
+from baselines.comparison import LOOP, Array, ChannelCascade, frozen_loops
 
 
 class AGNSMC(ChannelCascade):
@@ -52,41 +52,42 @@ class AGNSMC(ChannelCascade):
     }
 
     def _reset_states(self) -> None:
-        # Adaptive switching gains K_hat: m/s^2 (x, y, z) and rad/s^2 (phi, theta, psi).
-        self.k_hat = {"pos": np.zeros(3), "att": np.zeros(3)}
-        # Latched g_i(0): m/s (x, y, z) and rad/s (phi, theta, psi).
-        self.g0 = {"pos": np.zeros(3), "att": np.zeros(3)}
+        # Adaptive switching gains K_hat: m/s^2 (x, y, z) in [:, 0] and rad/s^2 (phi, theta, psi) in [:, 1].
+        self.k_hat = np.zeros((self.n, 2, 3))
+        # Latched g_i(0): m/s (x, y, z) in [:, 0] and rad/s (phi, theta, psi) in [:, 1].
+        self.g0 = np.zeros((self.n, 2, 3))
+        # Rows whose next call is the first since their reset (g_i(0) is latched then).
+        self._first = np.ones(self.n, dtype=bool)
 
-    def _law(self, t: float, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
+    def _law(self, t: Array, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
         lam, beta, h = g["lam_" + loop], g["beta_" + loop], g["h_" + loop]
+        i = LOOP[loop]
         gi = ed + lam * e
-        if self._first:
-            self.g0[loop] = gi.copy()
-        decay = self.g0[loop] * np.exp(-beta * t)
+        self.g0[:, i] = np.where(self._first[:, None], gi, self.g0[:, i])
+        decay = self.g0[:, i] * np.exp(-beta * t[:, None])
         s = h * (gi - decay)
         self._s[loop] = s
-        return rdd - lam * ed - beta * decay - g["gamma_" + loop] * s - self.k_hat[loop] * self._sw(s, loop)
+        return rdd - lam * ed - beta * decay - g["gamma_" + loop] * s - self.k_hat[:, i] * self._sw(s, loop)
 
-    def _position_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _position_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(t, e, ed, rdd, "pos")
 
-    def _attitude_law(self, t: float, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
+    def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
         return self._law(t, e, ed, rdd, "att")
 
-    def _advance(self, t: float, frozen_p: Array, frozen_a: Array) -> None:
+    def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
         g = self.gains
-        for loop, frozen in (("pos", frozen_p), ("att", frozen_a)):
-            # (4.28): K_hat' = xi |H s| with s already containing H (what the Lyapunov function (4.36) needs).
-            dk = g["xi_" + loop] * np.abs(g["h_" + loop] * self._s[loop])
-            self.k_hat[loop] = self.k_hat[loop] + self.dt * np.where(frozen, 0.0, dk)
+        # (4.28): K_hat' = xi |H s| with s already containing H (what the Lyapunov function (4.36) needs).
+        dk = np.stack([g["xi_" + loop] * np.abs(g["h_" + loop] * self._s[loop]) for loop in LOOP], axis=1)
+        self.k_hat = self.k_hat + self.dt * np.where(frozen_loops(frozen_p, frozen_a), 0.0, dk)
+        self._first = np.zeros(self.n, dtype=bool)
 
     def _memory(self) -> Array:
-        return np.concatenate([self.k_hat["pos"], self.k_hat["att"], self.g0["pos"], self.g0["att"]])
+        return np.concatenate([self.k_hat.reshape(self.n, 6), self.g0.reshape(self.n, 6)], axis=1)
 
     def _diag(self) -> dict[str, Any]:
-        return {"s_pos": self._s["pos"], "s_att": self._s["att"],
-                "k_hat": np.concatenate([self.k_hat["pos"], self.k_hat["att"]])}
+        return {"s_pos": self._s["pos"], "s_att": self._s["att"], "k_hat": self.k_hat.reshape(self.n, 6).copy()}
 
 
 CONTROLLERS: dict[str, type] = {"agnsmc": AGNSMC}

@@ -223,6 +223,41 @@ def test_c2_agnsmc_global_surfaces_start_at_zero(seed):
     np.testing.assert_array_equal(c.internal_state()[6:12], g0)
 
 
+def _batch(states, refs):
+    """Stack single states / references into one batch (leading axis n)."""
+    st = State(**{f: np.stack([getattr(x, f) for x in states]) for f in
+                  ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds")})
+    r = RefPoint(pos=np.stack([x.pos for x in refs]), vel=np.stack([x.vel for x in refs]),
+                 acc=np.stack([x.acc for x in refs]), yaw=np.array([x.yaw for x in refs]),
+                 yaw_rate=np.array([x.yaw_rate for x in refs]), yaw_acc=np.array([x.yaw_acc for x in refs]))
+    return st, r
+
+
+def test_agnsmc_latches_g0_per_row():
+    # Batched: each row latches g_i(0) at its own first call; reset_rows re-latches only the rows it restarts,
+    # and t is per row (each vehicle's own episode clock).
+    rng = np.random.default_rng(3)
+    c = baselines.make("agnsmc")
+    c.reset(P, 0.001, n=3)
+    refs = [random_ref(rng) for _ in range(3)]
+    st, r = _batch([random_state(rng, x.pos) for x in refs], refs)
+    c(np.zeros(3), st, r)
+    assert np.all(c.diagnostics["s_pos"] == 0.0) and np.all(c.diagnostics["s_att"] == 0.0)
+    g0 = c.internal_state()[:, 6:12].copy()
+    st, r = _batch([random_state(rng, x.pos) for x in refs], refs)
+    c(np.full(3, 0.001), st, r)
+    np.testing.assert_array_equal(c.internal_state()[:, 6:12], g0)
+    assert np.all(np.abs(c.diagnostics["s_pos"]).max(axis=1) > 0.0)
+    c.reset_rows(np.array([False, True, False]))
+    assert np.all(c.internal_state()[1] == 0.0)
+    st, r = _batch([random_state(rng, x.pos) for x in refs], refs)
+    c(np.array([0.002, 0.0, 0.002]), st, r)
+    assert np.all(c.diagnostics["s_pos"][1] == 0.0) and np.all(c.diagnostics["s_att"][1] == 0.0)
+    assert np.all(np.abs(c.diagnostics["s_pos"][[0, 2]]).max(axis=1) > 0.0)
+    np.testing.assert_array_equal(c.internal_state()[[0, 2], 6:12], g0[[0, 2]])
+    assert np.any(c.internal_state()[1, 6:12] != g0[1])
+
+
 # ---------------------------------------------------------------------------------------------- C3
 @pytest.mark.parametrize("cid", IDS)
 def test_c3_hover_at_reference_gives_weight(cid):

@@ -207,6 +207,34 @@ def test_wrench_clip_option():
     np.testing.assert_allclose(clipped, np.clip(free, [0, -1, -1, -0.5], [3 * p.m * p.g, 1, 1, 0.5]))
 
 
+def test_batched_clip_and_freeze_masks_are_per_row():
+    # One row starts 2.6 m away (its wrench clipped; IB-SMC's extraction limited, its x/y/z integrals frozen);
+    # the other hovers at the reference: each row's wrench and memory are those of a single run.
+    p = BOOK_QUAV
+    hover = State(pos=np.array([0.6, 0.6, 0.6]), vel=np.zeros(3), euler=np.array([0.0, 0.0, 0.5]),
+                  euler_rate=np.zeros(3), body_rate=np.zeros(3), rotor_speeds=np.full(4, 199.85))
+    far = State(pos=np.array([-2.0, -2.0, 0.0]), vel=np.zeros(3), euler=np.zeros(3), euler_rate=np.zeros(3),
+                body_rate=np.zeros(3), rotor_speeds=np.full(4, 199.85))
+    r = RefPoint(pos=np.array([0.6, 0.6, 0.6]), vel=np.zeros(3), acc=np.zeros(3), yaw=0.5)
+    fields = ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds")
+    st = State(**{f: np.stack([getattr(far, f), getattr(hover, f)]) for f in fields})
+    rb = RefPoint(pos=np.stack([r.pos, r.pos]), vel=np.zeros((2, 3)), acc=np.zeros((2, 3)), yaw=np.full(2, 0.5),
+                  yaw_rate=np.zeros(2), yaw_acc=np.zeros(2))
+    for cid in ("ib-smc", "b-itsmc"):
+        b = baselines.make(cid, clip_wrench=True, **({"gains": "ch4"} if cid == "ib-smc" else {}))
+        b.reset(p, 0.001, n=2)
+        singles = [baselines.make(cid, p, 0.001, clip_wrench=True, **({"gains": "ch4"} if cid == "ib-smc" else {}))
+                   for _ in range(2)]
+        for k in range(3):
+            u = b(k * 0.001, st, rb)
+            for i, x in enumerate((far, hover)):
+                np.testing.assert_array_equal(u[i], singles[i](k * 0.001, x, r))
+                np.testing.assert_array_equal(b.internal_state()[i], singles[i].internal_state().reshape(-1))
+        assert b.diagnostics["limited"].tolist() == [cid == "ib-smc", False]
+        assert b.diagnostics["sat_flags"][0] != 0 and b.diagnostics["sat_flags"][1] == 0
+        np.testing.assert_allclose(u[1], [p.m * p.g, 0, 0, 0], atol=1e-12)
+
+
 # ---------------------------------------------------------------------------------------------- C3
 @pytest.mark.parametrize("cid", ALL_IDS)
 def test_c3_every_id_and_set_hovers_with_weight_at_reference(cid):
