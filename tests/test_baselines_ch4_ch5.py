@@ -62,7 +62,9 @@ _CACHE: dict = {}
 def run(cid, scenario, **kw):
     key = (cid, scenario, tuple(sorted(kw.items())))
     if key not in _CACHE:
-        _CACHE[key] = simulate(cid, scenario, **kw)
+        log = simulate(cid, scenario, **kw)
+        log["mem"] = log["mem"].reshape(len(log["mem"]), -1)  # internal_state() is (n, k) with n = 1
+        _CACHE[key] = log
     return _CACHE[key]
 
 
@@ -107,7 +109,7 @@ def two_calls(cid, seed, **kw):
     ctrl = baselines.make(cid, P, 0.001, **kw)
     r0 = random_ref(rng)
     ctrl(0.0, random_state(rng, r0.pos), r0)
-    mem = ctrl.internal_state().copy()
+    mem = ctrl.internal_state().reshape(-1).copy()  # (n, k) with n = 1
     r = random_ref(rng)
     st = random_state(rng, r.pos)
     t = 0.2
@@ -218,9 +220,9 @@ def test_c2_agnsmc_global_surfaces_start_at_zero(seed):
                euler_rate=np.zeros(3), body_rate=np.zeros(3), rotor_speeds=np.full(4, 199.85))
     c(0.0, st, sc.reference(0.0))
     assert np.abs(c.diagnostics["s_pos"]).max() == 0.0 and np.abs(c.diagnostics["s_att"]).max() == 0.0
-    g0 = c.internal_state()[6:12].copy()
+    g0 = c.internal_state()[0, 6:12].copy()
     c(0.001, st, sc.reference(0.001))
-    np.testing.assert_array_equal(c.internal_state()[6:12], g0)
+    np.testing.assert_array_equal(c.internal_state()[0, 6:12], g0)
 
 
 def _batch(states, refs):

@@ -115,7 +115,7 @@ def test_c1_laws_substituted_into_model(cid, gains, seed):
     ctrl = baselines.make(cid, p, 0.001, gains=gains)
     r0 = random_ref(rng)
     ctrl(0.0, random_state(rng, r0.pos), r0)
-    mem = ctrl.internal_state()[:6].copy()
+    mem = ctrl.internal_state().reshape(-1)[:6].copy()  # (n, k) with n = 1
     r = random_ref(rng)
     st = random_state(rng, r.pos)
     u = ctrl(0.001, st, r)
