@@ -17,7 +17,6 @@ bound coefficients a are known constants; in RANFTSMC they are the adaptive esti
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -44,6 +43,9 @@ from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
 Array = npt.NDArray[np.float64]
+
+#: Saturation bits of the attitude channels (phi, theta, psi), for the per-channel freeze.
+_ATT_BITS = np.array([SAT_ROLL, SAT_PITCH, SAT_YAW], dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -104,37 +106,35 @@ def nftsm_axis(e: Array, de: Array, ddref: Array, g: NFTSMGains, h: Array, a: Ar
                xi: float) -> tuple[Array, Array, Array]:
     """The NFTSM law of ``ch6_ch7.md`` section 5.9 on three axes at once, drift excluded.
 
+    Shape-polymorphic over a leading batch shape (...): one vehicle passes (3,) errors and (3, 3) coefficients,
+    a batch of n passes (n, 3) and (n, 3, 3).
+
     Args:
-        e: Tracking errors (actual - desired) [m or rad].
-        de: Their rates [m/s or rad/s].
-        ddref: Reference accelerations [m/s^2 or rad/s^2].
+        e: Tracking errors (actual - desired), (..., 3) [m or rad].
+        de: Their rates, (..., 3) [m/s or rad/s].
+        ddref: Reference accelerations, (..., 3) [m/s^2 or rad/s^2].
         g: The loop's gains.
-        h: Constant switching gain per axis.
-        a: Bound coefficients, shape (3, 3): a[i] = (a0, a1, a2) of axis i.
+        h: Constant switching gain per axis, (3,).
+        a: Bound coefficients, (..., 3, 3): a[..., i, :] = (a0, a1, a2) of axis i.
         sw: Switching function kind (``"tanh"``, ``"sign"``, ``"sat"``).
         xi: Boundary-layer width of the switching function.
 
     Returns:
-        (v, s, adot): the commanded acceleration before drift cancellation, the sliding variables and the
-        adaptive-law rates (3, 3) of the bound coefficients.
+        (v, s, adot): the commanded accelerations before drift cancellation (..., 3), the sliding variables
+        (..., 3) and the adaptive-law rates (..., 3, 3) of the bound coefficients.
     """
-    # Scalar arithmetic per axis: about five times faster than numpy on 3-vectors, and the law is the same.
     y, lam, b1, b2, c, mu0, mu1, mu2 = g.upsilon, g.lam, g.b1, g.b2, g.c, g.mu[0], g.mu[1], g.mu[2]
     k_eq = 1.0 / (lam * b2)
-    v, s, adot = np.empty(3), np.empty(3), np.empty((3, 3))
-    for i in range(3):
-        ei, di = float(e[i]), float(de[i])
-        ae, ad = abs(ei), abs(di)
-        ae_y1 = ae ** (y - 1.0)  # |e|^(Y-1); every exponent is positive, so 0^a = 0 (Remark 6.3)
-        ad_l1 = ad ** (lam - 1.0)  # |e'|^(L-1)
-        si = ei + b1 * math.copysign(ae * ae_y1, ei) + b2 * math.copysign(ad * ad_l1, di)
-        ai = a[i]
-        k = ai[0] + ai[1] * ae + ai[2] * ad + h[i]
-        v[i] = (ddref[i] - math.copysign(ad ** (2.0 - lam), di) * (1.0 + y * b1 * ae_y1) * k_eq - c * si
-                - k * float(switch(si, sw, xi)))
-        s[i] = si
-        base = abs(si) * ad_l1
-        adot[i, 0], adot[i, 1], adot[i, 2] = mu0 * base, mu1 * base * ae, mu2 * base * ad
+    e, de = np.asarray(e, dtype=np.float64), np.asarray(de, dtype=np.float64)
+    ae, ad = np.abs(e), np.abs(de)
+    ae_y1 = ae ** (y - 1.0)  # |e|^(Y-1); every exponent is positive, so 0^a = 0 (Remark 6.3)
+    ad_l1 = ad ** (lam - 1.0)  # |e'|^(L-1)
+    s = e + b1 * np.copysign(ae * ae_y1, e) + b2 * np.copysign(ad * ad_l1, de)
+    k = a[..., 0] + a[..., 1] * ae + a[..., 2] * ad + h
+    v = (ddref - np.copysign(ad ** (2.0 - lam), de) * (1.0 + y * b1 * ae_y1) * k_eq - c * s
+         - k * switch(s, sw, xi))
+    base = np.abs(s) * ad_l1
+    adot = np.stack([mu0 * base, mu1 * base * ae, mu2 * base * ad], axis=-1)
     return v, s, adot
 
 
@@ -181,6 +181,7 @@ class RANFTSMC(ControllerBase):
     """
 
     name = "ranftsmc"
+    batched = True
     _adaptive_default = True
 
     def __init__(self, preset: str = "sharp", gains: str = "book", sw: str = "tanh", xi: float | None = None,
@@ -224,21 +225,25 @@ class RANFTSMC(ControllerBase):
 
     def _reset(self) -> None:
         assert self.params is not None
+        n = self.n
         self.model = BookModel.from_params(self.params)
         self.limits = extract_limits(self.params, "ch6")
         if self.adapt:
-            self.a_pos, self.a_att = self._ahat0_pos.copy(), self._ahat0_att.copy()
+            self.a_pos = np.tile(self._ahat0_pos, (n, 1, 1))
+            self.a_att = np.tile(self._ahat0_att, (n, 1, 1))
         else:
-            self.a_pos = np.tile(np.asarray(self.pos_gains.a_known), (3, 1))
-            self.a_att = np.tile(np.asarray(self.att_gains.a_known), (3, 1))
+            self.a_pos = np.tile(np.asarray(self.pos_gains.a_known, dtype=np.float64), (n, 3, 1))
+            self.a_att = np.tile(np.asarray(self.att_gains.a_known, dtype=np.float64), (n, 3, 1))
         self._h_pos = np.asarray(self.pos_gains.h, dtype=np.float64)
         self._h_att = np.asarray(self.att_gains.h, dtype=np.float64)
         self.filters = (CommandFilter(self.omega_n, self.dt, init=self.filter_init),
                         CommandFilter(self.omega_n, self.dt, init=self.filter_init))
+        for f in self.filters:
+            f.reset(n)
 
-    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
-        x = book_vector(state)
-        om_r = float(omega_r(state.rotor_speeds))
+    def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
+        x = book_vector(state)  # (n, 12)
+        om_r = omega_r(state.rotor_speeds)
         m = self.model
         # Position loop (6.19)-(6.21): V excludes gravity.
         e_p = state.pos - ref.pos
@@ -249,36 +254,37 @@ class RANFTSMC(ControllerBase):
         phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
         theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
         # Attitude loop (6.36)-(6.39); psi_d is analytic (ERRATA B.9).
-        e_a = np.array([x[0] - phi_c, x[2] - theta_c, wrap(x[4] - ref.yaw)])
-        de_a = np.array([x[1] - dphi_c, x[3] - dtheta_c, x[5] - ref.yaw_rate])
-        dd_a = np.array([ddphi_c, ddtheta_c, ref.yaw_acc])
+        e_a = np.stack([x[:, 0] - phi_c, x[:, 2] - theta_c, wrap(x[:, 4] - ref.yaw)], axis=-1)
+        de_a = np.stack([x[:, 1] - dphi_c, x[:, 3] - dtheta_c, x[:, 5] - ref.yaw_rate], axis=-1)
+        dd_a = np.stack([ddphi_c, ddtheta_c, ref.yaw_acc], axis=-1)
         a_cmd, s_a, adot_a = nftsm_axis(e_a, de_a, dd_a, self.att_gains, self._h_att, self.a_att, self.sw, self.xi)
         tau = m.torques(a_cmd, x, om_r)
-        u = np.array([u1, tau[0], tau[1], tau[2]])
+        u = np.concatenate([u1[:, None], tau], axis=-1)
         sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
         if self.adapt:
             # Pure integrators (no leakage, no projection), frozen while the command is limited (ERRATA B.8).
-            if not limited and not sat & SAT_THRUST:
-                self.a_pos += self.dt * adot_p
-            for i, bit in enumerate((SAT_ROLL, SAT_PITCH, SAT_YAW)):
-                if not sat & bit:
-                    self.a_att[i] += self.dt * adot_a[i]
-        self.diagnostics = {"att_ref_raw": np.array([phi_d, theta_d, ref.yaw]),
-                            "att_ref": np.array([phi_c, theta_c, ref.yaw]), "limited": bool(limited),
-                            "sat_flags": int(sat), "v": v, "s": np.concatenate([s_p, s_a]),
+            pos_on = ~limited & ((sat & SAT_THRUST) == 0)
+            self.a_pos = np.where(pos_on[:, None, None], self.a_pos + self.dt * adot_p, self.a_pos)
+            att_on = (sat[:, None] & _ATT_BITS) == 0  # (n, 3): roll, pitch, yaw channels
+            self.a_att = np.where(att_on[:, :, None], self.a_att + self.dt * adot_a, self.a_att)
+        self.diagnostics = {"att_ref_raw": np.stack([phi_d, theta_d, ref.yaw], axis=-1),
+                            "att_ref": np.stack([phi_c, theta_c, ref.yaw], axis=-1),
+                            "limited": np.asarray(limited, dtype=bool), "sat_flags": np.asarray(sat),
+                            "v": v, "s": np.concatenate([s_p, s_a], axis=-1),
                             "ahat_pos": self.a_pos.copy(), "ahat_att": self.a_att.copy()}
         return u
 
     def internal_state(self) -> Array:
-        """The controller's memory: 22 floats.
+        """The controller's memory: (n, 22) floats.
 
         Adaptive estimates (position x, y, z then attitude phi, theta, psi; (a0, a1, a2) each), then the two
         command filter states (phi_c, phi_c', theta_c, theta_c').
         """
         if self.params is None:
-            return np.zeros(22)
-        return np.concatenate([self.a_pos.ravel(), self.a_att.ravel(), self.filters[0].state,
-                               self.filters[1].state])
+            return np.zeros((self.n, 22))
+        n = self.n
+        return np.concatenate([self.a_pos.reshape(n, 9), self.a_att.reshape(n, 9), self.filters[0].state,
+                               self.filters[1].state], axis=-1)
 
 
 class NFTSMC(RANFTSMC):

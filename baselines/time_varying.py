@@ -15,7 +15,6 @@ thrust. The adaptive laws (7.16)-(7.18) of RAGTVSMC are a0' = mu0 |s|, a1' = mu1
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -41,6 +40,9 @@ from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
 Array = npt.NDArray[np.float64]
+
+#: Saturation bits of the channels (phi, theta, psi, z), for the per-channel freeze of the estimates.
+_CHANNEL_BITS = np.array([SAT_ROLL, SAT_PITCH, SAT_YAW, SAT_THRUST], dtype=np.int64)
 
 #: Channel order of every per-channel array of this module.
 CHANNELS = ("phi", "theta", "psi", "z")
@@ -115,6 +117,7 @@ class GTVSMC(ControllerBase):
     """
 
     name = "gtvsmc"
+    batched = True
     _adaptive_default = False
 
     def __init__(self, gains: str = "book", tf: float | Sequence[float] = TF_DEFAULT,
@@ -139,11 +142,12 @@ class GTVSMC(ControllerBase):
         super().__init__(gains=gains, tf=tf, n=n, p=p, K=K, eta=eta, mu=mu, a_known=a_known, adapt=adapt,
                          delta_frac=delta_frac, sw=sw, xi=xi, surface_sign=surface_sign, xy_loop=xy_loop,
                          kp_xy=kp_xy, kd_xy=kd_xy, omega_n=omega_n, filter_init=filter_init, cos_min=cos_min)
-        self.tf, self.n, self.p = _per_channel(tf, "tf"), _per_channel(n, "n"), _per_channel(p, "p")
+        # The exponent n is ``n_exp``: ``self.n`` is the batch size (ControllerBase).
+        self.tf, self.n_exp, self.p = _per_channel(tf, "tf"), _per_channel(n, "n"), _per_channel(p, "p")
         self.K, self.eta = _per_channel(K, "K"), _per_channel(eta, "eta")
-        if np.any(self.tf <= 0) or np.any(self.n <= 0) or np.any(self.p <= 0):
+        if np.any(self.tf <= 0) or np.any(self.n_exp <= 0) or np.any(self.p <= 0):
             raise ValueError(f"{self.name}: tf, n and p must be > 0")
-        if np.any(np.abs(self.p - self.n + 1.0) < 1e-12):
+        if np.any(np.abs(self.p - self.n_exp + 1.0) < 1e-12):
             raise ValueError(f"{self.name}: p - n + 1 must not be 0 (analytic solution of spec 7.2)")
         self.mu = np.asarray(mu, dtype=np.float64)
         self.a_known = np.asarray(a_known, dtype=np.float64)
@@ -157,126 +161,141 @@ class GTVSMC(ControllerBase):
 
     def _reset(self) -> None:
         assert self.params is not None
+        n = self.n
         self.model = BookModel.from_params(self.params)
         self.limits = extract_limits(self.params, "ch6")
-        self.ahat = np.tile(np.zeros(3) if self.adapt else self.a_known, (4, 1))
-        self.A = np.zeros(4)
-        self._latched = False
+        self.ahat = np.tile(np.zeros(3) if self.adapt else self.a_known, (n, 4, 1))
+        self.A = np.zeros((n, 4))
+        self._latched = np.zeros(n, dtype=bool)
         self.filters = (CommandFilter(self.omega_n, self.dt, init=self.filter_init),
                         CommandFilter(self.omega_n, self.dt, init=self.filter_init))
+        for f in self.filters:
+            f.reset(n)
 
-    def gain(self, t: float) -> tuple[Array, Array]:
-        """lambda(t) [1/s] and its rate [1/s^2] per channel, clipped from t_f - delta on (spec 7.4)."""
-        rem = self.tf - t
+    def gain(self, t: float | Array) -> tuple[Array, Array]:
+        """lambda(t) [1/s] and its rate [1/s^2] per channel, clipped from t_f - delta on (spec 7.4).
+
+        ``t`` is a float (result (4,)) or one time per row (n,) (result (n, 4)).
+        """
+        rem = self.tf - np.asarray(t, dtype=np.float64)[..., None]
         active = rem > self.delta
         safe = np.where(active, rem, self.delta)
         sgn = -1.0 if self.printed else 1.0
-        lam = sgn * self.n / safe
+        lam = sgn * self.n_exp / safe
         # d/dt n/(t_f - t) = n/(t_f - t)^2; d/dt n/(t - t_f) = -n/(t - t_f)^2.
-        dlam = np.where(active, sgn * self.n / safe**2, 0.0)
+        dlam = np.where(active, sgn * self.n_exp / safe**2, 0.0)
         return lam, dlam
 
-    def upsilon(self, t: float) -> tuple[Array, Array]:
-        """Upsilon(t) and its rate per channel (zero after t_f), with the latched A (eq. 7.3)."""
-        r = np.clip((self.tf - t) / self.tf, 0.0, None)
+    def upsilon(self, t: float | Array) -> tuple[Array, Array]:
+        """Upsilon(t) and its rate per channel (zero after t_f), with the latched A (eq. 7.3): (n, 4) each.
+
+        ``t`` is a float (every row at the same time) or one time per row (n,).
+        """
+        r = np.clip((self.tf - np.asarray(t, dtype=np.float64)[..., None]) / self.tf, 0.0, None)
         ups = self.A * r**self.p
         dups = -self.A * self.p / self.tf * r ** (self.p - 1.0)
         return ups, dups
 
-    def nominal_error(self, t: float, e0: Array) -> Array:
+    def nominal_error(self, t: float | Array, e0: Array) -> Array:
         """The error on s = 0 at t <= t_f (spec 7.2): C (t_f - t)^n - A (t_f - t)^(p+1) / (t_f^p (p - n + 1)).
 
-        Uses the unclipped gain, so it is the exact solution only for t < t_f - delta.
+        ``e0`` is (4,) for a single vehicle (n = 1) or (n, 4); ``t`` a float or (n,); the result has the shape
+        of ``e0``. Uses the unclipped gain, so it is the exact solution only for t < t_f - delta.
         """
-        n, p, tf = self.n, self.p, self.tf
-        c = (e0 + self.A * tf / (p - n + 1.0)) / tf**n
-        r = np.clip(tf - t, 0.0, None)
-        return c * r**n - self.A * r ** (p + 1.0) / (tf**p * (p - n + 1.0))
+        e0 = np.asarray(e0, dtype=np.float64)
+        a = self.A.reshape(e0.shape)
+        n, p, tf = self.n_exp, self.p, self.tf
+        c = (e0 + a * tf / (p - n + 1.0)) / tf**n
+        r = np.clip(tf - np.asarray(t, dtype=np.float64)[..., None], 0.0, None)
+        return c * r**n - a * r ** (p + 1.0) / (tf**p * (p - n + 1.0))
 
-    def _compute(self, t: float, state: State, ref: RefPoint) -> Array:
-        x = book_vector(state)
+    def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
+        x = book_vector(state)  # (n, 12)
         m = self.model
+        nb = x.shape[0]
         use_xy = self.xy_loop == "on" or (self.xy_loop == "auto" and ref.att is None)
         lam, dlam = self.gain(t)
-        e, de, dd = np.zeros(4), np.zeros(4), np.zeros(4)
-        e[2], de[2], dd[2] = wrap(x[4] - ref.yaw), x[5] - ref.yaw_rate, ref.yaw_acc
-        e[3], de[3], dd[3] = x[10] - ref.pos[2], x[11] - ref.vel[2], ref.acc[2]
-        first = not self._latched
-        limited = False
+        e, de, dd = np.zeros((nb, 4)), np.zeros((nb, 4)), np.zeros((nb, 4))
+        e[:, 2], de[:, 2], dd[:, 2] = wrap(x[:, 4] - ref.yaw), x[:, 5] - ref.yaw_rate, ref.yaw_acc
+        e[:, 3], de[:, 3], dd[:, 3] = x[:, 10] - ref.pos[:, 2], x[:, 11] - ref.vel[:, 2], ref.acc[:, 2]
+        first = ~self._latched
+        limited = np.zeros(nb, dtype=bool)
         if not use_xy:
             if ref.att is None:
                 raise ValueError(f"{self.name}: xy_loop='off' needs a reference with direct attitude (RefPoint.att)")
-            att = np.asarray(ref.att, dtype=np.float64)  # (phi, theta, phi', theta', phi'', theta'')
-            phi_raw, theta_raw = float(att[0]), float(att[1])
+            att = np.asarray(ref.att, dtype=np.float64)  # (n, 6): (phi, theta, phi', theta', phi'', theta'')
+            phi_raw, theta_raw = att[:, 0], att[:, 1]
             phi_d, theta_d = phi_raw, theta_raw
-            e[:2] = x[0] - att[0], x[2] - att[1]
-            de[:2] = x[1] - att[2], x[3] - att[3]
-            dd[:2] = att[4], att[5]
-        # A_j makes s_j(0) = 0 (spec 7.2): A = e'(0) + lambda(0) e(0), latched on the first call (ERRATA F.24).
-        # The x/y loop's phi/theta references exist only once the z law has given W, so they latch below.
-        if first:
-            self.A[2:] = de[2:] + lam[2:] * e[2:]
-            if not use_xy:
-                self.A[:2] = de[:2] + lam[:2] * e[:2]
-        v = np.zeros(4)
+            e[:, 0], e[:, 1] = x[:, 0] - att[:, 0], x[:, 2] - att[:, 1]
+            de[:, 0], de[:, 1] = x[:, 1] - att[:, 2], x[:, 3] - att[:, 3]
+            dd[:, :2] = att[:, 4:6]
+        # A_j makes s_j(0) = 0 (spec 7.2): A = e'(0) + lambda(0) e(0), latched on each row's first call
+        # (ERRATA F.24). The x/y loop's phi/theta references exist only once the z law has given W, so they
+        # latch below.
+        latch = slice(0, 4) if not use_xy else slice(2, 4)
+        self.A[:, latch] = np.where(first[:, None], de[:, latch] + lam[:, latch] * e[:, latch], self.A[:, latch])
+        v = np.zeros((nb, 4))
         ups, dups = self.upsilon(t)
-        v[2:] = self._law(e[2:], de[2:], dd[2:], lam[2:], dlam[2:], ups[2:], dups[2:], slice(2, 4))
+        v[:, 2:] = self._law(e[:, 2:], de[:, 2:], dd[:, 2:], lam[:, 2:], dlam[:, 2:], ups[:, 2:], dups[:, 2:],
+                             slice(2, 4))
         # z law (7.15d): W = g - rho_Z z' + v_z is the vertical specific thrust the channel asks for.
-        w = m.g - m.rho_z * x[11] + v[3]
+        w = m.g - m.rho_z * x[:, 11] + v[:, 3]
         if use_xy:
             # [ours] x/y outer loop (ERRATA D.16), inverted with W of the z law; u1 stays the z law's u_m.
-            vxy = (ref.acc[:2] - np.array([m.rho_x * x[7], m.rho_y * x[9]])
-                   - self.kd_xy * (np.array([x[7], x[9]]) - ref.vel[:2])
-                   - self.kp_xy * (np.array([x[6], x[8]]) - ref.pos[:2]))
-            _, phi_raw, theta_raw, limited = extract(np.array([vxy[0], vxy[1], w - m.g]), ref.yaw, m.m, m.g,
-                                                     self.limits)
+            vxy = (ref.acc[:, :2] - np.stack([m.rho_x * x[:, 7], m.rho_y * x[:, 9]], axis=-1)
+                   - self.kd_xy * (x[:, [7, 9]] - ref.vel[:, :2])
+                   - self.kp_xy * (x[:, [6, 8]] - ref.pos[:, :2]))
+            _, phi_raw, theta_raw, limited = extract(np.stack([vxy[:, 0], vxy[:, 1], w - m.g], axis=-1), ref.yaw,
+                                                     m.m, m.g, self.limits)
             phi_d, dphi_d, ddphi_d = self.filters[0](phi_raw)
             theta_d, dtheta_d, ddtheta_d = self.filters[1](theta_raw)
-            e[:2] = x[0] - phi_d, x[2] - theta_d
-            de[:2] = x[1] - dphi_d, x[3] - dtheta_d
-            dd[:2] = ddphi_d, ddtheta_d
-            if first:
-                self.A[:2] = de[:2] + lam[:2] * e[:2]
+            e[:, 0], e[:, 1] = x[:, 0] - phi_d, x[:, 2] - theta_d
+            de[:, 0], de[:, 1] = x[:, 1] - dphi_d, x[:, 3] - dtheta_d
+            dd[:, 0], dd[:, 1] = ddphi_d, ddtheta_d
+            if first.any():
+                self.A[:, :2] = np.where(first[:, None], de[:, :2] + lam[:, :2] * e[:, :2], self.A[:, :2])
                 ups, dups = self.upsilon(t)
-        self._latched = True
-        v[:2] = self._law(e[:2], de[:2], dd[:2], lam[:2], dlam[:2], ups[:2], dups[:2], slice(0, 2))
-        cc = max(math.cos(x[0]) * math.cos(x[2]), self.cos_min)
+        self._latched[:] = True
+        v[:, :2] = self._law(e[:, :2], de[:, :2], dd[:, :2], lam[:, :2], dlam[:, :2], ups[:, :2], dups[:, :2],
+                             slice(0, 2))
+        cc = np.maximum(np.cos(x[:, 0]) * np.cos(x[:, 2]), self.cos_min)
         u1 = m.m * w / cc
-        tau = m.torques(v[:3], x, float(omega_r(state.rotor_speeds)))
-        u = np.array([u1, tau[0], tau[1], tau[2]])
+        tau = m.torques(v[:, :3], x, omega_r(state.rotor_speeds))
+        u = np.concatenate([u1[:, None], tau], axis=-1)
         s = de + lam * e - ups
         sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
         if self.adapt:
             abs_s = np.abs(s)
             adot = np.stack([self.mu[0] * abs_s, self.mu[1] * abs_s * np.abs(e), self.mu[2] * abs_s * np.abs(de)],
-                            axis=1)
-            frozen = (sat & SAT_ROLL, sat & SAT_PITCH, sat & SAT_YAW, (sat & SAT_THRUST) or limited)
-            for j in range(4):
-                if not frozen[j]:
-                    self.ahat[j] += self.dt * adot[j]
-        self.diagnostics = {"att_ref_raw": np.array([phi_raw, theta_raw, ref.yaw]),
-                            "att_ref": np.array([phi_d, theta_d, ref.yaw]), "limited": bool(limited),
-                            "sat_flags": int(sat), "s": s, "e": e, "lambda": lam, "upsilon": ups,
-                            "A": self.A.copy(), "ahat": self.ahat.copy(), "xy_loop": use_xy}
+                            axis=-1)  # (n, 4, 3)
+            frozen = (sat[:, None] & _CHANNEL_BITS) != 0  # (n, 4)
+            frozen[:, 3] |= limited
+            self.ahat = np.where(frozen[:, :, None], self.ahat, self.ahat + self.dt * adot)
+        self.diagnostics = {"att_ref_raw": np.stack([phi_raw, theta_raw, ref.yaw], axis=-1),
+                            "att_ref": np.stack([phi_d, theta_d, ref.yaw], axis=-1),
+                            "limited": np.asarray(limited, dtype=bool), "sat_flags": np.asarray(sat),
+                            "s": s, "e": e, "lambda": lam, "upsilon": ups, "A": self.A.copy(),
+                            "ahat": self.ahat.copy(), "xy_loop": np.full(nb, use_xy)}
         return u
 
     def _law(self, e: Array, de: Array, dd: Array, lam: Array, dlam: Array, ups: Array, dups: Array,
              ch: slice) -> Array:
-        """The commanded acceleration v of channels ``ch`` (eqs. 7.5-7.9 / 7.14-7.15, drift excluded)."""
+        """The commanded accelerations v (n, len(ch)) of channels ``ch`` (eqs. 7.5-7.9 / 7.14-7.15, no drift)."""
         s = de + lam * e - ups
-        a = self.ahat[ch]
-        bound = a[:, 0] + a[:, 1] * np.abs(e) + a[:, 2] * np.abs(de) + self.eta[ch]
+        a = self.ahat[:, ch]
+        bound = a[..., 0] + a[..., 1] * np.abs(e) + a[..., 2] * np.abs(de) + self.eta[ch]
         return dd - lam * de - dlam * e + dups - self.K[ch] * s - bound * switch(s, self.sw, self.xi)
 
     def internal_state(self) -> Array:
-        """The controller's memory: 20 floats.
+        """The controller's memory: (n, 20) floats.
 
         Bound estimates (phi, theta, psi, z; (a0, a1, a2) each), the latched A_j, then the x/y loop's filter
         states (phi_c, phi_c', theta_c, theta_c').
         """
         if self.params is None:
-            return np.zeros(20)
-        return np.concatenate([self.ahat.ravel(), self.A, self.filters[0].state, self.filters[1].state])
+            return np.zeros((self.n, 20))
+        return np.concatenate([self.ahat.reshape(self.n, 12), self.A, self.filters[0].state,
+                               self.filters[1].state], axis=-1)
 
 
 class RAGTVSMC(GTVSMC):
