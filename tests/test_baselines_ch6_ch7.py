@@ -20,6 +20,7 @@ import pytest
 
 import baselines
 from agents.policies import ControllerPolicy
+from baselines.base import internal_states
 from baselines.common import BookModel, omega_r
 from baselines.terminal import NFTSMC, RANFTSMC, nftsm_axis
 from baselines.time_varying import GTVSMC
@@ -60,6 +61,11 @@ def _ref(t: float, att: bool = False) -> RefPoint:
                     yaw_rate=0.1 * math.cos(t), yaw_acc=-0.1 * math.sin(t), att=a)
 
 
+def _mem(c) -> np.ndarray:
+    """The (k,) memory of a single-vehicle controller (batched classes return (1, k) from internal_state)."""
+    return internal_states(c)[0]
+
+
 def _bvec(st: State) -> np.ndarray:
     e, ed, p, v = st.euler, st.euler_rate, st.pos, st.vel
     return np.array([e[0], ed[0], e[1], ed[1], e[2], ed[2], p[0], v[0], p[1], v[1], p[2], v[2]])
@@ -97,8 +103,8 @@ def test_registry_ids_and_config():
         c = baselines.make(cid, NOM, 1e-3)
         assert c.name == cid
         size = {"ranftsmc": 22, "nftsmc": 22, "fl": 4, "gtvsmc": 20, "ragtvsmc": 20}[cid]
-        assert c.internal_state().shape == (size,) and np.all(c.internal_state() == 0.0)
-        assert type(c)().internal_state().shape == (size,)  # fixed size even before reset
+        assert _mem(c).shape == (size,) and np.all(_mem(c) == 0.0)
+        assert _mem(type(c)()).shape == (size,)  # fixed size even before reset
     assert isinstance(baselines.make("nftsmc"), RANFTSMC) and isinstance(baselines.make("ragtvsmc"), GTVSMC)
     with pytest.raises(ValueError):
         RANFTSMC(preset="nope")
@@ -193,12 +199,12 @@ def test_ranftsmc_adaptation_and_nftsmc_equivalence():
     no_mu = (0.0, 0.0, 0.0)
     r0 = RANFTSMC(pos_gains=replace(r.pos_gains, mu=no_mu), att_gains=replace(r.att_gains, mu=no_mu))
     r0.reset(NOM, 1e-3)
-    prev = r.internal_state()[:18]
+    prev = _mem(r)[:18]
     for k, st in enumerate(states):
         t = k * 1e-3
         u_r, u_n, u_0 = r(t, st, _ref(t)), n(t, st, _ref(t)), r0(t, st, _ref(t))
         np.testing.assert_array_equal(u_n, u_0)
-        est = r.internal_state()[:18]
+        est = _mem(r)[:18]
         assert np.all(est >= prev) and np.all(np.isfinite(u_r))
         # One explicit Euler step of (6.22)-(6.24) with this call's s and errors (position axes).
         e, de, sp = np.abs(st.pos - _ref(t).pos), np.abs(st.vel - _ref(t).vel), np.abs(r.diagnostics["s"][:3])
@@ -207,11 +213,11 @@ def test_ranftsmc_adaptation_and_nftsmc_equivalence():
                                 _POS[8] * sp * de**lam])
         np.testing.assert_allclose(est[:9] - prev[:9], 1e-3 * adot.ravel(), rtol=1e-9, atol=1e-15)
         prev = est
-    assert np.all(n.internal_state()[:18] == 0.0) and np.any(r.internal_state()[:18] > 0.0)
+    assert np.all(_mem(n)[:18] == 0.0) and np.any(_mem(r)[:18] > 0.0)
     # Known-bound variant: K = a0 + h.
     nk = NFTSMC(a_known_pos=(1.0, 0.0, 0.0))
     nk.reset(NOM, 1e-3)
-    assert nk.internal_state()[0] == 1.0 and nk.internal_state()[3] == 1.0
+    assert _mem(nk)[0] == 1.0 and _mem(nk)[3] == 1.0
 
 
 @pytest.mark.parametrize("cid", ["gtvsmc", "ragtvsmc"])
@@ -226,7 +232,7 @@ def test_gtvsmc_closed_loop_sliding_dynamics(cid):
         c(0.0, st0, _ref(0.0, att=True))
         a_lat = c.diagnostics["A"].copy()
         c(0.3, _state(rng), _ref(0.3, att=True))  # s != 0 here: RAGTVSMC's estimates move
-        ahat = c.internal_state()[:12].reshape(4, 3).copy()  # the estimates the next call uses
+        ahat = _mem(c)[:12].reshape(4, 3).copy()  # the estimates the next call uses
         st, ref = _state(rng), _ref(t1, att=True)
         u = c(t1, st, ref)
         np.testing.assert_array_equal(c.diagnostics["A"], a_lat)  # latched once
@@ -271,7 +277,7 @@ def test_gtvsmc_no_reaching_phase(att):
             c(1e-3, _state(rng), _ref(1e-3, att=att))
             np.testing.assert_array_equal(c.diagnostics["A"], a0)
             c.reset(NOM, 1e-3)
-            assert np.all(c.internal_state() == 0.0)
+            assert np.all(_mem(c) == 0.0)
 
 
 def test_gtvsmc_predefined_time_nominal_solution():
@@ -313,7 +319,7 @@ def test_nonsingular_on_reference(cid):
                    euler_rate=np.full(3, off), body_rate=np.zeros(3), rotor_speeds=np.zeros(4))
         for k in range(3):
             u = c(k * 1e-3, st, ref)
-            assert np.all(np.isfinite(u)) and np.all(np.isfinite(c.internal_state()))
+            assert np.all(np.isfinite(u)) and np.all(np.isfinite(_mem(c)))
         if off == 0.0:
             np.testing.assert_allclose(u, [NOM.m * NOM.g, 0.0, 0.0, 0.0], atol=1e-12)
             assert u[0] == pytest.approx(7.2594, abs=5e-5)
@@ -345,7 +351,7 @@ def test_reset_repeats_outputs_exactly(cid):
     runs = []
     for _ in range(2):
         c.reset(NOM, 1e-3)
-        out = [np.concatenate([c(k * 1e-3, st, _ref(k * 1e-3)), c.internal_state()]) for k, st in enumerate(states)]
+        out = [np.concatenate([c(k * 1e-3, st, _ref(k * 1e-3)), _mem(c)]) for k, st in enumerate(states)]
         runs.append(np.array(out))
     np.testing.assert_array_equal(runs[0], runs[1])
     assert np.all(np.isfinite(runs[0]))
@@ -362,7 +368,7 @@ def test_realistic_preset_freezes_adaptation():
         for k in range(5):
             c(k * 1e-3, far, ref)
         assert c.diagnostics["limited"] and c.diagnostics["sat_flags"] != 0
-        est = c.internal_state()
+        est = _mem(c)
         if cid == "ranftsmc":
             assert np.all(est[:9] == 0.0)  # position estimates frozen (tilt-limited inversion)
             assert np.all(est[15:18] == 0.0)  # yaw estimates frozen (yaw torque saturated)
@@ -371,7 +377,72 @@ def test_realistic_preset_freezes_adaptation():
         c2 = baselines.make(cid, NOM, 1e-3)  # ideal actuators: never frozen
         for k in range(5):
             c2(k * 1e-3, far, ref)
-        assert np.any(c2.internal_state()[:9] > 0.0)
+        assert np.any(_mem(c2)[:9] > 0.0)
+
+
+def _stack_states(sts: list[State]) -> State:
+    return State(**{f: np.stack([getattr(st, f) for st in sts])
+                    for f in ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds")})
+
+
+def _stack_refs(refs: list[RefPoint]) -> RefPoint:
+    return RefPoint(pos=np.stack([r.pos for r in refs]), vel=np.stack([r.vel for r in refs]),
+                    acc=np.stack([r.acc for r in refs]), yaw=np.array([r.yaw for r in refs]),
+                    yaw_rate=np.array([r.yaw_rate for r in refs]), yaw_acc=np.array([r.yaw_acc for r in refs]),
+                    att=None if refs[0].att is None else np.stack([r.att for r in refs]))
+
+
+@pytest.mark.parametrize("cid,att,preset", [("ranftsmc", False, "realistic"), ("nftsmc", False, "book"),
+                                            ("gtvsmc", True, "book"), ("ragtvsmc", False, "realistic"),
+                                            ("ragtvsmc", True, "realistic")])
+def test_batched_equals_single_with_row_clocks_and_row_reset(cid, att, preset):
+    """One batched controller (n = 3, rows in different episodes: per-row clocks around t_f - delta, row 1
+    restarted mid-run by reset_rows) equals three single controllers to 1e-9: wrench, memory, diagnostics."""
+    params = NOM if preset == "book" else apply_preset(NOM, "realistic").replace(k_trans=NOM.k_trans)
+    rng = np.random.default_rng(21)
+    n, dt, steps, restart = 3, 1e-3, 30, 12
+    singles = [baselines.make(cid, params, dt) for _ in range(n)]
+    batch = baselines.make(cid)
+    batch.reset(params, dt, n)
+    t0 = np.array([0.0, 1.79, 2.3])  # row 2 starts past t_f: lambda clipped, Upsilon = 0
+    steps_i = np.zeros(n, dtype=int)
+    for k in range(steps):
+        if k == restart:
+            singles[1].reset(params, dt)
+            batch.reset_rows(np.array([False, True, False]))
+            steps_i[1], t0[1] = 0, 0.0
+        sts = [_state(rng) for _ in range(n)]
+        if preset == "realistic":
+            sts[0] = replace(sts[0], pos=sts[0].pos + np.array([30.0, 0.0, 0.0]))  # limited inversion
+        ts = t0 + steps_i * dt
+        refs = [_ref(float(ts[i]), att=att) for i in range(n)]
+        u_s = np.array([singles[i](float(ts[i]), sts[i], refs[i]) for i in range(n)])
+        u_b = batch(ts, _stack_states(sts), _stack_refs(refs))
+        np.testing.assert_allclose(u_b, u_s, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(batch.internal_state(), np.stack([_mem(c) for c in singles]), rtol=1e-9,
+                                   atol=1e-12)
+        for key, val in batch.diagnostics.items():
+            want = np.stack([np.asarray(c.diagnostics[key], dtype=np.float64) for c in singles])
+            np.testing.assert_allclose(np.asarray(val, dtype=np.float64), want, rtol=1e-9, atol=1e-12, err_msg=key)
+        steps_i += 1
+
+
+def test_gtvsmc_batched_time_helpers():
+    """gain / upsilon / nominal_error take one time per row; single-vehicle shapes are unchanged."""
+    c = baselines.make("gtvsmc")
+    c.reset(NOM, 1e-3, 2)
+    c.A[:] = [[0.1, 0.2, 0.3, 0.4], [-0.4, 0.3, -0.2, 0.1]]
+    lam, dlam = c.gain(np.array([0.5, 1.9]))
+    assert lam.shape == dlam.shape == (2, 4)
+    np.testing.assert_allclose(lam[:, 0], [5.0 / 1.5, 5.0 / 0.2])
+    np.testing.assert_allclose(dlam[:, 0], [5.0 / 1.5**2, 0.0])
+    assert c.gain(0.5)[0].shape == (4,)
+    ups, _ = c.upsilon(np.array([1.0, 3.0]))
+    np.testing.assert_allclose(ups, [c.A[0] * 0.5**5, np.zeros(4)])
+    e0 = np.array([[0.0, 0.0, 0.0, -1.0], [0.0, 0.0, 0.0, 0.5]])
+    np.testing.assert_allclose(c.nominal_error(np.zeros(2), e0), e0, atol=1e-12)
+    one = baselines.make("gtvsmc", NOM, 1e-3)
+    assert one.nominal_error(0.3, np.zeros(4)).shape == (4,)
 
 
 # ------------------------------------------------------------------------------------------ scenarios
@@ -551,9 +622,9 @@ def _fly_memory(cid: str, scenario: str, controller_kwargs: dict | None = None, 
         rec["pos"].append(info["ref_pos"] + info["pos_error"])
         rec["ref_pos"].append(info["ref_pos"])
         rec["euler"].append(info["euler"])
-        rec["att_ref"].append(ctrl.diagnostics["att_ref"])
-        rec["mem"].append(ctrl.internal_state())
-        rec["s"].append(ctrl.diagnostics.get("s", np.zeros(1)))
+        rec["att_ref"].append(np.asarray(ctrl.diagnostics["att_ref"]).reshape(-1))
+        rec["mem"].append(internal_states(ctrl).reshape(-1))
+        rec["s"].append(np.asarray(ctrl.diagnostics.get("s", np.zeros(1))).reshape(-1))
         obs, _, terminated, truncated, info = env.step(a)
         rec["wrench"].append(info["wrench"])
         if terminated or truncated:
