@@ -13,6 +13,9 @@ in :func:`nftsm_axis`:
 
 with e = actual - desired, and then V = v - rho x' (position) or u = (v - f(X)) / b (attitude). In NFTSMC the
 bound coefficients a are known constants; in RANFTSMC they are the adaptive estimates.
+
+The laws run on a leading batch axis of n vehicles (``_spec/batched_controllers.md``): errors (n, 3), bound
+coefficients (n, 3, 3), wrench (n, 4); the freezes of the estimates are per row and per channel.
 """
 
 from __future__ import annotations
