@@ -6,7 +6,7 @@ per control step with the time since each vehicle's episode start, the observed
 :class:`~quav_gym.dynamics.State` and the :class:`~quav_gym.reference.RefPoint`, and returns the wrench
 (u1 [N], u2, u3, u4 [N m]).
 
-Batching (``_spec/batched_controllers.md``): every field of the state and reference carries a leading batch
+Batching: every field of the state and reference carries a leading batch
 axis of ``n`` vehicles and the wrench is (n, 4). Single mode (``state.pos.ndim == 1``, only with n = 1) is
 promoted to a batch of one here, in :meth:`ControllerBase.__call__` only, and returns (4,). Rows are
 independent: :meth:`ControllerBase.reset_rows` restarts some of them (vehicles whose episode ended).
@@ -20,7 +20,7 @@ the nominal parameters, saturates (ERRATA B.8, F.26).
 from __future__ import annotations
 
 import copy
-from typing import Any, ClassVar, Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -35,7 +35,7 @@ Array = npt.NDArray[np.float64]
 _STATE_FIELDS = ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds")
 _STATE_WIDTH = {"pos": 3, "vel": 3, "euler": 3, "euler_rate": 3, "body_rate": 3, "rotor_speeds": 4}
 #: Attributes of a ControllerBase that reset_rows never touches (configuration and bookkeeping).
-_NOT_STATE = frozenset({"config", "params", "dt", "n", "diagnostics", "_fresh", "_rows", "_row_proto"})
+_NOT_STATE = frozenset({"config", "params", "dt", "n", "diagnostics", "_fresh"})
 
 
 @runtime_checkable
@@ -77,51 +77,23 @@ def batch_ref(ref: RefPoint) -> RefPoint:
                     att=None if ref.att is None else np.asarray(ref.att, dtype=np.float64)[None])
 
 
-def state_row(state: State, i: int) -> State:
-    """Row ``i`` of a batched state, as a single state (fields (3,) / (4,))."""
-    return State(**{f: np.asarray(getattr(state, f), dtype=np.float64)[i].copy() for f in _STATE_FIELDS})
-
-
-def ref_row(ref: RefPoint, i: int) -> RefPoint:
-    """Row ``i`` of a batched reference, as a single reference (yaw fields floats)."""
-    return RefPoint(pos=np.asarray(ref.pos)[i].copy(), vel=np.asarray(ref.vel)[i].copy(),
-                    acc=np.asarray(ref.acc)[i].copy(), yaw=float(np.asarray(ref.yaw)[i]),
-                    yaw_rate=float(np.asarray(ref.yaw_rate)[i]), yaw_acc=float(np.asarray(ref.yaw_acc)[i]),
-                    att=None if ref.att is None else np.asarray(ref.att)[i].copy())
-
-
 def internal_states(ctrl: Any) -> Array:
-    """The (n, k) internal state of any controller, batched or transitional (``batched = False``).
-
-    Transitional classes return their (k,) vector from ``internal_state()``; their per-row copies are stacked.
-    """
-    if getattr(ctrl, "batched", False):
-        out = np.asarray(ctrl.internal_state(), dtype=np.float64)
-        return out.reshape(getattr(ctrl, "n", 1), -1)
-    rows = getattr(ctrl, "_rows", None)
-    if rows:
-        return np.stack([np.asarray(r.internal_state(), dtype=np.float64).reshape(-1) for r in rows])
-    return np.asarray(ctrl.internal_state(), dtype=np.float64).reshape(1, -1)
+    """The (n, k) internal state of a controller (its ``internal_state()`` with the batch axis made explicit)."""
+    out = np.asarray(ctrl.internal_state(), dtype=np.float64)
+    return out.reshape(getattr(ctrl, "n", 1), -1)
 
 
 class ControllerBase:
     """Common plumbing: configuration, the reset check, batch promotion, row resets and diagnostics.
 
     Subclasses implement :meth:`_reset` (allocate every internal-state array with leading axis :attr:`n`) and
-    :meth:`_compute` (``t`` (n,) [s], batched state and reference -> (n, 4)), and set ``batched = True``.
+    :meth:`_compute` (``t`` (n,) [s], batched state and reference -> (n, 4)), one implementation per law.
     After every call, :attr:`diagnostics` holds the quantities evaluation logs (raw and filtered attitude
     references, saturation flags, sliding variables) as arrays with leading axis n; after a single-mode call
-    they are row 0 of those (0-d values as Python scalars), as before batching.
-
-    Transitional legacy path (deleted once every module is converted; do not build on it): a class with
-    ``batched = False`` keeps its single-vehicle ``_compute(t: float, state, ref) -> (4,)`` and
-    ``internal_state() -> (k,)``. With n > 1 the base runs one deep copy of it per row; use
-    :func:`internal_states` for its (n, k) memory.
+    they are row 0 of those (0-d values as Python scalars).
     """
 
     name: str = "controller"
-    #: True for classes whose _compute works on a leading batch axis (the target); False: legacy single law.
-    batched: ClassVar[bool] = False
 
     def __init__(self, **config: Any) -> None:
         self.config = dict(config)
@@ -130,8 +102,6 @@ class ControllerBase:
         self.n: int = 1
         self.diagnostics: dict[str, Any] = {}
         self._fresh: dict[str, Any] | None = None
-        self._rows: list[ControllerBase] | None = None
-        self._row_proto: ControllerBase | None = None
 
     # Protocol --------------------------------------------------------------------------------------------
     def reset(self, params: QuadParams, dt: float, n: int = 1) -> None:
@@ -146,21 +116,10 @@ class ControllerBase:
         self.dt = float(dt)
         self.n = int(n)
         self.diagnostics = {}
-        self._fresh, self._rows, self._row_proto = None, None, None
-        if self.batched:
-            self._reset()
-            self._fresh = copy.deepcopy({k: v for k, v in vars(self).items() if k not in _NOT_STATE})
-            return
-        # Legacy: the law itself is single-vehicle; self is row 0's state when n == 1.
-        self.n = 1
+        self._fresh = None
         self._reset()
-        self.n = int(n)
-        if self.n > 1:
-            # One freshly reset single-vehicle copy per row (and a spare for reset_rows).
-            proto = copy.deepcopy(self)
-            proto.n = 1
-            self._row_proto = proto
-            self._rows = [copy.deepcopy(proto) for _ in range(self.n)]
+        # Snapshot of the freshly reset memory, from which reset_rows restores rows.
+        self._fresh = copy.deepcopy({k: v for k, v in vars(self).items() if k not in _NOT_STATE})
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Restart rows (bool mask (n,) or int indices): they become exactly as after :meth:`reset`.
@@ -173,13 +132,6 @@ class ControllerBase:
         self._require_reset()
         mask = row_mask(rows, self.n)
         if not mask.any():
-            return
-        if not self.batched:
-            if self._rows is None:
-                self._reset()
-            else:
-                for i in np.flatnonzero(mask):
-                    self._rows[i] = copy.deepcopy(self._row_proto)  # type: ignore[assignment]
             return
         assert self._fresh is not None
         for key, fresh in self._fresh.items():
@@ -198,21 +150,16 @@ class ControllerBase:
         single = np.ndim(state.pos) == 1
         if single and self.n != 1:
             raise ValueError(f"{self.name}: a single state was passed to a controller reset with n={self.n}")
-        if single and not self.batched:
-            u = np.asarray(self._compute(float(t), state, ref), dtype=np.float64)  # type: ignore[arg-type]
-            return self._check(u, (4,))
         if single:
             state, ref = batch_state(state), batch_ref(ref)
         else:
             state, ref = self._as_batch(state, ref)
         tb = np.array(np.broadcast_to(np.asarray(t, dtype=np.float64), (self.n,)))
-        if self.batched:
-            u = self._check(np.asarray(self._compute(tb, state, ref), dtype=np.float64), (self.n, 4))
-            if single:
-                self.diagnostics = {k: _row0(v) for k, v in self.diagnostics.items()}
-                return u[0]
-            return u
-        return self._legacy_batch(tb, state, ref)
+        u = self._check(np.asarray(self._compute(tb, state, ref), dtype=np.float64), (self.n, 4))
+        if single:
+            self.diagnostics = {k: _row0(v) for k, v in self.diagnostics.items()}
+            return u[0]
+        return u
 
     def internal_state(self) -> Array:
         """The controller's memory, (n, k) (k = 0 here)."""
@@ -254,24 +201,6 @@ class ControllerBase:
                 for f in ("yaw", "yaw_rate", "yaw_acc")}
         att = None if ref.att is None else np.asarray(ref.att, dtype=np.float64).reshape(n, 6)
         return State(**fields), RefPoint(**vecs, **yaws, att=att)
-
-    def _legacy_batch(self, t: Array, state: State, ref: RefPoint) -> Array:
-        """Transitional: run a single-vehicle law row by row (self for n = 1, the per-row copies otherwise)."""
-        if self._rows is None:
-            u = self._check(np.asarray(self._compute(float(t[0]), state_row(state, 0), ref_row(ref, 0)),
-                                       dtype=np.float64), (4,))
-            self.diagnostics = {k: np.asarray(v)[None] for k, v in self.diagnostics.items()}
-            return u[None]
-        out = np.stack([r(float(t[i]), state_row(state, i), ref_row(ref, i)) for i, r in enumerate(self._rows)])
-        diags = [r.diagnostics for r in self._rows]
-        merged: dict[str, Any] = {}
-        for k in diags[0]:
-            try:
-                merged[k] = np.stack([np.asarray(d[k]) for d in diags])
-            except (KeyError, ValueError):
-                continue
-        self.diagnostics = merged
-        return out
 
     def __repr__(self) -> str:
         cfg = ", ".join(f"{k}={v!r}" for k, v in self.config.items())

@@ -94,7 +94,6 @@ class ChannelCascade(ControllerBase):
             ``filter_init`` (``"ref"`` or ``"zero"``).
     """
 
-    batched = True
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {}
     DEFAULT_SET: ClassVar[str] = "book"
     #: Set used by ``gains="realistic"`` (what ControllerPolicy picks on the realistic preset); the default set

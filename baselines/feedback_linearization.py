@@ -57,7 +57,6 @@ class FeedbackLinearization(ControllerBase):
     """
 
     name = "fl"
-    batched = True
 
     def __init__(self, gains: str = "book", kp_pos: float = FL_POS_GAINS[0], kd_pos: float = FL_POS_GAINS[1],
                  kp_att: float = FL_ATT_GAINS[0], kd_att: float = FL_ATT_GAINS[1], scope: str = "ch6",

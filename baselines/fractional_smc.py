@@ -21,7 +21,7 @@ zero initial state). Following ``ch8_ch10.md`` section 2.5, a derivative of a si
 is computed as an integral of that derivative ("Caputo composition", e.g. D^alpha e = I^(1 - alpha) e'); direct
 D^r filters are used only where the book's law has no analytic derivative.
 
-Batching (``_spec/batched_controllers.md``): every law runs on a leading batch axis of n vehicles, written once.
+Batching: every law runs on a leading batch axis of n vehicles, written once.
 The loops' arrays are (n, 3) (AFONFTSMC's estimates (n, 3, 3)), each :class:`FOBank` is one operator with
 (n, 3) state, per-row branches (holds, freezes, FOGSMC's latch of e(0), the bending polynomial's end) are masks,
 and rows restart independently through :meth:`~baselines.base.ControllerBase.reset_rows`. Every row's numbers
@@ -177,8 +177,7 @@ class FOCascade(ControllerBase):
     """
 
     name = "fo-cascade"
-    #: The laws run on a leading batch axis of n vehicles (``_spec/batched_controllers.md``).
-    batched = True
+    #: The laws run on a leading batch axis of n vehicles.
 
     def __init__(self, omega_n: float = OMEGA_N, scope: str = "ch6", tilt_max: float | None = None,
                  **config: Any) -> None:

@@ -259,7 +259,7 @@ class Ch3Cascade(ControllerBase):
             read like table entries (so ``st_placement="control"`` still multiplies K1, K2, C1..C4 by Kd).
         att_gains: Overrides for the phi, theta, psi channels.
 
-    The cascade is batched (``batched = True``): every quantity carries a leading axis of the n vehicles and
+    The cascade is batched: every quantity carries a leading axis of the n vehicles and
     the law is evaluated once for all of them (two :class:`SlidingChannel` blocks of shape (n, 3)).
 
     ``internal_state()`` is (n, 22): per row (int e, int sign s, int mst) for x, y, z, phi, theta, psi (18),
@@ -273,7 +273,6 @@ class Ch3Cascade(ControllerBase):
     """
 
     name = "ch3-cascade"
-    batched = True
     _default_sw = "tanh"
     _configurable = frozenset({"gains", "literal", "sw", "xi", "st_placement", "pos_gains", "att_gains"})
 

@@ -14,7 +14,7 @@ in :func:`nftsm_axis`:
 with e = actual - desired, and then V = v - rho x' (position) or u = (v - f(X)) / b (attitude). In NFTSMC the
 bound coefficients a are known constants; in RANFTSMC they are the adaptive estimates.
 
-The laws run on a leading batch axis of n vehicles (``_spec/batched_controllers.md``): errors (n, 3), bound
+The laws run on a leading batch axis of n vehicles: errors (n, 3), bound
 coefficients (n, 3, 3), wrench (n, 4); the freezes of the estimates are per row and per channel.
 """
 
@@ -184,7 +184,6 @@ class RANFTSMC(ControllerBase):
     """
 
     name = "ranftsmc"
-    batched = True
     _adaptive_default = True
 
     def __init__(self, preset: str = "sharp", gains: str = "book", sw: str = "tanh", xi: float | None = None,

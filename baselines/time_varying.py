@@ -12,7 +12,7 @@ whose A is latched on the first call so that s(0) = 0 (no reaching phase), and t
 with u_j = (v - f_j(X)) / b_j for the angles and u_m = m (g - rho_Z z' + v_z) / (cos phi cos theta) for the
 thrust. The adaptive laws (7.16)-(7.18) of RAGTVSMC are a0' = mu0 |s|, a1' = mu1 |s| |e|, a2' = mu2 |s| |e'|.
 
-The law runs on a leading batch axis of n vehicles (``_spec/batched_controllers.md``): t is one time per row
+The law runs on a leading batch axis of n vehicles: t is one time per row
 (rows may be in different episodes), A_j is latched per row at its first call after reset / reset_rows,
 and every per-channel array is (n, 4).
 """
@@ -121,7 +121,6 @@ class GTVSMC(ControllerBase):
     """
 
     name = "gtvsmc"
-    batched = True
     _adaptive_default = False
 
     def __init__(self, gains: str = "book", tf: float | Sequence[float] = TF_DEFAULT,

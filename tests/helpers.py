@@ -86,7 +86,8 @@ def simulate_direct(cid, scenario, episode_s=None, controller=None, **kw):
         st, r = sim.observed_state(), sim.reference()
         u = ctrl(k * dt, st, r)
         for key, val in (("t", sim.t), ("pos", st.pos), ("ref", r.pos), ("euler", st.euler),
-                         ("att_ref", ctrl.diagnostics["att_ref"]), ("u", u), ("mem", ctrl.internal_state())):
+                         ("att_ref", ctrl.diagnostics["att_ref"]), ("u", u),
+                         ("mem", np.asarray(ctrl.internal_state()).reshape(-1))):
             log[key].append(np.copy(val))
         sim.step(u)
         termination = divergence(sim.x) or ""

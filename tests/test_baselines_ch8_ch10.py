@@ -437,7 +437,6 @@ def test_batch_of_three_equals_three_single_controllers(cid, preset):
     sims_b, sims_s = make_sims(), make_sims()
     nominal = sims_b[0].nominal
     batched = baselines.make(cid, **kw)
-    assert batched.batched
     batched.reset(nominal, dt, 3)
     singles = [baselines.make(cid, **kw) for _ in range(3)]
     for c in singles:

@@ -1,10 +1,9 @@
-"""Batched controllers (``_spec/batched_controllers.md``): one controller over N vehicles equals N single ones.
+"""Batched controllers: one controller over N vehicles equals N single ones.
 
 Every registry id flies N = 3 vehicles of the default ``QuavWind-v0`` task (different seeds, three envs
 stepped in lockstep, driven by the single controllers) while one batched controller with n = 3 sees the same
 observations. The wrenches agree to 1e-9 at every step on every row whose episode is still running; one row
 is restarted mid-run with ``reset_rows`` and compared with a freshly reset single controller from then on.
-Ids whose class still has ``batched = False`` (the transitional per-row path) are xfail until converted.
 """
 
 from __future__ import annotations
@@ -28,12 +27,6 @@ RESET_ROW = 1
 TOL = 1e-9
 
 
-def _param(cid: str):
-    if getattr(baselines.REGISTRY[cid], "batched", False):
-        return cid
-    return pytest.param(cid, marks=pytest.mark.xfail(reason="not yet batched", strict=False))
-
-
 @pytest.fixture(scope="module")
 def envs():
     out = [gym.make("QuavWind-v0") for _ in range(N)]
@@ -42,7 +35,7 @@ def envs():
         e.close()
 
 
-@pytest.mark.parametrize("cid", [_param(c) for c in baselines.names()])
+@pytest.mark.parametrize("cid", baselines.names())
 def test_batched_equals_single_rollouts(cid, envs):
     policy = ControllerPolicy(cid, envs[0])  # the configuration ControllerPolicy gives the default task
     base = envs[0].unwrapped
@@ -79,16 +72,15 @@ def test_batched_equals_single_rollouts(cid, envs):
             if not alive.any():
                 break
     assert compared >= N * RESET_AT  # the rows flew at least until the row reset
-    if getattr(batch, "batched", False):
-        mem = internal_states(batch)
-        assert mem.ndim == 2 and mem.shape[0] == N
-        for i in np.flatnonzero(alive):
-            np.testing.assert_allclose(mem[i], internal_states(singles[i])[0], rtol=TOL, atol=TOL)
-        for key, val in batch.diagnostics.items():
-            assert np.shape(val)[:1] == (N,), f"{cid}: diagnostics[{key!r}] has shape {np.shape(val)}"
+    mem = internal_states(batch)
+    assert mem.ndim == 2 and mem.shape[0] == N
+    for i in np.flatnonzero(alive):
+        np.testing.assert_allclose(mem[i], internal_states(singles[i])[0], rtol=TOL, atol=TOL)
+    for key, val in batch.diagnostics.items():
+        assert np.shape(val)[:1] == (N,), f"{cid}: diagnostics[{key!r}] has shape {np.shape(val)}"
 
 
-@pytest.mark.parametrize("cid", [_param(c) for c in baselines.names()])
+@pytest.mark.parametrize("cid", baselines.names())
 def test_reset_rows_forms_and_single_mode(cid, envs):
     """reset_rows accepts a bool mask or indices; a batch of one equals single mode; n mismatch is refused."""
     base = envs[0].unwrapped
