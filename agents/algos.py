@@ -1,22 +1,33 @@
-"""PPO / SAC / TD3 from plain YAML hyperparameters (rl-zoo3 layout, without its ``eval``).
+"""PPO / SAC / TD3 from plain YAML hyperparameters in rl-zoo3's format (read without its ``eval``).
 
-``agents/hyperparams/<algo>.yaml`` maps an env id to the algorithm's keywords::
+``agents/hyperparams/<algo>.yaml`` maps an env id to the algorithm's keywords, using only keys rl-zoo3
+understands, so the same file trains with ``python -m rl_zoo3.train --algo <algo> --env QuavWind-v0
+--gym-packages quav_gym agents --conf-file agents/hyperparams/<algo>.yaml`` and with ``quav train``::
 
     QuavWind-v0:
       n_timesteps: 100000          # default budget of `quav train` (not an SB3 keyword)
       n_envs: 1                    # sub-envs of the batched vector env (not an SB3 keyword)
       normalize: {norm_obs: true, norm_reward: false}   # VecNormalize options, or true / false
       policy: MlpPolicy
-      zero_action_init: true       # zero the policy's last layer: the initial (mean) action is 0 (not SB3)
+      callback: agents.callbacks.ZeroActionInit   # zero the policy's action layer: initial (mean) action 0
       learning_rate: 3.0e-4        # a float, or "lin_3.0e-4" for a linear decay to 0
-      policy_kwargs: {net_arch: [256, 256], activation_fn: relu}
+      noise_type: normal           # TD3 exploration noise (with noise_std), as rl-zoo3 spells it
+      noise_std: 0.1
+      policy_kwargs: {net_arch: [256, 256]}      # a mapping (rl-zoo3 passes it on as is)
       ...                          # any other keyword of the SB3 class, as plain data
+    QuavWindResidual-v0:           # read by rl-zoo3 only (`quav train --prior` reads the QuavWind-v0 entry)
+      <<: *quavwind                # a YAML merge of the entry above
+      env_kwargs: {prior: st-smc, level: wrench, scale: 0.2}
 
-The file is read with ``yaml.safe_load`` (no Python tags) and nothing in it is evaluated: ``activation_fn`` is a
-name mapped through :data:`ACTIVATIONS`, ``policy_kwargs`` keys are limited to :data:`POLICY_KWARGS`,
-``action_noise`` (TD3) is ``{type: normal | ornstein-uhlenbeck, sigma: 0.1}``, ``train_freq`` may be a list
-``[1, episode]``, and every other key must be a keyword of the algorithm's constructor (a typo raises with a
-suggestion). torch and SB3 are imported only when a model is built.
+The file is read with ``yaml.safe_load`` (no Python tags) and nothing in it is evaluated. ``policy_kwargs`` is a
+mapping with keys limited to :data:`POLICY_KWARGS`; the YAML files leave ``activation_fn`` at SB3's default (tanh
+for PPO, relu for SAC and TD3) because rl-zoo3 would pass a name through unmapped, but an override may still
+name one of :data:`ACTIVATIONS`. ``callback`` may only name :data:`ZERO_ACTION_INIT` here
+(:func:`zero_action_init`). Action noise is rl-zoo3's ``noise_type: normal | ornstein-uhlenbeck`` with
+``noise_std``, or the older ``action_noise: {type: ..., sigma: ...}``; ``train_freq`` may be a list
+``[1, episode]``; ``env_kwargs`` is rl-zoo3's and is refused by :func:`agents.train.train` (give them as
+``TrainArgs.env_kwargs``); every other key must be a keyword of the algorithm's constructor (a typo raises with
+a suggestion). torch and SB3 are imported only when a model is built.
 
 Defaults are small and chosen for a 2-core CPU machine with one torch thread (see the YAML comments).
 """
@@ -41,8 +52,12 @@ ACTIVATIONS: dict[str, str] = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "le
 #: ``policy_kwargs`` entries a YAML file may set (all plain data once activation_fn is mapped).
 POLICY_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "squash_output", "use_expln",
                  "full_std", "n_critics", "share_features_extractor", "normalize_images", "clip_mean"}
-#: Keys of a YAML entry that configure the run rather than the SB3 constructor.
-RUN_KEYS = {"n_timesteps", "n_envs", "normalize", "zero_action_init"}
+#: Keys of a YAML entry that configure the run rather than the SB3 constructor (rl-zoo3 reads them the same way).
+RUN_KEYS = {"n_timesteps", "n_envs", "normalize", "callback", "env_kwargs", "noise_type", "noise_std"}
+#: The one ``callback`` the project's training understands (the dotted path rl-zoo3 imports).
+ZERO_ACTION_INIT = "agents.callbacks.ZeroActionInit"
+#: rl-zoo3 noise types (``noise_type``), also the ``type`` of the older ``action_noise`` mapping.
+NOISE_TYPES = ("normal", "ornstein-uhlenbeck")
 
 
 def hyperparams_path(algo: str) -> pathlib.Path:
@@ -85,7 +100,13 @@ def read_hyperparams(algo: str, env_id: str = "QuavWind-v0", path: str | pathlib
     hp = copy.deepcopy(data[env_id]) or {}
     if not isinstance(hp, dict):
         raise TypeError(f"{p}: the entry of {env_id!r} must be a mapping, got {type(hp).__name__}")
-    for k, v in dict(overrides or {}).items():
+    overrides = dict(overrides or {})
+    if "action_noise" in overrides and not {"noise_type", "noise_std"} & set(overrides):
+        hp.pop("noise_type", None)  # an override in the older form replaces the file's rl-zoo3 noise keys
+        hp.pop("noise_std", None)
+    elif {"noise_type", "noise_std"} & set(overrides) and "action_noise" not in overrides:
+        hp.pop("action_noise", None)
+    for k, v in overrides.items():
         if k == "policy_kwargs" and isinstance(v, Mapping) and isinstance(hp.get(k), Mapping):
             hp[k] = {**hp[k], **dict(v)}
         else:
@@ -105,6 +126,9 @@ def validate_hyperparams(algo: str, hp: Mapping[str, Any]) -> None:
     for k in hp:
         if k in ("env", "seed", "device", "verbose", "tensorboard_log", "_init_setup_model"):
             raise ValueError(f"{k!r} is set by the training code, not by the hyperparameter file")
+        if k == "zero_action_init":
+            raise ValueError(f"zero_action_init is no longer a hyperparameter: write 'callback: {ZERO_ACTION_INIT}' "
+                             "(or 'callback: null' for SB3's own initialisation)")
         if k not in allowed:
             close = difflib.get_close_matches(k, sorted(allowed), n=1)
             hint = f" Did you mean {close[0]!r}?" if close else ""
@@ -123,17 +147,44 @@ def validate_hyperparams(algo: str, hp: Mapping[str, Any]) -> None:
         schedule(hp["learning_rate"], "learning_rate")
     if "action_noise" in hp and hp["action_noise"] is not None:
         _check_noise(hp["action_noise"])
+    _check_zoo_noise(algo, hp)
+    zero_action_init(hp)
+    if "env_kwargs" in hp and not isinstance(hp["env_kwargs"], Mapping):
+        raise TypeError(f"env_kwargs must be a mapping, got {hp['env_kwargs']!r}")
     if "n_envs" in hp and not (isinstance(hp["n_envs"], int) and hp["n_envs"] >= 1):
         raise ValueError(f"n_envs must be an integer >= 1, got {hp['n_envs']!r}")
     if "n_timesteps" in hp and not (isinstance(hp["n_timesteps"], (int, float)) and hp["n_timesteps"] >= 1):
         raise ValueError(f"n_timesteps must be a number >= 1, got {hp['n_timesteps']!r}")
-    if "zero_action_init" in hp and not isinstance(hp["zero_action_init"], bool):
-        raise TypeError(f"zero_action_init must be true or false, got {hp['zero_action_init']!r}")
     if "normalize" in hp:
         from agents.envs import normalize_options
 
         if hp["normalize"] is not False:
             normalize_options(hp["normalize"])
+
+
+def zero_action_init(hp: Mapping[str, Any]) -> bool:
+    """Whether ``hp`` asks for the zero-action initialisation: its ``callback`` names :data:`ZERO_ACTION_INIT`.
+
+    ``callback`` is rl-zoo3's key: a dotted class path, ``{path: {kwargs}}``, a list of those, or null. The
+    project's training understands only :data:`ZERO_ACTION_INIT` (any other path raises ValueError: it imports
+    nothing by name) and applies it with :func:`zero_action_layer` when the model is built.
+    """
+    spec = hp.get("callback")
+    if spec is None:
+        return False
+    items = spec if isinstance(spec, list) else [spec]
+    found = False
+    for item in items:
+        name: Any = item
+        kwargs: Any = {}
+        if isinstance(item, Mapping) and len(item) == 1:
+            name, kwargs = next(iter(item.items()))
+        if name != ZERO_ACTION_INIT or not (kwargs is None or (isinstance(kwargs, Mapping)
+                                                                and set(kwargs) <= {"verbose"})):
+            raise ValueError(f"callback {item!r} is not supported by the project's training; the only callback is "
+                             f"{ZERO_ACTION_INIT!r} (optionally {{{ZERO_ACTION_INIT}: {{verbose: 1}}}})")
+        found = True
+    return found
 
 
 def activation_name(name: Any) -> str:
@@ -159,6 +210,23 @@ def _check_noise(spec: Any) -> None:
     if not (isinstance(spec, Mapping) and spec.get("type") in ("normal", "ornstein-uhlenbeck")
             and isinstance(spec.get("sigma"), (int, float)) and spec["sigma"] > 0 and set(spec) <= {"type", "sigma"}):
         raise ValueError(f"action_noise must be {{type: normal | ornstein-uhlenbeck, sigma: > 0}}, got {spec!r}")
+
+
+def _check_zoo_noise(algo: str, hp: Mapping[str, Any]) -> None:
+    has_type, has_std = hp.get("noise_type") is not None, hp.get("noise_std") is not None
+    if not (has_type or has_std):
+        return
+    if "action_noise" not in _constructor_keys(algo):
+        raise ValueError(f"noise_type/noise_std: {ALGOS[algo]} takes no action noise")
+    if has_type != has_std:
+        raise ValueError("noise_type and noise_std go together (rl-zoo3 reads both), got only "
+                         + ("noise_type" if has_type else "noise_std"))
+    if hp.get("action_noise") is not None:
+        raise ValueError("give the exploration noise either as noise_type/noise_std or as action_noise, not both")
+    std = hp["noise_std"]
+    if hp["noise_type"] not in NOISE_TYPES or isinstance(std, bool) or not isinstance(std, (int, float)) or std <= 0:
+        raise ValueError(f"noise_type must be one of {NOISE_TYPES} and noise_std a number > 0, "
+                         f"got {hp['noise_type']!r}, {std!r}")
 
 
 def schedule(value: Any, name: str = "learning_rate") -> float | Callable[[float], float]:
@@ -215,6 +283,8 @@ def model_kwargs(algo: str, hp: Mapping[str, Any], n_actions: int = 4) -> dict[s
     if isinstance(kw.get("train_freq"), list):
         kw["train_freq"] = tuple(kw["train_freq"])
     noise = kw.pop("action_noise", None)
+    if hp.get("noise_type") is not None:
+        noise = {"type": hp["noise_type"], "sigma": hp["noise_std"]}
     if noise is not None:
         from stable_baselines3.common.noise import NormalActionNoise, OrnsteinUhlenbeckActionNoise
 
@@ -245,7 +315,7 @@ def make_model(algo: str, env: Any, hp: Mapping[str, Any], seed: int, verbose: i
     cls = getattr(stable_baselines3, ALGOS[check_algo(algo)])
     kw = model_kwargs(algo, hp, int(env.action_space.shape[0]))
     model = cls(env=env, seed=seed, device="cpu", verbose=verbose, tensorboard_log=tensorboard_log, **kw)
-    if hp.get("zero_action_init", False):
+    if zero_action_init(hp):  # what agents.callbacks.ZeroActionInit does under rl-zoo3, applied at build time
         zero_action_layer(model)
     return model
 
@@ -257,6 +327,10 @@ def zero_action_layer(model: Any) -> None:
     agent (the usual initialisation of residual RL, e.g. Silver et al. 2018), hover thrust for an agent from
     scratch. Gradients still reach that layer (its input is nonzero), so learning starts from there. PPO's
     exploration (``log_std``), SAC's ``log_std`` head and the critics are left as SB3 initialises them.
+
+    A YAML entry asks for it with ``callback: agents.callbacks.ZeroActionInit``: :func:`make_model` calls this
+    right after building the model, and under rl-zoo3 :class:`agents.callbacks.ZeroActionInit` calls it when
+    ``learn`` starts.
     """
     import torch
 

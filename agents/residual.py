@@ -325,3 +325,64 @@ class ResidualPolicy:
         feats = self._prior.features(obs, prior_action)
         residual, _ = self.model.predict(feats, deterministic=deterministic)
         return compose(prior_action, np.asarray(residual).reshape(4), self.scale), state
+
+
+def make_residual_env(prior: str | Controller = "st-smc", level: str = "wrench", scale: float = 0.2,
+                      observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None,
+                      **env_kwargs: Any) -> gym.Env:
+    """Entry point of ``QuavWindResidual-v0`` (registered on ``import agents``).
+
+    ``gym.make("QuavWindResidual-v0", prior="st-smc", level="wrench", scale=0.2, **kwargs)`` is
+    ``TimeLimit(ResidualWrapper(QuavWindEnv(**kwargs), prior, scale, level, observe_prior, prior_config))``,
+    truncated after the env's ``episode_s`` like ``QuavWind-v0``. rl-zoo3 trains it with
+    ``--env QuavWindResidual-v0 --gym-packages quav_gym agents`` and the ``env_kwargs`` of the YAML entry.
+
+    Args:
+        prior: Registry id of the book controller the agent corrects (or a Controller instance).
+        level: ``"wrench"`` (the only level implemented; ``"virtual_acceleration"`` raises NotImplementedError).
+        scale: Largest change of each normalised action entry the residual can make (> 0).
+        observe_prior: Append the prior's action, internal state and clock to the observation.
+        prior_config: Constructor options of a registry prior (e.g. ``{"gains": "book"}``).
+        **env_kwargs: Any keyword of ``QuavWind-v0`` (``scenario``, ``episode_s``, ``wind_mean``, ...).
+
+    Raises:
+        ValueError: Unknown prior (with suggestions), unknown level, or a scale that is not a positive number.
+        NotImplementedError: The virtual-acceleration level.
+        TypeError: A keyword ``QuavWind-v0`` does not take, or options that are not mappings.
+    """
+    import difflib
+    import inspect
+
+    import baselines
+    from quav_gym.env import QuavWindEnv
+
+    if isinstance(prior, str):
+        if prior not in baselines.REGISTRY:
+            baselines.make(prior)  # raises ValueError naming the known ids and the closest ones
+    elif not isinstance(prior, Controller):
+        raise TypeError(f"prior must be a controller id (e.g. 'st-smc') or a Controller, got {prior!r}")
+    if not isinstance(level, str) or not (level in LEVELS or level in UNIMPLEMENTED_LEVELS):
+        raise ValueError(f"unknown residual level {level!r}; implemented: {LEVELS}")
+    if level in UNIMPLEMENTED_LEVELS:
+        _check_level(level, None)  # raises NotImplementedError before an env is built
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.integer, np.floating)):
+        raise ValueError(f"residual scale must be a positive finite number, got {scale!r}")
+    _check_scale(scale)
+    if prior_config is not None and not isinstance(prior_config, Mapping):
+        raise TypeError(f"prior_config must be a mapping of the prior's options, got {prior_config!r}")
+    known = [p for p in inspect.signature(QuavWindEnv.__init__).parameters if p != "self"]
+    for k in env_kwargs:
+        if k not in known:
+            close = difflib.get_close_matches(k, [*known, "prior", "level", "scale", "observe_prior", "prior_config"],
+                                              n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise TypeError(f"QuavWindResidual-v0 got an unknown keyword {k!r}.{hint} It takes prior, level, scale, "
+                            f"observe_prior, prior_config and the keywords of QuavWind-v0: {', '.join(known)}")
+    env = QuavWindEnv(**env_kwargs)
+    try:
+        wrapped = ResidualWrapper(env, prior, scale=scale, level=level, observe_prior=observe_prior,
+                                  prior_config=prior_config)
+    except Exception:
+        env.close()
+        raise
+    return gym.wrappers.TimeLimit(wrapped, max_episode_steps=env.max_episode_steps)

@@ -173,6 +173,9 @@ def train(args: TrainArgs) -> TrainResult:
 
     args.validate()
     hp = algos.read_hyperparams(args.algo, envs.ENV_ID, args.hyperparams_file, args.hyperparams)
+    if hp.get("env_kwargs"):
+        raise ValueError(f"the {envs.ENV_ID} entry sets env_kwargs {hp['env_kwargs']!r}: that key is read by rl-zoo3 "
+                         "only; give env options as TrainArgs.env_kwargs (--env-json) and the prior as --prior")
     n_envs = int(args.n_envs or hp.get("n_envs", 1))
     check_train_seed(args.seed, n_envs)
     total = int(args.total_timesteps or hp.get("n_timesteps", 100_000))
