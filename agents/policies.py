@@ -103,7 +103,8 @@ class ControllerPolicy:
         """Normalised actions (n, 4) for a batch of observations (n, obs_dim); advances every row's clock."""
         ctrl = self._ensure(batch.shape[0])
         o = interface.decode_obs(batch)
-        u = np.asarray(ctrl(self._steps * self.ctrl_dt, o.state, o.ref), dtype=np.float64).reshape(self.n, 4)
+        t = np.asarray(self._steps * self.ctrl_dt, dtype=np.float64)
+        u = np.asarray(ctrl(t, o.state, o.ref), dtype=np.float64).reshape(self.n, 4)
         self._steps += 1
         if self.action_mode == "wrench":
             a = interface.wrench_to_action(u, self.nominal)

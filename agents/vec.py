@@ -208,11 +208,12 @@ class GymnasiumVecEnv(VecEnv):
             ValueError: Different options for different sub-envs (a vector env takes one options dict).
         """
         seeds = list(self._seeds)
-        seed: int | list[int | None] | None
+        seed: Any
+        first = seeds[0]
         if all(s is None for s in seeds):
             seed = None
-        elif all(s is not None for s in seeds) and seeds == list(range(seeds[0], seeds[0] + self.num_envs)):
-            seed = int(seeds[0])  # type: ignore[arg-type]
+        elif first is not None and seeds == list(range(first, first + self.num_envs)):
+            seed = int(first)
         else:
             seed = seeds
         options = [o for o in self._options if o]
@@ -251,7 +252,7 @@ class GymnasiumVecEnv(VecEnv):
             final_obs = info.get("final_obs")
             final_mask = info.get("_final_obs")
             final_info = info.get("final_info", {})
-            for i in ended:
+            for i in ended.tolist():
                 if final_obs is None or (final_mask is not None and not final_mask[i]):
                     raise RuntimeError(f"sub-env {i} ended without info['final_obs']: the vector env must run "
                                        "autoreset_mode SAME_STEP")
@@ -355,8 +356,8 @@ class GymnasiumVecEnv(VecEnv):
         if frames is None:
             return [None for _ in range(self.num_envs)]
         if isinstance(frames, (tuple, list)):
-            return list(frames)
-        return [frames]
+            return [np.asarray(f) for f in frames]
+        return [np.asarray(frames)]
 
 
 class VecResidual(VecEnvWrapper):
@@ -416,12 +417,7 @@ class VecResidual(VecEnvWrapper):
 
     def _internal(self, policy: ControllerPolicy) -> npt.NDArray[np.float64]:
         """(num_envs, n_internal) internal states of the sub-envs' priors."""
-        if hasattr(policy, "internal_state"):  # the batched ControllerPolicy
-            internal = np.asarray(policy.internal_state(), dtype=np.float64)
-        else:  # today's per-env ControllerPolicy: one controller per sub-env
-            ctrls = policy._ctrls[: self.num_envs]
-            internal = np.stack([np.asarray(c.internal_state(), dtype=np.float64).reshape(-1) for c in ctrls])
-        internal = internal.reshape(self.num_envs, -1)
+        internal = np.asarray(policy.internal_state(), dtype=np.float64).reshape(self.num_envs, -1)
         if internal.shape[1] != self.n_internal:
             raise RuntimeError(f"{self.prior_name}: internal_state() changed size from {self.n_internal} to "
                                f"{internal.shape[1]}")

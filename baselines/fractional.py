@@ -59,6 +59,7 @@ from baselines.common import row_mask
 
 Array = npt.NDArray[np.float64]
 ComplexArray = npt.NDArray[np.complex128]
+BoolArray = npt.NDArray[np.bool_]
 
 __all__ = [
     "FORMS",
@@ -422,7 +423,7 @@ class _FractionalOperator:
             return np.array([self(v) for v in xs.ravel().tolist()], dtype=np.float64)
         return np.array([self(v) for v in xs], dtype=np.float64)
 
-    def _step_oustaloup(self, x: Array, h: Array | None) -> Array:
+    def _step_oustaloup(self, x: Array, h: BoolArray | None) -> Array:
         # Transposed direct form II per section: y = b0 x + s, s <- b1 x - a1 y (section inputs in work rows).
         np.copyto(self._x0, x)
         for xin, xout, si, b0 in self._plan:
@@ -448,7 +449,7 @@ class _FractionalOperator:
             return acc.copy()
         return v
 
-    def _step_gl_short(self, x: Array, h: Array | None) -> Array:
+    def _step_gl_short(self, x: Array, h: BoolArray | None) -> Array:
         m = self.memory_samples + 1  # type: ignore[operator]
         p, buf, cols = self._pos, self._buf, self._cols
         adv = slice(None) if h is None else ~h
@@ -460,7 +461,7 @@ class _FractionalOperator:
         self._pos = nxt if h is None else np.where(h, p, nxt)
         return y
 
-    def _step_gl_full(self, x: Array, h: Array | None) -> Array:
+    def _step_gl_full(self, x: Array, h: BoolArray | None) -> Array:
         k = self._k
         cap = self._buf.shape[0] // 2
         kmax = int(np.max(k, initial=0) if h is None else np.max(k, initial=0, where=~h))
@@ -623,6 +624,7 @@ class IdentityOperator:
     """
 
     q: float = 0.0
+    _y_last: Array
 
     def __init__(self, shape: tuple[int, ...] = ()) -> None:
         self.shape = _check_shape(shape, "IdentityOperator")

@@ -106,7 +106,7 @@ OPS_CH8_CH10 = OperatorSettings(band=(0.01, 100.0), order=5)
 OPS_CH9 = OperatorSettings(band=(0.02, 50.0), order=2)
 
 
-def _columns(*cols: Array) -> Array:
+def _columns(*cols: npt.ArrayLike) -> Array:
     """Stack (n,) arrays as the columns of an (n, k) array (a cheaper np.stack(cols, axis=1) for small n)."""
     # TODO(common): a shared column-stacking helper for every batched cascade.
     out = np.empty((np.shape(cols[0])[0], len(cols)))

@@ -148,6 +148,8 @@ class SlidingChannel:
         imst: int(C3 sign s + C4 s) of the modified super-twisting term (already a term of R).
     """
 
+    ie: Array
+
     def __init__(self, gains: ChannelGains, shape: tuple[int, ...] = (1, 3)) -> None:
         self.gains = gains
         self.reset(shape)

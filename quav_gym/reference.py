@@ -39,9 +39,9 @@ class RefPoint:
     pos: Array
     vel: Array
     acc: Array
-    yaw: float = 0.0
-    yaw_rate: float = 0.0
-    yaw_acc: float = 0.0
+    yaw: float | Array = 0.0
+    yaw_rate: float | Array = 0.0
+    yaw_acc: float | Array = 0.0
     att: Array | None = None
 
 
