@@ -5,6 +5,16 @@ any object with SB3's ``predict``) flies the same episodes: one per evaluation s
 wind realisation, the sampled plant and the initial state (``env.reset(seed=...)``). Differences between two
 policies are therefore paired by seed, and their bootstrap resamples the seeds jointly.
 
+Batches
+-------
+The episodes of one policy in one condition are flown together, up to :data:`BATCH_SIZE` at a time, on the
+batched engine (:func:`agents.rollout.rollout_batch`: one vector env, one ``predict`` call per control step
+for the whole batch). Sub-env i of a batch flies exactly the episode of a single env reset with its seed, so
+the rows, logs and tables are those of flying the seeds one by one (bit for bit for the book controllers). A
+backend runs batches, not episodes; how the seeds are cut into batches depends on ``batch_size`` only, never on
+``jobs``. A batch that raises (a policy that refuses a batch of observations, or an episode whose policy fails)
+is flown again one episode at a time, so a failing episode is reported on its own row as before.
+
 Seeds
 -----
 :data:`EVAL_SEEDS` is the block 10 000..10 999; :data:`TRAIN_SEED_RANGE` (0..9 999) is where training seeds
@@ -82,6 +92,9 @@ TABLE_METRICS: dict[str, str] = {
 #: SB3 algorithms that ``algo:path`` policy strings may name (lowercase -> class name).
 SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C", "ddpg": "DDPG", "dqn": "DQN"}
 
+#: Largest number of episodes of one policy flown together (one vector env of that many sub-envs).
+BATCH_SIZE = 128
+
 #: VecNormalize statistics looked for beside a saved model when none is given.
 VECNORMALIZE_NAMES = ("vecnormalize.pkl", "vec_normalize.pkl")
 
@@ -142,7 +155,10 @@ class PolicySpec:
     Attributes:
         name: Label in every table and file name (unique within an evaluation).
         kind: ``"controller"`` (registry id), ``"sb3"`` (path of a saved model) or ``"object"`` (``target``
-            has ``predict``; deep-copied per episode, so it must be picklable for ``jobs > 1``).
+            has ``predict``; deep-copied per batch of episodes, so it must be picklable for ``jobs > 1``; it
+            should accept a batch of observations (n, obs_dim) with ``episode_start`` (n,) and keep its rows
+            independent, as SB3 policies do; one that only takes a single observation is flown one episode
+            at a time).
         target: Registry id, model path, or the object.
         algo: SB3 algorithm (``"ppo"``, ``"sac"``, ``"td3"``...) of a saved model; None: read from the file.
         config: Constructor options of a controller (e.g. ``{"gains": "book"}``).
@@ -289,7 +305,7 @@ def load_sb3(path: str | pathlib.Path, algo: str | None = None, vecnormalize: st
 
 
 def build_policy(spec: PolicySpec, env: Any) -> Any:
-    """The object whose ``predict`` flies one episode of ``spec`` in ``env`` (fresh for controllers)."""
+    """The object whose ``predict`` flies a batch of episodes of ``spec`` in ``env`` (fresh for controllers)."""
     if spec.kind == "controller":
         from agents.policies import ControllerPolicy
 
@@ -297,8 +313,8 @@ def build_policy(spec: PolicySpec, env: Any) -> Any:
     if spec.kind == "sb3":
         return load_sb3(spec.target, spec.algo, spec.vecnormalize, spec.name)
     if spec.kind == "object":
-        # A copy per episode, so an object with internal state flies every episode from the same start and a
-        # run in processes (which pickles it) equals the in-process run.
+        # A copy per batch, so an object with internal state flies every batch from the same start and a run in
+        # processes (which pickles it) equals the in-process run.
         return copy.deepcopy(spec.target)
     raise ValueError(f"unknown policy kind {spec.kind!r}")
 
@@ -342,6 +358,85 @@ class EpisodeResult:
     notes: tuple[str, ...] = ()
 
 
+@dataclass(frozen=True)
+class BatchTask:
+    """Episodes flown together: the same policy, env, reset options, attitude reference and labels.
+
+    Attributes:
+        tasks: The episodes (different seeds), in output order.
+        positions: Where each episode's row goes among all the tasks of :func:`run_tasks`.
+    """
+
+    tasks: tuple[EpisodeTask, ...]
+    positions: tuple[int, ...]
+
+    @property
+    def seeds(self) -> list[int]:
+        """The reset seeds, one per episode."""
+        return [t.seed for t in self.tasks]
+
+
+def _same_batch(a: EpisodeTask, b: EpisodeTask) -> bool:
+    """Whether two episodes can fly in one vector env (everything but the seed and the index alike)."""
+    return (a.policy is b.policy or a.policy == b.policy) and a.env_kwargs == b.env_kwargs and \
+        a.options == b.options and a.att_ref_key == b.att_ref_key and a.labels == b.labels and \
+        a.keep_log == b.keep_log
+
+
+def plan_batches(tasks: Sequence[EpisodeTask], batch_size: int = BATCH_SIZE) -> list[BatchTask]:
+    """Cut the tasks into batches: runs of consecutive tasks that differ only by seed, at most ``batch_size`` each.
+
+    The cut depends on the task list and ``batch_size`` only (never on the number of workers), so the batches,
+    and therefore the results, are the same whatever runs them.
+    """
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    out: list[BatchTask] = []
+    run: list[int] = []
+    for pos, task in enumerate(tasks):
+        if run and (len(run) >= batch_size or not _same_batch(tasks[run[0]], task)):
+            out.append(BatchTask(tuple(tasks[i] for i in run), tuple(run)))
+            run = []
+        run.append(pos)
+    if run:
+        out.append(BatchTask(tuple(tasks[i] for i in run), tuple(run)))
+    return out
+
+
+def run_batch(batch: BatchTask) -> list[EpisodeResult]:
+    """Fly a batch of episodes with :func:`agents.rollout.rollout_batch` and summarise each.
+
+    If the batch raises, its episodes are flown again one by one with :func:`run_episode` (which reports a
+    failing episode in its row), so the results are those of :func:`run_episode` on every task.
+
+    Returns:
+        One result per task of the batch, in its order.
+    """
+    import gymnasium as gym
+
+    import quav_gym  # noqa: F401  (registers QuavWind-v0)
+    from agents.rollout import has_attitude_ref, rollout_batch
+
+    t0 = time.perf_counter()
+    first = batch.tasks[0]
+    if len(batch.tasks) == 1:
+        return [run_episode(first)]
+    env = gym.make("QuavWind-v0", **dict(first.env_kwargs))
+    try:
+        policy = build_policy(first.policy, env)
+        options = copy.deepcopy(dict(first.options)) if first.options is not None else None
+        logs = rollout_batch(policy, batch.seeds, first.env_kwargs, options=options, batch_size=len(batch.tasks))
+        notes = ("no_att_ref",) if first.policy.kind == "controller" and not has_attitude_ref(policy) else ()
+    except Exception:  # who failed, and why, is told by flying the episodes one at a time
+        return [run_episode(t) for t in batch.tasks]
+    finally:
+        env.close()
+    wall = (time.perf_counter() - t0) / len(batch.tasks)
+    return [EpisodeResult(t.index, episode_row(t.policy.name, t.seed, t.labels, log, t.att_ref_key),
+                          log if t.keep_log else None, wall, notes)
+            for t, log in zip(batch.tasks, logs, strict=True)]
+
+
 def run_episode(task: EpisodeTask) -> EpisodeResult:
     """Fly one episode with :func:`agents.rollout.rollout` and summarise it with ``quav_gym.metrics.summarize``.
 
@@ -352,7 +447,7 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
     import gymnasium as gym
 
     import quav_gym  # noqa: F401  (registers QuavWind-v0)
-    from agents.rollout import rollout
+    from agents.rollout import has_attitude_ref, rollout
 
     t0 = time.perf_counter()
     env = gym.make("QuavWind-v0", **dict(task.env_kwargs))
@@ -362,8 +457,7 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
         options = copy.deepcopy(dict(task.options)) if task.options is not None else None
         log: dict[str, Any] | None = rollout(env, policy, seed=task.seed, options=options)
         error = ""
-        diags = getattr(policy, "diagnostics", None)
-        if task.policy.kind == "controller" and not (diags and "att_ref" in diags[0]):
+        if task.policy.kind == "controller" and not has_attitude_ref(policy):
             # rollout then logs (0, 0, psi_d) as the attitude reference: say so rather than score against it.
             notes.append("no_att_ref")
     except Exception as exc:  # the instrument reports a failing policy instead of stopping
@@ -442,7 +536,7 @@ class RayBackend:
         self.num_cpus = num_cpus
 
     def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
-        """One remote task per episode; yield results as ``ray.wait`` returns them."""
+        """One remote task per task (a batch of episodes); yield results as ``ray.wait`` returns them."""
         ray = import_ray()
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {}
@@ -491,23 +585,30 @@ def make_backend(backend: str | Backend | None = None, jobs: int = 1, ray_addres
 
 def run_tasks(tasks: Sequence[EpisodeTask], backend: Backend, progress: bool = True, desc: str = "episodes",
               on_result: Callable[[EpisodeResult], None] | None = None,
-              notes: dict[str, set[str]] | None = None) -> list[dict[str, Any]]:
-    """Run every task on ``backend`` with a tqdm progress bar; return the rows in task order.
+              notes: dict[str, set[str]] | None = None, batch_size: int = BATCH_SIZE) -> list[dict[str, Any]]:
+    """Run every task on ``backend``, in batches (:func:`plan_batches`), with a tqdm progress bar.
 
-    ``on_result`` sees each result as it arrives (e.g. to write its log), after which the log is dropped.
-    ``notes`` (if given) collects each policy's episode notes (e.g. ``"no_att_ref"``).
+    The backend runs :func:`run_batch` on each :class:`BatchTask`. ``on_result`` sees each episode's result as
+    it arrives (e.g. to write its log), after which the log is dropped. ``notes`` (if given) collects each
+    policy's episode notes (e.g. ``"no_att_ref"``).
+
+    Returns:
+        The rows in task order.
     """
     from tqdm.auto import tqdm
 
+    batches = plan_batches(tasks, batch_size)
     rows: list[dict[str, Any] | None] = [None] * len(tasks)
     with tqdm(total=len(tasks), desc=desc, disable=not progress, file=sys.stderr) as bar:
-        for i, res in backend.run(run_episode, tasks):
-            if on_result is not None:
-                on_result(res)
-            if notes is not None:
-                notes.setdefault(str(res.row["policy"]), set()).update(res.notes)
-            rows[i] = res.row
-            bar.update(1)
+        for b, results in backend.run(run_batch, batches):
+            for pos, res in zip(batches[b].positions, results, strict=True):
+                if on_result is not None:
+                    on_result(res)
+                if notes is not None:
+                    notes.setdefault(str(res.row["policy"]), set()).update(res.notes)
+                rows[pos] = res.row
+                res.log = None
+            bar.update(len(results))
     missing = [i for i, r in enumerate(rows) if r is None]
     if missing:
         raise RuntimeError(f"the backend returned no result for tasks {missing}")
@@ -814,7 +915,7 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
              out: str | pathlib.Path | None = None, jobs: int = 1, backend: str | Backend | None = None,
              ray_address: str | None = None, n_boot: int = 2000, boot_seed: int = 0,
              att_ref_key: str = "euler_ref", save_logs: bool = True, progress: bool = True,
-             allow_train_seeds: bool = False, title: str | None = None) -> Evaluation:
+             allow_train_seeds: bool = False, title: str | None = None, batch_size: int = BATCH_SIZE) -> Evaluation:
     """Evaluate policies on the same seeds of one scenario; write the CSV, tables and logs to ``out``.
 
     Args:
@@ -836,6 +937,8 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
         progress: Show a tqdm progress bar.
         allow_train_seeds: Accept seeds from :data:`TRAIN_SEED_RANGE`.
         title: First line of ``summary.md``.
+        batch_size: Largest number of episodes of one policy flown together (module docstring); the results do
+            not depend on it for the book controllers.
 
     Returns:
         An :class:`Evaluation`.
@@ -861,7 +964,7 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
     on_result = log_writer(out_dir, tasks) if (out_dir is not None and save_logs) else None
     notes: dict[str, set[str]] = {}
     rows = run_tasks(tasks, make_backend(backend, jobs, ray_address), progress, desc=f"eval {scenario}",
-                     on_result=on_result, notes=notes)
+                     on_result=on_result, notes=notes, batch_size=batch_size)
     metric_keys = [*SUMMARY_KEYS, "return"]
     stats = summary_stats(rows, metric_keys, ref, n_boot, boot_seed)
     head = title or f"Evaluation on `{scenario}`"
@@ -882,7 +985,8 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
                   "versions": _versions()}
         (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=_json_default))
         (out_dir / "timing.json").write_text(json.dumps({"wall_s": wall, "episodes": len(tasks), "jobs": jobs,
-                                                         "backend": str(backend or "local")}, indent=2))
+                                                         "backend": str(backend or "local"),
+                                                         "batch_size": batch_size}, indent=2))
         (out_dir / "notes.json").write_text(json.dumps({k: sorted(v) for k, v in notes.items()}, indent=2))
     return Evaluation(rows, stats, names, seed_list, ref, md, out_dir, wall, notes)
 
@@ -1047,6 +1151,8 @@ def add_run_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--seeds", type=int, default=10, help="number of evaluation seeds (the first n of EVAL_SEEDS)")
     ap.add_argument("--seed-list", type=int, nargs="+", default=None, help="explicit evaluation seeds")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (results do not depend on it)")
+    ap.add_argument("--batch-size", type=int, default=BATCH_SIZE,
+                    help="largest number of episodes of one policy flown together on the batched engine")
     ap.add_argument("--backend", choices=["local", "process", "ray"], default="local",
                     help="local: in-process (--jobs 1) or processes; ray: Ray tasks (needs ray installed)")
     ap.add_argument("--ray-address", default=None, help="address of a running Ray cluster (default: local Ray)")
@@ -1088,7 +1194,7 @@ def main(args: argparse.Namespace) -> int:
                   out=args.out, jobs=args.jobs, backend=args.backend, ray_address=args.ray_address,
                   n_boot=args.n_boot, boot_seed=args.boot_seed,
                   att_ref_key="euler_ref_raw" if args.att_ref == "raw" else "euler_ref",
-                  save_logs=not args.no_logs, progress=not args.no_progress)
+                  save_logs=not args.no_logs, progress=not args.no_progress, batch_size=args.batch_size)
     print(ev.markdown.split("## Per metric")[0])
     print(f"{len(ev.rows)} episodes in {ev.wall_s:.1f} s; wrote {ev.out}/episodes.csv, summary.md, summary.csv"
           + (", episodes/*/*.npz" if not args.no_logs else ""))

@@ -282,6 +282,7 @@ class ResidualPolicy:
         self.prior_name = self._prior.name
         self.name = name or f"{algo or 'sb3'}+{self.prior_name}"
         self._model: Any = None
+        self._clock: npt.NDArray[np.int64] | None = None  # control steps since each row's prior restarted
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -303,28 +304,52 @@ class ResidualPolicy:
         return self._prior.policy.diagnostics
 
     def reset(self) -> None:
-        """Restart the prior and its clock."""
-        self._prior.reset()
+        """Restart the prior of every row and their clocks."""
+        self._prior.policy.reset()
+        self._clock = None
+
+    def _clocks(self, n: int) -> npt.NDArray[np.int64]:
+        """Control steps since each of the n rows restarted (zeros for a new batch size)."""
+        clock = getattr(self, "_clock", None)
+        return clock if clock is not None and clock.shape == (n,) else np.zeros(n, dtype=np.int64)
 
     def predict(self, observation: npt.ArrayLike, state: Any = None, episode_start: npt.ArrayLike | None = None,
                 deterministic: bool = True) -> tuple[npt.NDArray[np.float32], Any]:
-        """SB3 ``predict`` for one observation (obs_dim,) of the plain env (one env: no batches).
+        """SB3 ``predict`` for one observation (obs_dim,) or a batch (n, obs_dim) of plain envs.
+
+        Row i is env i: the prior runs the batch in one :meth:`ControllerPolicy.predict` call, row i's prior and
+        clock restart when ``episode_start[i]`` is True, the augmented observations are built by
+        :func:`prior_features` and the model's residuals for the whole batch come from one ``predict`` call.
 
         Returns:
-            (applied action (4,) float32, ``state`` unchanged).
+            (applied actions (4,) or (n, 4) float32, ``state`` unchanged).
         """
         obs = np.asarray(observation, dtype=np.float32)
-        if obs.ndim == 2 and obs.shape[0] == 1:
-            obs = obs[0]
-        if obs.shape != (interface.OBS_DIM,):
-            raise ValueError(f"ResidualPolicy flies one env: expected an observation ({interface.OBS_DIM},), "
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != interface.OBS_DIM:
+            raise ValueError(f"ResidualPolicy expects observations ({interface.OBS_DIM},) or (n, {interface.OBS_DIM}), "
                              f"got {obs.shape}")
-        if episode_start is not None and bool(np.atleast_1d(np.asarray(episode_start, dtype=bool))[0]):
-            self._prior.reset()
-        prior_action = self._prior.act(obs)
-        feats = self._prior.features(obs, prior_action)
+        n = batch.shape[0]
+        clock = self._clocks(n)
+        if episode_start is None:
+            start = np.zeros(n, dtype=bool)
+        else:
+            start = np.broadcast_to(np.atleast_1d(np.asarray(episode_start, dtype=bool)), (n,))
+        prior = self._prior.policy
+        prior_action, _ = prior.predict(batch, episode_start=start, deterministic=True)
+        prior_action = np.asarray(prior_action, dtype=np.float32).reshape(n, 4)
+        self._clock = clock = np.where(start, 1, clock + 1)
+        feats = batch
+        if self._prior.observe_prior:
+            internal = np.asarray(prior.internal_state(), dtype=np.float64).reshape(n, -1)
+            if internal.shape[1] != self._prior.n_internal:
+                raise RuntimeError(f"{self.prior_name}: internal_state() changed size from {self._prior.n_internal} "
+                                   f"to {internal.shape[1]}")
+            feats = prior_features(batch, prior_action, internal, clock * prior.ctrl_dt)
         residual, _ = self.model.predict(feats, deterministic=deterministic)
-        return compose(prior_action, np.asarray(residual).reshape(4), self.scale), state
+        actions = compose(prior_action, np.asarray(residual).reshape(n, 4), self.scale)
+        return (actions[0] if single else actions), state
 
 
 def make_residual_env(prior: str | Controller = "st-smc", level: str = "wrench", scale: float = 0.2,

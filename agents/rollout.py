@@ -1,88 +1,362 @@
-"""Fly one episode of a policy in an environment and log everything needed to recompute every metric."""
+"""Fly episodes of a policy and log everything needed to recompute every metric: one, or many at once.
+
+:func:`rollout_batch` flies one episode per seed on the batched engine (``QuavWindVectorEnv``, a few batches
+of at most :data:`MAX_BATCH` sub-envs) with one ``policy.predict`` call per control step for the whole batch;
+:func:`rollout` flies one episode in a given single env. Both run the same loop (:func:`fly`): the single env
+is driven as a batch of one, so the log of seed s is the same whichever of the two flew it (bit for bit for
+the book controllers, whose batched arithmetic is row by row; a neural network run on a batch may differ from
+a batch of one in the last bits of its output).
+
+Log layout (one dict per episode): numpy arrays of :data:`LOG_KEYS` over N + 1 samples for N control steps.
+Row k holds the state before step k (``t``, ``pos``, ``ref_pos``, ``euler``, ``rotor_speeds``, ``wind``,
+``disturbance``) and what was applied during step k (``action`` as the policy returned it, ``wrench`` at the
+end of the step, ``sat_flags``, ``reward``, and the policy's attitude reference ``euler_ref`` /
+``euler_ref_raw`` of that step); the last row is the final state with zeros for what was applied and the yaw
+reference with zero roll and pitch as attitude reference. Besides: ``termination`` (the reason, "" when the
+episode was truncated or cut by ``max_steps``), ``truncated`` (the episode reached the time limit, as
+Gymnasium's ``TimeLimit`` reports it, also on a termination at the last step), ``params`` (the sampled plant,
+plain data), ``steps`` (N) and ``return`` (sum of the rewards).
+
+Sub-envs of a batch whose episode ended are no longer logged: the vector env runs in ``next_step`` autoreset,
+so such a sub-env starts a new episode that nobody reads, flown with zero actions (hover), while the others
+finish theirs. The policy still sees every row at every step, so that its row i stays sub-env i; after an
+autoreset its row gets ``episode_start`` True.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
-#: Per-step arrays every episode log carries (name -> where it comes from).
+#: Per-step arrays every episode log carries.
 LOG_KEYS = ("t", "pos", "ref_pos", "euler", "euler_ref", "euler_ref_raw", "wrench", "action", "rotor_speeds", "wind",
             "disturbance", "sat_flags", "reward")
+#: Width of each logged array per sample (0: a scalar per sample).
+LOG_WIDTH = {"t": 0, "pos": 3, "ref_pos": 3, "euler": 3, "euler_ref": 3, "euler_ref_raw": 3, "wrench": 4, "action": 4,
+             "rotor_speeds": 4, "wind": 3, "disturbance": 6, "sat_flags": 0, "reward": 0}
+#: Keys of the state before a step (read from the info of the previous step or of the reset).
+STATE_KEYS = ("t", "pos", "ref_pos", "euler", "rotor_speeds", "wind", "disturbance")
+#: Keys of what a step applied (zero in the last row).
+APPLIED_KEYS = ("euler_ref", "euler_ref_raw", "wrench", "action", "sat_flags", "reward")
+#: Largest number of sub-envs :func:`rollout_batch` flies in one vector env (memory: about 40 floats per
+#: sub-env and step are logged).
+MAX_BATCH = 256
+#: Info keys of the vector env's per-step diagnostics the log is built from.
+_INFO_KEYS = ("t", "ref_pos", "pos_error", "euler", "rotor_speeds", "wind", "disturbance", "ref_yaw", "wrench",
+              "sat_flags")
+
+Info = dict[str, Any]
 
 
 def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, Any] | None = None,
             max_steps: int | None = None) -> dict[str, Any]:
-    """Run one episode with ``policy.predict`` (SB3 protocol) and return its log.
+    """Run one episode of ``policy`` in ``env`` and return its log (the batch of one of :func:`fly`).
+
+    The policy is called as SB3's ``predict(obs, state, episode_start, deterministic=True)`` with the single
+    env's observation (obs_dim,) and ``episode_start`` of shape (1,).
 
     Args:
-        env: A ``QuavWind-v0`` env (wrapped by ``gym.make``).
-        policy: Anything with ``predict(obs, state, episode_start, deterministic)``.
+        env: A ``QuavWind-v0`` env (as ``gym.make`` returns it, or any wrapper of a QuavWindEnv).
+        policy: Anything with SB3's ``predict``.
         seed: Reset seed (fixes the wind, the sampled plant and the initial state).
         options: Reset options.
         max_steps: Optional cap on the number of steps.
 
     Returns:
-        A dict of numpy arrays over the N + 1 samples (initial state included; the action, wrench and reward
-        of sample k are the ones applied during step k, the last sample repeats zeros), plus ``"termination"``
-        (str, "" if the episode was truncated or completed), ``"truncated"`` (bool), ``"params"`` (dict),
-        ``"return"`` (float) and ``"steps"`` (int). ``"euler_ref"`` holds the controller's filtered attitude
-        reference when the policy exposes it (ControllerPolicy), ``"euler_ref_raw"`` the unfiltered one (ERRATA
-        G.27); for other policies both are the yaw reference with zero roll/pitch.
+        The episode log (module docstring).
     """
-    obs, info = env.reset(seed=seed, options=options)
-    logs: dict[str, list[Any]] = {k: [] for k in LOG_KEYS}
-    params = info.get("params", {})
+    return fly(_SingleEnv(env), policy, [seed], options, max_steps)[0]
+
+
+def rollout_batch(policy: Any, seeds: Sequence[int | None], env_kwargs: Mapping[str, Any] | None = None,
+                  options: dict[str, Any] | None = None, max_steps: int | None = None,
+                  batch_size: int = MAX_BATCH) -> list[dict[str, Any]]:
+    """Fly one episode per seed at once on the batched engine and return the logs in seed order.
+
+    Sub-env i of a batch is reset with ``seeds[i]``, which gives it exactly the episode of a single env reset
+    with that seed, so ``rollout_batch(p, seeds, kw)[i]`` equals ``rollout(gym.make("QuavWind-v0", **kw), p,
+    seeds[i])`` for a policy whose rows do not interact (module docstring).
+
+    Args:
+        policy: Anything with SB3's ``predict`` that accepts a batch of observations (n, obs_dim) and
+            ``episode_start`` (n,), returning actions (n, 4); one call per control step for all the batch.
+        seeds: Reset seeds, one episode each.
+        env_kwargs: ``QuavWind-v0`` keywords (``scenario``, ``episode_s``, ...).
+        options: Reset options of every episode.
+        max_steps: Optional cap on the number of steps of every episode.
+        batch_size: Largest number of sub-envs flown together; more seeds are flown in consecutive batches.
+
+    Returns:
+        One log per seed (module docstring).
+
+    Raises:
+        ValueError: ``batch_size`` < 1, or the policy returns actions of another shape than (n, 4).
+    """
+    import gymnasium as gym
+
+    import quav_gym  # noqa: F401  (registers QuavWind-v0)
+
+    if batch_size < 1:
+        raise ValueError(f"batch_size must be >= 1, got {batch_size}")
+    seeds = list(seeds)
+    logs: list[dict[str, Any]] = []
+    for start in range(0, len(seeds), batch_size):
+        chunk = seeds[start:start + batch_size]
+        venv = gym.make_vec("QuavWind-v0", num_envs=len(chunk), vectorization_mode="vector_entry_point",
+                            diagnostics=True, autoreset_mode="next_step", **dict(env_kwargs or {}))
+        try:
+            logs.extend(fly(_VectorEnv(venv), policy, chunk, options, max_steps))
+        finally:
+            venv.close()
+    return logs
+
+
+def fly(source: Any, policy: Any, seeds: Sequence[int | None], options: dict[str, Any] | None = None,
+        max_steps: int | None = None) -> list[dict[str, Any]]:
+    """The loop of :func:`rollout` and :func:`rollout_batch`: fly ``len(seeds)`` episodes of ``source``.
+
+    Args:
+        source: A batch of envs as ``_SingleEnv`` (one env) or ``_VectorEnv`` (the vector env) present it:
+            ``num_envs``, ``squeeze``, ``max_episode_steps``, ``reset(seeds, options)`` and ``step(actions)``
+            with the vector env's diagnostics in the info.
+        policy: Anything with SB3's ``predict``.
+        seeds: One reset seed per sub-env.
+        options: Reset options.
+        max_steps: Optional cap on the number of steps.
+
+    Returns:
+        One log per sub-env.
+    """
+    n = source.num_envs
+    if len(seeds) != n:
+        raise ValueError(f"need one seed per sub-env: {n} sub-envs, {len(seeds)} seeds")
+    obs, info = source.reset(list(seeds), options)
+    params = [_row_params(info.get("params", {}), i) for i in range(n)]
+    cap = source.max_episode_steps
+    if max_steps is not None:
+        cap = max_steps if cap is None else min(cap, max_steps)
+    log = _Buffers(n, 1024 if cap is None else cap + 1)
+    log.state(0, None, info)
+    ref_yaw = np.array(info["ref_yaw"], dtype=np.float64)
+    active = np.ones(n, dtype=bool)
+    steps = np.zeros(n, dtype=np.int64)
+    total = np.zeros(n)
+    termination = [""] * n
+    truncated = np.zeros(n, dtype=bool)
     state = None
-    episode_start = np.ones(1, dtype=bool)
-    termination, truncated, total, steps = "", False, 0.0, 0
-
-    def record(info: dict[str, Any], action: np.ndarray, wrench: np.ndarray, sat: int, rew: float,
-               att_ref: tuple[np.ndarray, np.ndarray]) -> None:
-        logs["t"].append(info["t"])
-        logs["pos"].append(info["ref_pos"] + info["pos_error"])
-        logs["ref_pos"].append(info["ref_pos"])
-        logs["euler"].append(info["euler"])
-        logs["euler_ref"].append(att_ref[0])
-        logs["euler_ref_raw"].append(att_ref[1])
-        logs["wrench"].append(wrench)
-        logs["action"].append(action)
-        logs["rotor_speeds"].append(info["rotor_speeds"])
-        logs["wind"].append(info["wind"])
-        logs["disturbance"].append(info["disturbance"])
-        logs["sat_flags"].append(sat)
-        logs["reward"].append(rew)
-
-    prev_info = info
+    episode_start = np.ones(n, dtype=bool)
+    autoreset = np.zeros(n, dtype=bool)
+    k = 0
     while True:
-        action, state = policy.predict(obs, state=state, episode_start=episode_start, deterministic=True)
-        episode_start = np.zeros(1, dtype=bool)
-        att_ref = _att_ref(policy, prev_info)
-        obs, rew, terminated, trunc, info = env.step(action)
-        # Row k: the state before step k and what was applied during it (action, wrench, saturation, reward).
-        record(prev_info, np.asarray(action, dtype=np.float64), info["wrench"], info["sat_flags"], float(rew),
-               att_ref)
-        total += float(rew)
-        steps += 1
-        prev_info = info
-        if terminated or trunc or (max_steps is not None and steps >= max_steps):
-            termination = info.get("termination", "") if terminated else ""
-            truncated = bool(trunc)
-            break
-    record(prev_info, np.zeros(4), np.zeros(4), 0, 0.0, _att_ref(None, prev_info))
-    out: dict[str, Any] = {k: np.asarray(v, dtype=np.float64) for k, v in logs.items()}
-    out.update(termination=termination, truncated=truncated, params=params, steps=steps)
-    out["return"] = total
+        raw_action, state = policy.predict(obs[0] if source.squeeze else obs, state=state,
+                                           episode_start=episode_start, deterministic=True)
+        action = np.asarray(raw_action)
+        if source.squeeze and action.shape == (4,):
+            action = action[None]
+        if action.shape != (n, 4):
+            raise ValueError(f"{type(policy).__name__}.predict returned actions of shape {np.shape(raw_action)} for "
+                             f"observations {obs.shape}; a batch of {n} needs ({n}, 4)")
+        att = attitude_refs(policy, n, ref_yaw)
+        rows = None if active.all() else np.flatnonzero(active)
+        step_action = action if rows is None else np.where(active[:, None], action, 0).astype(action.dtype)
+        obs, rew, term, trunc, info = source.step(step_action)
+        episode_start = autoreset  # the sub-envs the vector env reset in this step show a first observation
+        autoreset = np.asarray(term, dtype=bool) | np.asarray(trunc, dtype=bool)
+        log.applied(k, rows, att, action, info, rew)
+        log.state(k + 1, rows, info)
+        ref_yaw = np.array(info["ref_yaw"], dtype=np.float64)
+        if rows is None:
+            total += rew
+        else:
+            total[rows] += rew[rows]
+        k += 1
+        steps[active] = k
+        ended = active & (autoreset | (k >= max_steps if max_steps is not None else False))
+        if ended.any():
+            idx = np.flatnonzero(ended)
+            log.last(k, idx, ref_yaw)
+            reasons = info.get("termination")
+            for i in idx.tolist():
+                termination[i] = str(reasons[i]) if term[i] and reasons is not None else ""
+            truncated[idx] = np.asarray(trunc, dtype=bool)[idx]
+            active &= ~ended
+            if not active.any():
+                break
+        log.ensure(k + 2)
+    out = []
+    for i in range(n):
+        ep: dict[str, Any] = log.episode(i, int(steps[i]))
+        ep.update(termination=termination[i], truncated=bool(truncated[i]), params=params[i], steps=int(steps[i]))
+        ep["return"] = float(total[i])
+        out.append(ep)
     return out
 
 
-def _att_ref(policy: Any, info: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
-    """(filtered, raw) attitude reference of the policy's controller, or (0, 0, psi_ref) twice."""
-    fallback = np.array([0.0, 0.0, info.get("ref_yaw", 0.0)])
+def attitude_refs(policy: Any, n: int, ref_yaw: npt.ArrayLike) -> tuple[npt.NDArray[np.float64],
+                                                                          npt.NDArray[np.float64]]:
+    """(filtered, raw) attitude references (n, 3) of the policy's controller after its last ``predict``.
+
+    ``policy.diagnostics`` is read in either form: a sequence of per-env dicts (``diagnostics[i]["att_ref"]``)
+    or a dict of batched values (``diagnostics["att_ref"][i]``). Rows without ``att_ref`` get (0, 0, psi_ref);
+    without ``att_ref_raw`` the raw reference is the filtered one. A policy without diagnostics gets
+    (0, 0, psi_ref) for both.
+
+    Args:
+        policy: The policy (``diagnostics`` attribute optional).
+        n: Batch size.
+        ref_yaw: Yaw reference (n,) [rad] of the state the policy acted on.
+    """
+    fallback = np.zeros((n, 3))
+    fallback[:, 2] = ref_yaw
     diags = getattr(policy, "diagnostics", None)
-    if diags:
-        d = diags[0]
-        filt = np.asarray(d["att_ref"], dtype=np.float64)[:3] if "att_ref" in d else fallback
-        raw = np.asarray(d["att_ref_raw"], dtype=np.float64)[:3] if "att_ref_raw" in d else filt
+    if diags is None or len(diags) == 0:
+        return fallback, fallback
+    if isinstance(diags, Mapping):
+        filt = _batched(diags.get("att_ref"), n, fallback)
+        raw = _batched(diags.get("att_ref_raw"), n, filt)
         return filt, raw
-    return fallback, fallback
+    filt, raw = fallback.copy(), np.empty((n, 3))
+    for i in range(n):
+        d = diags[i]
+        if "att_ref" in d:
+            filt[i] = np.asarray(d["att_ref"], dtype=np.float64)[:3]
+        raw[i] = np.asarray(d["att_ref_raw"], dtype=np.float64)[:3] if "att_ref_raw" in d else filt[i]
+    return filt, raw
+
+
+def has_attitude_ref(policy: Any) -> bool:
+    """Whether the policy's ``diagnostics`` (either form of :func:`attitude_refs`) carry ``att_ref``."""
+    diags = getattr(policy, "diagnostics", None)
+    if diags is None or len(diags) == 0:
+        return False
+    if isinstance(diags, Mapping):
+        return "att_ref" in diags
+    return "att_ref" in diags[0]
+
+
+def _batched(value: Any, n: int, default: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    if value is None:
+        return default
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim == 1:  # one reference for the whole batch
+        return np.broadcast_to(a[:3], (n, 3)).copy()
+    return a.reshape(a.shape[0], -1)[:n, :3].copy()
+
+
+def _row_params(params: Mapping[str, Any], i: int) -> dict[str, Any]:
+    """Sub-env i's plant parameters as plain data (what the single env's reset info holds)."""
+    return {k: np.asarray(v)[i].tolist() for k, v in params.items() if not k.startswith("_")}
+
+
+class _Buffers:
+    """Time-major log arrays (capacity, n[, width]) of a batch, grown on demand."""
+
+    def __init__(self, n: int, capacity: int) -> None:
+        self.n = n
+        self.arrays = {k: np.zeros((capacity, n) + ((w,) if w else ())) for k, w in LOG_WIDTH.items()}
+
+    def ensure(self, rows: int) -> None:
+        """Room for at least ``rows`` samples."""
+        cap = self.arrays["t"].shape[0]
+        if rows <= cap:
+            return
+        new = max(rows, 2 * cap)
+        for k, a in self.arrays.items():
+            grown = np.zeros((new, *a.shape[1:]))
+            grown[:cap] = a
+            self.arrays[k] = grown
+
+    def state(self, k: int, rows: npt.NDArray[np.int64] | None, info: Info) -> None:
+        """Sample k's state part from an info (every sub-env, or ``rows``)."""
+        a = self.arrays
+        sel = slice(None) if rows is None else rows
+        ref_pos = info["ref_pos"][sel]
+        a["t"][k, sel] = info["t"][sel]
+        a["pos"][k, sel] = ref_pos + info["pos_error"][sel]
+        a["ref_pos"][k, sel] = ref_pos
+        for key in ("euler", "rotor_speeds", "wind", "disturbance"):
+            a[key][k, sel] = info[key][sel]
+
+    def applied(self, k: int, rows: npt.NDArray[np.int64] | None,
+                att: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], action: npt.NDArray[Any], info: Info,
+                reward: npt.NDArray[np.float64]) -> None:
+        """Sample k's applied part: attitude references, action, and the step's wrench, flags and reward."""
+        a = self.arrays
+        sel = slice(None) if rows is None else rows
+        a["euler_ref"][k, sel] = att[0][sel]
+        a["euler_ref_raw"][k, sel] = att[1][sel]
+        a["action"][k, sel] = action[sel]
+        a["wrench"][k, sel] = info["wrench"][sel]
+        a["sat_flags"][k, sel] = info["sat_flags"][sel]
+        a["reward"][k, sel] = reward[sel]
+
+    def last(self, k: int, rows: npt.NDArray[np.int64], ref_yaw: npt.NDArray[np.float64]) -> None:
+        """Close the episodes of ``rows`` at sample k: nothing applied, attitude reference (0, 0, psi_ref)."""
+        for key in APPLIED_KEYS:
+            self.arrays[key][k, rows] = 0.0
+        self.arrays["euler_ref"][k, rows, 2] = ref_yaw[rows]
+        self.arrays["euler_ref_raw"][k, rows, 2] = ref_yaw[rows]
+
+    def episode(self, i: int, steps: int) -> dict[str, Any]:
+        """Sub-env i's log arrays over its steps + 1 samples (copies)."""
+        return {k: np.ascontiguousarray(self.arrays[k][:steps + 1, i]) for k in LOG_KEYS}
+
+
+class _VectorEnv:
+    """``QuavWindVectorEnv`` (next_step autoreset, diagnostics on) as :func:`fly` drives it."""
+
+    squeeze = False
+
+    def __init__(self, venv: Any) -> None:
+        base = getattr(venv, "unwrapped", venv)
+        if not getattr(base, "diagnostics", False):
+            raise ValueError("rollout needs the vector env's diagnostics (diagnostics=True)")
+        self.venv = venv
+        self.num_envs = int(venv.num_envs)
+        self.max_episode_steps = int(base.max_episode_steps)
+        self.k = 0
+
+    def reset(self, seeds: list[int | None], options: dict[str, Any] | None) -> tuple[np.ndarray, Info]:
+        self.k = 0
+        return self.venv.reset(seed=seeds, options=options)
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Info]:
+        obs, rew, term, trunc, info = self.venv.step(actions)
+        self.k += 1
+        # TimeLimit's convention (what a single env reports): an episode that reaches the time limit is truncated
+        # even when it also terminates in that step. Every logged sub-env has flown k steps.
+        if self.k >= self.max_episode_steps:
+            trunc = trunc | term
+        return obs, rew, term, trunc, info
+
+
+class _SingleEnv:
+    """One Gymnasium env as a batch of one, its info turned into the vector env's (1, ...) arrays."""
+
+    squeeze = True
+    num_envs = 1
+
+    def __init__(self, env: Any) -> None:
+        self.env = env
+        limit = getattr(getattr(env, "unwrapped", env), "max_episode_steps", None)
+        self.max_episode_steps: int | None = int(limit) if limit else None  # a capacity hint only
+
+    def reset(self, seeds: list[int | None], options: dict[str, Any] | None) -> tuple[np.ndarray, Info]:
+        obs, info = self.env.reset(seed=seeds[0], options=options)
+        out = self._info(info)
+        out["params"] = {k: [v] for k, v in info.get("params", {}).items()}
+        return np.asarray(obs)[None], out
+
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, Info]:
+        obs, rew, term, trunc, info = self.env.step(actions[0])
+        return (np.asarray(obs)[None], np.array([float(rew)]), np.array([bool(term)]), np.array([bool(trunc)]),
+                self._info(info))
+
+    @staticmethod
+    def _info(info: Info) -> Info:
+        out: Info = {k: np.asarray(info[k], dtype=np.float64)[None] for k in _INFO_KEYS if k in info}
+        out["termination"] = [info.get("termination", "")]
+        return out

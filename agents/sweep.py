@@ -3,7 +3,8 @@
 One factor at a time around a base condition, for every policy, on the same evaluation seeds in every cell
 (paired across policies *and* cells: a seed fixes the wind direction, the turbulence realisation and the initial
 state). Per-episode overrides go through ``env.reset(options={"wind_mean": ..., "turbulence": ...,
-"plant_factors": {...}})``.
+"plant_factors": {...}})``. The seeds of one policy in one cell are flown together on the batched engine
+(:func:`agents.evaluate.run_tasks`), with the same rows as flying them one by one.
 
 Base condition: the default task (helix, 20 s) with the mean wind fixed at ``base_wind`` (4.5 m/s, the middle of
 the task's 3-6 m/s), ``base_turbulence`` ("moderate", the task's) and the **nominal plant**: the per-episode
@@ -108,7 +109,8 @@ class SweepResult:
 def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, *, seeds: int | Sequence[int] | None = 5,
           scenario: str = "default", env_kwargs: Mapping[str, Any] | None = None,
           out: str | pathlib.Path | None = None, jobs: int = 1, backend: Any = None, ray_address: str | None = None,
-          n_boot: int = 2000, boot_seed: int = 0, save_logs: bool = False, progress: bool = True) -> SweepResult:
+          n_boot: int = 2000, boot_seed: int = 0, save_logs: bool = False, progress: bool = True,
+          batch_size: int = ev.BATCH_SIZE) -> SweepResult:
     """Fly every policy in every cell of ``grid`` on the same seeds; tabulate RMSE and crash rate.
 
     Args:
@@ -125,6 +127,7 @@ def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, *, seeds: int 
         boot_seed: Bootstrap seed.
         save_logs: Also save every episode's ``.npz`` (large).
         progress: Show a progress bar.
+        batch_size: Largest number of episodes (one policy, one cell) flown together on the batched engine.
     """
     t0 = time.perf_counter()
     g = grid or SweepGrid()
@@ -145,7 +148,7 @@ def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, *, seeds: int 
     out_dir = pathlib.Path(out) if out is not None else None
     on_result = ev.log_writer(out_dir, tasks) if (out_dir is not None and save_logs) else None
     rows = ev.run_tasks(tasks, ev.make_backend(backend, jobs, ray_address), progress, desc="sweep",
-                        on_result=on_result)
+                        on_result=on_result, batch_size=batch_size)
     for r, t in zip(rows, tasks, strict=True):
         r["in_dist"] = next(c["in_dist"] for c in cells if c["axis"] == t.labels["axis"]
                             and c["value"] == t.labels["value"])
@@ -289,7 +292,7 @@ def main(args: argparse.Namespace) -> int:
     res = sweep(ev.policies_from(args.policies), grid, seeds=args.seed_list if args.seed_list else args.seeds,
                 scenario=args.scenario, env_kwargs=kw, out=args.out, jobs=args.jobs, backend=args.backend,
                 ray_address=args.ray_address, n_boot=args.n_boot, boot_seed=args.boot_seed,
-                save_logs=args.save_logs, progress=not args.no_progress)
+                save_logs=args.save_logs, progress=not args.no_progress, batch_size=args.batch_size)
     print(res.markdown)
     print(f"{len(res.rows)} episodes in {res.wall_s:.1f} s; wrote {res.out}/sweep.md, sweep.csv, sweep.png")
     return 0

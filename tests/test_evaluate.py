@@ -1,4 +1,4 @@
-"""Paired evaluation: seeds, statistics, determinism, jobs, recompute, policies and backends."""
+"""Paired evaluation: seeds, statistics, determinism, jobs, batches, recompute, policies and backends."""
 
 import math
 import subprocess
@@ -12,6 +12,8 @@ import pytest
 import baselines
 import quav_gym  # noqa: F401
 from agents import evaluate as ev
+from agents.policies import ControllerPolicy
+from agents.rollout import LOG_KEYS, attitude_refs, has_attitude_ref, rollout, rollout_batch
 from quav_gym import interface, metrics
 
 POLICIES = ["st-smc", "mstftsmc"]
@@ -29,7 +31,9 @@ def runs(tmp_path_factory):
     a = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "a", progress=False, n_boot=500)
     b = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "b", progress=False, n_boot=500)
     c = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "c", progress=False, n_boot=500, jobs=2)
-    return a, b, c
+    d = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "d", progress=False, n_boot=500,
+                    batch_size=1)
+    return a, b, c, d
 
 
 # ------------------------------------------------------------------------------------------- seeds
@@ -97,7 +101,7 @@ def test_paired_difference_and_describe():
 
 
 def test_same_seed_list_gives_identical_tables_twice(runs):
-    a, b, _ = runs
+    a, b, _, _ = runs
     assert _files(a.out) == _files(b.out)
     assert len(a.rows) == len(POLICIES) * 3
     assert [r["seed"] for r in a.rows] == ev.eval_seeds(3) * len(POLICIES)
@@ -105,12 +109,36 @@ def test_same_seed_list_gives_identical_tables_twice(runs):
 
 
 def test_jobs_two_equals_jobs_one(runs):
-    a, _, c = runs
+    a, _, c, _ = runs
     assert _files(a.out) == _files(c.out)
 
 
+def test_batched_evaluation_equals_one_episode_at_a_time(runs):
+    a, _, _, d = runs
+    assert _files(a.out) == _files(d.out)
+    for f in sorted((d.out / "episodes").rglob("*.npz")):
+        one, _ = ev.load_log(f)
+        batched, _ = ev.load_log(a.out / f.relative_to(d.out))
+        assert one is not None and batched is not None
+        assert set(one) == set(batched)
+        for k, v in one.items():
+            assert np.array_equal(v, batched[k]) if isinstance(v, np.ndarray) else v == batched[k], (f.name, k)
+
+
+def test_plan_batches_cuts_by_condition_and_size():
+    spec = ev.as_spec("st-smc")
+    tasks = [ev.EpisodeTask(index=i, policy=spec, seed=10_000 + i % 5, env_kwargs=SHORT,
+                            options={"wind_mean": float(i // 5)}) for i in range(10)]
+    batches = ev.plan_batches(tasks, batch_size=3)
+    assert [b.positions for b in batches] == [(0, 1, 2), (3, 4), (5, 6, 7), (8, 9)]
+    assert batches[1].seeds == [10_003, 10_004]
+    assert len(ev.plan_batches(tasks)) == 2
+    with pytest.raises(ValueError, match="batch_size"):
+        ev.plan_batches(tasks, batch_size=0)
+
+
 def test_recompute_rebuilds_the_csv_from_the_logs(runs):
-    a, _, _ = runs
+    a, _, _, _ = runs
     rows = ev.recompute(a.out)
     csv_rows = ev.read_csv(a.out / "episodes.csv")
     assert len(rows) == len(csv_rows)
@@ -120,13 +148,13 @@ def test_recompute_rebuilds_the_csv_from_the_logs(runs):
 
 
 def test_different_seeds_give_different_episodes(runs):
-    a, _, _ = runs
+    a, _, _, _ = runs
     rm = [r["rmse_3d"] for r in a.rows if r["policy"] == "st-smc"]
     assert len(set(rm)) == 3
 
 
 def test_summary_markdown_has_the_statistics(runs):
-    a, _, _ = runs
+    a, _, _, _ = runs
     md = a.markdown
     assert "IQM" in md and "95 % CI" in md and "Paired differences against `st-smc`" in md
     s = a.stat("mstftsmc", "rmse_3d")
@@ -135,6 +163,73 @@ def test_summary_markdown_has_the_statistics(runs):
     assert s["mean_lo"] <= s["mean"] <= s["mean_hi"]
     xr = [r["rmse_3d"] for r in a.rows if r["policy"] == "st-smc"]
     assert s["diff_mean"] == pytest.approx(np.mean(np.array(x) - np.array(xr)))
+
+
+# ------------------------------------------------------------------------------- batched rollout
+
+#: Strong wind: with st-smc seeds 10 001 and 10 002 leave the 5 m tube after 166 and 193 steps, 10 003 flies on.
+GALE = {"wind_mean": 11.0, "turbulence": "severe"}
+
+
+def _assert_same_log(a, b):
+    assert list(a) == list(b) == [*LOG_KEYS, "termination", "truncated", "params", "steps", "return"]
+    for k in a:
+        if isinstance(a[k], np.ndarray):
+            assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, k
+            assert np.array_equal(a[k], b[k]), k
+        else:
+            assert type(a[k]) is type(b[k]) and a[k] == b[k], k
+
+
+@pytest.mark.parametrize(("episode_s", "expected"), [
+    (2.0, [(166, "position_error", False), (193, "position_error", False), (200, "", True)]),
+    # 10 001 terminates in the very last step: TimeLimit reports it truncated too, and so does the batch.
+    (1.66, [(166, "position_error", True), (166, "", True), (166, "", True)]),
+])
+def test_rollout_batch_equals_rollout_per_seed(episode_s, expected):
+    seeds = [10_001, 10_002, 10_003]
+    kw = {"episode_s": episode_s}
+    env = gym.make("QuavWind-v0", **kw)
+    single = [rollout(env, ControllerPolicy("st-smc", env), seed=s, options=GALE) for s in seeds]
+    batched = rollout_batch(ControllerPolicy("st-smc", env), seeds, kw, options=GALE)
+    assert [(lg["steps"], lg["termination"], lg["truncated"]) for lg in single] == expected
+    for a, b in zip(single, batched, strict=True):
+        _assert_same_log(a, b)
+        assert len(a["t"]) == a["steps"] + 1 and not a["action"][-1].any() and a["euler_ref"][-1, :2].tolist() == [0, 0]
+    if episode_s == 2.0:  # batches of two (one of them alone) and a step cap give the same episodes too
+        for a, b in zip(single, rollout_batch(ControllerPolicy("st-smc", env), seeds, kw, options=GALE,
+                                              batch_size=2), strict=True):
+            _assert_same_log(a, b)
+        capped = rollout_batch(ControllerPolicy("st-smc", env), seeds, kw, options=GALE, max_steps=170)
+        for s, b in zip(seeds, capped, strict=True):
+            _assert_same_log(rollout(env, ControllerPolicy("st-smc", env), seed=s, options=GALE, max_steps=170), b)
+        assert [b["steps"] for b in capped] == [166, 170, 170]
+    env.close()
+
+
+class _Diags:
+    """A policy stub whose diagnostics are given (per-env dicts or one dict of batched arrays)."""
+
+    def __init__(self, diagnostics):
+        self.diagnostics = diagnostics
+
+
+def test_attitude_refs_read_both_diagnostics_forms():
+    att = np.array([[0.1, -0.2, 0.3, 9.0], [0.4, 0.5, -0.6, 9.0]])
+    raw = att[:, :3] + 1.0
+    yaw = np.array([0.7, -0.8])
+    per_env = _Diags([{"att_ref": att[0], "att_ref_raw": raw[0]}, {"att_ref": att[1], "att_ref_raw": raw[1]}])
+    batched = _Diags({"att_ref": att, "att_ref_raw": raw})
+    for p in (per_env, batched):
+        f, r = attitude_refs(p, 2, yaw)
+        assert np.array_equal(f, att[:, :3]) and np.array_equal(r, raw) and has_attitude_ref(p)
+    f, r = attitude_refs(_Diags({"att_ref": att}), 2, yaw)  # no raw reference: the filtered one
+    assert np.array_equal(r, att[:, :3])
+    fallback = np.array([[0.0, 0.0, 0.7], [0.0, 0.0, -0.8]])
+    for p in (_Diags([{}, {}]), _Diags({}), _Diags({"s": np.zeros((2, 3))}), object()):
+        f, r = attitude_refs(p, 2, yaw)
+        assert np.array_equal(f, fallback) and np.array_equal(r, fallback)
+    assert not has_attitude_ref(_Diags({"s": 1})) and not has_attitude_ref(object())
 
 
 # ------------------------------------------------------------------ controller policy vs direct drive
@@ -204,6 +299,15 @@ class NaNPolicy:
         return np.full(4, np.nan, dtype=np.float32), state
 
 
+def test_single_observation_policy_is_refused_by_batches_and_flown_one_by_one():
+    with pytest.raises(ValueError, match=r"needs \(2, 4\)"):
+        rollout_batch(Hover(), [10_000, 10_001], {"episode_s": 0.1})
+    res = ev.evaluate([Hover()], seeds=2, env_kwargs={"episode_s": 0.1}, progress=False, n_boot=10)
+    env = gym.make("QuavWind-v0", episode_s=0.1)
+    for row, seed in zip(res.rows, ev.eval_seeds(2), strict=True):
+        assert row == ev.episode_row("hover", seed, {}, rollout(env, Hover(), seed=seed))
+
+
 def test_object_policies_and_failures_are_reported(tmp_path):
     res = ev.evaluate([Hover(), NaNPolicy()], seeds=2, env_kwargs={"episode_s": 0.5}, out=tmp_path,
                       progress=False, n_boot=50)
@@ -259,6 +363,39 @@ def test_saved_sb3_model_is_evaluated(tmp_path):
     a_norm, _ = pol.predict(obs)
     expected, _ = model.predict(pol.obs_normalizer.normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(a_norm, expected, rtol=1e-6)
+    # Batched: the network runs on the whole batch, equal to one env at a time up to float32 rounding.
+    seeds = ev.eval_seeds(3)
+    batched = rollout_batch(pol, seeds, {"episode_s": 0.2})
+    for s, b in zip(seeds, batched, strict=True):
+        a = rollout(env, pol, seed=s)
+        assert (a["steps"], a["termination"], a["truncated"]) == (b["steps"], b["termination"], b["truncated"])
+        for k in LOG_KEYS:
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-5, atol=1e-6, err_msg=k)
+
+
+def test_residual_policy_flies_batches(tmp_path):
+    sb3 = pytest.importorskip("stable_baselines3")
+    from agents.residual import ResidualPolicy, ResidualWrapper
+
+    kw = {"episode_s": 0.3}
+    model = sb3.PPO("MlpPolicy", ResidualWrapper(gym.make("QuavWind-v0", **kw), "st-smc"), n_steps=64,
+                    batch_size=32, seed=0, device="cpu")
+    model.save(tmp_path / "model.zip")
+    agent = ResidualPolicy(tmp_path / "model.zip", "st-smc", 0.2, kw, algo="ppo", name="res")
+    seeds = ev.eval_seeds(3)
+    env = gym.make("QuavWind-v0", **kw)
+    batched = rollout_batch(agent, seeds, kw)
+    for s, b in zip(seeds, batched, strict=True):
+        a = rollout(env, agent, seed=s)
+        assert a["steps"] == b["steps"] == 30
+        for k in LOG_KEYS:
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-5, atol=1e-6, err_msg=k)
+        assert np.array_equal(a["euler_ref"][:-1, :2] != 0, np.ones((30, 2), bool))  # the prior's reference
+    # Row i of a batch is env i: a batch of one equals the single observation, and episode_start restarts a row.
+    obs = np.stack([env.reset(seed=s)[0] for s in seeds])
+    acts, _ = agent.predict(obs, episode_start=np.ones(3, bool))
+    one, _ = agent.predict(obs[1], episode_start=np.ones(1, bool))
+    np.testing.assert_allclose(one, acts[1], rtol=1e-5, atol=1e-6)
 
 
 # ------------------------------------------------------------------------------------------ backends
@@ -315,7 +452,7 @@ def test_backend_dispatch_with_fakes(monkeypatch):
     ray = _fake_ray()
     monkeypatch.setitem(sys.modules, "ray", ray)
     on_ray = ev.evaluate(POLICIES, backend="ray", **kw)
-    assert ray.state["init"] and ray.state["submitted"] == 4
+    assert ray.state["init"] and ray.state["submitted"] == 2  # one batch of seeds per policy
     assert on_ray.rows == serial.rows
 
 
