@@ -15,6 +15,12 @@ backend runs batches, not episodes; how the seeds are cut into batches depends o
 ``jobs``. A batch that raises (a policy that refuses a batch of observations, or an episode whose policy fails)
 is flown again one episode at a time, so a failing episode is reported on its own row as before.
 
+A batch runs single-threaded (:func:`single_threaded`): the engine's compiled step on one numba thread and the
+BLAS of numpy and scipy on one thread. The batch is the parallelism; more cores are used by ``jobs`` worker
+processes and by the background thread that compresses the logs. (Several threads per process only wait for
+each other when the cores are shared: a Dryden discretisation at reset then takes milliseconds instead of
+tens of microseconds.) The numbers do not depend on it.
+
 Seeds
 -----
 :data:`EVAL_SEEDS` is the block 10 000..10 999; :data:`TRAIN_SEED_RANGE` (0..9 999) is where training seeds
@@ -45,6 +51,7 @@ Outputs (folder ``out``)
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import dataclasses
@@ -57,7 +64,9 @@ import re
 import sys
 import time
 import zipfile
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -403,15 +412,71 @@ def plan_batches(tasks: Sequence[EpisodeTask], batch_size: int = BATCH_SIZE) -> 
     return out
 
 
+_OPENBLAS_THREAD_FUNCTIONS = (("scipy_openblas_get_num_threads64_", "scipy_openblas_set_num_threads64_"),
+                              ("scipy_openblas_get_num_threads", "scipy_openblas_set_num_threads"),
+                              ("openblas_get_num_threads", "openblas_set_num_threads"))
+
+
+def _openblas_controls() -> list[tuple[Any, Any]]:
+    """(get, set) thread-count functions of the OpenBLAS libraries bundled with numpy and scipy (best effort)."""
+    import ctypes
+    import importlib.util
+
+    out: list[tuple[Any, Any]] = []
+    for pkg in ("numpy", "scipy"):
+        spec = importlib.util.find_spec(pkg)
+        if spec is None or spec.origin is None:
+            continue
+        for path in sorted(pathlib.Path(spec.origin).parent.parent.glob(f"{pkg}.libs/*openblas*")):
+            try:
+                lib = ctypes.CDLL(str(path))
+            except OSError:
+                continue
+            for get_name, set_name in _OPENBLAS_THREAD_FUNCTIONS:
+                if hasattr(lib, get_name) and hasattr(lib, set_name):
+                    out.append((getattr(lib, get_name), getattr(lib, set_name)))
+                    break
+    return out
+
+
+@contextlib.contextmanager
+def single_threaded() -> Iterator[None]:
+    """Run the block with the engine's numba step and numpy's and scipy's OpenBLAS on one thread each.
+
+    The previous thread counts are restored afterwards. The numba setting is per calling thread; the OpenBLAS
+    one (found best effort among the libraries numpy and scipy bundle) is per process.
+    """
+    import numba
+
+    threads = numba.get_num_threads()
+    blas = _openblas_controls()
+    before = [get() for get, _ in blas]
+    numba.set_num_threads(1)
+    for _, set_threads in blas:
+        set_threads(1)
+    try:
+        yield
+    finally:
+        numba.set_num_threads(threads)
+        for (_, set_threads), n in zip(blas, before, strict=True):
+            set_threads(n)
+
+
 def run_batch(batch: BatchTask) -> list[EpisodeResult]:
     """Fly a batch of episodes with :func:`agents.rollout.rollout_batch` and summarise each.
 
     If the batch raises, its episodes are flown again one by one with :func:`run_episode` (which reports a
-    failing episode in its row), so the results are those of :func:`run_episode` on every task.
+    failing episode in its row), so the results are those of :func:`run_episode` on every task. The batch runs
+    :func:`single_threaded`.
 
     Returns:
         One result per task of the batch, in its order.
     """
+    with single_threaded():
+        return _run_batch(batch)
+
+
+def _run_batch(batch: BatchTask) -> list[EpisodeResult]:
     import gymnasium as gym
 
     import quav_gym  # noqa: F401  (registers QuavWind-v0)
@@ -801,8 +866,16 @@ def log_path(folder: str | pathlib.Path, policy: str, seed: int, labels: Mapping
     return pathlib.Path(folder) / "episodes" / safe_name(policy) / f"{tag + '_' if tag else ''}seed{seed}.npz"
 
 
+#: Deflate level of the saved logs (1: fastest; any level gives the same arrays back).
+LOG_COMPRESSLEVEL = 1
+
+
 def save_log(path: str | pathlib.Path, log: Mapping[str, Any] | None, meta: Mapping[str, Any]) -> pathlib.Path:
-    """Save an episode log (its arrays plus termination, truncated, steps, return, params) and ``meta`` (JSON)."""
+    """Save an episode log (its arrays plus termination, truncated, steps, return, params) and ``meta`` (JSON).
+
+    The file is what ``np.savez_compressed`` writes (a zip of ``.npy`` members, deflated), at deflate level
+    :data:`LOG_COMPRESSLEVEL`.
+    """
     p = pathlib.Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
     payload: dict[str, Any] = {"meta_json": np.array(json.dumps(dict(meta), default=_json_default))}
@@ -813,7 +886,10 @@ def save_log(path: str | pathlib.Path, log: Mapping[str, Any] | None, meta: Mapp
         payload["steps"] = np.array(int(log["steps"]))
         payload["return"] = np.array(float(log["return"]))
         payload["params_json"] = np.array(json.dumps(log.get("params", {}), default=_json_default))
-    np.savez_compressed(p, **payload)
+    with zipfile.ZipFile(p, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=LOG_COMPRESSLEVEL) as zf:
+        for key, value in payload.items():
+            with zf.open(f"{key}.npy", "w", force_zip64=True) as fh:
+                np.lib.format.write_array(fh, np.asanyarray(value), allow_pickle=False)
     return p
 
 
@@ -963,8 +1039,12 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
     out_dir = pathlib.Path(out) if out is not None else None
     on_result = log_writer(out_dir, tasks) if (out_dir is not None and save_logs) else None
     notes: dict[str, set[str]] = {}
-    rows = run_tasks(tasks, make_backend(backend, jobs, ray_address), progress, desc=f"eval {scenario}",
-                     on_result=on_result, notes=notes, batch_size=batch_size)
+    try:
+        rows = run_tasks(tasks, make_backend(backend, jobs, ray_address), progress, desc=f"eval {scenario}",
+                         on_result=on_result, notes=notes, batch_size=batch_size)
+    finally:
+        if on_result is not None:
+            on_result.close()
     metric_keys = [*SUMMARY_KEYS, "return"]
     stats = summary_stats(rows, metric_keys, ref, n_boot, boot_seed)
     head = title or f"Evaluation on `{scenario}`"
@@ -991,18 +1071,50 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
     return Evaluation(rows, stats, names, seed_list, ref, md, out_dir, wall, notes)
 
 
-def log_writer(out_dir: pathlib.Path, tasks: Sequence[EpisodeTask]) -> Callable[[EpisodeResult], None]:
-    """An ``on_result`` callback of :func:`run_tasks` that saves each episode's log under ``out_dir``."""
+class LogWriter:
+    """An ``on_result`` callback of :func:`run_tasks` that saves each episode's log under ``out_dir``.
 
-    def write(res: EpisodeResult) -> None:
-        task = tasks[res.index]
+    The files are written by one background thread (compression releases the GIL, so it overlaps with the
+    flying); at most ``max_pending`` logs wait in memory. :meth:`close` waits for every file and re-raises the
+    first error of the writer.
+
+    Args:
+        out_dir: The evaluation folder.
+        tasks: The tasks of :func:`run_tasks` (a result's ``index`` is its task's position).
+        max_pending: Logs queued before the caller waits for the writer.
+    """
+
+    def __init__(self, out_dir: pathlib.Path, tasks: Sequence[EpisodeTask], max_pending: int = 256) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.out_dir, self.tasks, self.max_pending = out_dir, tasks, max_pending
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="quav-logs")
+        self._pending: deque[Future[pathlib.Path]] = deque()
+
+    def __call__(self, res: EpisodeResult) -> None:
+        """Queue the log of one result for writing; the result's log is dropped."""
+        task = self.tasks[res.index]
         meta = {"index": task.index, "policy": task.policy.name, "seed": task.seed, "labels": dict(task.labels),
                 "env_kwargs": dict(task.env_kwargs), "options": task.options, "att_ref_key": task.att_ref_key,
                 "error": res.row.get("error", "")}
-        save_log(log_path(out_dir, task.policy.name, task.seed, task.labels), res.log, meta)
+        path = log_path(self.out_dir, task.policy.name, task.seed, task.labels)
+        self._pending.append(self._pool.submit(save_log, path, res.log, meta))
         res.log = None
+        while self._pending and (self._pending[0].done() or len(self._pending) > self.max_pending):
+            self._pending.popleft().result()
 
-    return write
+    def close(self) -> None:
+        """Wait for every queued file (re-raising a writer error) and stop the thread."""
+        try:
+            while self._pending:
+                self._pending.popleft().result()
+        finally:
+            self._pool.shutdown(wait=True)
+
+
+def log_writer(out_dir: pathlib.Path, tasks: Sequence[EpisodeTask]) -> LogWriter:
+    """A :class:`LogWriter` of ``tasks`` into ``out_dir`` (call its ``close()`` after :func:`run_tasks`)."""
+    return LogWriter(out_dir, tasks)
 
 
 def _versions() -> dict[str, str]:

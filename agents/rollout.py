@@ -252,21 +252,21 @@ def _row_params(params: Mapping[str, Any], i: int) -> dict[str, Any]:
 
 
 class _Buffers:
-    """Time-major log arrays (capacity, n[, width]) of a batch, grown on demand."""
+    """Log arrays (n, capacity[, width]) of a batch, grown on demand; sub-env i's samples are contiguous."""
 
     def __init__(self, n: int, capacity: int) -> None:
         self.n = n
-        self.arrays = {k: np.zeros((capacity, n) + ((w,) if w else ())) for k, w in LOG_WIDTH.items()}
+        self.arrays = {k: np.zeros((n, capacity) + ((w,) if w else ())) for k, w in LOG_WIDTH.items()}
 
     def ensure(self, rows: int) -> None:
         """Room for at least ``rows`` samples."""
-        cap = self.arrays["t"].shape[0]
+        cap = self.arrays["t"].shape[1]
         if rows <= cap:
             return
         new = max(rows, 2 * cap)
         for k, a in self.arrays.items():
-            grown = np.zeros((new, *a.shape[1:]))
-            grown[:cap] = a
+            grown = np.zeros((a.shape[0], new, *a.shape[2:]))
+            grown[:, :cap] = a
             self.arrays[k] = grown
 
     def state(self, k: int, rows: npt.NDArray[np.int64] | None, info: Info) -> None:
@@ -274,11 +274,11 @@ class _Buffers:
         a = self.arrays
         sel = slice(None) if rows is None else rows
         ref_pos = info["ref_pos"][sel]
-        a["t"][k, sel] = info["t"][sel]
-        a["pos"][k, sel] = ref_pos + info["pos_error"][sel]
-        a["ref_pos"][k, sel] = ref_pos
+        a["t"][sel, k] = info["t"][sel]
+        a["pos"][sel, k] = ref_pos + info["pos_error"][sel]
+        a["ref_pos"][sel, k] = ref_pos
         for key in ("euler", "rotor_speeds", "wind", "disturbance"):
-            a[key][k, sel] = info[key][sel]
+            a[key][sel, k] = info[key][sel]
 
     def applied(self, k: int, rows: npt.NDArray[np.int64] | None,
                 att: tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]], action: npt.NDArray[Any], info: Info,
@@ -286,23 +286,23 @@ class _Buffers:
         """Sample k's applied part: attitude references, action, and the step's wrench, flags and reward."""
         a = self.arrays
         sel = slice(None) if rows is None else rows
-        a["euler_ref"][k, sel] = att[0][sel]
-        a["euler_ref_raw"][k, sel] = att[1][sel]
-        a["action"][k, sel] = action[sel]
-        a["wrench"][k, sel] = info["wrench"][sel]
-        a["sat_flags"][k, sel] = info["sat_flags"][sel]
-        a["reward"][k, sel] = reward[sel]
+        a["euler_ref"][sel, k] = att[0][sel]
+        a["euler_ref_raw"][sel, k] = att[1][sel]
+        a["action"][sel, k] = action[sel]
+        a["wrench"][sel, k] = info["wrench"][sel]
+        a["sat_flags"][sel, k] = info["sat_flags"][sel]
+        a["reward"][sel, k] = reward[sel]
 
     def last(self, k: int, rows: npt.NDArray[np.int64], ref_yaw: npt.NDArray[np.float64]) -> None:
         """Close the episodes of ``rows`` at sample k: nothing applied, attitude reference (0, 0, psi_ref)."""
         for key in APPLIED_KEYS:
-            self.arrays[key][k, rows] = 0.0
-        self.arrays["euler_ref"][k, rows, 2] = ref_yaw[rows]
-        self.arrays["euler_ref_raw"][k, rows, 2] = ref_yaw[rows]
+            self.arrays[key][rows, k] = 0.0
+        self.arrays["euler_ref"][rows, k, 2] = ref_yaw[rows]
+        self.arrays["euler_ref_raw"][rows, k, 2] = ref_yaw[rows]
 
     def episode(self, i: int, steps: int) -> dict[str, Any]:
         """Sub-env i's log arrays over its steps + 1 samples (copies)."""
-        return {k: np.ascontiguousarray(self.arrays[k][:steps + 1, i]) for k in LOG_KEYS}
+        return {k: self.arrays[k][i, :steps + 1].copy() for k in LOG_KEYS}
 
 
 class _VectorEnv:

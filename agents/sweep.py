@@ -147,8 +147,12 @@ def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, *, seeds: int 
                                             keep_log=save_logs and out is not None))
     out_dir = pathlib.Path(out) if out is not None else None
     on_result = ev.log_writer(out_dir, tasks) if (out_dir is not None and save_logs) else None
-    rows = ev.run_tasks(tasks, ev.make_backend(backend, jobs, ray_address), progress, desc="sweep",
-                        on_result=on_result, batch_size=batch_size)
+    try:
+        rows = ev.run_tasks(tasks, ev.make_backend(backend, jobs, ray_address), progress, desc="sweep",
+                            on_result=on_result, batch_size=batch_size)
+    finally:
+        if on_result is not None:
+            on_result.close()
     for r, t in zip(rows, tasks, strict=True):
         r["in_dist"] = next(c["in_dist"] for c in cells if c["axis"] == t.labels["axis"]
                             and c["value"] == t.labels["value"])
