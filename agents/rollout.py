@@ -44,9 +44,8 @@ APPLIED_KEYS = ("euler_ref", "euler_ref_raw", "wrench", "action", "sat_flags", "
 #: Largest number of sub-envs :func:`rollout_batch` flies in one vector env (memory: about 40 floats per
 #: sub-env and step are logged).
 MAX_BATCH = 256
-#: Info keys of the vector env's per-step diagnostics the log is built from.
-_INFO_KEYS = ("t", "ref_pos", "pos_error", "euler", "rotor_speeds", "wind", "disturbance", "ref_yaw", "wrench",
-              "sat_flags")
+#: Array-valued info keys the log is built from (besides the scalars t, ref_yaw, sat_flags and termination).
+_VECTOR_KEYS = ("ref_pos", "pos_error", "euler", "rotor_speeds", "wind", "disturbance", "wrench")
 
 Info = dict[str, Any]
 
@@ -140,8 +139,9 @@ def fly(source: Any, policy: Any, seeds: Sequence[int | None], options: dict[str
         cap = max_steps if cap is None else min(cap, max_steps)
     log = _Buffers(n, 1024 if cap is None else cap + 1)
     log.state(0, None, info)
-    ref_yaw = np.array(info["ref_yaw"], dtype=np.float64)
+    ref_yaw = np.asarray(info["ref_yaw"], dtype=np.float64)
     active = np.ones(n, dtype=bool)
+    rows: npt.NDArray[np.int64] | None = None  # the sub-envs still logged (None: all of them)
     steps = np.zeros(n, dtype=np.int64)
     total = np.zeros(n)
     termination = [""] * n
@@ -154,37 +154,39 @@ def fly(source: Any, policy: Any, seeds: Sequence[int | None], options: dict[str
         raw_action, state = policy.predict(obs[0] if source.squeeze else obs, state=state,
                                            episode_start=episode_start, deterministic=True)
         action = np.asarray(raw_action)
-        if source.squeeze and action.shape == (4,):
-            action = action[None]
         if action.shape != (n, 4):
-            raise ValueError(f"{type(policy).__name__}.predict returned actions of shape {np.shape(raw_action)} for "
-                             f"observations {obs.shape}; a batch of {n} needs ({n}, 4)")
+            if not (source.squeeze and action.shape == (4,)):
+                raise ValueError(f"{type(policy).__name__}.predict returned actions of shape {np.shape(raw_action)} "
+                                 f"for observations {obs.shape}; a batch of {n} needs ({n}, 4)")
+            action = action[None]
         att = attitude_refs(policy, n, ref_yaw)
-        rows = None if active.all() else np.flatnonzero(active)
         step_action = action if rows is None else np.where(active[:, None], action, 0).astype(action.dtype)
         obs, rew, term, trunc, info = source.step(step_action)
         episode_start = autoreset  # the sub-envs the vector env reset in this step show a first observation
-        autoreset = np.asarray(term, dtype=bool) | np.asarray(trunc, dtype=bool)
+        autoreset = term | trunc
         log.applied(k, rows, att, action, info, rew)
         log.state(k + 1, rows, info)
-        ref_yaw = np.array(info["ref_yaw"], dtype=np.float64)
+        ref_yaw = info["ref_yaw"]
         if rows is None:
             total += rew
         else:
             total[rows] += rew[rows]
         k += 1
-        steps[active] = k
-        ended = active & (autoreset | (k >= max_steps if max_steps is not None else False))
+        ended = autoreset if rows is None else autoreset & active
+        if max_steps is not None and k >= max_steps:
+            ended = active.copy()
         if ended.any():
             idx = np.flatnonzero(ended)
             log.last(k, idx, ref_yaw)
-            reasons = info.get("termination")
+            steps[idx] = k
+            reasons = info["termination"]
             for i in idx.tolist():
-                termination[i] = str(reasons[i]) if term[i] and reasons is not None else ""
-            truncated[idx] = np.asarray(trunc, dtype=bool)[idx]
+                termination[i] = str(reasons[i]) if term[i] else ""
+            truncated[idx] = trunc[idx]
             active &= ~ended
             if not active.any():
                 break
+            rows = np.flatnonzero(active)
         log.ensure(k + 2)
     out = []
     for i in range(n):
@@ -357,6 +359,9 @@ class _SingleEnv:
 
     @staticmethod
     def _info(info: Info) -> Info:
-        out: Info = {k: np.asarray(info[k], dtype=np.float64)[None] for k in _INFO_KEYS if k in info}
+        out: Info = {k: np.asarray(info[k], dtype=np.float64)[None] for k in _VECTOR_KEYS}
+        out["t"] = np.array([info["t"]], dtype=np.float64)
+        out["ref_yaw"] = np.array([info["ref_yaw"]], dtype=np.float64)
+        out["sat_flags"] = np.array([info["sat_flags"]], dtype=np.float64)
         out["termination"] = [info.get("termination", "")]
         return out

@@ -137,6 +137,26 @@ def test_plan_batches_cuts_by_condition_and_size():
         ev.plan_batches(tasks, batch_size=0)
 
 
+def test_single_threaded_restores_the_thread_counts():
+    import numba
+
+    before = numba.get_num_threads()
+    blas = ev._openblas_controls()
+    counts = [get() for get, _ in blas]
+    with ev.single_threaded():
+        assert numba.get_num_threads() == 1 and all(get() == 1 for get, _ in blas)
+    assert numba.get_num_threads() == before and [get() for get, _ in blas] == counts
+
+
+def test_log_writer_reraises_a_failed_write(tmp_path):
+    task = ev.EpisodeTask(index=0, policy=ev.as_spec("st-smc"), seed=10_000, env_kwargs=SHORT)
+    (tmp_path / "episodes").write_text("a file where the folder should be")
+    writer = ev.log_writer(tmp_path, [task])
+    writer(ev.EpisodeResult(0, {"error": ""}, None, 0.0))
+    with pytest.raises(OSError):
+        writer.close()
+
+
 def test_recompute_rebuilds_the_csv_from_the_logs(runs):
     a, _, _, _ = runs
     rows = ev.recompute(a.out)
