@@ -201,10 +201,12 @@ def attitude_refs(policy: Any, n: int, ref_yaw: npt.ArrayLike) -> tuple[npt.NDAr
                                                                           npt.NDArray[np.float64]]:
     """(filtered, raw) attitude references (n, 3) of the policy's controller after its last ``predict``.
 
-    ``policy.diagnostics`` is read in either form: a sequence of per-env dicts (``diagnostics[i]["att_ref"]``)
-    or a dict of batched values (``diagnostics["att_ref"][i]``). Rows without ``att_ref`` get (0, 0, psi_ref);
-    without ``att_ref_raw`` the raw reference is the filtered one. A policy without diagnostics gets
-    (0, 0, psi_ref) for both.
+    The diagnostics are read in either form: a dict of batched values (``diagnostics["att_ref"][i]``), or a
+    sequence of per-env dicts (``diagnostics[i]["att_ref"]``). A policy with a ``batch_controller`` (the batched
+    :class:`~agents.policies.ControllerPolicy`) is read through that controller's own ``diagnostics``, a dict
+    of (n, ...) arrays, which costs nothing per row; otherwise ``policy.diagnostics`` is read. Rows without
+    ``att_ref`` get (0, 0, psi_ref); without ``att_ref_raw`` the raw reference is the filtered one. A policy
+    without diagnostics gets (0, 0, psi_ref) for both.
 
     Args:
         policy: The policy (``diagnostics`` attribute optional).
@@ -213,7 +215,7 @@ def attitude_refs(policy: Any, n: int, ref_yaw: npt.ArrayLike) -> tuple[npt.NDAr
     """
     fallback = np.zeros((n, 3))
     fallback[:, 2] = ref_yaw
-    diags = getattr(policy, "diagnostics", None)
+    diags = _diagnostics(policy)
     if diags is None or len(diags) == 0:
         return fallback, fallback
     if isinstance(diags, Mapping):
@@ -230,13 +232,20 @@ def attitude_refs(policy: Any, n: int, ref_yaw: npt.ArrayLike) -> tuple[npt.NDAr
 
 
 def has_attitude_ref(policy: Any) -> bool:
-    """Whether the policy's ``diagnostics`` (either form of :func:`attitude_refs`) carry ``att_ref``."""
-    diags = getattr(policy, "diagnostics", None)
+    """Whether the policy's diagnostics (either form of :func:`attitude_refs`) carry ``att_ref``."""
+    diags = _diagnostics(policy)
     if diags is None or len(diags) == 0:
         return False
     if isinstance(diags, Mapping):
         return "att_ref" in diags
     return "att_ref" in diags[0]
+
+
+def _diagnostics(policy: Any) -> Any:
+    """The batched controller's dict of diagnostics when the policy has one, else ``policy.diagnostics``."""
+    ctrl = getattr(policy, "batch_controller", None)
+    diags = getattr(ctrl, "diagnostics", None) if ctrl is not None else None
+    return diags if isinstance(diags, Mapping) else getattr(policy, "diagnostics", None)
 
 
 def _batched(value: Any, n: int, default: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
