@@ -250,6 +250,15 @@ def test_attitude_refs_read_both_diagnostics_forms():
         f, r = attitude_refs(p, 2, yaw)
         assert np.array_equal(f, fallback) and np.array_equal(r, fallback)
     assert not has_attitude_ref(_Diags({"s": 1})) and not has_attitude_ref(object())
+    # The batched ControllerPolicy: its controller's dict of (n, ...) arrays == its per-row view.
+    env = gym.make("QuavWind-v0", episode_s=0.1)
+    pol = ControllerPolicy("st-smc", env)
+    obs = np.stack([env.reset(seed=s)[0] for s in (10_000, 10_001)])
+    pol.predict(obs, episode_start=np.ones(2, bool))
+    f, r = attitude_refs(pol, 2, yaw)
+    rows = [pol.diagnostics[i] for i in range(2)]
+    assert np.array_equal(f, np.stack([d["att_ref"][:3] for d in rows]))
+    assert np.array_equal(r, np.stack([d["att_ref_raw"][:3] for d in rows])) and has_attitude_ref(pol)
 
 
 # ------------------------------------------------------------------ controller policy vs direct drive
