@@ -2,7 +2,7 @@
 
 :func:`rollout_batch` flies one episode per seed on the batched engine (``QuavWindVectorEnv``, a few batches
 of at most :data:`MAX_BATCH` sub-envs) with one ``policy.predict`` call per control step for the whole batch;
-:func:`rollout` flies one episode in a given single env. Both run the same loop (:func:`fly`): the single env
+:func:`rollout` flies one episode in a given single env. Both run the same loop (:func:`_fly`): the single env
 is driven as a batch of one, so the log of seed s is the same whichever of the two flew it (bit for bit for
 the book controllers, whose batched arithmetic is row by row; a neural network run on a batch may differ from
 a batch of one in the last bits of its output).
@@ -52,7 +52,7 @@ Info = dict[str, Any]
 
 def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, Any] | None = None,
             max_steps: int | None = None) -> dict[str, Any]:
-    """Run one episode of ``policy`` in ``env`` and return its log (the batch of one of :func:`fly`).
+    """Run one episode of ``policy`` in ``env`` and return its log (the batch of one of :func:`_fly`).
 
     The policy is called as SB3's ``predict(obs, state, episode_start, deterministic=True)`` with the single
     env's observation (obs_dim,) and ``episode_start`` of shape (1,).
@@ -67,7 +67,7 @@ def rollout(env: Any, policy: Any, seed: int | None = None, options: dict[str, A
     Returns:
         The episode log (module docstring).
     """
-    return fly(_SingleEnv(env), policy, [seed], options, max_steps)[0]
+    return _fly(_SingleEnv(env), policy, [seed], options, max_steps)[0]
 
 
 def rollout_batch(policy: Any, seeds: Sequence[int | None], env_kwargs: Mapping[str, Any] | None = None,
@@ -107,13 +107,13 @@ def rollout_batch(policy: Any, seeds: Sequence[int | None], env_kwargs: Mapping[
         venv = gym.make_vec("QuavWind-v0", num_envs=len(chunk), vectorization_mode="vector_entry_point",
                             diagnostics=True, autoreset_mode="next_step", **dict(env_kwargs or {}))
         try:
-            logs.extend(fly(_VectorEnv(venv), policy, chunk, options, max_steps))
+            logs.extend(_fly(_VectorEnv(venv), policy, chunk, options, max_steps))
         finally:
             venv.close()
     return logs
 
 
-def fly(source: Any, policy: Any, seeds: Sequence[int | None], options: dict[str, Any] | None = None,
+def _fly(source: Any, policy: Any, seeds: Sequence[int | None], options: dict[str, Any] | None = None,
         max_steps: int | None = None) -> list[dict[str, Any]]:
     """The loop of :func:`rollout` and :func:`rollout_batch`: fly ``len(seeds)`` episodes of ``source``.
 
@@ -317,7 +317,7 @@ class _Buffers:
 
 
 class _VectorEnv:
-    """``QuavWindVectorEnv`` (next_step autoreset, diagnostics on) as :func:`fly` drives it."""
+    """``QuavWindVectorEnv`` (next_step autoreset, diagnostics on) as :func:`_fly` drives it."""
 
     squeeze = False
 
