@@ -152,9 +152,10 @@ def test_log_writer_reraises_a_failed_write(tmp_path):
     task = ev.EpisodeTask(index=0, policy=ev.as_spec("st-smc"), seed=10_000, env_kwargs=SHORT)
     (tmp_path / "episodes").write_text("a file where the folder should be")
     writer = ev.log_writer(tmp_path, [task])
-    writer(ev.EpisodeResult(0, {"error": ""}, None, 0.0))
-    with pytest.raises(OSError):
+    with pytest.raises(OSError):  # at the next result if the write already failed, else at close
+        writer(ev.EpisodeResult(0, {"error": ""}, None, 0.0))
         writer.close()
+    writer.close()  # closing again is harmless
 
 
 def test_recompute_rebuilds_the_csv_from_the_logs(runs):
