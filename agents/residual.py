@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import pathlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -299,8 +299,8 @@ class ResidualPolicy:
         return self._model
 
     @property
-    def diagnostics(self) -> list[dict[str, Any]]:
-        """The prior controller's diagnostics (its attitude reference is what the rollout logs)."""
+    def diagnostics(self) -> Sequence[dict[str, Any]]:
+        """The prior controller's per-row diagnostics (its attitude reference is what the rollout logs)."""
         return self._prior.policy.diagnostics
 
     def reset(self) -> None:

@@ -393,12 +393,10 @@ def test_agents_imports_stay_torch_free():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-def test_residual_policy_rejects_batches_and_pickles_without_the_model(tmp_path):
+def test_residual_policy_pickles_without_the_model(tmp_path):
     import pickle
 
     p = ResidualPolicy(tmp_path / "missing.zip", "st-smc", 0.2, {"episode_s": 0.5}, algo="sac")
     p._model = object()  # a loaded model is not part of the pickled state
     q = pickle.loads(pickle.dumps(p))
     assert q._model is None and q.prior_name == "st-smc" and q.name == "sac+st-smc"
-    with pytest.raises(ValueError, match="one env"):
-        q.predict(np.zeros((2, interface.OBS_DIM), np.float32))
