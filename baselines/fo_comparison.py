@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from baselines.common import switch
-from baselines.fractional_smc import OMEGA_N, OPS_CH8_CH10, FOBank, FOCascade, OperatorSettings, lead_shape
+from baselines.fractional_smc import OMEGA_N, OPS_CH8_CH10, FOBank, FOBankGroup, FOCascade, OperatorSettings, lead_shape
 
 Array = npt.NDArray[np.float64]
 
@@ -60,13 +60,15 @@ class _FOBSMCLoop:
         self.g, self.sw = g, sw
         self.i_e = FOBank(-(1.0 - g.alpha), dt, ops, n)  # D^(alpha-1) z1 = I^(1-alpha) e
         self.i_de = FOBank(-(1.0 - g.alpha), dt, ops, n)  # D^alpha z1 = I^(1-alpha) e' (Caputo composition)
+        self._ops = FOBankGroup((self.i_e, self.i_de))  # advanced in one call
         self.s = np.zeros((*lead_shape(n), 3))
 
     def __call__(self, e: Array, de: Array) -> Array:
         g = self.g
-        s = de + g.c1 * e + g.lam * self.i_e(e)
+        ie, ide = self._ops((e, de))
+        s = de + g.c1 * e + g.lam * ie
         self.s = s
-        return -g.c1 * de - g.lam * self.i_de(de) - g.k1 * s - g.k2 * np.asarray(switch(s, self.sw, g.xi))
+        return -g.c1 * de - g.lam * ide - g.k1 * s - g.k2 * np.asarray(switch(s, self.sw, g.xi))
 
 
 class FOBSMC(FOCascade):

@@ -17,6 +17,8 @@ G.28 (meaning of ``order``).
 * :func:`fractional_operator`: ``D^q`` for any signed order ``q`` in (-2, 2) (``q < 0`` is ``I^|q|``, ``q = 0`` the
   identity), for expressions such as the book's ``D^(alpha - 1) e_dot`` (eq. 8.4).
 * :func:`oustaloup_zpk`: the continuous-time corner frequencies and gain of the approximation.
+* :class:`OperatorGroup`: several independent Oustaloup operators advanced in one call (per-element
+  coefficients, one cascade over all their elements), bit for bit as calling each of them.
 
 Batch axis: every operator keeps its state with a leading batch axis, one row per vehicle. ``reset(n)`` sizes it
 (default 1), each call takes samples of shape ``(n, *shape)`` (``shape``, the per-row signal shape, is given at
@@ -68,6 +70,7 @@ __all__ = [
     "FractionalDerivative",
     "FractionalIntegral",
     "IdentityOperator",
+    "OperatorGroup",
     "fractional_operator",
     "gl_weights",
     "oustaloup_zpk",
@@ -398,7 +401,7 @@ class _FractionalOperator:
         h = None
         if hold is not None:
             hm = np.asarray(hold, dtype=bool)
-            if hm.any():  # an all-False mask gives the same result as no mask, without the masking
+            if np.count_nonzero(hm):  # an all-False mask gives the same result as no mask, without the masking
                 h = np.broadcast_to(hm, shape).reshape(-1)
         if self.method == "oustaloup":
             y = self._step_oustaloup(xf, h)
@@ -544,6 +547,153 @@ class _FractionalOperator:
             else f"band={self.band}, order={self.order_n}, form={self.form!r}, sigma={self.sigma:g}"
         )
         return f"{type(self).__name__}(alpha={self.alpha:g}, dt={self.dt:g}, method={self.method!r}, {extra})"
+
+
+class OperatorGroup:
+    """Advance several independent Oustaloup operators in one call, bit for bit as calling each of them.
+
+    The members (same batch size, section count and integer part; ``method="oustaloup"``) keep their own
+    objects and interface, but their section states (and the integer part's state) become views into one
+    array of the group, and one call runs the cascade over every member's elements at once with per-element
+    coefficients: each element sees the same floating-point operations, in the same order, as in its own
+    operator's call. Members that cannot share a cascade (Grünwald-Letnikov, different section counts or
+    integer parts) are simply called one after the other.
+
+    A member may still be called, reset or restarted on its own: the group re-binds a member whose state arrays
+    were replaced (after :meth:`_FractionalOperator.reset`, a copy or a pickle round trip), taking that state
+    over, before it advances.
+
+    Args:
+        ops: The operators, in the order of the inputs of :meth:`__call__`.
+    """
+
+    _VIEWS = ("_plan", "_head", "_tail", "_x0", "_last")
+
+    def __init__(self, ops: list[Any] | tuple[Any, ...]) -> None:
+        self.ops = list(ops)
+        first = self.ops[0] if self.ops else None
+        self.fused = bool(self.ops) and all(
+            isinstance(op, _FractionalOperator) and op.method == "oustaloup" and op.n == first.n
+            and op._m == first._m and op.n_int == first.n_int and op.dt == first.dt and op._m > 0
+            for op in self.ops
+        )
+        if not self.fused:
+            return
+        sizes = [op._x_last.size for op in self.ops]
+        self._bounds = np.cumsum([0, *sizes]).tolist()
+        size, m = self._bounds[-1], first._m
+        self._m, self._n_int, self._dt = m, first.n_int, first.dt
+        # Per-element coefficients: column j holds the coefficients of the member that owns element j.
+        owner = np.repeat(np.arange(len(self.ops)), sizes)
+        self._b0 = np.stack([op._b0 for op in self.ops], axis=1)[:, owner]
+        self._b1 = np.stack([op._b1 for op in self.ops], axis=1)[:, owner]
+        self._a1 = np.stack([op._a1 for op in self.ops], axis=1)[:, owner]
+        self._gain = np.array([op.gain for op in self.ops], dtype=np.float64)[owner]
+        self._s = np.zeros((m, size))
+        self._extra = np.zeros(size)  # _v_prev (n_int = 1) or _acc (n_int = -1) of every member
+        self._work = np.zeros((m + 1, size))
+        self._tmp = np.zeros((m, size))
+        self._make_views()
+
+    def _make_views(self) -> None:
+        if self.fused:
+            w = self._work
+            self._head, self._tail, self._x0, self._last = w[:-1], w[1:], w[0], w[-1]
+            self._plan = list(zip(w[:-1], w[1:], self._s, self._b0, strict=True))
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._make_views()
+
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
+        """Nothing to do: the members restart their own rows (in place, in the group's storage)."""
+
+    def _extra_name(self) -> str | None:
+        return "_v_prev" if self._n_int == 1 else "_acc" if self._n_int == -1 else None
+
+    def _bind(self) -> None:
+        """Make every member's state arrays views of the group's, taking over any state it holds on its own."""
+        extra = self._extra_name()
+        for i, op in enumerate(self.ops):
+            lo, hi = self._bounds[i], self._bounds[i + 1]
+            if op._s.base is self._s and (extra is None or getattr(op, extra).base is self._extra):
+                continue
+            self._s[:, lo:hi] = op._s
+            op._s = self._s[:, lo:hi]
+            if extra is not None:
+                self._extra[lo:hi] = getattr(op, extra)
+                setattr(op, extra, self._extra[lo:hi])
+            op._make_views()
+
+    def __call__(self, xs: list[Any] | tuple[Any, ...], holds: list[Any] | tuple[Any, ...] | None = None) -> list[Any]:
+        """Advance every member one sample: ``[op(x, hold) for op, x, hold in zip(ops, xs, holds)]``.
+
+        Args:
+            xs: One input per member, as for the member's own call.
+            holds: One hold mask (or None) per member; None: no holds.
+
+        Returns:
+            The members' outputs, each with the shape of its input.
+        """
+        ops = self.ops
+        if holds is None:
+            holds = [None] * len(ops)
+        if not self.fused:
+            return [op(x, h) for op, x, h in zip(ops, xs, holds, strict=True)]
+        self._bind()
+        bounds = self._bounds
+        shapes = []
+        for op, x in zip(ops, xs, strict=True):
+            shape = x.shape if isinstance(x, np.ndarray) else np.shape(x)
+            if shape != op._full and not (op.n == 1 and shape == op.shape):
+                raise ValueError(f"{op._name}: input shape {shape} does not match the batch ({op.n}, *{op.shape})")
+            shapes.append(shape)
+        h = None
+        for i, hold in enumerate(holds):
+            if hold is None:
+                continue
+            hm = hold if isinstance(hold, np.ndarray) and hold.dtype == np.bool_ else np.asarray(hold, dtype=bool)
+            if np.count_nonzero(hm):  # an all-False mask gives the same result as no mask, as in the member's call
+                if h is None:
+                    h = np.zeros(bounds[-1], dtype=bool)
+                h[bounds[i]:bounds[i + 1]] = np.broadcast_to(hm, shapes[i]).reshape(-1)
+        # The member's _step_oustaloup on the concatenated elements, with per-element coefficients.
+        x0 = self._x0
+        for i, x in enumerate(xs):
+            x0[bounds[i]:bounds[i + 1]] = x.reshape(-1) if isinstance(x, np.ndarray) else np.reshape(x, -1)
+        for xin, xout, si, b0 in self._plan:
+            np.multiply(xin, b0, out=xout)
+            xout += si
+        if h is None:
+            np.multiply(self._b1, self._head, out=self._s)
+            np.multiply(self._a1, self._tail, out=self._tmp)
+            self._s -= self._tmp
+        else:
+            new = self._b1 * self._head
+            new -= self._a1 * self._tail
+            np.copyto(self._s, new, where=~h)
+        v = self._gain * self._last
+        if self._n_int == 1:
+            y = (v - self._extra) / self._dt
+            np.copyto(self._extra, v, where=True if h is None else ~h)
+        elif self._n_int == -1:
+            acc = self._extra + self._dt * v
+            np.copyto(self._extra, acc, where=True if h is None else ~h)
+            y = acc
+        else:
+            y = v
+        if h is not None:
+            y = np.where(h, np.concatenate([op._y_last for op in ops]), y)
+        out = []
+        for i, op in enumerate(ops):
+            yi = y[bounds[i]:bounds[i + 1]]
+            op._y_last = yi
+            shape = shapes[i]
+            out.append(float(yi[0]) if not shape else yi.reshape(shape))
+        return out
 
 
 class FractionalDerivative(_FractionalOperator):

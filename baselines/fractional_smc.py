@@ -55,7 +55,7 @@ from baselines.common import (
     switch,
     wrap,
 )
-from baselines.fractional import FractionalDerivative, FractionalIntegral
+from baselines.fractional import FractionalDerivative, FractionalIntegral, OperatorGroup
 from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
@@ -135,26 +135,42 @@ class FOBank:
         self.r = float(r)
         self.op = settings.make(r, dt, (int(width),))
         self.op.reset(1 if n is None else int(n))
-        self._y = np.zeros((*lead_shape(n), int(width)))
+        self._lead = (*lead_shape(n), int(width))
 
     @property
     def y(self) -> Array:
         """The last outputs, (n, width) (or (width,) unbatched)."""
-        return self._y.copy()
+        # The operator's last outputs (restarted with its rows by reset_rows, zero after reset).
+        return np.array(self.op._y_last, dtype=np.float64).reshape(self._lead)
 
     def reset(self) -> None:
         """Return every operator to its zero initial state."""
         self.op.reset(self.op.n)
-        self._y = np.zeros_like(self._y)
 
     def __call__(self, x: Array, hold: Array | None = None) -> Array:
         """Feed one sample per signal and return the outputs.
 
         Where ``hold`` is True the operator is not advanced and keeps its last output (a frozen integrator).
         """
-        y = self.op(x, hold)
-        self._y = y.copy()  # restored in place by reset_rows; the caller's array stays as returned
-        return y
+        return self.op(x, hold)
+
+
+class FOBankGroup:
+    """Independent :class:`FOBank` s of one loop advanced in one call (:class:`~baselines.fractional.OperatorGroup`).
+
+    ``group(xs, holds)`` equals ``[bank(x, hold) for bank, x, hold in zip(banks, xs, holds)]`` bit for bit.
+
+    Args:
+        banks: The banks, in the order of the inputs.
+    """
+
+    def __init__(self, banks: list[FOBank] | tuple[FOBank, ...]) -> None:
+        self.group = OperatorGroup([b.op for b in banks])
+
+    def __call__(self, xs: list[Array] | tuple[Array, ...], holds: list[Any] | tuple[Any, ...] | None = None
+                 ) -> list[Array]:
+        """Advance every bank one sample and return their outputs."""
+        return self.group(xs, holds)
 
 
 class FOCascade(ControllerBase):
@@ -332,19 +348,19 @@ class _FOSTPIDLoop:
         self.d_1ml_e = FOBank(-g.lam, dt, ops, n)  # D^(1 - lambda) e = I^lambda e'
         self.d_1ma = FOBank(1.0 - g.alpha, dt, ops, n)  # D^(1 - alpha)[k0 e' + k1 D^(1 - lambda) e], direct
         self.d_q_sw = FOBank(g.q, dt, ops, n)  # D^q sw(s), direct
+        # The independent operators of each stage advance in one call.
+        self._surface_ops = FOBankGroup((self.i_lam_e, self.d_alpha_e, self.d_1ml_e))
+        self._law_ops = FOBankGroup((self.d_1ma, self.d_q_sw))
         self.ist = np.zeros((*self.lead, 3))  # integral of sw(s)
         self.s = np.zeros((*self.lead, 3))
         self._sw = np.zeros((*self.lead, 3))
 
     def __call__(self, e: Array, de: Array, hold: Array) -> Array:
         g = self.g
-        a = self.i_lam_e(e, hold)
-        b = self.d_alpha_e(de)
-        c = self.d_1ml_e(de, hold)
+        a, b, c = self._surface_ops((e, de, de), (hold, None, hold))  # I^lambda e, I^(1-alpha) e', I^lambda e'
         s = g.k0 * e + g.k1 * a + g.k2 * b
         sw = np.asarray(switch(s, self.sw, g.xi))
-        eq = self.d_1ma(g.k0 * de + g.k1 * c)
-        dq = self.d_q_sw(sw)
+        eq, dq = self._law_ops((g.k0 * de + g.k1 * c, sw))  # D^(1-alpha)[...], D^q sw(s)
         self.s, self._sw = s, sw
         # (8.6), (8.8), (8.14): equivalent part, fractional reaching law, super-twisting.
         return -(eq + g.eps2 * s + g.eps1 * dq + g.b1 * np.asarray(sig(s, 0.5)) + g.b2 * self.ist) / g.k2
@@ -528,6 +544,7 @@ class _FOGSMCLoop:
         self.d_z = FOBank(-g.gamma, dt, ops, n)  # D^(1-gamma) Z = I^gamma Z' (Z(0) = 0)
         self.d_z2 = FOBank(1.0 - g.gamma, dt, ops, n)  # D^(1-gamma) Z_{i+1}, direct (Z_{i+1}(0) = 0)
         self.i_reach = FOBank(-(1.0 - g.gamma), dt, ops, n)  # I^(1-gamma)[eps sw |s|^q + delta sw + sigma s]
+        self._surface_ops = FOBankGroup((self.i_z, self.d_z, self.d_z2))  # advanced in one call
         self.latched = np.zeros(self.lead, dtype=bool)  # per row: e0, de0 latched since its reset
         self.e0 = np.zeros((*self.lead, 3))
         self.de0 = np.zeros((*self.lead, 3))
@@ -540,7 +557,8 @@ class _FOGSMCLoop:
         self.latched = np.ones_like(self.latched)
         y, dy, ddy = bending(t, self.e0, self.de0, g.ts)
         z, z2 = e - y, de - dy
-        s = g.beta * self.i_z(z, hold) + g.kappa * self.d_z(z2) + self.d_z2(z2)
+        iz, dz, dz2 = self._surface_ops((z, z2, z2), (hold, None, None))
+        s = g.beta * iz + g.kappa * dz + dz2
         sw = np.asarray(switch(s, self.sw, g.mu))
         reach = self.i_reach(g.eps * sw * np.abs(s) ** g.q + g.delta * sw + g.sigma * s)
         self.s = s
@@ -708,6 +726,7 @@ class _AFONFTSMCLoop:
         # D^gamma1[c1 sig^(p/q)(e)] = I^(1-gamma1)[c1 p/q |e|^(p/q-1) e']
         self.op_c = FOBank(-(1.0 - g.gamma1), dt, ops, n)
         self.op_e = FOBank(-g.gamma2, dt, ops, n)  # I^gamma2[c2 phi |e|^(phi-1) e']
+        self._ops = FOBankGroup((self.op_a, self.op_b, self.op_c, self.op_e))  # advanced in one call
         self.bhat = np.zeros((*self.lead, 3, 3))  # per row: axes x (b0, b1, b2)
         self.s = np.zeros((*self.lead, 3))
         self._rate = np.zeros((*self.lead, 3, 3))
@@ -715,11 +734,9 @@ class _AFONFTSMCLoop:
     def __call__(self, e: Array, de: Array) -> Array:
         g = self.g
         ae, ade = np.abs(e), np.abs(de)
-        a = self.op_a(self.c1 * np.asarray(sig(e, g.pq)))
-        b = self.op_b(self.c2 * np.asarray(sig(e, g.phi)))
         # |e|^(p/q - 1) and |e|^(phi - 1) have positive exponents: no singularity at e = 0 (Remark 10.1).
-        c = self.op_c(self.c1 * g.pq * ae ** (g.pq - 1.0) * de)
-        ee = self.op_e(self.c2 * g.phi * ae ** (g.phi - 1.0) * de)
+        a, b, c, ee = self._ops((self.c1 * np.asarray(sig(e, g.pq)), self.c2 * np.asarray(sig(e, g.phi)),
+                                 self.c1 * g.pq * ae ** (g.pq - 1.0) * de, self.c2 * g.phi * ae ** (g.phi - 1.0) * de))
         s = de + a + b
         sw = np.asarray(switch(s, self.sw, g.xi))
         k = self.bhat[..., 0] + self.bhat[..., 1] * ae + self.bhat[..., 2] * ade + g.mu
