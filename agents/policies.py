@@ -103,8 +103,10 @@ class ControllerPolicy:
         """Normalised actions (n, 4) for a batch of observations (n, obs_dim); advances every row's clock."""
         ctrl = self._ensure(batch.shape[0])
         o = interface.decode_obs(batch)
-        t = np.asarray(self._steps * self.ctrl_dt, dtype=np.float64)
-        u = np.asarray(ctrl(t, o.state, o.ref), dtype=np.float64).reshape(self.n, 4)
+        t = self._steps * self.ctrl_dt  # int64 array times a float: float64 (n,)
+        u = ctrl(t, o.state, o.ref)
+        if type(u) is not np.ndarray or u.dtype != np.float64 or u.shape != (self.n, 4):
+            u = np.asarray(u, dtype=np.float64).reshape(self.n, 4)
         self._steps += 1
         if self.action_mode == "wrench":
             a = interface.wrench_to_action(u, self.nominal)
@@ -114,7 +116,8 @@ class ControllerPolicy:
             a = interface.rotor_speeds_to_action(om, self.nominal)
         else:
             a = interface.rotor_speeds_to_action(allocate_many(u, self.nominal)[0], self.nominal)
-        return np.clip(a, -1.0, 1.0).astype(np.float32)
+        # minimum(maximum(.)) is np.clip's elementwise rule (NaN kept), without its Python wrappers.
+        return np.minimum(np.maximum(a, -1.0), 1.0).astype(np.float32)
 
     def act(self, obs: npt.ArrayLike, index: int = 0) -> npt.NDArray[np.float32]:
         """Normalised action (4,) for the one observation of a single env (batch 1); advances its clock.
@@ -132,12 +135,15 @@ class ControllerPolicy:
 
         ``episode_start[i]`` True restarts row i before it acts (SB3's evaluate_policy passes it).
         """
-        obs = np.asarray(observation, dtype=np.float32)
+        obs = observation if type(observation) is np.ndarray and observation.dtype == np.float32 \
+            else np.asarray(observation, dtype=np.float32)
         single = obs.ndim == 1
         batch = obs[None] if single else obs
         ctrl = self._ensure(batch.shape[0])
         if episode_start is not None:
-            starts = np.broadcast_to(np.atleast_1d(np.asarray(episode_start, dtype=bool)), (self.n,))
+            starts = np.asarray(episode_start, dtype=bool)
+            if starts.shape != (self.n,):
+                starts = np.broadcast_to(np.atleast_1d(starts), (self.n,))
             if starts.any():
                 ctrl.reset_rows(starts.copy())
                 self._steps[starts] = 0
@@ -189,7 +195,7 @@ class _RowView:
 
 
 def _row(v: Any, i: int) -> Any:
-    a = np.asarray(v)
+    a = v if type(v) is np.ndarray else np.asarray(v)
     if a.ndim == 0:
         return v
     r = a[i]

@@ -25,7 +25,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from baselines.common import row_mask
+from baselines.common import _f64, row_mask
 from quav_gym.dynamics import State
 from quav_gym.params import QuadParams
 from quav_gym.reference import RefPoint
@@ -64,17 +64,16 @@ class Controller(Protocol):
 
 def batch_state(state: State) -> State:
     """``state`` promoted to a batch of one (fields (1, 3) / (1, 4)) when it is a single state."""
-    return State(**{f: np.asarray(getattr(state, f), dtype=np.float64)[None] for f in _STATE_FIELDS})
+    return State(**{f: _f64(getattr(state, f))[None] for f in _STATE_FIELDS})
 
 
 def batch_ref(ref: RefPoint) -> RefPoint:
     """``ref`` promoted to a batch of one: pos, vel, acc (1, 3), yaw fields (1,), att (1, 6) or None."""
-    return RefPoint(pos=np.asarray(ref.pos, dtype=np.float64)[None], vel=np.asarray(ref.vel, dtype=np.float64)[None],
-                    acc=np.asarray(ref.acc, dtype=np.float64)[None],
+    return RefPoint(pos=_f64(ref.pos)[None], vel=_f64(ref.vel)[None], acc=_f64(ref.acc)[None],
                     yaw=np.asarray([ref.yaw], dtype=np.float64).reshape(1),
                     yaw_rate=np.asarray([ref.yaw_rate], dtype=np.float64).reshape(1),
                     yaw_acc=np.asarray([ref.yaw_acc], dtype=np.float64).reshape(1),
-                    att=None if ref.att is None else np.asarray(ref.att, dtype=np.float64)[None])
+                    att=None if ref.att is None else _f64(ref.att)[None])
 
 
 def internal_states(ctrl: Any) -> Array:
@@ -154,8 +153,13 @@ class ControllerBase:
             state, ref = batch_state(state), batch_ref(ref)
         else:
             state, ref = self._as_batch(state, ref)
-        tb = np.array(np.broadcast_to(np.asarray(t, dtype=np.float64), (self.n,)))
-        u = self._check(np.asarray(self._compute(tb, state, ref), dtype=np.float64), (self.n, 4))
+        # A fresh (n,) float64 copy of t, broadcast (and shape-checked) by the assignment.
+        tb = np.empty(self.n)
+        tb[...] = t
+        u = self._compute(tb, state, ref)
+        if type(u) is not np.ndarray or u.dtype != np.float64:
+            u = np.asarray(u, dtype=np.float64)
+        u = self._check(u, (self.n, 4))
         if single:
             self.diagnostics = {k: _row0(v) for k, v in self.diagnostics.items()}
             return u[0]
@@ -187,19 +191,22 @@ class ControllerBase:
         n = self.n
         fields = {}
         for f in _STATE_FIELDS:
-            a = np.asarray(getattr(state, f), dtype=np.float64)
+            a = _f64(getattr(state, f))
             if a.shape != (n, _STATE_WIDTH[f]):
                 raise ValueError(f"{self.name}: state.{f} has shape {a.shape}, expected ({n}, {_STATE_WIDTH[f]})")
             fields[f] = a
         vecs = {}
         for f in ("pos", "vel", "acc"):
-            a = np.asarray(getattr(ref, f), dtype=np.float64)
+            a = _f64(getattr(ref, f))
             if a.shape != (n, 3):
                 raise ValueError(f"{self.name}: ref.{f} has shape {a.shape}, expected ({n}, 3)")
             vecs[f] = a
-        yaws = {f: np.array(np.broadcast_to(np.asarray(getattr(ref, f), dtype=np.float64), (n,)))
-                for f in ("yaw", "yaw_rate", "yaw_acc")}
-        att = None if ref.att is None else np.asarray(ref.att, dtype=np.float64).reshape(n, 6)
+        yaws = {}
+        for f in ("yaw", "yaw_rate", "yaw_acc"):
+            y = np.empty(n)  # a fresh copy, broadcast from a float or (n,)
+            y[...] = getattr(ref, f)
+            yaws[f] = y
+        att = None if ref.att is None else _f64(ref.att).reshape(n, 6)
         return State(**fields), RefPoint(**vecs, **yaws, att=att)
 
     def __repr__(self) -> str:
@@ -209,7 +216,7 @@ class ControllerBase:
 
 def _row0(v: Any) -> Any:
     """Row 0 of a batched diagnostic (0-d results as Python scalars), for single-mode calls."""
-    a = np.asarray(v)
+    a = v if type(v) is np.ndarray else np.asarray(v)
     if a.ndim == 0:
         return v
     r = a[0]

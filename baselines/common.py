@@ -89,7 +89,7 @@ def switch(s: float | Array, kind: str = "tanh", xi: float = 0.05) -> float | Ar
     if kind == "tanh":
         return np.tanh(s / xi)
     if kind == "sat":
-        return np.clip(s / xi, -1.0, 1.0)
+        return np.minimum(np.maximum(s / xi, -1.0), 1.0)  # np.clip's rule, without its wrappers
     raise ValueError(f"switching function must be 'sign', 'tanh' or 'sat', got {kind!r}")
 
 
@@ -98,7 +98,7 @@ def wrap(a: float | Array) -> float | Array:
 
     A Python float in gives a Python float out; arrays keep their shape.
     """
-    out = np.pi - np.remainder(np.pi - np.asarray(a, dtype=np.float64), 2.0 * np.pi)
+    out = np.pi - np.remainder(np.pi - _f64(a), 2.0 * np.pi)
     return float(out) if out.ndim == 0 else out
 
 
@@ -113,10 +113,17 @@ def book_vector(state: State) -> Array:
     Returns:
         X of shape (12,) or (n, 12).
     """
-    e, ed = np.asarray(state.euler, dtype=np.float64), np.asarray(state.euler_rate, dtype=np.float64)
-    p, v = np.asarray(state.pos, dtype=np.float64), np.asarray(state.vel, dtype=np.float64)
-    return np.stack([e[..., 0], ed[..., 0], e[..., 1], ed[..., 1], e[..., 2], ed[..., 2],
-                     p[..., 0], v[..., 0], p[..., 1], v[..., 1], p[..., 2], v[..., 2]], axis=-1)
+    e, ed = _f64(state.euler), _f64(state.euler_rate)
+    p, v = _f64(state.pos), _f64(state.vel)
+    # Interleaved by strided assignment (a copy, bit-identical to stacking the twelve columns).
+    out = np.empty((*e.shape[:-1], 12))
+    out[..., 0:6:2], out[..., 1:6:2], out[..., 6::2], out[..., 7::2] = e[..., :3], ed[..., :3], p[..., :3], v[..., :3]
+    return out
+
+
+def _f64(a: Any) -> Array:
+    """``np.asarray(a, dtype=np.float64)``, without the call when ``a`` already is a float64 ndarray."""
+    return a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -165,10 +172,13 @@ class BookModel:
             x: Book state(s) (..., 12).
             om_r: Signed rotor speed sum Omega_r [rad/s] (...).
         """
-        x = np.asarray(x, dtype=np.float64)
-        return np.stack([self.rho1 * x[..., 3] * x[..., 5] + self.rho2 * om_r * x[..., 3] + self.rho3 * x[..., 1] ** 2,
-                         self.rho4 * x[..., 1] * x[..., 5] + self.rho5 * om_r * x[..., 1] + self.rho6 * x[..., 3] ** 2,
-                         self.rho7 * x[..., 1] * x[..., 3] + self.rho8 * x[..., 5] ** 2], axis=-1)
+        x = _f64(x)
+        x1, x3, x5 = x[..., 1], x[..., 3], x[..., 5]
+        out = np.empty((*x.shape[:-1], 3))
+        out[..., 0] = self.rho1 * x3 * x5 + self.rho2 * om_r * x3 + self.rho3 * x1**2
+        out[..., 1] = self.rho4 * x1 * x5 + self.rho5 * om_r * x1 + self.rho6 * x3**2
+        out[..., 2] = self.rho7 * x1 * x3 + self.rho8 * x5**2
+        return out
 
     def torques(self, a_att: Array, x: Array, om_r: float | Array) -> Array:
         """Torques (u2, u3, u4) [N m] (..., 3) that give the commanded angular accelerations ``a_att`` [rad/s^2].
@@ -178,15 +188,21 @@ class BookModel:
             x: Book state(s) (..., 12).
             om_r: Signed rotor speed sum Omega_r [rad/s] (...).
         """
-        a = np.asarray(a_att, dtype=np.float64)
+        a = _f64(a_att)
         f = self.attitude_drift(x, om_r)
-        return np.stack([(a[..., 0] - f[..., 0]) / self.b1, (a[..., 1] - f[..., 1]) / self.b2,
-                         (a[..., 2] - f[..., 2]) / self.b3], axis=-1)
+        lead = f.shape[:-1] if a.shape == f.shape else np.broadcast_shapes(a.shape[:-1], f.shape[:-1])
+        out = np.empty((*lead, 3))
+        out[..., 0] = (a[..., 0] - f[..., 0]) / self.b1
+        out[..., 1] = (a[..., 1] - f[..., 1]) / self.b2
+        out[..., 2] = (a[..., 2] - f[..., 2]) / self.b3
+        return out
 
     def position_drift(self, x: Array) -> Array:
         """Drift (rho_X x', rho_Y y', rho_Z z') [m/s^2] (..., 3) of the position channels (gravity is in V_z)."""
-        x = np.asarray(x, dtype=np.float64)
-        return np.stack([self.rho_x * x[..., 7], self.rho_y * x[..., 9], self.rho_z * x[..., 11]], axis=-1)
+        x = _f64(x)
+        out = np.empty((*x.shape[:-1], 3))
+        out[..., 0], out[..., 1], out[..., 2] = self.rho_x * x[..., 7], self.rho_y * x[..., 9], self.rho_z * x[..., 11]
+        return out
 
 
 @dataclass(frozen=True)
@@ -254,19 +270,22 @@ def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractL
         single (3,) input, arrays (float64, float64, float64, bool) otherwise. ``limited`` is True where any
         limit was active; the position integrators and adaptive laws must then be frozen.
     """
-    va = np.asarray(v, dtype=np.float64)
+    va = _f64(v)
     vx, vy, vz = va[..., 0], va[..., 1], va[..., 2]
-    psi = np.broadcast_to(np.asarray(psi_d, dtype=np.float64), vx.shape)
-    limited = np.zeros(vx.shape, dtype=bool)
+    psi = _f64(psi_d)
+    if psi.shape != vx.shape:
+        psi = np.broadcast_to(psi, vx.shape)
+    # ``limited`` is the OR of the active limits' masks (built from the first one, no zeros array).
+    limited: Any = None
     if limits.vz_min is not None:
         low = vz < limits.vz_min
-        vz, limited = np.where(low, limits.vz_min, vz), limited | low
+        vz, limited = np.where(low, limits.vz_min, vz), low
     if limits.vz_max is not None:
         high = vz > limits.vz_max
-        vz, limited = np.where(high, limits.vz_max, vz), limited | high
+        vz, limited = np.where(high, limits.vz_max, vz), high if limited is None else limited | high
     w = vz + g
     low = w < limits.w_min
-    w, limited = np.where(low, limits.w_min, w), limited | low
+    w, limited = np.where(low, limits.w_min, w), low if limited is None else limited | low
     if limits.tilt_max is not None:
         h = np.hypot(vx, vy)
         hmax = w * math.tan(limits.tilt_max)
@@ -276,7 +295,8 @@ def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractL
     u1 = m * np.sqrt(vx * vx + vy * vy + w * w)
     s, c = np.sin(psi), np.cos(psi)
     theta_d = np.arctan((vx * c + vy * s) / w)
-    phi_d = np.arcsin(np.clip(m * (vx * s - vy * c) / u1, -1.0, 1.0))
+    # minimum(maximum(.)) is np.clip's own elementwise rule (NaN kept), without its Python wrappers.
+    phi_d = np.arcsin(np.minimum(np.maximum(m * (vx * s - vy * c) / u1, -1.0), 1.0))
     if vx.ndim == 0:
         return float(u1), float(phi_d), float(theta_d), bool(limited)
     return u1, phi_d, theta_d, limited
@@ -313,6 +333,9 @@ class CommandFilter:
         self._phi = _expm2(a * dt)
         # Input matrix of the ZOH: the equilibrium (r, 0) is a fixed point, so Gamma = (I - Phi)[:, 0].
         self._gamma = (np.eye(2) - self._phi)[:, 0]
+        # The same coefficients as Python floats (float64 values), read once instead of indexed every call.
+        self._coef = (float(self._phi[0, 0]), float(self._phi[0, 1]), float(self._gamma[0]),
+                      float(self._phi[1, 0]), float(self._phi[1, 1]), float(self._gamma[1]))
         self._batched = False
         self.n = 1
         self.reset(n)
@@ -327,7 +350,8 @@ class CommandFilter:
             if int(n) < 1:
                 raise ValueError(f"CommandFilter batch size must be >= 1, got {n!r}")
             self.n, self._batched = int(n), True
-        self._x = np.zeros((self.n, 2))
+        # Column-major, so that x_f and x_f' of all rows are contiguous (n,) columns.
+        self._x = np.zeros((self.n, 2), order="F")
         self._started = np.zeros(self.n, dtype=bool)
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
@@ -338,7 +362,7 @@ class CommandFilter:
 
     def __call__(self, r: float | Array) -> tuple[Any, Any, Any]:
         """Feed the raw reference r (a float, or (n,)); return (x_f, x_f', x_f'') at this instant, each like r."""
-        ra = np.asarray(r, dtype=np.float64)
+        ra = _f64(r)
         scalar = ra.ndim == 0
         if not scalar and not self._batched and not self._started.any() and ra.shape != (self.n,):
             self.reset(ra.shape[0])
@@ -347,18 +371,21 @@ class CommandFilter:
             raise ValueError(f"CommandFilter of batch {self.n} fed shape {ra.shape}")
         if not scalar:
             self._batched = True
-        new = ~self._started
-        if new.any():
+        if not self._started.all():
+            new = ~self._started
             self._x[new, 0] = rb[new] if self.init == "ref" else 0.0
             self._x[new, 1] = 0.0
             self._started[new] = True
-        x, xd = self._x[:, 0].copy(), self._x[:, 1].copy()
+        # Views, not copies: self._x is replaced below and the array they view is never written again.
+        x, xd = self._x[:, 0], self._x[:, 1]
         w, z = self.omega_n, self.zeta
         xdd = w**2 * (rb - x) - 2.0 * z * w * xd
-        ph, ga = self._phi, self._gamma
+        p00, p01, g0, p10, p11, g1 = self._coef
         # Written out (not a matmul) so every row sums in the same order whatever the batch size.
-        self._x = np.stack([ph[0, 0] * x + ph[0, 1] * xd + ga[0] * rb, ph[1, 0] * x + ph[1, 1] * xd + ga[1] * rb],
-                           axis=-1)
+        nxt = np.empty((self.n, 2), order="F")
+        nxt[:, 0] = p00 * x + p01 * xd + g0 * rb
+        nxt[:, 1] = p10 * x + p11 * xd + g1 * rb
+        self._x = nxt
         if scalar:
             return float(x[0]), float(xd[0]), float(xdd[0])
         return x, xd, xdd
@@ -392,7 +419,7 @@ def saturation_flags(u: Array, params: QuadParams) -> Any:
     Returns:
         An int for a single (4,) wrench, else an int64 array of shape (...).
     """
-    ua = np.asarray(u, dtype=np.float64)
+    ua = _f64(u)
     lead = ua.shape[:-1]
     flags = np.zeros(lead, dtype=np.int64) if params.ideal_actuators else allocate_many(ua, params)[2]
     return int(flags) if flags.ndim == 0 else flags

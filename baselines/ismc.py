@@ -214,13 +214,17 @@ class SlidingChannel:
             active: Boolean array of the integrators' shape; False holds that channel (anti-windup).
         """
         g, s = self.gains, self._s
-        on = np.ones(s.shape, dtype=bool) if active is None else active
+        # A new array each time (never in place: reset snapshots and callers may hold the old one); without
+        # a mask the update is taken everywhere, exactly what np.where with an all-True mask returns.
         if g.surface == "pid":
-            self.ie = np.where(on, self.ie + self._e * dt, self.ie)
+            new = self.ie + self._e * dt
+            self.ie = new if active is None else np.where(active, new, self.ie)
         if g.k2 != 0.0:
-            self.ist = np.where(on, self.ist + np.sign(s) * dt, self.ist)
+            new = self.ist + np.sign(s) * dt
+            self.ist = new if active is None else np.where(active, new, self.ist)
         if g.c3 != 0.0 or g.c4 != 0.0:
-            self.imst = np.where(on, self.imst + (g.c3 * np.sign(s) + g.c4 * s) * dt, self.imst)
+            new = self.imst + (g.c3 * np.sign(s) + g.c4 * s) * dt
+            self.imst = new if active is None else np.where(active, new, self.imst)
 
     @property
     def state(self) -> Array:
@@ -339,23 +343,35 @@ class Ch3Cascade(ControllerBase):
         phi_f, phid_f, phidd_f = self._filters[0](phi_d)
         th_f, thd_f, thdd_f = self._filters[1](theta_d)
         # Inner loop: attitude errors against the filtered references (psi analytic, error wrapped).
-        e_att = np.stack([x[:, 0] - phi_f, x[:, 2] - th_f, wrap(x[:, 4] - psi_d)], axis=-1)
-        ed_att = np.stack([x[:, 1] - phid_f, x[:, 3] - thd_f, x[:, 5] - ref.yaw_rate], axis=-1)
-        a_att, s_att = self._att.output(e_att, ed_att, np.stack([phidd_f, thdd_f, ref.yaw_acc], axis=-1))
+        n = self.n
+        e_att, ed_att, rdd_att = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        e_att[:, 0], e_att[:, 1], e_att[:, 2] = x[:, 0] - phi_f, x[:, 2] - th_f, wrap(x[:, 4] - psi_d)
+        ed_att[:, 0], ed_att[:, 1], ed_att[:, 2] = x[:, 1] - phid_f, x[:, 3] - thd_f, x[:, 5] - ref.yaw_rate
+        rdd_att[:, 0], rdd_att[:, 1], rdd_att[:, 2] = phidd_f, thdd_f, ref.yaw_acc
+        a_att, s_att = self._att.output(e_att, ed_att, rdd_att)
         torques = self.model.torques(a_att, x, omega_r(state.rotor_speeds))
-        u = np.column_stack([u1, torques])
+        u = np.empty((n, 4))
+        u[:, 0], u[:, 1:] = u1, torques
         # Anti-windup (spec section 4.7, ERRATA B.8): hold the position integrators while the extraction
         # limited V, an attitude channel's while the nominal mixer clips its torque. Thrust clipping by the
         # priority mixer is deliberately not a position freeze: the spec does not ask for it, and it made the
         # realistic Scenario 1 landing limit-cycle (z IAE 11.9 against 1.8 m s without it).
-        flags = saturation_flags(u, self._nominal) if self._limited_actuators else np.zeros(self.n, np.int64)
-        frozen = np.column_stack([limited, limited, limited, (flags & SAT_ROLL) != 0, (flags & SAT_PITCH) != 0,
-                                  (flags & SAT_YAW) != 0])
+        frozen = np.empty((n, 6), dtype=bool)
+        frozen[:, :3] = limited[:, None]
+        if self._limited_actuators:
+            flags = saturation_flags(u, self._nominal)
+            frozen[:, 3], frozen[:, 4], frozen[:, 5] = (flags & SAT_ROLL) != 0, (flags & SAT_PITCH) != 0, \
+                (flags & SAT_YAW) != 0
+        else:
+            flags = np.zeros(n, np.int64)
+            frozen[:, 3:] = False
         self._pos.integrate(self.dt, ~frozen[:, :3])
         self._att.integrate(self.dt, ~frozen[:, 3:])
-        self.diagnostics = {"att_ref_raw": np.column_stack([phi_d, theta_d, psi_d]),
-                            "att_ref": np.column_stack([phi_f, th_f, psi_d]),
-                            "s": np.concatenate([s_pos, s_att], axis=1), "v": v, "limited": limited,
+        att_ref_raw, att_ref, s_all = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6))
+        att_ref_raw[:, 0], att_ref_raw[:, 1], att_ref_raw[:, 2] = phi_d, theta_d, psi_d
+        att_ref[:, 0], att_ref[:, 1], att_ref[:, 2] = phi_f, th_f, psi_d
+        s_all[:, :3], s_all[:, 3:] = s_pos, s_att
+        self.diagnostics = {"att_ref_raw": att_ref_raw, "att_ref": att_ref, "s": s_all, "v": v, "limited": limited,
                             "sat_flags": flags, "frozen": frozen}
         return u
 

@@ -142,7 +142,7 @@ def decode_obs(obs: npt.ArrayLike) -> Observation:
         (PREVIEW_N, 3). For a batch, the same with a leading axis n (yaw fields (n,)); ``ref.att`` is None iff
         the attitude-reference flag is 0 in every row (rows without the flag then carry their encoded zeros).
     """
-    o = np.asarray(obs, dtype=np.float64)
+    o = obs if type(obs) is np.ndarray and obs.dtype == np.float64 else np.asarray(obs, dtype=np.float64)
     if o.ndim not in (1, 2) or o.shape[-1] != OBS_DIM:
         raise ValueError(f"decode_obs expects an observation ({OBS_DIM},) or a batch (n, {OBS_DIM}), got {o.shape}")
     single = o.ndim == 1
@@ -151,7 +151,7 @@ def decode_obs(obs: npt.ArrayLike) -> Observation:
                   euler_rate=raw[..., S_EULER_RATE].copy(), body_rate=raw[..., S_BODY_RATE].copy(),
                   rotor_speeds=raw[..., S_ROTORS].copy())
     yaw = raw[..., S_REF_YAW]
-    has_att = bool(np.any(raw[..., S_ATT_FLAG] > 0.5))
+    has_att = bool((raw[..., S_ATT_FLAG] > 0.5).any())
     att = raw[..., S_ATT].copy() if has_att else None
     if single:
         ref = RefPoint(pos=raw[S_REF_POS].copy(), vel=raw[S_REF_VEL].copy(), acc=raw[S_REF_ACC].copy(),
