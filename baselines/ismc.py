@@ -336,7 +336,8 @@ class Ch3Cascade(ControllerBase):
     def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
         x = book_vector(state)  # (n, 12)
         # Outer loop: commanded accelerations, drift cancelled, inverted into thrust and attitude references.
-        a_pos, s_pos = self._pos.output(x[:, 6::2] - ref.pos, x[:, 7::2] - ref.vel, ref.acc)
+        # state.pos / state.vel hold the very values of x[:, 6::2] / x[:, 7::2], so the differences are the same.
+        a_pos, s_pos = self._pos.output(state.pos - ref.pos, state.vel - ref.vel, ref.acc)
         v = a_pos - self.model.position_drift(x)
         psi_d = ref.yaw
         u1, phi_d, theta_d, limited = extract(v, psi_d, self.model.m, self.model.g, self.limits)
@@ -379,8 +380,9 @@ class Ch3Cascade(ControllerBase):
         """(n, 22): 3 integrators each of x, y, z, phi, theta, psi; phi_f, phi_f', theta_f, theta_f'."""
         out = np.zeros((self.n, 22))
         if self.params is not None:
-            out[:, :9] = self._pos.state.reshape(self.n, 9)
-            out[:, 9:18] = self._att.state.reshape(self.n, 9)
+            # (int e, int sign s, int mst) interleaved per channel, as SlidingChannel.state reshaped (n, 9).
+            for k, ch in ((0, self._pos), (9, self._att)):
+                out[:, k:k + 9:3], out[:, k + 1:k + 9:3], out[:, k + 2:k + 9:3] = ch.ie, ch.ist, ch.imst
             out[:, 18:20] = self._filters[0].state
             out[:, 20:22] = self._filters[1].state
         return out
