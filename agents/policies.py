@@ -103,7 +103,7 @@ class ControllerPolicy:
         """Normalised actions (n, 4) for a batch of observations (n, obs_dim); advances every row's clock."""
         ctrl = self._ensure(batch.shape[0])
         o = interface.decode_obs(batch)
-        t = self._steps * self.ctrl_dt  # int64 array times a float: float64 (n,)
+        t = np.asarray(self._steps * self.ctrl_dt, dtype=np.float64)
         u = ctrl(t, o.state, o.ref)
         if type(u) is not np.ndarray or u.dtype != np.float64 or u.shape != (self.n, 4):
             u = np.asarray(u, dtype=np.float64).reshape(self.n, 4)
