@@ -353,12 +353,14 @@ class CommandFilter:
         # Column-major, so that x_f and x_f' of all rows are contiguous (n,) columns.
         self._x = np.zeros((self.n, 2), order="F")
         self._started = np.zeros(self.n, dtype=bool)
+        self._all_started = False  # == self._started.all(), kept so a running filter skips the reduction
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Forget the state of the selected rows (bool mask (n,) or indices); they re-initialise at their next call."""
         mask = row_mask(rows, self.n)
         self._x[mask] = 0.0
         self._started[mask] = False
+        self._all_started = False
 
     def __call__(self, r: float | Array) -> tuple[Any, Any, Any]:
         """Feed the raw reference r (a float, or (n,)); return (x_f, x_f', x_f'') at this instant, each like r."""
@@ -371,11 +373,12 @@ class CommandFilter:
             raise ValueError(f"CommandFilter of batch {self.n} fed shape {ra.shape}")
         if not scalar:
             self._batched = True
-        if not self._started.all():
+        if not self._all_started:
             new = ~self._started
             self._x[new, 0] = rb[new] if self.init == "ref" else 0.0
             self._x[new, 1] = 0.0
             self._started[new] = True
+            self._all_started = True
         # Views, not copies: self._x is replaced below and the array they view is never written again.
         x, xd = self._x[:, 0], self._x[:, 1]
         w, z = self.omega_n, self.zeta
