@@ -34,6 +34,7 @@ actuators (``book`` preset) the box spans 0..60 N and +-10 N m so no book scenar
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -163,12 +164,20 @@ def decode_obs(obs: npt.ArrayLike) -> Observation:
     return Observation(state=state, ref=ref, preview=preview)
 
 
+@functools.lru_cache(maxsize=1024)
 def wrench_scale(p: QuadParams) -> tuple[float, float, Array]:
-    """(hover thrust T_h [N], largest thrust T_max [N], torque scales (3,) [N m]) of the action box."""
+    """(hover thrust T_h [N], largest thrust T_max [N], torque scales (3,) [N m], read-only) of the action box.
+
+    Cached per parameter set: it is called on every step by the env and by every policy.
+    """
     if p.ideal_actuators:
-        return hover_thrust(p), BOOK_T_MAX, np.full(3, BOOK_TAU_MAX)
-    t_max, tau_rp, tau_y = wrench_limits(p)
-    return hover_thrust(p), t_max, np.array([tau_rp, tau_rp, tau_y])
+        tau = np.full(3, BOOK_TAU_MAX)
+        t_h, t_max = hover_thrust(p), BOOK_T_MAX
+    else:
+        t_max, tau_rp, tau_y = wrench_limits(p)
+        t_h, tau = hover_thrust(p), np.array([tau_rp, tau_rp, tau_y])
+    tau.setflags(write=False)
+    return t_h, t_max, tau
 
 
 def _pw_forward(a: Array, mid: float, top: float) -> Array:

@@ -198,7 +198,7 @@ def allocate_many(u: npt.ArrayLike, p: QuadParams) -> tuple[Array, Array, npt.ND
     ub = np.ascontiguousarray(ua.reshape(-1, 4))
     om, ur = np.empty_like(ub), np.empty_like(ub)
     flags = np.empty(ub.shape[0], dtype=np.int64)
-    allocate_batch(ub, p.to_array(), om, ur, flags)
+    allocate_batch(ub, p.as_array(), om, ur, flags)
     return om.reshape(ua.shape), ur.reshape(ua.shape), flags.reshape(lead)
 
 

@@ -25,6 +25,7 @@ Sources (``spec/`` = the project's reconstructed spec, ``ERRATA`` = ``spec/ERRAT
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -143,6 +144,10 @@ class QuadParams:
         a[P_ROTDRAG_BOOK] = 1.0 if self.rot_drag_book else 0.0
         return a
 
+    def as_array(self) -> npt.NDArray[np.float64]:
+        """:meth:`to_array`, computed once per parameter set and read-only (for the per-step hot paths)."""
+        return _cached_array(self)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain-data dict of every field (for ``info["params"]`` and saved configs)."""
         d = dataclasses.asdict(self)
@@ -202,3 +207,10 @@ def hover_rotor_speed(p: QuadParams) -> float:
 def max_thrust(p: QuadParams) -> float:
     """Largest total thrust the rotors can produce, 4 k_p Omega_max^2 [N] (inf with ideal actuators)."""
     return 4.0 * p.kp * p.omega_max**2
+
+
+@functools.lru_cache(maxsize=1024)
+def _cached_array(p: QuadParams) -> npt.NDArray[np.float64]:
+    a = p.to_array()
+    a.setflags(write=False)
+    return a
