@@ -161,18 +161,20 @@ class ChannelCascade(ControllerBase):
     def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
         p, mdl = self.params, self.model
         assert p is not None
+        n = self.n
         x = book_vector(state)  # (n, 12)
         om_r = omega_r(state.rotor_speeds)  # (n,)
         e_p = state.pos - ref.pos
         ed_p = state.vel - ref.vel
-        a_p = self._position_law(t, e_p, ed_p, np.asarray(ref.acc, dtype=np.float64), x)
+        # ControllerBase hands _compute float64 arrays of the batch shapes, so no conversions are needed here.
+        a_p = self._position_law(t, e_p, ed_p, ref.acc, x)
         v = a_p - mdl.position_drift(x)  # (n, 3)
-        yaw = np.asarray(ref.yaw, dtype=np.float64)
+        yaw = ref.yaw
         if ref.att is None:
             u1, phi_raw, theta_raw, limited = extract(v, yaw, p.m, p.g, self.limits)
             f_phi, f_theta = self._filters[0](phi_raw), self._filters[1](theta_raw)
         else:
-            att = np.asarray(ref.att, dtype=np.float64)
+            att = ref.att
             phi_raw, theta_raw = att[:, 0], att[:, 1]
             f_phi, f_theta = (att[:, 0], att[:, 2], att[:, 4]), (att[:, 1], att[:, 3], att[:, 5])
             cc = np.maximum(np.cos(state.euler[:, 0]) * np.cos(state.euler[:, 1]), COS_FLOOR)
@@ -182,22 +184,31 @@ class ChannelCascade(ControllerBase):
         if self.filter_yaw:
             f_psi = self._filters[2](yaw)
         else:
-            f_psi = (yaw, np.asarray(ref.yaw_rate, dtype=np.float64), np.asarray(ref.yaw_acc, dtype=np.float64))
-        r_att, rd_att, rdd_att = (np.stack([f_phi[i], f_theta[i], f_psi[i]], axis=-1) for i in range(3))
+            f_psi = (yaw, ref.yaw_rate, ref.yaw_acc)
+        # (value, rate, acceleration) x (n,) x (phi, theta, psi), filled column by column (no np.stack).
+        refs = np.empty((3, n, 3))
+        refs[:, :, 0], refs[:, :, 1], refs[:, :, 2] = f_phi, f_theta, f_psi
+        r_att, rd_att, rdd_att = refs[0], refs[1], refs[2]
         e_a = state.euler - r_att
         e_a[:, 2] = wrap(e_a[:, 2])
         ed_a = state.euler_rate - rd_att
         a_a = self._attitude_law(t, e_a, ed_a, rdd_att, x)
         tau = mdl.torques(a_a, x, om_r)
-        u = np.concatenate([u1[:, None], tau], axis=1)
+        u = np.empty((n, 4))
+        u[:, 0], u[:, 1:] = u1, tau
         flags = saturation_flags(u, p)
         if self.clip_wrench:
             u, clip_flags = _clip_wrench(u, p.m * p.g)
             flags = flags | clip_flags
-        frozen_p = np.stack([limited, limited, limited | ((flags & SAT_THRUST) != 0)], axis=-1)
-        frozen_a = (flags[:, None] & _ATT_BITS) != 0
-        self._advance(t, frozen_p, frozen_a)
-        self.diagnostics = {"att_ref_raw": np.stack([phi_raw, theta_raw, yaw], axis=-1), "att_ref": r_att,
+        # Freeze masks of the position loop (x, y, z) in [:, 0] and of the attitude loop in [:, 1].
+        frozen = np.empty((n, 2, 3), dtype=bool)
+        frozen[:, 0, :2] = limited[:, None]
+        frozen[:, 0, 2] = limited | ((flags & SAT_THRUST) != 0)
+        frozen[:, 1] = (flags[:, None] & _ATT_BITS) != 0
+        self._advance(t, frozen[:, 0], frozen[:, 1])
+        raw = np.empty((n, 3))
+        raw[:, 0], raw[:, 1], raw[:, 2] = phi_raw, theta_raw, yaw
+        self.diagnostics = {"att_ref_raw": raw, "att_ref": r_att,
                             "att_ref_rate": rd_att, "att_ref_acc": rdd_att, "v_cmd": v,
                             "limited": limited, "sat_flags": flags, **self._diag()}
         return u
@@ -242,7 +253,9 @@ LOOP = {"pos": 0, "att": 1}
 
 def frozen_loops(frozen_p: Array, frozen_a: Array) -> Array:
     """The (n, 2, 3) freeze mask of the (n, 2, 3) state arrays (position loop, then attitude loop)."""
-    return np.stack([frozen_p, frozen_a], axis=1)
+    out = np.empty((frozen_p.shape[0], 2, 3), dtype=bool)
+    out[:, 0], out[:, 1] = frozen_p, frozen_a
+    return out
 
 
 def _clip_wrench(u: Array, mg: float) -> tuple[Array, Array]:
@@ -484,7 +497,9 @@ class SMC2(ChannelCascade):
         return self._law(e, ed, rdd, "att")
 
     def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
-        dw = np.stack([self.gains["k2_" + loop] * np.sign(self._s[loop]) for loop in LOOP], axis=1)
+        dw = np.empty((self.n, 2, 3))
+        dw[:, 0] = self.gains["k2_pos"] * np.sign(self._s["pos"])
+        dw[:, 1] = self.gains["k2_att"] * np.sign(self._s["att"])
         self.w = self.w + self.dt * np.where(frozen_loops(frozen_p, frozen_a), 0.0, dw)
 
     def _memory(self) -> Array:

@@ -83,20 +83,26 @@ class FeedbackLinearization(ControllerBase):
     def _compute(self, t: Array, state: State, ref: RefPoint) -> Array:
         x = book_vector(state)  # (n, 12)
         m = self.model
-        yaw = np.asarray(ref.yaw, dtype=np.float64)
+        n = self.n
+        yaw = ref.yaw  # (n,) float64, as ControllerBase hands it over
         e_p, de_p = state.pos - ref.pos, state.vel - ref.vel
         v = ref.acc - m.position_drift(x) - self.kd_pos * de_p - self.kp_pos * e_p
         u1, phi_d, theta_d, limited = extract(v, yaw, m.m, m.g, self.limits)
         phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
         theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
-        e_a = np.stack([x[:, 0] - phi_c, x[:, 2] - theta_c, wrap(x[:, 4] - yaw)], axis=-1)
-        de_a = np.stack([x[:, 1] - dphi_c, x[:, 3] - dtheta_c, x[:, 5] - ref.yaw_rate], axis=-1)
-        a_cmd = np.stack([ddphi_c, ddtheta_c, np.broadcast_to(ref.yaw_acc, yaw.shape)], axis=-1)
+        # Per-axis arrays (n, 3) filled column by column (no np.stack): errors, rates, reference accelerations.
+        e_a, de_a, a_cmd = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        e_a[:, 0], e_a[:, 1], e_a[:, 2] = x[:, 0] - phi_c, x[:, 2] - theta_c, wrap(x[:, 4] - yaw)
+        de_a[:, 0], de_a[:, 1], de_a[:, 2] = x[:, 1] - dphi_c, x[:, 3] - dtheta_c, x[:, 5] - ref.yaw_rate
+        a_cmd[:, 0], a_cmd[:, 1], a_cmd[:, 2] = ddphi_c, ddtheta_c, ref.yaw_acc
         a_cmd = a_cmd - self.kd_att * de_a - self.kp_att * e_a
         tau = m.torques(a_cmd, x, omega_r(state.rotor_speeds))
-        u = np.concatenate([u1[:, None], tau], axis=1)
-        self.diagnostics = {"att_ref_raw": np.stack([phi_d, theta_d, yaw], axis=-1),
-                            "att_ref": np.stack([phi_c, theta_c, yaw], axis=-1), "limited": limited,
+        u = np.empty((n, 4))
+        u[:, 0], u[:, 1:] = u1, tau
+        raw, filt = np.empty((n, 3)), np.empty((n, 3))
+        raw[:, 0], raw[:, 1], raw[:, 2] = phi_d, theta_d, yaw
+        filt[:, 0], filt[:, 1], filt[:, 2] = phi_c, theta_c, yaw
+        self.diagnostics = {"att_ref_raw": raw, "att_ref": filt, "limited": limited,
                             "sat_flags": saturation_flags(u, self.params), "v": v}  # type: ignore[arg-type]
         return u
 

@@ -64,7 +64,8 @@ class AGNSMC(ChannelCascade):
         lam, beta, h = g["lam_" + loop], g["beta_" + loop], g["h_" + loop]
         i = LOOP[loop]
         gi = ed + lam * e
-        self.g0[:, i] = np.where(self._first[:, None], gi, self.g0[:, i])
+        if self._first.any():  # latch g_i(0) of the rows whose first call this is
+            self.g0[:, i] = np.where(self._first[:, None], gi, self.g0[:, i])
         decay = self.g0[:, i] * np.exp(-beta * t[:, None])
         s = h * (gi - decay)
         self._s[loop] = s
@@ -79,9 +80,12 @@ class AGNSMC(ChannelCascade):
     def _advance(self, t: Array, frozen_p: Array, frozen_a: Array) -> None:
         g = self.gains
         # (4.28): K_hat' = xi |H s| with s already containing H (what the Lyapunov function (4.36) needs).
-        dk = np.stack([g["xi_" + loop] * np.abs(g["h_" + loop] * self._s[loop]) for loop in LOOP], axis=1)
+        dk = np.empty((self.n, 2, 3))
+        dk[:, 0] = g["xi_pos"] * np.abs(g["h_pos"] * self._s["pos"])
+        dk[:, 1] = g["xi_att"] * np.abs(g["h_att"] * self._s["att"])
         self.k_hat = self.k_hat + self.dt * np.where(frozen_loops(frozen_p, frozen_a), 0.0, dk)
-        self._first = np.zeros(self.n, dtype=bool)
+        if self._first.any():
+            self._first = np.zeros(self.n, dtype=bool)
 
     def _memory(self) -> Array:
         return np.concatenate([self.k_hat.reshape(self.n, 6), self.g0.reshape(self.n, 6)], axis=1)

@@ -137,7 +137,8 @@ def nftsm_axis(e: Array, de: Array, ddref: Array, g: NFTSMGains, h: Array, a: Ar
     v = (ddref - np.copysign(ad ** (2.0 - lam), de) * (1.0 + y * b1 * ae_y1) * k_eq - c * s
          - k * switch(s, sw, xi))
     base = np.abs(s) * ad_l1
-    adot = np.stack([mu0 * base, mu1 * base * ae, mu2 * base * ad], axis=-1)
+    adot = np.empty((*s.shape, 3))
+    adot[..., 0], adot[..., 1], adot[..., 2] = mu0 * base, mu1 * base * ae, mu2 * base * ad
     return v, s, adot
 
 
@@ -256,12 +257,16 @@ class RANFTSMC(ControllerBase):
         phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
         theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
         # Attitude loop (6.36)-(6.39); psi_d is analytic (ERRATA B.9).
-        e_a = np.stack([x[:, 0] - phi_c, x[:, 2] - theta_c, wrap(x[:, 4] - ref.yaw)], axis=-1)
-        de_a = np.stack([x[:, 1] - dphi_c, x[:, 3] - dtheta_c, x[:, 5] - ref.yaw_rate], axis=-1)
-        dd_a = np.stack([ddphi_c, ddtheta_c, ref.yaw_acc], axis=-1)
+        # Per-axis arrays (n, 3) filled column by column (no np.stack): errors, rates, reference accelerations.
+        n = self.n
+        e_a, de_a, dd_a = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+        e_a[:, 0], e_a[:, 1], e_a[:, 2] = x[:, 0] - phi_c, x[:, 2] - theta_c, wrap(x[:, 4] - ref.yaw)
+        de_a[:, 0], de_a[:, 1], de_a[:, 2] = x[:, 1] - dphi_c, x[:, 3] - dtheta_c, x[:, 5] - ref.yaw_rate
+        dd_a[:, 0], dd_a[:, 1], dd_a[:, 2] = ddphi_c, ddtheta_c, ref.yaw_acc
         a_cmd, s_a, adot_a = nftsm_axis(e_a, de_a, dd_a, self.att_gains, self._h_att, self.a_att, self.sw, self.xi)
         tau = m.torques(a_cmd, x, om_r)
-        u = np.concatenate([u1[:, None], tau], axis=-1)
+        u = np.empty((n, 4))
+        u[:, 0], u[:, 1:] = u1, tau
         sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
         if self.adapt:
             # Pure integrators (no leakage, no projection), frozen while the command is limited (ERRATA B.8).
@@ -269,10 +274,13 @@ class RANFTSMC(ControllerBase):
             self.a_pos = np.where(pos_on[:, None, None], self.a_pos + self.dt * adot_p, self.a_pos)
             att_on = (sat[:, None] & _ATT_BITS) == 0  # (n, 3): roll, pitch, yaw channels
             self.a_att = np.where(att_on[:, :, None], self.a_att + self.dt * adot_a, self.a_att)
-        self.diagnostics = {"att_ref_raw": np.stack([phi_d, theta_d, ref.yaw], axis=-1),
-                            "att_ref": np.stack([phi_c, theta_c, ref.yaw], axis=-1),
+        raw, filt, s = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 6))
+        raw[:, 0], raw[:, 1], raw[:, 2] = phi_d, theta_d, ref.yaw
+        filt[:, 0], filt[:, 1], filt[:, 2] = phi_c, theta_c, ref.yaw
+        s[:, :3], s[:, 3:] = s_p, s_a
+        self.diagnostics = {"att_ref_raw": raw, "att_ref": filt,
                             "limited": np.asarray(limited, dtype=bool), "sat_flags": np.asarray(sat),
-                            "v": v, "s": np.concatenate([s_p, s_a], axis=-1),
+                            "v": v, "s": s,
                             "ahat_pos": self.a_pos.copy(), "ahat_att": self.a_att.copy()}
         return u
 

@@ -236,7 +236,10 @@ class GTVSMC(ControllerBase):
         # (ERRATA F.24). The x/y loop's phi/theta references exist only once the z law has given W, so they
         # latch below.
         latch = slice(0, 4) if not use_xy else slice(2, 4)
-        self.A[:, latch] = np.where(first[:, None], de[:, latch] + lam[:, latch] * e[:, latch], self.A[:, latch])
+        any_first = bool(first.any())
+        if any_first:
+            self.A[:, latch] = np.where(first[:, None], de[:, latch] + lam[:, latch] * e[:, latch],
+                                        self.A[:, latch])
         v = np.zeros((nb, 4))
         ups, dups = self.upsilon(t)
         v[:, 2:] = self._law(e[:, 2:], de[:, 2:], dd[:, 2:], lam[:, 2:], dlam[:, 2:], ups[:, 2:], dups[:, 2:],
@@ -245,17 +248,20 @@ class GTVSMC(ControllerBase):
         w = m.g - m.rho_z * x[:, 11] + v[:, 3]
         if use_xy:
             # [ours] x/y outer loop (ERRATA D.16), inverted with W of the z law; u1 stays the z law's u_m.
-            vxy = (ref.acc[:, :2] - np.stack([m.rho_x * x[:, 7], m.rho_y * x[:, 9]], axis=-1)
+            drift_xy = np.empty((nb, 2))
+            drift_xy[:, 0], drift_xy[:, 1] = m.rho_x * x[:, 7], m.rho_y * x[:, 9]
+            vxy = (ref.acc[:, :2] - drift_xy
                    - self.kd_xy * (x[:, [7, 9]] - ref.vel[:, :2])
                    - self.kp_xy * (x[:, [6, 8]] - ref.pos[:, :2]))
-            _, phi_raw, theta_raw, limited = extract(np.stack([vxy[:, 0], vxy[:, 1], w - m.g], axis=-1), ref.yaw,
-                                                     m.m, m.g, self.limits)
+            v_cmd = np.empty((nb, 3))
+            v_cmd[:, :2], v_cmd[:, 2] = vxy, w - m.g
+            _, phi_raw, theta_raw, limited = extract(v_cmd, ref.yaw, m.m, m.g, self.limits)
             phi_d, dphi_d, ddphi_d = self.filters[0](phi_raw)
             theta_d, dtheta_d, ddtheta_d = self.filters[1](theta_raw)
             e[:, 0], e[:, 1] = x[:, 0] - phi_d, x[:, 2] - theta_d
             de[:, 0], de[:, 1] = x[:, 1] - dphi_d, x[:, 3] - dtheta_d
             dd[:, 0], dd[:, 1] = ddphi_d, ddtheta_d
-            if first.any():
+            if any_first:
                 self.A[:, :2] = np.where(first[:, None], de[:, :2] + lam[:, :2] * e[:, :2], self.A[:, :2])
                 ups, dups = self.upsilon(t)
         self._latched[:] = True
@@ -264,18 +270,22 @@ class GTVSMC(ControllerBase):
         cc = np.maximum(np.cos(x[:, 0]) * np.cos(x[:, 2]), self.cos_min)
         u1 = m.m * w / cc
         tau = m.torques(v[:, :3], x, omega_r(state.rotor_speeds))
-        u = np.concatenate([u1[:, None], tau], axis=-1)
+        u = np.empty((nb, 4))
+        u[:, 0], u[:, 1:] = u1, tau
         s = de + lam * e - ups
         sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
         if self.adapt:
             abs_s = np.abs(s)
-            adot = np.stack([self.mu[0] * abs_s, self.mu[1] * abs_s * np.abs(e), self.mu[2] * abs_s * np.abs(de)],
-                            axis=-1)  # (n, 4, 3)
+            adot = np.empty((nb, 4, 3))
+            adot[..., 0], adot[..., 1], adot[..., 2] = (self.mu[0] * abs_s, self.mu[1] * abs_s * np.abs(e),
+                                                        self.mu[2] * abs_s * np.abs(de))
             frozen = (sat[:, None] & _CHANNEL_BITS) != 0  # (n, 4)
             frozen[:, 3] |= limited
             self.ahat = np.where(frozen[:, :, None], self.ahat, self.ahat + self.dt * adot)
-        self.diagnostics = {"att_ref_raw": np.stack([phi_raw, theta_raw, ref.yaw], axis=-1),
-                            "att_ref": np.stack([phi_d, theta_d, ref.yaw], axis=-1),
+        raw, filt = np.empty((nb, 3)), np.empty((nb, 3))
+        raw[:, 0], raw[:, 1], raw[:, 2] = phi_raw, theta_raw, ref.yaw
+        filt[:, 0], filt[:, 1], filt[:, 2] = phi_d, theta_d, ref.yaw
+        self.diagnostics = {"att_ref_raw": raw, "att_ref": filt,
                             "limited": np.asarray(limited, dtype=bool), "sat_flags": np.asarray(sat),
                             "s": s, "e": e, "lambda": lam, "upsilon": ups, "A": self.A.copy(),
                             "ahat": self.ahat.copy(), "xy_loop": np.full(nb, use_xy)}
