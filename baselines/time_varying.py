@@ -194,7 +194,9 @@ class GTVSMC(ControllerBase):
 
         ``t`` is a float (every row at the same time) or one time per row (n,).
         """
-        r = np.clip((self.tf - np.asarray(t, dtype=np.float64)[..., None]) / self.tf, 0.0, None)
+        # max(., 0) as a ufunc (np.clip's Python wrappers cost more than the operation); the ratio is never -0.0
+        # (t_f > 0), the one input where np.maximum and np.clip differ (sign of zero).
+        r = np.maximum((self.tf - np.asarray(t, dtype=np.float64)[..., None]) / self.tf, 0.0)
         ups = self.A * r**self.p
         dups = -self.A * self.p / self.tf * r ** (self.p - 1.0)
         return ups, dups
