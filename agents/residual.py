@@ -41,7 +41,7 @@ from __future__ import annotations
 
 import math
 import pathlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import gymnasium as gym
@@ -282,6 +282,7 @@ class ResidualPolicy:
         self.prior_name = self._prior.name
         self.name = name or f"{algo or 'sb3'}+{self.prior_name}"
         self._model: Any = None
+        self._clock: npt.NDArray[np.int64] | None = None  # control steps since each row's prior restarted
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -298,30 +299,115 @@ class ResidualPolicy:
         return self._model
 
     @property
-    def diagnostics(self) -> list[dict[str, Any]]:
-        """The prior controller's diagnostics (its attitude reference is what the rollout logs)."""
+    def diagnostics(self) -> Sequence[dict[str, Any]]:
+        """The prior controller's per-row diagnostics (its attitude reference is what the rollout logs)."""
         return self._prior.policy.diagnostics
 
     def reset(self) -> None:
-        """Restart the prior and its clock."""
-        self._prior.reset()
+        """Restart the prior of every row and their clocks."""
+        self._prior.policy.reset()
+        self._clock = None
+
+    def _clocks(self, n: int) -> npt.NDArray[np.int64]:
+        """Control steps since each of the n rows restarted (zeros for a new batch size)."""
+        clock = getattr(self, "_clock", None)
+        return clock if clock is not None and clock.shape == (n,) else np.zeros(n, dtype=np.int64)
 
     def predict(self, observation: npt.ArrayLike, state: Any = None, episode_start: npt.ArrayLike | None = None,
                 deterministic: bool = True) -> tuple[npt.NDArray[np.float32], Any]:
-        """SB3 ``predict`` for one observation (obs_dim,) of the plain env (one env: no batches).
+        """SB3 ``predict`` for one observation (obs_dim,) or a batch (n, obs_dim) of plain envs.
+
+        Row i is env i: the prior runs the batch in one :meth:`ControllerPolicy.predict` call, row i's prior and
+        clock restart when ``episode_start[i]`` is True, the augmented observations are built by
+        :func:`prior_features` and the model's residuals for the whole batch come from one ``predict`` call.
 
         Returns:
-            (applied action (4,) float32, ``state`` unchanged).
+            (applied actions (4,) or (n, 4) float32, ``state`` unchanged).
         """
         obs = np.asarray(observation, dtype=np.float32)
-        if obs.ndim == 2 and obs.shape[0] == 1:
-            obs = obs[0]
-        if obs.shape != (interface.OBS_DIM,):
-            raise ValueError(f"ResidualPolicy flies one env: expected an observation ({interface.OBS_DIM},), "
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != interface.OBS_DIM:
+            raise ValueError(f"ResidualPolicy expects observations ({interface.OBS_DIM},) or (n, {interface.OBS_DIM}), "
                              f"got {obs.shape}")
-        if episode_start is not None and bool(np.atleast_1d(np.asarray(episode_start, dtype=bool))[0]):
-            self._prior.reset()
-        prior_action = self._prior.act(obs)
-        feats = self._prior.features(obs, prior_action)
+        n = batch.shape[0]
+        clock = self._clocks(n)
+        if episode_start is None:
+            start = np.zeros(n, dtype=bool)
+        else:
+            start = np.broadcast_to(np.atleast_1d(np.asarray(episode_start, dtype=bool)), (n,))
+        prior = self._prior.policy
+        prior_action, _ = prior.predict(batch, episode_start=start, deterministic=True)
+        prior_action = np.asarray(prior_action, dtype=np.float32).reshape(n, 4)
+        self._clock = clock = np.where(start, 1, clock + 1)
+        feats = batch
+        if self._prior.observe_prior:
+            internal = np.asarray(prior.internal_state(), dtype=np.float64).reshape(n, -1)
+            if internal.shape[1] != self._prior.n_internal:
+                raise RuntimeError(f"{self.prior_name}: internal_state() changed size from {self._prior.n_internal} "
+                                   f"to {internal.shape[1]}")
+            feats = prior_features(batch, prior_action, internal, clock * prior.ctrl_dt)
         residual, _ = self.model.predict(feats, deterministic=deterministic)
-        return compose(prior_action, np.asarray(residual).reshape(4), self.scale), state
+        actions = compose(prior_action, np.asarray(residual).reshape(n, 4), self.scale)
+        return (actions[0] if single else actions), state
+
+
+def make_residual_env(prior: str | Controller = "st-smc", level: str = "wrench", scale: float = 0.2,
+                      observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None,
+                      **env_kwargs: Any) -> gym.Env:
+    """Entry point of ``QuavWindResidual-v0`` (registered on ``import agents``).
+
+    ``gym.make("QuavWindResidual-v0", prior="st-smc", level="wrench", scale=0.2, **kwargs)`` is
+    ``TimeLimit(ResidualWrapper(QuavWindEnv(**kwargs), prior, scale, level, observe_prior, prior_config))``,
+    truncated after the env's ``episode_s`` like ``QuavWind-v0``. rl-zoo3 trains it with
+    ``--env QuavWindResidual-v0 --gym-packages quav_gym agents`` and the ``env_kwargs`` of the YAML entry.
+
+    Args:
+        prior: Registry id of the book controller the agent corrects (or a Controller instance).
+        level: ``"wrench"`` (the only level implemented; ``"virtual_acceleration"`` raises NotImplementedError).
+        scale: Largest change of each normalised action entry the residual can make (> 0).
+        observe_prior: Append the prior's action, internal state and clock to the observation.
+        prior_config: Constructor options of a registry prior (e.g. ``{"gains": "book"}``).
+        **env_kwargs: Any keyword of ``QuavWind-v0`` (``scenario``, ``episode_s``, ``wind_mean``, ...).
+
+    Raises:
+        ValueError: Unknown prior (with suggestions), unknown level, or a scale that is not a positive number.
+        NotImplementedError: The virtual-acceleration level.
+        TypeError: A keyword ``QuavWind-v0`` does not take, or options that are not mappings.
+    """
+    import difflib
+    import inspect
+
+    import baselines
+    from quav_gym.env import QuavWindEnv
+
+    if isinstance(prior, str):
+        if prior not in baselines.REGISTRY:
+            baselines.make(prior)  # raises ValueError naming the known ids and the closest ones
+    elif not isinstance(prior, Controller):
+        raise TypeError(f"prior must be a controller id (e.g. 'st-smc') or a Controller, got {prior!r}")
+    if not isinstance(level, str) or not (level in LEVELS or level in UNIMPLEMENTED_LEVELS):
+        raise ValueError(f"unknown residual level {level!r}; implemented: {LEVELS}")
+    if level in UNIMPLEMENTED_LEVELS:
+        _check_level(level, None)  # raises NotImplementedError before an env is built
+    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.integer, np.floating)):
+        raise ValueError(f"residual scale must be a positive finite number, got {scale!r}")
+    _check_scale(scale)
+    if prior_config is not None and not isinstance(prior_config, Mapping):
+        raise TypeError(f"prior_config must be a mapping of the prior's options, got {prior_config!r}")
+    known = [p for p in inspect.signature(QuavWindEnv.__init__).parameters if p != "self"]
+    for k in env_kwargs:
+        if k not in known:
+            close = difflib.get_close_matches(k, [*known, "prior", "level", "scale", "observe_prior", "prior_config"],
+                                              n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise TypeError(f"QuavWindResidual-v0 got an unknown keyword {k!r}.{hint} It takes prior, level, scale, "
+                            f"observe_prior, prior_config and the keywords of QuavWind-v0: {', '.join(known)}")
+    env = QuavWindEnv(**env_kwargs)
+    try:
+        wrapped = ResidualWrapper(env, prior, scale=scale, level=level, observe_prior=observe_prior,
+                                  prior_config=prior_config)
+    except Exception:
+        env.close()
+        raise
+    return gym.wrappers.TimeLimit(wrapped, max_episode_steps=env.max_episode_steps)

@@ -1,10 +1,9 @@
-"""Batched controllers (``_spec/batched_controllers.md``): one controller over N vehicles equals N single ones.
+"""Batched controllers: one controller over N vehicles equals N single ones.
 
 Every registry id flies N = 3 vehicles of the default ``QuavWind-v0`` task (different seeds, three envs
 stepped in lockstep, driven by the single controllers) while one batched controller with n = 3 sees the same
 observations. The wrenches agree to 1e-9 at every step on every row whose episode is still running; one row
 is restarted mid-run with ``reset_rows`` and compared with a freshly reset single controller from then on.
-Ids whose class still has ``batched = False`` (the transitional per-row path) are xfail until converted.
 """
 
 from __future__ import annotations
@@ -28,12 +27,6 @@ RESET_ROW = 1
 TOL = 1e-9
 
 
-def _param(cid: str):
-    if getattr(baselines.REGISTRY[cid], "batched", False):
-        return cid
-    return pytest.param(cid, marks=pytest.mark.xfail(reason="not yet batched", strict=False))
-
-
 @pytest.fixture(scope="module")
 def envs():
     out = [gym.make("QuavWind-v0") for _ in range(N)]
@@ -42,7 +35,7 @@ def envs():
         e.close()
 
 
-@pytest.mark.parametrize("cid", [_param(c) for c in baselines.names()])
+@pytest.mark.parametrize("cid", baselines.names())
 def test_batched_equals_single_rollouts(cid, envs):
     policy = ControllerPolicy(cid, envs[0])  # the configuration ControllerPolicy gives the default task
     base = envs[0].unwrapped
@@ -79,16 +72,15 @@ def test_batched_equals_single_rollouts(cid, envs):
             if not alive.any():
                 break
     assert compared >= N * RESET_AT  # the rows flew at least until the row reset
-    if getattr(batch, "batched", False):
-        mem = internal_states(batch)
-        assert mem.ndim == 2 and mem.shape[0] == N
-        for i in np.flatnonzero(alive):
-            np.testing.assert_allclose(mem[i], internal_states(singles[i])[0], rtol=TOL, atol=TOL)
-        for key, val in batch.diagnostics.items():
-            assert np.shape(val)[:1] == (N,), f"{cid}: diagnostics[{key!r}] has shape {np.shape(val)}"
+    mem = internal_states(batch)
+    assert mem.ndim == 2 and mem.shape[0] == N
+    for i in np.flatnonzero(alive):
+        np.testing.assert_allclose(mem[i], internal_states(singles[i])[0], rtol=TOL, atol=TOL)
+    for key, val in batch.diagnostics.items():
+        assert np.shape(val)[:1] == (N,), f"{cid}: diagnostics[{key!r}] has shape {np.shape(val)}"
 
 
-@pytest.mark.parametrize("cid", [_param(c) for c in baselines.names()])
+@pytest.mark.parametrize("cid", baselines.names())
 def test_reset_rows_forms_and_single_mode(cid, envs):
     """reset_rows accepts a bool mask or indices; a batch of one equals single mode; n mismatch is refused."""
     base = envs[0].unwrapped
@@ -120,3 +112,34 @@ def test_reset_rows_forms_and_single_mode(cid, envs):
     np.testing.assert_allclose(ua[1:], np.stack([uf, uf]), rtol=TOL, atol=TOL)
     with pytest.raises(ValueError):
         a(0.0, o1.state, o1.ref)  # a single state for a batch of 3
+
+
+@pytest.mark.parametrize("action_mode", ["wrench", "rotor_speeds"])
+@pytest.mark.parametrize("preset", ["realistic", "book"])
+@pytest.mark.parametrize("cid", ["st-smc", "smc"])
+def test_policy_batch_equals_single_policies(cid, preset, action_mode):
+    """ControllerPolicy on a batch of 3 observations (one controller, per-row clocks and episode starts)
+    gives the actions of three single-env policies, in both action modes."""
+    envs = [gym.make("QuavWind-v0", preset=preset, action_mode=action_mode) for _ in range(N)]
+    batched = ControllerPolicy(cid, envs[0])
+    singles = [ControllerPolicy(cid, e) for e in envs]
+    obs = [e.reset(seed=20 + i)[0] for i, e in enumerate(envs)]
+    starts = np.ones(N, dtype=bool)
+    for k in range(30):
+        if k == 12:
+            starts[2] = True  # row 2 restarts its episode (same env state: only the controller restarts)
+        a_b, _ = batched.predict(np.stack(obs), episode_start=starts)
+        assert a_b.shape == (N, 4) and a_b.dtype == np.float32
+        for i in range(N):
+            a_i, _ = singles[i].predict(obs[i], episode_start=np.array([starts[i]]))
+            np.testing.assert_allclose(a_b[i], a_i, rtol=0, atol=1e-6)
+            obs[i] = envs[i].step(a_i)[0]
+        starts[:] = False
+    mem = batched.internal_state()
+    assert mem.shape[0] == N
+    np.testing.assert_allclose(mem[1], singles[1].controller.internal_state(), rtol=TOL, atol=TOL)
+    assert len(batched.diagnostics) == N and set(batched.diagnostics[0]) == set(singles[0].diagnostics[0])
+    batched.predict(np.stack(obs[:2]))  # a new batch size rebuilds the controller with n = 2
+    assert batched.internal_state().shape[0] == 2
+    for e in envs:
+        e.close()
