@@ -1008,7 +1008,7 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
         n_boot: Bootstrap resamples.
         boot_seed: Seed of the bootstrap.
         att_ref_key: Attitude reference of the attitude metrics: ``"euler_ref"`` (filtered, default) or
-            ``"euler_ref_raw"`` (ERRATA G.27).
+            ``"euler_ref_raw"`` (docs/conventions.md#attitude-reference-of-the-metrics).
         save_logs: Write one ``.npz`` per episode (needed by :func:`recompute` and the report's figures).
         progress: Show a tqdm progress bar.
         allow_train_seeds: Accept seeds from :data:`TRAIN_SEED_RANGE`.
@@ -1293,7 +1293,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--options-json", default=None, help="reset options of every episode, as a JSON object")
     ap.add_argument("--reference", default=None, help="policy of the paired differences (default: the first)")
     ap.add_argument("--att-ref", choices=["filtered", "raw"], default="filtered",
-                    help="attitude reference of the attitude metrics (ERRATA G.27)")
+                    help="attitude reference of the attitude metrics (docs/conventions.md#metrics)")
     ap.add_argument("--no-logs", action="store_true", help="do not save the per-episode .npz logs")
     ap.add_argument("--out", default="runs/eval", help="output folder")
 

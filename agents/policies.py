@@ -21,10 +21,10 @@ class ControllerPolicy:
     """SB3's ``PolicyPredictor`` protocol around a book controller, so it is scored like a learned model.
 
     The controller sees only what the observation carries (``interface.decode_obs``) and the **nominal**
-    parameters of the env's scenario and preset, never the randomised plant (ERRATA F.24-25). One controller
-    instance runs the whole batch of observations (a VecEnv's n envs, or one env) with batch size n; it is
-    reset again with the new n whenever the batch size changes. Each row has its own clock, the number of
-    control steps since that env's episode started times ``ctrl_dt``; ``episode_start[i]`` restarts row i
+    parameters of the env's scenario and preset, never the randomised plant (docs/controllers.md#controller-interface,
+    docs/model.md#action). One controller instance runs the whole batch of observations (a VecEnv's n envs, or one env)
+    with batch size n; it is reset again with the new n whenever the batch size changes. Each row has its own clock, the
+    number of control steps since that env's episode started times ``ctrl_dt``; ``episode_start[i]`` restarts row i
     (``reset_rows``) and its clock.
 
     Args:
@@ -33,7 +33,7 @@ class ControllerPolicy:
             nominal parameters, ``ctrl_dt``, preset and action mode are read.
         **config: Constructor options when ``controller`` is an id, on top of the scenario's
             ``controller_config`` for that id. ``gains`` defaults to ``"realistic"`` when the env runs the
-            realistic preset (ERRATA B.11).
+            realistic preset (docs/controllers.md#common-7).
 
     Attributes:
         diagnostics: Per-row view of the controller's last diagnostics: ``diagnostics[i]`` is a dict of env

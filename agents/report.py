@@ -250,9 +250,10 @@ class BookTable:
         key: Short id (``"3.2"``, ``"6.1"``, ``"6.2"``, ``"8.3/1"``...).
         title: Caption.
         scenario: Scenario id that reproduces the table's simulation.
-        metric: ``"iae"`` or ``"ise"`` (per state, over the whole run from t = 0, ERRATA G.27).
+        metric: ``"iae"`` or ``"ise"`` (per state, over the whole run from t = 0, docs/conventions.md#metrics).
         att_ref_key: Attitude reference the table is compared against (``"euler_ref"`` filtered or
-            ``"euler_ref_raw"``; ERRATA G.27); the other one is shown beside it.
+            ``"euler_ref_raw"``; docs/conventions.md#attitude-reference-of-the-metrics); the other one is shown beside
+            it.
         values: Controller id -> book values (x, y, z, phi, theta, psi).
         labels: Controller id -> the book's name for it.
         source: Where the numbers come from.
@@ -270,28 +271,29 @@ class BookTable:
     config: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
 
-_SPEC = "/work/shared/spec"
 #: The book's numeric tables (Labbadi, Boukal & Cherkaoui, *Advanced Robust Nonlinear Control Approaches for
-#: Quadrotor UAV*, Springer 2022), as transcribed in the spec; the row/column reading of Tables 6.1 and 8.3 is the
-#: spec's reconstruction (RECON) of the damaged extraction.
+#: Quadrotor UAV*, Springer 2022), as transcribed from the damaged text; the row/column reading of Tables 6.1 and 8.3 is
+#: reconstructed (docs/conventions.md#book-tables).
 BOOK_TABLES: dict[str, BookTable] = {
     "3.2": BookTable(
         key="3.2", title="Table 3.2: IAE, Ch. 3 scenario 3 (sec. 3.8)", scenario="ch3-s3", metric="iae",
-        # ERRATA G.27 / model spec 8.2: the book's attitude IAEs match the raw (unfiltered) phi_d, theta_d.
+        # docs/conventions.md#attitude-reference-of-the-metrics: the book's attitude IAEs match the raw (unfiltered)
+        # phi_d, theta_d.
         att_ref_key="euler_ref_raw",
         values={"st-smc": (0.94, 4.41, 11.09, 0.35, 0.60, 0.04),
                 "mstftsmc": (0.90, 4.42, 9.58, 0.31, 0.53, 0.35)},
         labels={"st-smc": "ST-SMC", "mstftsmc": "STMFTSMC (= MSTFTSMC)"},
-        source="book Table 3.2 (text L710-711); spec/model_ch2_ch3.md section 6.1"),
+        source="book Table 3.2; docs/conventions.md#book-tables"),
     "6.1": BookTable(
         key="6.1", title="Table 6.1: ISE, Ch. 6 scenario 2 (Remark 6.12)", scenario="ch6-s2", metric="ise",
-        att_ref_key="euler_ref",  # ERRATA G.27: ch6 measures against the filtered reference
+        att_ref_key="euler_ref",  # docs/conventions.md#attitude-reference-of-the-metrics: ch6 measures against the
+        # filtered reference
         values={"fl": (0.2995, 0.0255, 0.2239, 0.0064, 0.0079, 0.0572),
                 "b-smc": (0.2525, 0.0175, 0.0002, 0.0034, 0.0030, 0.0438),
                 "ranftsmc": (0.1295, 1.322e-05, 5.782e-07, 0.0019, 0.0015, 0.1485)},
         labels={"fl": "FL", "b-smc": "B-SMC", "ranftsmc": "RANFTSMC (repro)"},
-        source="book Table 6.1 (text line 1325); spec/ch6_ch7.md section 9.1 (column assignment RECON)",
-        # ch6_ch7.md section 5.8: "repro" is the book-results preset (sharp tanh, larger position gains).
+        source="book Table 6.1; docs/conventions.md#book-tables (column assignment RECON)",
+        # docs/controllers.md#ranftsmc-2: "repro" is the book-results preset (sharp tanh, larger position gains).
         config={"ranftsmc": {"preset": "repro"}}),
     "6.2": BookTable(
         key="6.2", title="Table 6.2: ISE, Ch. 6 scenario 5", scenario="ch6-s5", metric="ise",
@@ -299,15 +301,15 @@ BOOK_TABLES: dict[str, BookTable] = {
         values={"ranftsmc": (0.1551, 0.1253, 0.0193, 0.0093, 0.0090, 0.1495),
                 "ib-smc": (0.1851, 0.1665, 0.00245, 4.638, 4.699, 8.969)},
         labels={"ranftsmc": "RANFTSMC (repro)", "ib-smc": "IB-SMC"},
-        source="book Table 6.2 (text line 1334); spec/ch6_ch7.md section 9.1",
+        source="book Table 6.2; docs/conventions.md#book-tables",
         config={"ranftsmc": {"preset": "repro"}}),
     **{f"8.3/{k}": BookTable(
         key=f"8.3/{k}", title=f"Table 8.3: IAE, Ch. 8 simulation {k}", scenario=f"ch8-s{k}", metric="iae",
-        # ERRATA G.27 names no reference for Ch. 8; the spec's own Ch. 8 numbers (ch8_ch10.md T11-T12) use the
+        # The book names no reference for Ch. 8; our reference Ch. 8 numbers use the
         # filtered one, so that is the primary column; the raw one is shown beside it.
         att_ref_key="euler_ref",
         values=vals, labels={"fo-st-pid-smc": "FOSTPIDSMC", "fo-bsmc": "FOBSMC", "nlimc": "NLMIM (= NLIMC)"},
-        source="book Table 8.3 (text line 2275); spec/ch8_ch10.md section 8.1 (row/column reading RECON)")
+        source="book Table 8.3; docs/conventions.md#book-tables (row/column reading RECON)")
         for k, vals in (
             (1, {"fo-st-pid-smc": (0.6388, 0.6433, 0.6286, 0.1802, 0.1155, 0.0027),
                  "fo-bsmc": (1.109, 1.121, 1.407, 0.1043, 0.1068, 0.0428),
@@ -363,7 +365,8 @@ def book_report(out: str | pathlib.Path, tables: list[str] | None = None, seeds:
     Each table is an :func:`agents.evaluate.evaluate` run (folder ``out/table_<key>``) on the first ``seeds``
     evaluation seeds (the book scenarios are deterministic except the random drag of Ch. 8, so one seed is the
     default; with more the mean is shown). The relative difference is ``(ours - book) / |book|`` against the
-    table's attitude reference (ERRATA G.27); the attitude values against the other reference are shown too.
+    table's attitude reference (docs/conventions.md#attitude-reference-of-the-metrics); the attitude values against the
+    other reference are shown too.
 
     Args:
         out: Output folder.
@@ -430,9 +433,10 @@ def book_markdown(results: Mapping[str, Mapping[str, Any]], episode_s: float | N
     lines = ["# Book tables: ours next to the book's", ""]
     if episode_s is not None:
         lines += [f"**Shortened runs (episode_s = {episode_s} s): NOT comparable with the book.**", ""]
-    lines += ["Relative difference = (ours - book) / |book|, against the table's attitude reference (ERRATA G.27); "
-              "position rows do not depend on it. The last column is the attitude value against the other "
-              "reference. Book values are the spec's transcription (source under each table).", ""]
+    lines += ["Relative difference = (ours - book) / |book|, against the table's attitude reference "
+              "(docs/conventions.md#attitude-reference-of-the-metrics); position rows do not depend on it. The last "
+              "column is the attitude value against the other reference. Book values are transcribed from the "
+              "damaged text (docs/conventions.md#book-tables).", ""]
     for r in results.values():
         tab: BookTable = r["table"]
         ours = r["ours"]

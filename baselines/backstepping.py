@@ -1,6 +1,6 @@
 """Backstepping-based designs of Chapters 4 and 5: B-ITSMC (Ch. 4.2) and AB-ABFTSMC (Ch. 5).
 
-Both run the cascade of :class:`baselines.comparison.ChannelCascade` (``ch4_ch5.md`` sections 1.4-1.8):
+Both run the cascade of :class:`baselines.comparison.ChannelCascade` (docs/controllers.md#the-cascade):
 the position law gives virtual accelerations, :func:`baselines.common.extract` with the Ch. 4-5 limits gives
 (u1, phi_d, theta_d), the command filter (omega_n = 40 rad/s, psi_d filtered too) gives the attitude
 references, and the attitude law cancels the drift f_i of the control-oriented model.
@@ -17,7 +17,7 @@ from baselines.comparison import Array, ChannelCascade
 
 
 class BITSMC(ChannelCascade):
-    """B-ITSMC, the hybrid finite-time controller of Ch. 4.2 (eqs. 4.1-4.21, Table A.3; ``ch4_ch5.md`` s. 2).
+    """B-ITSMC, the hybrid finite-time controller of Ch. 4.2 (eqs. 4.1-4.21, Table A.3; docs/controllers.md#b-itsmc).
 
     Altitude, adaptive backstepping (4.3)-(4.6)::
 
@@ -25,7 +25,7 @@ class BITSMC(ChannelCascade):
         V_z = -e11 - cz1 (ez2 - cz1 e11) - cz2 ez2 - rho_Z z' + g + z_d'' - dz_hat,   dz_hat' = gamma_z ez2
 
     so ez2' = -e11 - cz2 ez2 + (d_z - dz_hat). The law contains g (W = V_z), so V_z - g is what goes to
-    :func:`~baselines.common.extract` (ERRATA B.8).
+    :func:`~baselines.common.extract` (docs/controllers.md#common-3).
 
     x and y, plain backstepping (4.10)-(4.15)::
 
@@ -41,20 +41,21 @@ class BITSMC(ChannelCascade):
     so s1' = -lambda s1 - k sw(s1) + d_phi.
 
     Gains (Table A.3): cx1 = 1.68, cx2 = 2.34, cy1 = 1, cy2 = 2.25, cz1 = 6.4, cz2 = 20, alpha = 59.78,
-    beta = 974.57, p = 54, q = 52. Not in the book [ASSUMED, spec section 2.4]: lambda = 5, k = 0.5,
+    beta = 974.57, p = 54, q = 52. Not in the book [ASSUMED, docs/controllers.md#b-itsmc-4]: lambda = 5, k = 0.5,
     gamma_z = 10.
 
     Deviations from the book:
         * (4.5) prints ``+ dz_hat`` and omits ``z_d''``: with ``+`` the estimator is positive feedback and
-          diverges; we use ``- dz_hat + z_d''`` from the Lyapunov proof (4.7)-(4.9) (spec A4).
+          diverges; we use ``- dz_hat + z_d''`` from the Lyapunov proof (4.7)-(4.9) (docs/controllers.md#b-itsmc-1).
         * (4.15) prints rho_X X10 in V_y (typo for rho_Y); x_d'' and y_d'' added (zero for the book's steps).
         * (4.16) exponent placement, integral sign and alpha/beta pairing rebuilt as the standard full-order
-          TSM, every fractional power written as sig^a (spec A6); (4.19) sign typos in f fixed (A9).
-        * lambda, k and gamma_z are not given (A7, A8).
+          TSM, every fractional power written as sig^a (docs/controllers.md#b-itsmc-3); (4.19) sign typos in f fixed.
+        * lambda, k and gamma_z are not given (docs/controllers.md#b-itsmc-4).
         * The book's u1 = m V_z / (cos phi cos theta) with the measured angles is replaced by the common
-          extraction (W >= 1 m/s^2, tilt <= 0.6 rad by scaling V_x, V_y; ERRATA B.8).
+          extraction (W >= 1 m/s^2, tilt <= 0.6 rad by scaling V_x, V_y; docs/controllers.md#common-3).
         * dz_hat and the integrals I are frozen while the extraction is limited / the torque saturates.
-        * ``sw="sign"`` is the book's default; ``sw="sat"`` (xi = 0.05) is the spec's smooth option (s. 2.5).
+        * ``sw="sign"`` is the book's default; ``sw="sat"`` (xi = 0.05) is the smooth option
+          (docs/controllers.md#b-itsmc-6).
     """
 
     name = "b-itsmc"
@@ -85,7 +86,8 @@ class BITSMC(ChannelCascade):
         # Virtual controls (4.14), (4.15) and (4.5) as printed (corrected); only V_z contains + g.
         v_book = -(e + c1 * (e2 - c1 * e) + c2 * e2) - drift + rdd
         v_book[:, 2] += mdl.g - self.dz_hat
-        # extract takes V_z without g (ERRATA B.8); the cascade expects accelerations (it subtracts drift).
+        # extract takes V_z without g (docs/controllers.md#common-3); the cascade expects accelerations (it subtracts
+        # drift).
         return v_book - np.array([0.0, 0.0, mdl.g]) + drift
 
     def _attitude_law(self, t: Array, e: Array, ed: Array, rdd: Array, x: Array) -> Array:
@@ -109,7 +111,7 @@ class BITSMC(ChannelCascade):
 
 
 class ABABFTSMC(ChannelCascade):
-    """AB-ABFTSMC of Ch. 5 (eqs. 5.1-5.39, Table A.6; ``ch4_ch5.md`` section 4).
+    """AB-ABFTSMC of Ch. 5 (eqs. 5.1-5.39, Table A.6; docs/controllers.md#ab-abftsmc).
 
     Adaptive backstepping position loop and adaptive backstepping fast-terminal SMC attitude loop.
 
@@ -131,21 +133,24 @@ class ABABFTSMC(ChannelCascade):
                -> s' = -e - c s - k_hat sw(s) + d
         k_hat' = gamma_att |s|,  k_hat(0) = 0;   u2 = (a - f_phi) / b1
 
-    Gains (Table A.6, mapping of spec A25): c = 0.0527, Ups = 9.3414, q = 4.3864, gamma (position) = 2.0,
-    Lam = 0.2146, p = 2.4429, gamma_att = 17.4513, c1 (position) = 3.227. Not given [ASSUMED]: mu = 0.01,
-    c2_hat(0) = k_hat(0) = 0. sw = tanh(s / eps) with the literal eps = 1 (Remark 5.2).
+    Gains (Table A.6, mapping of docs/controllers.md#ab-abftsmc-4): c = 0.0527, Ups = 9.3414, q = 4.3864, gamma
+    (position) = 2.0, Lam = 0.2146, p = 2.4429, gamma_att = 17.4513, c1 (position) = 3.227. Not given [ASSUMED]: mu =
+    0.01, c2_hat(0) = k_hat(0) = 0. sw = tanh(s / eps) with the literal eps = 1 (Remark 5.2).
 
     Args:
         variant: ``"book"`` (default, closest to the printed (5.26)/(5.29)) or ``"exact"`` (Lyapunov-clean).
         **kwargs: See :class:`~baselines.comparison.ChannelCascade`.
 
     Deviations from the book:
-        * The printed derivation mixes backstepping and SMC and drops the cross term e1 s1 (spec A21):
-          ``book`` keeps the printed structure -Ups (s - c e); ``exact`` is offered as a variant.
-        * (5.26): the p/q term's sign is fixed and the missing factor Lam restored, -Lam beta'(e) e' (A22);
+        * The printed derivation mixes backstepping and SMC and drops the cross term e1 s1
+          (docs/controllers.md#ab-abftsmc-1): ``book`` keeps the printed structure -Ups (s - c e); ``exact`` is offered
+          as a variant.
+        * (5.26): the p/q term's sign is fixed and the missing factor Lam restored, -Lam beta'(e) e'
+            (docs/controllers.md#ab-abftsmc-2);
           the f-terms use -f throughout.
-        * (5.22) singularity-avoidance function rebuilt as the standard C^1 blend, mu = 0.01 (A23).
-        * The common extraction replaces u1 = m (V_z + g)/(cos phi cos theta) (ERRATA B.8).
+        * (5.22) singularity-avoidance function rebuilt as the standard C^1 blend, mu = 0.01
+          (docs/controllers.md#ab-abftsmc-3).
+        * The common extraction replaces u1 = m (V_z + g)/(cos phi cos theta) (docs/controllers.md#common-3).
         * c2_hat and k_hat are frozen while the extraction is limited / the torque saturates.
     """
 
@@ -174,7 +179,7 @@ class ABABFTSMC(ChannelCascade):
         self._l2 = (self._r - 1.0) * mu ** (self._r - 2.0)
 
     def beta(self, e: Array) -> tuple[Array, Array]:
-        """Singularity-free power of eq. (5.22) (spec A23): returns (beta(e), beta'(e))."""
+        """Singularity-free power of eq. (5.22) (docs/controllers.md#ab-abftsmc-3): returns (beta(e), beta'(e))."""
         mu, r = self.gains["mu"], self._r
         ae = np.abs(e)
         outer = ae > mu

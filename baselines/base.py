@@ -13,8 +13,8 @@ independent: :meth:`ControllerBase.reset_rows` restarts some of them (vehicles w
 
 Whether the plant has real actuator limits is read from the nominal parameters: with
 ``params.ideal_actuators = False`` (the ``realistic`` preset) controllers apply the realistic virtual-control
-limits of ``model_ch2_ch3.md`` section 2.3 and freeze their integrators when their own command, allocated with
-the nominal parameters, saturates (ERRATA B.8, F.26).
+limits of docs/controllers.md#common-6 and freeze their integrators when their own command, allocated with
+the nominal parameters, saturates (docs/controllers.md#common-3, docs/controllers.md#common-5).
 """
 
 from __future__ import annotations

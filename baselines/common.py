@@ -1,4 +1,6 @@
-"""Pieces every controller of the book shares, written once (ERRATA B.8-B.9, ``model_ch2_ch3.md`` sections 2, 4).
+"""Pieces every controller of the book shares, written once.
+
+See docs/controllers.md#common-3, docs/controllers.md#common-4, docs/controllers.md#the-cascade.
 
 * :func:`sig`, :func:`switch`: the power-sign sig^a(x) = |x|^a sign(x) and the switching functions.
 * :class:`BookModel`: the control-oriented model constants rho_1..rho_8, b_1..b_3, rho_X..rho_Z of the nominal
@@ -94,7 +96,7 @@ def switch(s: float | Array, kind: str = "tanh", xi: float = 0.05) -> float | Ar
 
 
 def wrap(a: float | Array) -> float | Array:
-    """Wrap angle error(s) into (-pi, pi] [rad], elementwise (ERRATA A.4: e_psi is wrapped).
+    """Wrap angle error(s) into (-pi, pi] [rad], elementwise (docs/controllers.md#common-11: e_psi is wrapped).
 
     A Python float in gives a Python float out; arrays keep their shape.
     """
@@ -103,7 +105,7 @@ def wrap(a: float | Array) -> float | Array:
 
 
 def book_vector(state: State) -> Array:
-    """The book's state X = (phi, phi', theta, theta', psi, psi', x, x', y, y', z, z') (ERRATA A.4).
+    """The book's state X = (phi, phi', theta, theta', psi, psi', x, x', y, y', z, z') (docs/controllers.md#common-11).
 
     The angle rates are Euler rates eta_dot = W(eta) omega, not body rates.
 
@@ -121,11 +123,11 @@ def book_vector(state: State) -> Array:
 
 @dataclass(frozen=True)
 class BookModel:
-    """Control-oriented model of the nominal parameters (``model_ch2_ch3.md`` section 2.2).
+    """Control-oriented model of the nominal parameters (docs/controllers.md#control-oriented-model).
 
     X2' = rho1 X4 X6 + rho2 Omega_r X4 + rho3 X2^2 + b1 u2 + d_phi, and likewise for theta and psi;
     X8' = rho_X X8 + V_x + d_x with V = (u1/m) R e3 - g e3. rho2 = -I_r/Ixx and rho5 = +I_r/Iyy use the one
-    Omega_r of :func:`quav_gym.motors.omega_r` (ERRATA A.1).
+    Omega_r of :func:`quav_gym.motors.omega_r` (docs/controllers.md#common-1).
 
     Every method is shape-polymorphic: book states ``x`` of shape (..., 12) with Omega_r of shape (...).
     """
@@ -191,7 +193,7 @@ class BookModel:
 
 @dataclass(frozen=True)
 class ExtractLimits:
-    """Limits of the virtual-control inversion (ERRATA B.8).
+    """Limits of the virtual-control inversion (docs/controllers.md#common-3).
 
     Attributes:
         w_min: Floor of W = V_z + g [m/s^2]; keeps the collective thrust request positive.
@@ -206,7 +208,7 @@ class ExtractLimits:
     vz_max: float | None = None
 
 
-#: Realistic-preset limits of ``model_ch2_ch3.md`` section 2.3: V_z in [-0.7 g, 15 m/s^2], tilt <= 0.6 rad.
+#: Realistic-preset limits of docs/controllers.md#common-6: V_z in [-0.7 g, 15 m/s^2], tilt <= 0.6 rad.
 REALISTIC_TILT_MAX = 0.6  # rad
 REALISTIC_VZ_MAX = 15.0  # m/s^2
 
@@ -216,7 +218,7 @@ def extract_limits(params: QuadParams, scope: str) -> ExtractLimits:
 
     Args:
         params: Nominal parameters; ``ideal_actuators=False`` selects the realistic limits for any controller.
-        scope: ``"ch3"``, ``"ch4"`` (Ch. 4-5) or ``"ch6"`` (Ch. 6-10), per the table of ERRATA B.8.
+        scope: ``"ch3"``, ``"ch4"`` (Ch. 4-5) or ``"ch6"`` (Ch. 6-10), per the table of docs/controllers.md#common-3.
 
     Returns:
         The limits to pass to :func:`extract`.
@@ -235,7 +237,9 @@ def extract_limits(params: QuadParams, scope: str) -> ExtractLimits:
 
 def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractLimits
             ) -> tuple[Any, Any, Any, Any]:
-    """Invert the virtual control V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3 (ERRATA B.8), elementwise.
+    """Invert the virtual control V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3, elementwise.
+
+    See docs/controllers.md#common-3.
 
     V_z excludes gravity: controllers whose law contains g (B-ITSMC, FOGSMC) pass V_z - g. With W =
     max(V_z + g, w_min) and the horizontal part scaled (never the angles clipped alone) so that its norm is at
@@ -286,8 +290,8 @@ class CommandFilter:
     """Critically damped (by default) second-order command filter, x'' = w^2 (r - x) - 2 zeta w x'.
 
     Discretised exactly for a zero-order-held input (matrix exponential of the 2x2 system), so it is exact at
-    any control period and needs no sub-steps (ERRATA B.9). Each call returns the filtered value, its rate
-    and its acceleration at the current instant, then advances the filter over one period with the new input.
+    any control period and needs no sub-steps (docs/controllers.md#common-4). Each call returns the filtered value, its
+    rate and its acceleration at the current instant, then advances the filter over one period with the new input.
 
     The filter runs a batch of ``n`` independent rows, each with its own "started" flag: a row initialises
     at its first call after construction, :meth:`reset` or :meth:`reset_rows`. Called with a Python float
@@ -387,7 +391,7 @@ def saturation_flags(u: Array, params: QuadParams) -> Any:
     """Saturation bit flags of wrench(es) ``u`` (..., 4) allocated with the nominal parameters.
 
     The flags are ``SAT_THRUST | SAT_ROLL | SAT_PITCH | SAT_YAW`` (0 with ideal actuators). Controllers freeze
-    an attitude channel's integrators while its torque is limited (``model_ch2_ch3.md`` section 4.7).
+    an attitude channel's integrators while its torque is limited (docs/controllers.md#common-5).
 
     Returns:
         An int for a single (4,) wrench, else an int64 array of shape (...).

@@ -1,28 +1,29 @@
 """The comparison controllers of Ch. 4-7 (SMC, B-SMC, IB-SMC, SMC-2) and the cascade shared with Ch. 4-5.
 
-The book names its comparators but gives neither equations nor gains (``ch4_ch5.md`` section 5, Remarks 4.3
-and 5.3; ``ch6_ch7.md`` sections 6 and 7.7). The forms and gains here are the spec's representative ones;
-controllers of the same structure share one registry id with per-chapter gain sets (ERRATA C.12).
+The book names its comparators but gives neither equations nor gains (Remarks 4.3
+and 5.3; docs/controllers.md#registry-ids). The forms and gains here are our representative ones;
+controllers of the same structure share one registry id with per-chapter gain sets (docs/controllers.md#registry-ids).
 
-:class:`ChannelCascade` is the cascade of ``ch4_ch5.md`` sections 1.4-1.8 that every controller of this module
+:class:`ChannelCascade` is the cascade of docs/controllers.md#the-cascade that every controller of this module
 and of :mod:`baselines.backstepping` and :mod:`baselines.global_smc` runs. Each step:
 
 1. The position law returns commanded accelerations a = (a_x, a_y, a_z) [m/s^2] of the model
    X8' = rho_X X8 + V_x + d_x (likewise y, z); the virtual control V = a - (rho_X x', rho_Y y', rho_Z z')
    excludes g.
 2. :func:`baselines.common.extract` turns V into (u1, phi_d, theta_d) with the chapter scope's limits
-   (ERRATA B.8), using the raw psi_d.
+   (docs/controllers.md#common-3), using the raw psi_d.
 3. :class:`baselines.common.CommandFilter` (omega_n = 40 rad/s) gives the attitude references and their first
-   two derivatives; psi_d is filtered too in the Ch. 4-5 scope, analytic in the Ch. 6-7 scope (ERRATA B.9).
+   two derivatives; psi_d is filtered too in the Ch. 4-5 scope, analytic in the Ch. 6-7 scope
+   (docs/controllers.md#common-4).
 4. The attitude law returns commanded angular accelerations, and :meth:`baselines.common.BookModel.torques`
    turns them into (u2, u3, u4) by cancelling the drift f_i with Omega_r of the measured rotor speeds
-   (ERRATA A.1).
+   (docs/controllers.md#common-1).
 5. Controller states are advanced with forward Euler **after** the output is computed, and frozen
    (anti-windup) while the extraction was limited (position channels; z also while the mixer cut thrust) or
    the nominal mixer saturated that torque (attitude channels).
 
 When the reference carries direct roll/pitch references (``RefPoint.att``, Ch. 7 scenarios), steps 2-3 are
-replaced as in ``ch6_ch7.md`` section 7.3: phi_d, theta_d and their derivatives come from the reference, x
+replaced as in docs/controllers.md#the-cascade: phi_d, theta_d and their derivatives come from the reference, x
 and y are left free, and u1 = m (V_z + g) / (cos phi cos theta) with the measured angles (cos product floored
 at 0.2).
 """
@@ -59,23 +60,23 @@ Array = npt.NDArray[np.float64]
 #: Options every gain set may carry besides its gains: extraction scope ("ch4" or "ch6"), whether psi_d goes
 #: through the command filter, switching function kind, boundary-layer width, and optional per-loop widths
 #: (``layer_pos``, ``layer_att``; None means ``xi``), and the command filter's initialisation (``filter_init``:
-#: ``"ref"`` at (r(0), 0), the default everywhere, or ``"zero"``, Ch. 6's option; ERRATA B.9).
+#: ``"ref"`` at (r(0), 0), the default everywhere, or ``"zero"``, Ch. 6's option; docs/controllers.md#common-4).
 _OPTION_KEYS = ("scope", "filter_yaw", "sw", "xi", "layer_pos", "layer_att", "filter_init")
 
-#: Natural frequency of the attitude command filter of Ch. 3-7 [rad/s] (ERRATA B.9).
+#: Natural frequency of the attitude command filter of Ch. 3-7 [rad/s] (docs/controllers.md#common-4).
 FILTER_OMEGA_N = 40.0
 
-#: Floor of cos(phi) cos(theta) in the direct-attitude (Ch. 7) thrust law (``ch6_ch7.md`` section 7.3 guard).
+#: Floor of cos(phi) cos(theta) in the direct-attitude (Ch. 7) thrust law (docs/controllers.md#the-cascade).
 COS_FLOOR = 0.2
 
-#: Optional wrench clip of ``ch4_ch5.md`` section 1.6, eq. (4.35): u1 in [0, 3 m g] N, |u2|, |u3| <= 1 N m,
-#: |u4| <= 0.5 N m. Off by default (ERRATA A.3).
+#: Optional wrench clip of docs/controllers.md#common-10, eq. (4.35): u1 in [0, 3 m g] N, |u2|, |u3| <= 1 N m,
+#: |u4| <= 0.5 N m. Off by default (docs/controllers.md#common-10).
 CLIP_THRUST_FACTOR = 3.0  # times m g
 CLIP_TORQUE = (1.0, 1.0, 0.5)  # N m
 
 
 class ChannelCascade(ControllerBase):
-    """Position -> extraction -> command filter -> attitude cascade of ``ch4_ch5.md`` sections 1.4-1.8.
+    """Position -> extraction -> command filter -> attitude cascade of docs/controllers.md#the-cascade.
 
     Subclasses define ``GAIN_SETS`` (name -> gains and options), ``DEFAULT_SET``, and implement
     :meth:`_position_law`, :meth:`_attitude_law` and :meth:`_advance`. Gains of a set are scalars (same for
@@ -84,11 +85,12 @@ class ChannelCascade(ControllerBase):
     indexed ``[:, LOOP[loop]]`` (or (n, 3) / (n,) ones), and a row of every state belongs to one vehicle.
 
     Args:
-        gains: Gain-set name; ``"book"`` (the spec's defaults including its fixes) and ``"realistic"`` (no
-            separate realistic set exists for these controllers, ERRATA D.15) both select ``DEFAULT_SET``.
+        gains: Gain-set name; ``"book"`` (the book's gains with the documented fixes) and ``"realistic"`` (no
+            separate realistic set exists for these controllers, docs/controllers.md#common-8) both select
+            ``DEFAULT_SET``.
         sw: Switching function ``"sign"``, ``"tanh"`` or ``"sat"`` (None: the gain set's).
         xi: Boundary-layer width of ``tanh``/``sat``, in the units of the sliding variable (None: the set's).
-        clip_wrench: Apply the optional wrench clip of ``ch4_ch5.md`` section 1.6 (off by default).
+        clip_wrench: Apply the optional wrench clip of docs/controllers.md#common-10 (off by default).
         **overrides: Individual gains or options of the chosen set: ``scope``, ``filter_yaw``, ``layer_pos``
             and ``layer_att`` (the boundary-layer widths of the position and attitude loops, default ``xi``),
             ``filter_init`` (``"ref"`` or ``"zero"``).
@@ -246,7 +248,7 @@ def frozen_loops(frozen_p: Array, frozen_a: Array) -> Array:
 
 
 def _clip_wrench(u: Array, mg: float) -> tuple[Array, Array]:
-    """Clip wrenches (n, 4) to the limits suggested in ``ch4_ch5.md`` section 1.6; return them and the flags (n,)."""
+    """Clip wrenches (n, 4) to the limits suggested in docs/controllers.md#common-10; return them and the flags (n,)."""
     lo = np.array([0.0, -CLIP_TORQUE[0], -CLIP_TORQUE[1], -CLIP_TORQUE[2]])
     hi = np.array([CLIP_THRUST_FACTOR * mg, *CLIP_TORQUE])
     c = np.clip(u, lo, hi)
@@ -266,8 +268,8 @@ def _ch6(**gains: Any) -> dict[str, Any]:
 class SMC(ChannelCascade):
     """First-order sliding-mode control, "SMC" of Ch. 4.3 and Ch. 5, and Xiong & Zheng's SMC of Ch. 7.
 
-    Per channel (``ch4_ch5.md`` section 5.1; ``ch6_ch7.md`` section 7.7, the same form with c <-> lam,
-    k <-> eta, eps <-> k, ERRATA C.12)::
+    Per channel (docs/controllers.md#smc; the Ch. 4 and Ch. 7 forms are the same with c <-> lam,
+    k <-> eta, eps <-> k)::
 
         s = e' + lam e,      a_cmd = r'' - lam e' - eta s - k sw(s)
 
@@ -277,20 +279,20 @@ class SMC(ChannelCascade):
         ``ch4`` (default): position lam = 2, eta = 2, k = 0.5; attitude lam = 15, eta = 10, k = 2; ``sign``,
         to reproduce the chattering the book criticises; Ch. 4-5 cascade (psi_d filtered, W >= 1 m/s^2,
         tilt 0.6 rad).
-        ``ch7``: altitude (c, k, eps) = (5, 10, 1), attitude (10, 10, 1) (``ch6_ch7.md`` section 7.7);
-        x and y (free in the Ch. 7 scenarios) get lam = eta = 2, k = 0, i.e. the PD a = -4 e' - 4 e of ERRATA
-        D.16 so the controller can hover and fly the default task; Ch. 6-7 cascade; tanh(s / 0.01).
+        ``ch7``: altitude (c, k, eps) = (5, 10, 1), attitude (10, 10, 1) (docs/controllers.md#smc);
+        x and y (free in the Ch. 7 scenarios) get lam = eta = 2, k = 0, i.e. the PD a = -4 e' - 4 e of
+        docs/controllers.md#smc-3 so the controller can hover and fly the default task; Ch. 6-7 cascade; tanh(s / 0.01).
 
     Deviations from the book:
-        * The book gives no equations or gains for this comparator (Remarks 4.3, 5.3); everything is the
-          spec's [ASSUMED] representative law.
-        * ``ch7`` switching is tanh(s / 0.01), as in the spec's Ch. 7 checks, not the printed sign.
-        * ``ch7`` x/y loop is ours (ERRATA D.16).
+        * The book gives no equations or gains for this comparator (Remarks 4.3, 5.3); everything is our
+          representative law (docs/controllers.md#smc-1).
+        * ``ch7`` switching is tanh(s / 0.01), as in our Ch. 7 checks, not the printed sign.
+        * ``ch7`` x/y loop is ours (docs/controllers.md#smc-3).
 
     With ``ch4`` (sign) on the realistic preset at ctrl_dt = 10 ms, the chattering rotor commands lose thrust
     through the motor lag and hover sags by about 5 cm in z (3.5 mm at 5 ms). The ``realistic`` set (ours,
-    ERRATA D.15: every controller must work at the default 10 ms) is ``ch4`` with tanh(s / 0.05) switching in
-    place of sign; it is what ControllerPolicy uses on the realistic preset.
+    docs/controllers.md#common-8: every controller must work at the default 10 ms) is ``ch4`` with tanh(s / 0.05)
+    switching in place of sign; it is what ControllerPolicy uses on the realistic preset.
     """
 
     name = "smc"
@@ -323,7 +325,7 @@ class SMC(ChannelCascade):
 class BSMC(ChannelCascade):
     """Backstepping sliding-mode control, "B-SMC" of Ch. 4.3 / 5.3.1 and "BSMC" of Ch. 6-8.
 
-    Per channel (``ch4_ch5.md`` s. 5.2 = ``ch6_ch7.md`` s. 6 = ``ch8_ch10.md`` s. 6, ERRATA C.12)::
+    Per channel (docs/controllers.md#b-smc)::
 
         z1 = e,  z2 = e' + c1 z1,      a_cmd = r'' - c1 e' - z1 - c2 z2 - k sw(z2)
 
@@ -331,19 +333,21 @@ class BSMC(ChannelCascade):
 
     Gain sets:
         ``ch6`` (default): (c1, c2, k) = (2, 2, 1.5) position, (10, 10, 1.5) attitude, sw = tanh(z2 / 0.01);
-        Ch. 6 cascade (W >= 0.1 g, no tilt limit, analytic psi_d). Also the Ch. 7-8 BSMC (ERRATA C.13).
+        Ch. 6 cascade (W >= 0.1 g, no tilt limit, analytic psi_d). Also the Ch. 7-8 BSMC
+        (docs/controllers.md#common-12).
         ``ch4``: (2, 2, 0.5) position, (15, 10, 2) attitude, sw = sign; Ch. 4-5 cascade.
 
-    Known behaviour (measured, not in the spec): with ``ch6`` the position loop's thin layer tanh(z2 / 0.01)
+    Known behaviour (measured): with ``ch6`` the position loop's thin layer tanh(z2 / 0.01)
     has a linearised gain k / xi = 150 1/s; through the 40 rad/s command filter the loop gain at the -180 deg
     crossover (40 rad/s) is about 1.9, so roll/pitch limit-cycle at about 6 Hz (phi std 0.08 rad at hover on
     the book plant; position errors stay below 1 mm there). On the realistic preset the priority mixer turns
     this into a thrust loss and hover drifts (the hover test fails at ctrl_dt = 10 ms). ``layer_pos=0.05`` or
-    ``0.1`` removes it; the ``ch6`` set keeps the spec's 0.01, and the ``realistic`` set (ours, ERRATA D.15:
-    every controller must hold the default task at 10 ms) is ``ch6`` with ``layer_pos=0.1``.
+    ``0.1`` removes it; the ``ch6`` set keeps the documented 0.01, and the ``realistic`` set (ours,
+    docs/controllers.md#common-8: every controller must hold the default task at 10 ms) is ``ch6`` with
+    ``layer_pos=0.1``.
 
     Deviations from the book:
-        * No equations or gains in the book; the spec's [OURS]/[ASSUMED] representative law and gains.
+        * No equations or gains in the book; our representative law and gains.
         * ``realistic`` gain set: position boundary layer 0.1 instead of 0.01 (ours).
     """
 
@@ -375,25 +379,25 @@ class BSMC(ChannelCascade):
 class IBSMC(ChannelCascade):
     """Integral backstepping (sliding-mode) control: "IB-SMC" of Ch. 6 and 8, "full backstepping" of Ch. 5.
 
-    Per channel (``ch6_ch7.md`` section 6; ``ch4_ch5.md`` section 5.3 written with e = -z1, ERRATA C.12)::
+    Per channel (docs/controllers.md#ib-smc; Ch. 5's form written with e = -z1)::
 
         chi = int e dt,  z2 = e' + c1 e + lam chi,
         a_cmd = r'' - c1 e' - (1 + lam) e - c2 z2 - k sw(z2)
               = r'' - (c1 + c2) e' - (1 + lam + c1 c2) e - c2 lam chi - k sw(z2)
 
     from V = e^2/2 + lam chi^2/2 + z2^2/2, V' = -c1 e^2 - c2 z2^2 - k |z2|. Bouabdallah & Siegwart's (2007)
-    law of ``ch4_ch5.md`` section 5.3 is this one with k = 0.
+    law of docs/controllers.md#ib-smc is this one with k = 0.
 
     Gain sets:
         ``ch6`` (default): (c1, c2, k, lam) = (2, 2, 1.5, 0.5) position, (10, 10, 1.5, 0.5) attitude,
         sw = tanh(z2 / 0.01); Ch. 6 cascade.
         ``ch4``: (c1, c2, lam) = (2, 2, 0.5) position, (15, 10, 2) attitude, k = 0; Ch. 4-5 cascade.
-        ``realistic`` (ours, ERRATA D.15; used by ControllerPolicy on the realistic preset): ``ch6`` with the
-        position boundary layer 0.1 instead of 0.01, which removes the 6 Hz roll/pitch limit cycle that the thin
-        layer and the 40 rad/s command filter cause on the rate-limited rotors.
+        ``realistic`` (ours, docs/controllers.md#common-8; used by ControllerPolicy on the realistic preset): ``ch6``
+        with the position boundary layer 0.1 instead of 0.01, which removes the 6 Hz roll/pitch limit cycle that the
+        thin layer and the 40 rad/s command filter cause on the rate-limited rotors.
 
     Deviations from the book:
-        * No equations or gains in the book; the spec's representative law and gains.
+        * No equations or gains in the book; our representative law and gains.
         * ``realistic`` gain set: position boundary layer 0.1 (ours).
         * The integrals chi are frozen while the extraction is limited or the torque saturates (anti-windup).
 
@@ -443,7 +447,7 @@ class IBSMC(ChannelCascade):
 
 
 class SMC2(ChannelCascade):
-    """Second-order SMC comparator "SMC-2" of Ch. 5.3.2 (``ch4_ch5.md`` section 5.4).
+    """Second-order SMC comparator "SMC-2" of Ch. 5.3.2 (docs/controllers.md#smc2).
 
     Ref. [7] of Ch. 5 is Zheng, Xiong & Luo (2014); this is a super-twisting stand-in inside the same cascade.
 
@@ -457,7 +461,7 @@ class SMC2(ChannelCascade):
 
     Deviations from the book:
         * The original uses hierarchical surfaces for the under-actuated pairs, not reproducible from the
-          book; this super-twisting stand-in and its gains are the spec's [ASSUMED] substitute.
+          book; this super-twisting stand-in and its gains are our substitute.
         * w is frozen while the extraction is limited or the torque saturates (anti-windup).
     """
 

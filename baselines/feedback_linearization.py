@@ -1,13 +1,13 @@
-"""Feedback linearisation (FL), the Chapter 6 comparison controller (``ch6_ch7.md`` section 6).
+"""Feedback linearisation (FL), the Chapter 6 comparison controller (docs/controllers.md#fl).
 
-The book names FL (after Voos 2009) but gives neither its equations nor its gains. The representative form of
-the spec is a cascade of per-axis linearising PD laws on the control-oriented model:
+The book names FL (after Voos 2009) but gives neither its equations nor its gains. Our representative form
+is a cascade of per-axis linearising PD laws on the control-oriented model:
 
     V_i = x_i,d'' - rho_i x_i' - k_d,p e_i' - k_p,p e_i                  (position, i = x, y, z)
     u_j = (1 / b_j) (-f_j(X) + r_j'' - k_d,a e_j' - k_p,a e_j)            (attitude, j = phi, theta, psi)
 
 with e = actual - desired, the inversion V -> (u1, phi_d, theta_d) of :func:`~baselines.common.extract` and the
-attitude command filter in between. ERRATA C.13 reuses these gains for the Ch. 8-10 FL comparator.
+attitude command filter in between. docs/controllers.md#common-12 reuses these gains for the Ch. 8-10 FL comparator.
 """
 
 from __future__ import annotations
@@ -31,29 +31,31 @@ from quav_gym.reference import RefPoint
 
 Array = npt.NDArray[np.float64]
 
-#: ch6 section 6 gains: (k_p, k_d) of the position axes [1/s^2, 1/s] and of the attitude axes.
+#: Gains (docs/controllers.md#fl): (k_p, k_d) of the position axes [1/s^2, 1/s] and of the attitude axes.
 FL_POS_GAINS = (4.0, 4.0)
 FL_ATT_GAINS = (100.0, 20.0)
 
 
 class FeedbackLinearization(ControllerBase):
-    """Feedback-linearising PD cascade, the FL comparator of Ch. 6 (Tables 6.1; ``ch6_ch7.md`` section 6).
+    """Feedback-linearising PD cascade, the FL comparator of Ch. 6 (Table 6.1; docs/controllers.md#fl).
 
     Args:
-        gains: ``"book"`` (default) or ``"realistic"``; only the spec's set exists, so both are the same.
+        gains: ``"book"`` (default) or ``"realistic"``; only one set exists, so both are the same.
         kp_pos: Position proportional gain [1/s^2] (critically damped with the default kd_pos).
         kd_pos: Position derivative gain [1/s].
         kp_att: Attitude proportional gain [1/s^2].
         kd_att: Attitude derivative gain [1/s].
         scope: Inversion limits of :func:`~baselines.common.extract_limits` (``"ch6"`` for Ch. 6-10).
-        omega_n: Command filter natural frequency [rad/s] (40 for Ch. 6-7, 50 for Ch. 8-10, ERRATA B.9).
+        omega_n: Command filter natural frequency [rad/s] (40 for Ch. 6-7, 50 for Ch. 8-10,
+            docs/controllers.md#common-4).
         filter_init: ``"ref"`` (default) or ``"zero"``.
 
     Deviations from the book:
-        * The whole law is [ours] (spec section 6, A24): the book gives no FL equations or gains. Gains
-          (k_p, k_d) = (4, 4) position and (100, 20) attitude are the spec's.
+        * The whole law is [ours] (docs/controllers.md#fl, docs/controllers.md#fl-1): the book gives no FL equations or
+          gains. Gains (k_p, k_d) = (4, 4) position and (100, 20) attitude are ours.
         * The inversion and the command filter of the derivatives of phi_d, theta_d are the shared
-          reconstructions (spec 4.1-4.2, ERRATA B.8-B.9); f_phi, f_theta use the measured Omega_r (ERRATA A.1).
+          reconstructions (docs/controllers.md#ranftsmc-5, docs/controllers.md#common-3, docs/controllers.md#common-4);
+          f_phi, f_theta use the measured Omega_r (docs/controllers.md#common-1).
     """
 
     name = "fl"

@@ -1,8 +1,8 @@
 """Comparison controllers of Chapters 8-10 that the book names but does not specify: FO-BSMC and NLIMC.
 
 The book cites them (Ch. 8 refs. [2], [6]; Ch. 9 ref. [9]; Ch. 10 ref. [11]) and says only that their gains were
-tuned with MATLAB's optimisation toolbox. The forms are the spec's [ASSUMED] minimal versions of the cited papers
-(``ch8_ch10.md`` section 6) and the gains are ERRATA C.13's [ours]; both run the Ch. 8-10 cascade of
+tuned with MATLAB's optimisation toolbox. The forms are our minimal versions of the cited papers
+and the gains are ours, untuned (docs/controllers.md#common-12); both run the Ch. 8-10 cascade of
 :class:`baselines.fractional_smc.FOCascade` (inversion W >= 0.1 g, command filter omega_n = 50 rad/s, this
 step's phi_d in the attitude errors, Omega_r from the measured rotor speeds). Like it, they are batched: the
 loops' arrays have a leading axis of n vehicles (NLIMC's first-call skip of the estimate is a per-row flag).
@@ -24,7 +24,7 @@ Array = npt.NDArray[np.float64]
 
 @dataclass(frozen=True)
 class FOBSMCGains:
-    """Gains of one FO-BSMC loop (ERRATA C.13 [ours]).
+    """Gains of one FO-BSMC loop (ours, docs/controllers.md#fo-bsmc-2).
 
     Attributes:
         c1: Backstepping gain of z2 = e' + c1 e [1/s].
@@ -47,9 +47,9 @@ class FOBSMCGains:
             raise ValueError("FO-BSMC needs 0 < alpha < 1, xi > 0 and non-negative gains")
 
 
-#: ERRATA C.13, position loop.
+#: Position loop (docs/controllers.md#fo-bsmc).
 FOBSMC_POS = FOBSMCGains(c1=2.0, lam=0.5, k1=2.0, k2=1.5)
-#: ERRATA C.13, attitude loop.
+#: Attitude loop (docs/controllers.md#fo-bsmc).
 FOBSMC_ATT = FOBSMCGains(c1=10.0, lam=0.5, k1=10.0, k2=1.5)
 
 
@@ -70,7 +70,7 @@ class _FOBSMCLoop:
 
 
 class FOBSMC(FOCascade):
-    """Fractional-order backstepping sliding-mode control, the Ch. 8-10 comparator (``ch8_ch10.md`` section 6).
+    """Fractional-order backstepping sliding-mode control, the Ch. 8-10 comparator (docs/controllers.md#common-12).
 
     Per axis: z1 = e, z2 = e' + c1 z1, s = z2 + lam D^(alpha-1) z1, and the input chosen so that
     s' = -k1 s - k2 sw(s) on the control-oriented model:
@@ -79,7 +79,7 @@ class FOBSMC(FOCascade):
         V_i = r_i'' - rho_i x_i' + w_i ;   u_j = I_j (-f_j(X) + r_j'' + w_j)
 
     Args:
-        gains: ``"book"`` (default) or ``"realistic"``; both are ERRATA C.13's set (no other exists).
+        gains: ``"book"`` (default) or ``"realistic"``; both are the one set of docs/controllers.md#fo-bsmc.
         sw: Switching function ``"tanh"`` (default), ``"sign"`` or ``"sat"``.
         pos_gains: Replacement position-loop gains.
         att_gains: Replacement attitude-loop gains.
@@ -88,10 +88,11 @@ class FOBSMC(FOCascade):
         tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
-        * The structure is the spec's [ASSUMED] stand-in for Shi et al. (Asian J. Control 21(1), 2019): the
-          book gives neither the law nor its gains. Gains are ERRATA C.13 [ours], untuned: position c1 = 2,
-          lam = 0.5, k1 = 2, k2 = 1.5; attitude c1 = 10, lam = 0.5, k1 = 10, k2 = 1.5; tanh(s/0.05); alpha = 0.9.
-        * The book tuned every comparator with one optimiser; these gains were not tuned (ERRATA C.13).
+        * The structure is our stand-in for Shi et al. (Asian J. Control 21(1), 2019): the
+          book gives neither the law nor its gains. Gains are ours, untuned (docs/controllers.md#fo-bsmc-2): position c1
+          = 2, lam = 0.5, k1 = 2, k2 = 1.5; attitude c1 = 10, lam = 0.5, k1 = 10, k2 = 1.5; tanh(s/0.05); alpha = 0.9.
+        * The book tuned every comparator with one optimiser; these gains were not tuned
+          (docs/controllers.md#common-12).
         * Cascade pieces as :class:`~baselines.fractional_smc.FOSTPIDSMC` (no integrators to freeze here).
     """
 
@@ -130,7 +131,7 @@ class FOBSMC(FOCascade):
 
 @dataclass(frozen=True)
 class NLIMCGains:
-    """Gains of one NLIMC loop (ERRATA C.13 [ours]: k_p, k_d as ``fl``, tau = 0.1 s).
+    """Gains of one NLIMC loop (ours, docs/controllers.md#nlimc-1: k_p, k_d as ``fl``, tau = 0.1 s).
 
     Attributes:
         kp: Proportional gain [1/s^2].
@@ -147,9 +148,9 @@ class NLIMCGains:
             raise ValueError("NLIMC needs kp, kd >= 0 and tau > 0")
 
 
-#: ERRATA C.13, position loop (the ``fl`` gains).
+#: Position loop, the ``fl`` gains (docs/controllers.md#nlimc).
 NLIMC_POS = NLIMCGains(kp=4.0, kd=4.0)
-#: ERRATA C.13, attitude loop (the ``fl`` gains).
+#: Attitude loop, the ``fl`` gains (docs/controllers.md#nlimc).
 NLIMC_ATT = NLIMCGains(kp=100.0, kd=20.0)
 
 
@@ -185,7 +186,7 @@ class _NLIMCLoop:
 class NLIMC(FOCascade):
     """Nonlinear internal-model control, the Ch. 8 comparator (Bouzid et al., Mechatronics 47, 2017).
 
-    Model inversion plus a filtered model-mismatch estimate, per axis (``ch8_ch10.md`` section 6):
+    Model inversion plus a filtered model-mismatch estimate, per axis (docs/controllers.md#common-12):
 
         a_cmd = r'' - kd e' - kp e - d^ ,   V_i = a_cmd,i - rho_i x_i' ;   u_j = I_j (a_cmd,j - f_j(X))
         d^    = F(s)[y''_meas - a_cmd(previous step)],   F(s) = 1/(tau s + 1)
@@ -193,18 +194,19 @@ class NLIMC(FOCascade):
     where y''_meas is the difference of the measured velocity (or Euler rate) over the last control step.
 
     Args:
-        gains: ``"book"`` (default) or ``"realistic"``; both are ERRATA C.13's set.
+        gains: ``"book"`` (default) or ``"realistic"``; both are the one set of docs/controllers.md#nlimc.
         pos_gains: Replacement position-loop gains.
         att_gains: Replacement attitude-loop gains.
         omega_n: Command filter natural frequency [rad/s].
         tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
-        * The book gives neither the law nor gains; this is the spec's minimal [ASSUMED] version with ERRATA
-          C.13's [ours] gains (kp, kd) = (4, 4) position, (100, 20) attitude, tau = 0.1 s, untuned.
+        * The book gives neither the law nor gains; this is our minimal version with our
+          gains (docs/controllers.md#nlimc-1) (kp, kd) = (4, 4) position, (100, 20) attitude, tau = 0.1 s, untuned.
         * The estimate compares with the acceleration the inverted model commanded at the previous step
           (drift cancelled: V + rho x' = a_cmd, f + b u = a_cmd), so d^ also absorbs the attitude-loop lag.
-        * d^ starts at 0 and is frozen while the inversion is limited or the channel saturates (ERRATA B.8).
+        * d^ starts at 0 and is frozen while the inversion is limited or the channel saturates
+          (docs/controllers.md#common-3).
         * Cascade pieces as :class:`~baselines.fractional_smc.FOSTPIDSMC`.
     """
 

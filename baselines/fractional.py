@@ -1,7 +1,7 @@
 """Streaming fractional-order operators at a fixed step: Oustaloup/CRONE filters (online) and Grünwald–Letnikov.
 
-Specification: ``ch8_ch10.md`` section 2 (book section 2.7, eqs. 2.59-2.69); ERRATA F.26 (numpy only, Tustin) and
-G.28 (meaning of ``order``).
+Specification: docs/controllers.md#fractional-operators (book section 2.7, eqs. 2.59-2.69); docs/controllers.md#frac-2
+(numpy only, Tustin) and docs/controllers.md#frac-1 (meaning of ``order``).
 
 * :class:`FractionalDerivative` ``D^alpha`` and :class:`FractionalIntegral` ``I^alpha``, ``alpha`` in (0, 2), lower
   terminal ``t = 0`` (the first call after :meth:`~FractionalDerivative.reset`), zero initial state. Each call
@@ -11,9 +11,11 @@ G.28 (meaning of ``order``).
   discretised with Tustin (bilinear). O(number of sections) per call.
 * ``method="gl"``: the Grünwald–Letnikov sum with recursive binomial weights and the short-memory principle
   (a ring buffer of ``memory`` seconds or samples; ``memory=None`` keeps the full history, O(k) per call). It
-  approximates the Riemann–Liouville operator to first order in ``dt``; use it as a test reference (spec 2.2, 2.6).
+  approximates the Riemann–Liouville operator to first order in ``dt``; use it as a test reference
+  (docs/controllers.md#fractional-operators).
 * :class:`CaputoDerivative`: ``cD^alpha x = I^(n - alpha)[x^(n)]``, fed with a known derivative of the signal, the
-  composition spec section 2.5 prescribes instead of a direct ``D^alpha`` filter on a signal with ``x(0) != 0``.
+  composition docs/controllers.md#frac-4 prescribes instead of a direct ``D^alpha`` filter on a signal with
+  ``x(0) != 0``.
 * :func:`fractional_operator`: ``D^q`` for any signed order ``q`` in (-2, 2) (``q < 0`` is ``I^|q|``, ``q = 0`` the
   identity), for expressions such as the book's ``D^(alpha - 1) e_dot`` (eq. 8.4).
 * :func:`oustaloup_zpk`: the continuous-time corner frequencies and gain of the approximation.
@@ -26,7 +28,7 @@ runs elementwise over the batch (numpy), so a row's outputs equal those of a sep
 bit. With ``n = 1`` an input of shape ``shape`` (a plain float for ``shape = ()``) is a batch of one, the same
 code. An optional ``hold`` mask leaves elements un-advanced (frozen integrators, anti-windup).
 
-Orders above one (ERRATA G.28, spec 2.3, book line 360): ``D^alpha = s * D^(alpha - 1)`` and
+Orders above one (docs/controllers.md#frac-3): ``D^alpha = s * D^(alpha - 1)`` and
 ``I^alpha = (1/s) * I^(alpha - 1)``, where only the fractional part is approximated. The integer factor is
 discretised with the Grünwald–Letnikov rule of that integer order, the backward difference ``(1 - z^-1)/dt`` and
 the running sum ``dt / (1 - z^-1)``. A Tustin ``s`` would put a pole at ``z = -1`` (an undamped alternating mode);
@@ -34,7 +36,7 @@ the backward difference is that Tustin differentiator times the half-sample aver
 the pole at the price of a phase lag of ``w dt / 2`` (2.9 deg at 100 rad/s and 1 ms). Using the same rule for both
 makes ``D^alpha I^alpha = 1`` exactly, as it already is for the fractional parts (their zeros and poles cancel).
 
-Typical use (a controller step of 1 ms, the Ch. 8/10 settings of ERRATA G.28)::
+Typical use (a controller step of 1 ms, the Ch. 8/10 settings of docs/controllers.md#frac-1)::
 
     d = FractionalDerivative(0.5, 1e-3, band=(0.01, 100.0), order=5)
     i = FractionalIntegral(0.9, 1e-3, band=(0.02, 50.0), order=2)      # Ch. 9 settings
@@ -75,7 +77,7 @@ __all__ = [
 
 #: Accepted values of ``method``.
 METHODS: tuple[str, ...] = ("oustaloup", "gl")
-#: Accepted values of ``form`` (how ``order`` is read, ERRATA G.28).
+#: Accepted values of ``form`` (how ``order`` is read, docs/controllers.md#frac-1).
 FORMS: tuple[str, ...] = ("standard", "crone")
 
 # Full-memory GL buffers start with this many samples and double when full.
@@ -131,7 +133,9 @@ def oustaloup_zpk(
     form: str = "standard",
     sigma: float = 1.0,
 ) -> tuple[Array, Array, float]:
-    """Corner frequencies and gain of the Oustaloup/CRONE approximation of ``s^r`` (spec 2.3, book eqs. 2.64-2.69).
+    """Corner frequencies and gain of the Oustaloup/CRONE approximation of ``s^r`` (book eqs. 2.64-2.69).
+
+    See docs/controllers.md#frac-3.
 
     ``s^r ~ K * prod_k (s + z_k) / (s + p_k)`` on ``[wb, wh] = [band[0] / sigma, sigma * band[1]]``.
 
@@ -147,15 +151,16 @@ def oustaloup_zpk(
     Args:
         r: Order, ``-1 < r < 1`` (negative: integral). ``r = 0`` gives no sections and ``K = 1``.
         band: ``(w_A, w_B)``, the band where the approximation should hold [rad/s].
-        order: N of the standard form, or Ns of the CRONE form (ERRATA G.28).
+        order: N of the standard form, or Ns of the CRONE form (docs/controllers.md#frac-1).
         form: ``"standard"`` or ``"crone"``.
-        sigma: Band widening factor of book eq. 2.66 (the book's "generally 10"); 1 (default, spec 2.4) uses the
-            band as given.
+        sigma: Band widening factor of book eq. 2.66 (the book's "generally 10"); 1 (default,
+            docs/controllers.md#frac-1) uses the band as given.
 
     Returns:
         ``(zeros, poles, gain)``: the corner frequencies z_k and p_k [rad/s] of the factors ``(s + z)`` and
-        ``(s + p)``, ascending, and ``K`` [(rad/s)^r], set so that ``|H(j wc)| = wc^r`` exactly (spec 2.3). The
-        phase at ``wc`` is not adjustable by a real gain; its error there is the recursive-distribution ripple.
+        ``(s + p)``, ascending, and ``K`` [(rad/s)^r], set so that ``|H(j wc)| = wc^r`` exactly
+        (docs/controllers.md#frac-3). The phase at ``wc`` is not adjustable by a real gain; its error there is the
+        recursive-distribution ripple.
 
     Raises:
         ValueError: On an order ``r`` outside (-1, 1), a bad band, form, order or sigma.
@@ -254,7 +259,7 @@ class _FractionalOperator:
         self.prewarp = None if prewarp is None else float(prewarp)
         #: Signed order q (negative for an integral).
         self.q = self._sign * self.alpha
-        # Integer part n_int in {-1, 0, 1} and fractional part r in (-1, 1): q = n_int + r (spec 2.3).
+        # Integer part n_int in {-1, 0, 1} and fractional part r in (-1, 1): q = n_int + r (docs/controllers.md#frac-3).
         n_int = 1 if self.alpha >= 1.0 else 0
         self.n_int = int(self._sign) * n_int
         self.r = self.q - self.n_int
@@ -549,38 +554,38 @@ class _FractionalOperator:
 class FractionalDerivative(_FractionalOperator):
     """Streaming fractional derivative ``D^alpha``, ``0 < alpha < 2``, lower terminal at the first call after reset.
 
-    Implements ``ch8_ch10.md`` section 2 (book section 2.7, eqs. 2.61, 2.63-2.69). With zero initial state both
-    methods approximate the Riemann–Liouville derivative of the signal extended by zero before ``t = 0`` (the book's
-    Simulink/CRONE blocks); for a Caputo derivative of a signal with ``x(0) != 0`` use :class:`CaputoDerivative`
-    (spec 2.5).
+    Implements docs/controllers.md#fractional-operators (book section 2.7, eqs. 2.61, 2.63-2.69). With zero initial
+    state both methods approximate the Riemann–Liouville derivative of the signal extended by zero before ``t = 0`` (the
+    book's Simulink/CRONE blocks); for a Caputo derivative of a signal with ``x(0) != 0`` use :class:`CaputoDerivative`
+    (docs/controllers.md#frac-4).
 
     Args:
-        alpha: Order, in (0, 2). ``alpha >= 1`` is computed as ``s * D^(alpha - 1)`` (ERRATA G.28); ``alpha = 1``
-            is exactly the backward difference.
+        alpha: Order, in (0, 2). ``alpha >= 1`` is computed as ``s * D^(alpha - 1)`` (docs/controllers.md#frac-1);
+            ``alpha = 1`` is exactly the backward difference.
         dt: Sample period [s].
         method: ``"oustaloup"`` (Tustin-discretised pole-zero cascade, O(sections) per call) or ``"gl"``
             (Grünwald–Letnikov, O(memory) per call, a reference).
         band: ``(w_A, w_B)`` [rad/s], the band of the Oustaloup approximation (Ch. 8/10: (0.01, 100); Ch. 9:
             (0.02, 50)). ``sigma * w_B`` must be below the Nyquist frequency ``pi / dt``.
         order: N of the standard form (2N + 1 sections; Ch. 8/10: 5, Ch. 9: 2), or Ns with ``form="crone"``.
-        form: ``"standard"`` or ``"crone"`` (ERRATA G.28).
+        form: ``"standard"`` or ``"crone"`` (docs/controllers.md#frac-1).
         memory: GL memory length: seconds if a float, samples if an int, ``None`` = full history. Ignored by
             Oustaloup.
         prewarp: Oustaloup only: a frequency w0 [rad/s] in (0, pi/dt) at which the Tustin map is pre-warped
             (``s = w0 / tan(w0 dt/2) (1 - z^-1)/(1 + z^-1)``), making the discrete response of the fractional part
             exact at w0 (e.g. the band's upper edge, where plain Tustin's frequency warping is largest).
-            ``None`` (default, spec 2.3): plain Tustin, ``s = (2/dt)(1 - z^-1)/(1 + z^-1)``.
+            ``None`` (default, docs/controllers.md#frac-3): plain Tustin, ``s = (2/dt)(1 - z^-1)/(1 + z^-1)``.
         sigma: Oustaloup band widening of book eq. 2.66 (``wb = w_A / sigma``, ``wh = sigma w_B``); 1 = none
-            (spec 2.4).
+            (docs/controllers.md#frac-1).
         shape: Shape of one row's signal (default ``()``); after ``reset(n)`` calls take ``(n, *shape)``.
 
     Raises:
         ValueError: Naming the argument, for alpha outside (0, 2), dt <= 0, a reversed or non-positive band,
             a band above Nyquist, an unknown method or form, a bad order, memory or sigma.
 
-    Accuracy (spec 2.3, checked in ``tests/test_fractional.py``): the error is the band limitation of book eq. 2.64,
-    whose phase error ``|r| (atan(w_A/w) + atan(w/w_B))`` does not shrink with more sections, plus the ripple of
-    the recursive distribution (N = 5 on (0.01, 100): 0.05 dB, 0.2 deg; N = 2 on (0.02, 50): 0.2 dB, 0.8 deg).
+    Accuracy (docs/controllers.md#frac-3, checked in ``tests/test_fractional.py``): the error is the band limitation of
+    book eq. 2.64, whose phase error ``|r| (atan(w_A/w) + atan(w/w_B))`` does not shrink with more sections, plus the
+    ripple of the recursive distribution (N = 5 on (0.01, 100): 0.05 dB, 0.2 deg; N = 2 on (0.02, 50): 0.2 dB, 0.8 deg).
     Inside ``[10 w_A, w_B / 10]`` that is at most ``5.8 deg * |r|`` + ripple and 0.04 dB + ripple; at the band edges
     the phase error reaches ``45 deg * |r|``. Below ``w_A`` the gain flattens (finite DC gain, a leaky integral).
     Tustin adds a relative error ``~ (w dt)^2 / 12`` and the integer part's backward rule ``w dt / 2``.
@@ -589,11 +594,12 @@ class FractionalDerivative(_FractionalOperator):
     backward difference: in band the operator jumps by about ``wb/w + w/wh`` (relative) at ``alpha = 1``.
 
     Deviations from the book:
-        * The book's CRONE block with "order 10" is replaced by the standard form with N = 5 (ERRATA G.28); the
-          book's "modified" Oustaloup filter is not implemented (spec 2.4).
+        * The book's CRONE block with "order 10" is replaced by the standard form with N = 5
+          (docs/controllers.md#frac-1); the book's "modified" Oustaloup filter is not implemented
+          (docs/controllers.md#frac-1).
         * ``alpha >= 1`` uses the backward difference for the integer factor (see the module docstring).
-        * The gain is set numerically so that ``|H(j wc)| = wc^r`` at ``wc = sqrt(wb wh)`` (spec 2.3). For the
-          standard form this equals FOMCON's ``K = wh^r`` (the distribution is symmetric about wc).
+        * The gain is set numerically so that ``|H(j wc)| = wc^r`` at ``wc = sqrt(wb wh)`` (docs/controllers.md#frac-3).
+          For the standard form this equals FOMCON's ``K = wh^r`` (the distribution is symmetric about wc).
     """
 
     _sign = 1.0
@@ -606,7 +612,7 @@ class FractionalIntegral(_FractionalOperator):
     Same arguments, methods and accuracy statements as :class:`FractionalDerivative` with ``r = -alpha``:
     ``alpha >= 1`` is computed as ``(1/s) * I^(alpha - 1)`` with the running sum ``dt / (1 - z^-1)`` for ``1/s``,
     and with equal settings ``FractionalDerivative(alpha, ...)`` is its exact inverse. The Oustaloup integral is
-    leaky below ``w_A``: its DC gain is about ``w_A^-alpha`` (spec 2.6).
+    leaky below ``w_A``: its DC gain is about ``w_A^-alpha`` (docs/controllers.md#fractional-operators).
 
     Deviations from the book:
         See :class:`FractionalDerivative`.
@@ -707,14 +713,17 @@ def fractional_operator(
 
 
 class CaputoDerivative:
-    """Caputo derivative ``cD^alpha x = I^(n - alpha)[x^(n)]``, ``n = ceil(alpha)``, fed with ``x^(n)`` (spec 2.5).
+    """Caputo derivative ``cD^alpha x = I^(n - alpha)[x^(n)]``, ``n = ceil(alpha)``, fed with ``x^(n)``.
 
-    Spec 2.5: never differentiate a signal numerically inside an FO operator when its derivative is known.
-    ``D^r g(e)``, 0 < r < 1, is ``I^(1 - r)[g'(e) e_dot]``, for example
+    See docs/controllers.md#frac-4.
+
+    docs/controllers.md#frac-4: never differentiate a signal numerically inside an FO operator when its derivative is
+    known. ``D^r g(e)``, 0 < r < 1, is ``I^(1 - r)[g'(e) e_dot]``, for example
     ``D^0.99 [c1 sig^(p/q)(e)] = I^0.01 [c1 (p/q) |e|^(p/q - 1) e_dot]``, and ``D^alpha e = D^(alpha - 1) e_dot``
     (book eq. 8.4). Unlike a direct ``D^alpha`` filter, this has no ``x(0) t^-alpha / Gamma(1 - alpha)`` start-up term
     (the Riemann–Liouville derivative is the Caputo one plus that term), so ``e(0) != 0`` causes no spike; the
-    direct ``D^0.99`` filter's high-frequency gain ``~ wh^0.99`` produced 28 N m torque spikes in spec section 11.
+    direct ``D^0.99`` filter's high-frequency gain ``~ wh^0.99`` produced 28 N m torque spikes
+    (docs/controllers.md#frac-4).
 
     Args:
         alpha: Order in (0, 2); ``n = 1`` for ``alpha <= 1`` (feed ``x_dot``), ``n = 2`` above (feed ``x_ddot``).

@@ -1,4 +1,4 @@
-"""The book's fractional-order sliding-mode controllers, Chapters 8-10 (``ch8_ch10.md`` sections 1-5).
+"""The book's fractional-order sliding-mode controllers, Chapters 8-10 (docs/controllers.md#chapters-8-to-10).
 
 * :class:`FOSTPIDSMC` (``fo-st-pid-smc``), Ch. 8: a PI^lambda D^alpha sliding surface with an equivalent
   control, a fractional reaching law and a super-twisting term (eqs. 8.1-8.30).
@@ -7,17 +7,17 @@
 * :class:`AFONFTSMC` (``afonftsmc``), Ch. 10: a fractional nonsingular fast terminal surface with adaptive
   disturbance-bound estimates (eqs. 10.1-10.30).
 
-All three are cascades, written once in :class:`FOCascade` (``ch8_ch10.md`` section 1.6): the position errors
+All three are cascades, written once in :class:`FOCascade` (docs/controllers.md#chapters-8-to-10): the position errors
 feed the position loop's fractional operators and law, which gives the virtual acceleration V (gravity
 excluded); :func:`~baselines.common.extract` (scope ``"ch6"``, W >= 0.1 g) turns V into u1 and the raw roll and
-pitch demands; a :class:`~baselines.common.CommandFilter` (omega_n = 50 rad/s, ERRATA B.9) gives phi_d, theta_d
-and their first two derivatives **at this step**; the attitude errors feed the attitude loop, whose commanded
-angular accelerations become torques through the control-oriented model's drift and input gains
+pitch demands; a :class:`~baselines.common.CommandFilter` (omega_n = 50 rad/s, docs/controllers.md#common-4) gives
+phi_d, theta_d and their first two derivatives **at this step**; the attitude errors feed the attitude loop, whose
+commanded angular accelerations become torques through the control-oriented model's drift and input gains
 (:class:`~baselines.common.BookModel`). Integrators and adaptive laws advance by forward Euler at the end of the
 step. psi_d and its derivatives come from the reference, unfiltered.
 
 Fractional operators are the online Oustaloup filters of :mod:`baselines.fractional` (standard form, Tustin,
-zero initial state). Following ``ch8_ch10.md`` section 2.5, a derivative of a signal whose derivative is known
+zero initial state). Following docs/controllers.md#frac-4, a derivative of a signal whose derivative is known
 is computed as an integral of that derivative ("Caputo composition", e.g. D^alpha e = I^(1 - alpha) e'); direct
 D^r filters are used only where the book's law has no analytic derivative.
 
@@ -63,13 +63,13 @@ Array = npt.NDArray[np.float64]
 
 _ATT_BITS = np.array([SAT_ROLL, SAT_PITCH, SAT_YAW], dtype=np.int64)
 
-#: Command filter natural frequency of Ch. 8-10 [rad/s] (ERRATA B.9).
+#: Command filter natural frequency of Ch. 8-10 [rad/s] (docs/controllers.md#common-4).
 OMEGA_N = 50.0
 
 
 @dataclass(frozen=True)
 class OperatorSettings:
-    """How the fractional operators of one controller are approximated (ERRATA G.28).
+    """How the fractional operators of one controller are approximated (docs/controllers.md#frac-1).
 
     Attributes:
         method: ``"oustaloup"`` (online default) or ``"gl"`` (Grunwald-Letnikov, slow; for checks).
@@ -100,9 +100,9 @@ class OperatorSettings:
         raise ValueError("a fractional operator of order 0 is the identity; do not build one")
 
 
-#: Ch. 8 and Ch. 10 settings (book: "order 10, 0.01-100 rad/s"; ERRATA G.28 standard N = 5).
+#: Ch. 8 and Ch. 10 settings (book: "order 10, 0.01-100 rad/s"; docs/controllers.md#frac-1 standard N = 5).
 OPS_CH8_CH10 = OperatorSettings(band=(0.01, 100.0), order=5)
-#: Ch. 9 settings (book: "2-order Oustaloup modified filter, 0.02-50 rad/s"; ERRATA G.28 N = 2).
+#: Ch. 9 settings (book: "2-order Oustaloup modified filter, 0.02-50 rad/s"; docs/controllers.md#frac-1 N = 2).
 OPS_CH9 = OperatorSettings(band=(0.02, 50.0), order=2)
 
 
@@ -158,13 +158,15 @@ class FOBank:
 
 
 class FOCascade(ControllerBase):
-    """Cascade plumbing shared by the Ch. 8-10 controllers and their FO comparators (``ch8_ch10.md`` 1.4-1.6).
+    """Cascade plumbing shared by the Ch. 8-10 controllers and their FO comparators.
+
+    See docs/controllers.md#chapters-8-to-10.
 
     Subclasses implement :meth:`_make_loops` (build operators and states), :meth:`_position` and
     :meth:`_attitude`, which return the loop's feedback part w of the commanded acceleration (the cascade adds
     the reference acceleration and cancels the model drift), and :meth:`_commit`, which advances integrators
-    and adaptive laws after the output is known. Freezing follows ERRATA B.8: the Euler updates use this
-    step's limit flags; the integral-type fractional operators, which must run before the inversion, are held
+    and adaptive laws after the output is known. Freezing follows docs/controllers.md#common-3: the Euler updates use
+    this step's limit flags; the integral-type fractional operators, which must run before the inversion, are held
     from the step after a limit is first seen.
 
     Args:
@@ -172,7 +174,7 @@ class FOCascade(ControllerBase):
         scope: Inversion limits of :func:`~baselines.common.extract_limits` (``"ch6"``: Ch. 6-10).
         tilt_max: Optional tilt limit of the inversion [rad] (None: the scope's, i.e. none in the book
             preset). The limit scales the horizontal demand (never the angles alone) and freezes the position
-            integrators while active (ERRATA B.8); an [ours] option, off by default.
+            integrators while active (docs/controllers.md#common-3); an [ours] option, off by default.
         **config: Recorded in :attr:`config`.
     """
 
@@ -246,7 +248,7 @@ class FOCascade(ControllerBase):
         u1, phi_raw, theta_raw, limited = extract(v, ref.yaw, m.m, m.g, self.limits)
         phi_d, dphi_d, ddphi_d = self.filters[0](phi_raw)
         theta_d, dtheta_d, ddtheta_d = self.filters[1](theta_raw)
-        # 3. attitude loop with this step's phi_d, theta_d (ch8_ch10.md section 1.6).
+        # 3. attitude loop with this step's phi_d, theta_d (docs/controllers.md#chapters-8-to-10).
         e_a = _columns(x[:, 0] - phi_d, x[:, 2] - theta_d, wrap(x[:, 4] - ref.yaw))
         de_a = _columns(x[:, 1] - dphi_d, x[:, 3] - dtheta_d, x[:, 5] - ref.yaw_rate)
         dd_a = _columns(ddphi_d, ddtheta_d, ref.yaw_acc)
@@ -254,7 +256,7 @@ class FOCascade(ControllerBase):
         tau = m.torques(a_cmd, x, om_r)
         u = _columns(u1, tau[:, 0], tau[:, 1], tau[:, 2])
         sat = np.asarray(saturation_flags(u, self.params), dtype=np.int64)  # type: ignore[arg-type]
-        # 4. integrators and adaptive laws, frozen while limited (ERRATA B.8).
+        # 4. integrators and adaptive laws, frozen while limited (docs/controllers.md#common-3).
         freeze_p = np.repeat((limited | (sat & SAT_THRUST).astype(bool))[:, None], 3, axis=1)
         freeze_a = (sat[:, None] & _ATT_BITS) != 0
         self._limited_prev, self._sat_prev = limited.copy(), sat.copy()  # diagnostics keep their own arrays
@@ -273,7 +275,7 @@ class FOCascade(ControllerBase):
 
 @dataclass(frozen=True)
 class FOSTPIDGains:
-    """Gains of one loop (three axes) of FO-ST-PID-SMC (Table 8.1 = Table A.4; ``ch8_ch10.md`` section 3.5).
+    """Gains of one loop (three axes) of FO-ST-PID-SMC (Table 8.1 = Table A.4; docs/controllers.md#fo-st-pid-smc).
 
     Attributes:
         k0: Proportional weight of the surface.
@@ -308,19 +310,20 @@ class FOSTPIDGains:
             raise ValueError("FO-ST-PID-SMC needs k2, xi > 0 and the other gains >= 0")
 
 
-#: Table 8.1, position loop i = x, y, z (tanh width 0.05 [ASSUMED], spec 3.4).
+#: Table 8.1, position loop i = x, y, z (tanh width 0.05 [ASSUMED], docs/controllers.md#fo-st-pid-smc-1).
 FOSTPID_POS = FOSTPIDGains(k0=0.7474, k1=0.0144, k2=0.1374, eps1=0.6617, eps2=1.0, alpha=0.9, lam=0.9, q=0.1,
                            b1=0.6617, b2=1.0, xi=0.05)
-#: Table 8.1, attitude loop j = phi, theta, psi (tanh width 0.5 [ASSUMED], spec 3.4).
+#: Table 8.1, attitude loop j = phi, theta, psi (tanh width 0.5 [ASSUMED], docs/controllers.md#fo-st-pid-smc-1).
 FOSTPID_ATT = FOSTPIDGains(k0=7.6041, k1=0.0375, k2=0.2133, eps1=71.2189, eps2=1.0, alpha=0.9, lam=0.9, q=0.1,
                            b1=0.11, b2=0.1, xi=0.5)
-#: ``gains="realistic"`` for 10 ms control on the realistic plant (ERRATA D.15) [ours]: see the class docstring.
+#: ``gains="realistic"`` for 10 ms control on the realistic plant (docs/controllers.md#common-8) [ours]: see the class
+#: docstring.
 FOSTPID_POS_REALISTIC = replace(FOSTPID_POS, xi=0.5)
 FOSTPID_ATT_REALISTIC = replace(FOSTPID_ATT, xi=6.0)
 
 
 class _FOSTPIDLoop:
-    """Operators and integrators of one FO-ST-PID-SMC loop (``ch8_ch10.md`` section 3.6).
+    """Operators and integrators of one FO-ST-PID-SMC loop (docs/controllers.md#fo-st-pid-smc).
 
     Arrays are (n, 3) for a batch of ``n`` vehicles, or (3,) with ``n=None`` (one vehicle, unbatched).
     """
@@ -376,34 +379,35 @@ class FOSTPIDSMC(FOCascade):
     I^(1-alpha) e', D^(1-lambda) e = I^lambda e', and the direct filters D^(1-alpha)[...] and D^q sw(s).
 
     Args:
-        gains: ``"book"`` (default, Table 8.1 with the spec's tanh widths) or ``"realistic"`` (10 ms control;
+        gains: ``"book"`` (default, Table 8.1 with our tanh widths) or ``"realistic"`` (10 ms control;
             see Deviations).
         sw: Switching function ``"tanh"`` (default), ``"sign"`` or ``"sat"``.
         pos_gains: Replacement position-loop gains.
         att_gains: Replacement attitude-loop gains.
         operators: Fractional operator settings (default: band (0.01, 100) rad/s, N = 5).
-        omega_n: Command filter natural frequency [rad/s] (50, ERRATA B.9).
+        omega_n: Command filter natural frequency [rad/s] (50, docs/controllers.md#common-4).
         tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
         * The book replaces sign by tanh without a width: tanh(s/0.05) position, tanh(s/0.5) attitude
-          [ASSUMED, spec 3.4].
+          [ASSUMED, docs/controllers.md#fo-st-pid-smc-1].
         * "10-order Oustaloup filter on [0.01, 100] rad/s" is the standard form with N = 5 (11 sections),
-          Tustin, zero initial state (ERRATA G.28, spec 2.4-2.6); derivatives of signals with a known
-          derivative are Caputo compositions (D^alpha e = I^(1-alpha) e', D^(1-lambda) e = I^lambda e').
+          Tustin, zero initial state (docs/controllers.md#frac-1, docs/controllers.md#frac-2); derivatives of signals
+          with a known derivative are Caputo compositions (D^alpha e = I^(1-alpha) e', D^(1-lambda) e = I^lambda e').
         * The book prints rho_X X12 in (8.18) (read rho_Z) and +rho_X X8 in (8.7) (read -rho_X X8); the
-          position/attitude gain rows of Table 8.1 are assigned by magnitude (spec 3.2, A7).
+          position/attitude gain rows of Table 8.1 are assigned by magnitude (docs/controllers.md#fo-st-pid-smc-3).
         * Position -> attitude inversion with W >= 0.1 g and no tilt clip, command filter omega_n = 50 rad/s
           initialised at (phi_d(0), 0), psi_d analytic, this step's phi_d in the attitude errors
-          (spec 1.4-1.6, ERRATA B.8-B.9). f_phi, f_theta use the measured Omega_r (ERRATA A.1).
-        * Anti-windup [ours, ERRATA B.8]: while the inversion is limited (or the nominal mixer saturates
-          thrust), the position loop's I^lambda channels are held (not advanced) and the super-twisting
+          (docs/controllers.md#chapters-8-to-10, docs/controllers.md#common-3, docs/controllers.md#common-4). f_phi,
+          f_theta use the measured Omega_r (docs/controllers.md#common-1).
+        * Anti-windup [ours, docs/controllers.md#common-3]: while the inversion is limited (or the nominal mixer
+          saturates thrust), the position loop's I^lambda channels are held (not advanced) and the super-twisting
           integral is frozen; likewise per attitude channel when its torque saturates (realistic preset only).
-        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms only the tanh widths change: attitude
-          6.0 (the discrete loop gain (eps1/k2) 1.6 dt / xi of spec 3.4 drops from ~11 to 0.89 at 10 ms) and
-          position 0.5 (with 0.05 the position loop's tanh gain (eps1/k2)/xi = 96 1/s^2 chatters against the
-          lagged attitude loop: torque TV 7.5 N m/s in hover and one of six default-task seeds at 1 m RMSE).
-          Table 8.1's gains are unchanged.
+        * ``gains="realistic"`` [ours, docs/controllers.md#common-8]: for ctrl_dt = 10 ms only the tanh widths change:
+          attitude 6.0 (the discrete loop gain (eps1/k2) 1.6 dt / xi of docs/controllers.md#fo-st-pid-smc-1 drops from
+          ~11 to 0.89 at 10 ms) and position 0.5 (with 0.05 the position loop's tanh gain (eps1/k2)/xi = 96 1/s^2
+          chatters against the lagged attitude loop: torque TV 7.5 N m/s in hover and one of six default-task seeds at 1
+          m RMSE). Table 8.1's gains are unchanged.
     """
 
     name = "fo-st-pid-smc"
@@ -450,7 +454,7 @@ class FOSTPIDSMC(FOCascade):
 
 @dataclass(frozen=True)
 class FOGSMCGains:
-    """Gains of one FOGSMC loop (Tables A.5 and A.10; ``ch8_ch10.md`` section 4.5).
+    """Gains of one FOGSMC loop (Tables A.5 and A.10; docs/controllers.md#fogsmc).
 
     Attributes:
         gamma: Fractional order of the surface (A.5's "alpha").
@@ -517,7 +521,7 @@ def bending(t: float | Array, e0: Array, de0: Array, ts: float) -> tuple[Array, 
 
 
 class _FOGSMCLoop:
-    """Operators of one FOGSMC loop (``ch8_ch10.md`` section 4.6).
+    """Operators of one FOGSMC loop (docs/controllers.md#fogsmc-5).
 
     Arrays are (n, 3) for a batch of ``n`` vehicles, or (3,) with ``n=None`` (one vehicle, unbatched).
     """
@@ -535,7 +539,8 @@ class _FOGSMCLoop:
 
     def __call__(self, t: float | Array, e: Array, de: Array, hold: Array) -> Array:
         g = self.g
-        first = ~self.latched[..., None]  # latch on each row's first call after its reset (ERRATA F.24)
+        first = ~self.latched[..., None]  # latch on each row's first call after its reset
+        # (docs/controllers.md#controller-interface)
         self.e0, self.de0 = np.where(first, e, self.e0), np.where(first, de, self.de0)
         self.latched = np.ones_like(self.latched)
         y, dy, ddy = bending(t, self.e0, self.de0, g.ts)
@@ -567,7 +572,7 @@ class FOGSMC(FOCascade):
         V_x         = -[beta Z7 + kappa Z8 + rho_X X8 - x_d'' - Upsilon7''] - I^(1-gamma)[eps tanh(s/mu)|s|^q
                       + delta tanh(s/mu)] - sigma I^(1-gamma) s                                  (9.27a)
         V_z         likewise with "- g" inside the bracket (9.27c): V_z includes gravity; the inversion gets
-                    V_z - g (ERRATA B.8)
+                    V_z - g (docs/controllers.md#common-3)
         u_phi       = -Ixx {beta Z1 + kappa Z2 + f_phi - phi_d'' - Upsilon1'' + I^(1-gamma)[...] }  (9.27d-f)
 
     so that s' = -eps tanh(s/mu)|s|^q - sigma s - delta tanh(s/mu) + D^(1-gamma) d.
@@ -577,29 +582,30 @@ class FOGSMC(FOCascade):
         sw: Switching function ``"tanh"`` (default, Remark 9.2), ``"sign"`` or ``"sat"``.
         pos_gains: Replacement position-loop gains.
         att_gains: Replacement attitude-loop gains.
-        operators: Fractional operator settings (default: band (0.02, 50) rad/s, N = 2; ERRATA G.28).
+        operators: Fractional operator settings (default: band (0.02, 50) rad/s, N = 2; docs/controllers.md#frac-1).
         omega_n: Command filter natural frequency [rad/s].
         tilt_max: Tilt limit of the inversion [rad] with anti-windup (default 1.2 rad, see Deviations; None
             removes it).
 
     Deviations from the book:
-        * The book uses gamma both for the order and for a gain; the gain is called kappa here (spec 4.2, A9).
-        * ts = 2 s and delta = 0 are [ASSUMED] (not given; spec 4.1, 4.3, A10); the Upsilon'' feedforward
+        * The book uses gamma both for the order and for a gain; the gain is called kappa here
+          (docs/controllers.md#fogsmc-1).
+        * ts = 2 s and delta = 0 are [ASSUMED] (not given; docs/controllers.md#fogsmc-2); the Upsilon'' feedforward
           omitted by the book (zero after ts) is included [RECON].
         * Typos fixed: (9.11d) gamma7 Z8 read kappa7 Z2; (9.11e)/(9.27e) beta10, Z9, sigma3 read beta9, Z3, sigma9.
-        * Upsilon's initial values are latched on the first call after reset (ERRATA F.24): the attitude ones
-          use the filtered phi_d(0) = raw phi_d(0).
+        * Upsilon's initial values are latched on the first call after reset (docs/controllers.md#controller-interface):
+          the attitude ones use the filtered phi_d(0) = raw phi_d(0).
         * The two I^(1-gamma) channels of the reaching law are linear, so one operator realises their sum.
         * Operators: standard Oustaloup N = 2 on [0.02, 50] rad/s, Tustin, zero state (the book's "2-order
-          modified Oustaloup", spec 2.4, ERRATA G.28). D^(1-gamma) Z = I^gamma Z' (Caputo; Z(0) = 0).
+          modified Oustaloup", docs/controllers.md#frac-1). D^(1-gamma) Z = I^gamma Z' (Caputo; Z(0) = 0).
         * Inversion, command filter (omega_n = 50), Omega_r and anti-windup as :class:`FOSTPIDSMC` (the held
           channel is I^gamma Z of the position loop, or of a saturated attitude channel).
         * [ours] The inversion limits the tilt to 1.2 rad by default, with the position integrators frozen while
-          it is active (the spec's "if the env needs a tilt limit", section 1.4). The Ch. 9 reference's
+          it is active. The Ch. 9 reference's
           y_d' step of 2.73 m/s at t = 7 s makes kappa Z_10 demand ~45 m/s^2, i.e. an 84 deg tilt; on the full
-          model the attitude then passes the 1.5 rad divergence bound (ERRATA A.4) and flips at t = 7.1 s. With
-          the limit, ch9-s2 gives RMSE (x, y, z) = (0.003, 0.037, 0.118) m over 0-30 s (spec T13: 0.005, 0.02,
-          0.12). ``tilt_max=None`` restores the book's unlimited inversion.
+          model the attitude then passes the 1.5 rad divergence bound (docs/model.md#divergence-and-termination) and
+          flips at t = 7.1 s. With the limit, ch9-s2 gives RMSE (x, y, z) = (0.003, 0.037, 0.118) m over 0-30 s
+          (reference: 0.005, 0.02, 0.12). ``tilt_max=None`` restores the book's unlimited inversion.
     """
 
     name = "fogsmc"
@@ -642,7 +648,7 @@ class FOGSMC(FOCascade):
 
 @dataclass(frozen=True)
 class AFONFTSMCGains:
-    """Gains of one AFONFTSMC loop (Remark 10.3; ``ch8_ch10.md`` section 5.5), one value per axis.
+    """Gains of one AFONFTSMC loop (Remark 10.3; docs/controllers.md#afonftsmc), one value per axis.
 
     Attributes:
         c1: Weight of D^(gamma1 - 1)[sig^(p/q)(e)] in the surface, per axis.
@@ -681,19 +687,19 @@ def _three(a: float, b: float | None = None) -> tuple[float, float, float]:
     return (a, a, a if b is None else b)
 
 
-#: Remark 10.3, position loop (x, y share a row; z its own), tanh width 0.05 [ASSUMED, spec 5.6].
+#: Remark 10.3, position loop (x, y share a row; z its own), tanh width 0.05 [ASSUMED, docs/controllers.md#afonftsmc-1].
 AFONFTSMC_POS = AFONFTSMCGains(c1=_three(0.1797, 4.4265), c2=_three(0.1769, 3.7049),
                                kappa1=_three(2.6044, 16.1251), kappa2=_three(0.2204, 0.8876), xi=0.05)
-#: Remark 10.3, attitude loop phi, theta, psi, tanh width 0.1 [ASSUMED, spec 5.6].
+#: Remark 10.3, attitude loop phi, theta, psi, tanh width 0.1 [ASSUMED, docs/controllers.md#afonftsmc-1].
 AFONFTSMC_ATT = AFONFTSMCGains(c1=_three(35.5118), c2=_three(3.9926), kappa1=_three(156.4373),
                                kappa2=_three(5.8670), xi=0.1)
-#: ``gains="realistic"`` for 10 ms control (ERRATA D.15) [ours]: see the class docstring.
+#: ``gains="realistic"`` for 10 ms control (docs/controllers.md#common-8) [ours]: see the class docstring.
 AFONFTSMC_POS_REALISTIC = replace(AFONFTSMC_POS, xi=0.5)
 AFONFTSMC_ATT_REALISTIC = replace(AFONFTSMC_ATT, xi=3.0)
 
 
 class _AFONFTSMCLoop:
-    """Operators and adaptive estimates of one AFONFTSMC loop (``ch8_ch10.md`` section 5.7).
+    """Operators and adaptive estimates of one AFONFTSMC loop (docs/controllers.md#afonftsmc-3).
 
     Arrays are (n, 3) (bhat (n, 3, 3)) for a batch of ``n`` vehicles, or without the leading n with ``n=None``
     (one vehicle, unbatched).
@@ -755,10 +761,11 @@ class AFONFTSMC(FOCascade):
         b0^' = eta0 |s|,  b1^' = eta1 |e| |s|,  b2^' = eta2 |e'| |s|                          (10.10)-(10.12)
         V_i  = r_i'' - rho_i x_i' + w_i ;   u_j = I_j (-f_j(X) + r_j'' + w_j)               (10.13), (10.25)-(10.30)
 
-    With gamma1 = 0.99 and gamma2 = 0.01 every operator is an integral of order 0.01 (spec 5.5, 5.7).
+    With gamma1 = 0.99 and gamma2 = 0.01 every operator is an integral of order 0.01 (docs/controllers.md#afonftsmc,
+    docs/controllers.md#afonftsmc-3).
 
     Args:
-        gains: ``"book"`` (default, Remark 10.3 with the spec's tanh widths) or ``"realistic"`` (10 ms).
+        gains: ``"book"`` (default, Remark 10.3 with our tanh widths) or ``"realistic"`` (10 ms).
         sw: Switching function ``"tanh"`` (default), ``"sign"`` or ``"sat"``.
         pos_gains: Replacement position-loop gains.
         att_gains: Replacement attitude-loop gains.
@@ -767,18 +774,19 @@ class AFONFTSMC(FOCascade):
         tilt_max: Optional tilt limit of the inversion [rad] with anti-windup ([ours], off by default).
 
     Deviations from the book:
-        * The book prints sgn and no width; tanh(s/0.05) position and tanh(s/0.1) attitude [ASSUMED, spec 5.6].
+        * The book prints sgn and no width; tanh(s/0.05) position and tanh(s/0.1) attitude [ASSUMED,
+          docs/controllers.md#afonftsmc-1].
         * mu = 0.01 and b^(0) = 0 [ASSUMED]; the absolute values in the adaptive laws and in the bound are
-          restored (spec 5.2, A11); (10.25)'s "+(b01 + ...) sgn", "cx1", "b21 e2^2" and (10.27)'s "1/rho2" are
-          read as "-", c_phi1, |e2| and Izz. Signed powers of e use sig (p/q = 11/10 of a negative number).
+          restored (docs/controllers.md#afonftsmc-2); (10.25)'s "+(b01 + ...) sgn", "cx1", "b21 e2^2" and (10.27)'s
+          "1/rho2" are read as "-", c_phi1, |e2| and Izz. Signed powers of e use sig (p/q = 11/10 of a negative number).
         * D^gamma1[c1 sig^(p/q)(e)] = I^(1-gamma1)[c1 (p/q) |e|^(p/q-1) e'] and d/dt I^gamma2 sig^phi(e) =
-          I^gamma2[phi |e|^(phi-1) e'] (Caputo composition, spec 2.5); a direct D^0.99 filter on e(0) != 0
-          gives torque spikes of ~28 N m.
-        * "CRONE, order 10, 0.01-100 rad/s" is the standard Oustaloup form with N = 5 (ERRATA G.28).
+          I^gamma2[phi |e|^(phi-1) e'] (Caputo composition, docs/controllers.md#frac-4); a direct D^0.99 filter on e(0)
+          != 0 gives torque spikes of ~28 N m.
+        * "CRONE, order 10, 0.01-100 rad/s" is the standard Oustaloup form with N = 5 (docs/controllers.md#frac-1).
         * Inversion, command filter (omega_n = 50), Omega_r as :class:`FOSTPIDSMC`; the adaptive laws are frozen
-          while the inversion is limited or the channel saturates (ERRATA B.8).
-        * ``gains="realistic"`` [ours, ERRATA D.15]: for ctrl_dt = 10 ms only the tanh widths change: attitude
-          3.0 (rule xi >= 0.6 kappa1 dt = 0.94; at 1.0 the torques still chatter, 5 N m/s of TV in hover) and
+          while the inversion is limited or the channel saturates (docs/controllers.md#common-3).
+        * ``gains="realistic"`` [ours, docs/controllers.md#common-8]: for ctrl_dt = 10 ms only the tanh widths change:
+          attitude 3.0 (rule xi >= 0.6 kappa1 dt = 0.94; at 1.0 the torques still chatter, 5 N m/s of TV in hover) and
           position 0.5 (with 0.05 or 0.2 the x/y loop's kappa1/xi = 52 or 13 1/s on the velocity error beats
           against the lagged attitude loop and the hover test ends on the 5 m error bound). Remark 10.3's gains
           are unchanged.

@@ -1,4 +1,4 @@
-"""Global sliding-mode designs: AGNSMC, the adaptive global nonlinear SMC of Ch. 4.4 (``ch4_ch5.md`` s. 3).
+"""Global sliding-mode designs: AGNSMC, the adaptive global nonlinear SMC of Ch. 4.4 (docs/controllers.md#agnsmc).
 
 A global surface subtracts its own initial value, decaying exponentially, so s(0) = 0 for any initial state
 and there is no reaching phase at the start (Mobayen, Tchier & Ragoub 2017, Ref. [7] of Ch. 4).
@@ -24,23 +24,25 @@ class AGNSMC(ChannelCascade):
         K_i_hat' = xi_i |H_i s_i|,   K_i_hat(0) = 0                                         (4.28)
 
     so s_i' = H_i (-Gamma_i s_i - K_i_hat sw(s_i) + d_i). g_i(0) is latched on the first call after
-    :meth:`reset` (ERRATA F.24); for the attitude channels it uses the desired angles of that first call.
-    The position laws give V = a - rho chi' with V_z excluding g; the attitude laws give torques
+    :meth:`reset` (docs/controllers.md#controller-interface); for the attitude channels it uses the desired angles of
+    that first call. The position laws give V = a - rho chi' with V_z excluding g; the attitude laws give torques
     (a_i - f_i) / b_i.
 
     Gains (Table A.9): attitude lambda = 30, beta = 10, xi = 3, H = 1.9, Gamma = 0.001; position
     lambda = 4, beta = 5, xi = 1, H = 1.1, Gamma = 0.1. sw = tanh(s / eps), literal eps = 1 (Remark 4.5);
-    the constructor's ``xi=0.1`` (boundary layer, not the adaptation rate) is the spec's tighter option.
+    the constructor's ``xi=0.1`` (boundary layer, not the adaptation rate) is the tighter option.
 
     Deviations from the book:
         * The printed switching term -sign(s)[Gamma s + K_hat sign(H s)] = -Gamma |s| - K_hat carries no sign
           information; it is read as -Gamma s - K_hat sw(s), which matches the Lyapunov proof (4.36)-(4.39)
-          (spec A10). The name Gamma stands for a lost Greek letter (A12).
-        * Pitch law (4.33) typos ddphi_d and lambda3 e_dot5 corrected to ddtheta_d and lambda3 e_dot3 (A11).
-        * K_hat(0) = 0 is not given (A14). K_hat only grows (no leakage, A15); it is frozen while the
-          extraction is limited (position channels) or the nominal mixer saturates the torque (attitude).
+          (docs/controllers.md#agnsmc-1). The name Gamma stands for a lost Greek letter (docs/controllers.md#agnsmc-1).
+        * Pitch law (4.33) typos ddphi_d and lambda3 e_dot5 corrected to ddtheta_d and lambda3 e_dot3
+          (docs/controllers.md#agnsmc-2).
+        * K_hat(0) = 0 is not given (docs/controllers.md#agnsmc-3). K_hat only grows (no leakage,
+          docs/controllers.md#agnsmc-4); it is frozen while the extraction is limited (position channels) or the nominal
+          mixer saturates the torque (attitude).
         * The common extraction (W >= 1 m/s^2, tilt <= 0.6 rad) replaces the book's
-          u1 = m (V_z + g) / (cos phi cos theta) (ERRATA B.8).
+          u1 = m (V_z + g) / (cos phi cos theta) (docs/controllers.md#common-3).
     """
 
     name = "agnsmc"

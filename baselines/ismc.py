@@ -1,7 +1,7 @@
 """The sliding-mode controllers of Chapter 3: ISMC, ST-PID-ISMC, NSMC, MSTFTSMC and ST-SMC.
 
-All five are one cascade (book section 3.2, Figs. 3.5 and 3.14; ``model_ch2_ch3.md`` section 2.4) around one
-generic channel law (spec section 4.0), configured per controller as in the spec's section 9 pseudo-code:
+All five are one cascade (book section 3.2, Figs. 3.5 and 3.14; docs/controllers.md#the-cascade) around one
+generic channel law (docs/controllers.md#chapter-3), configured per controller as in docs/controllers.md#chapter-3:
 
 * sliding variable: PID s = Kp e + Ki int(e) + Kd e' (ISMC, ST-PID-ISMC), nonlinear
   s = Kp e + Kd e' + gamma sig^mu(e) (NSMC, MSTFTSMC) or PD s = Kp e + Kd e' (ST-SMC);
@@ -15,8 +15,8 @@ Outer loop: a_x, a_y, a_z -> V = a - rho_X x' (drift cancelled) -> :func:`baseli
 their first two derivatives; psi_d and its derivatives are the analytic reference. Inner loop: a_phi,
 a_theta, a_psi -> torques through :class:`baselines.common.BookModel` with Omega_r from the measured rotor
 speeds. With the realistic preset (``params.ideal_actuators == False``) the extraction applies the realistic
-limits; anti-windup (spec section 4.7, ERRATA B.8) holds the position integrators while the extraction limits
-V and an attitude channel's integrators while the nominal priority mixer clips its torque.
+limits; anti-windup (docs/controllers.md#common-5, docs/controllers.md#common-3) holds the position integrators while
+the extraction limits V and an attitude channel's integrators while the nominal priority mixer clips its torque.
 
 Control-rate limits (measured, see the Ch. 3 report): with the book preset every law holds hover at
 ctrl_dt = 10 ms. With real rotors (10 ms motor lag) ST-PID-ISMC and MSTFTSMC hold hover up to 6 ms and fall
@@ -65,16 +65,16 @@ __all__ = [
     "SlidingChannel",
 ]
 
-#: omega_n of the attitude command filter for Ch. 3 [rad/s] (ERRATA B.9).
+#: omega_n of the attitude command filter for Ch. 3 [rad/s] (docs/controllers.md#common-4).
 FILTER_OMEGA_N = 40.0
 
 
 @dataclass(frozen=True)
 class ChannelGains:
-    """Gains of one channel of the generic law (``model_ch2_ch3.md`` sections 4.0, 9).
+    """Gains of one channel of the generic law (docs/controllers.md#chapter-3).
 
     Every gain of the reaching law is written at the level of s' (the book's K = kappa Kd, eq. 3.33, and
-    C_i = c_i Kd, L600). Units follow from s having the units of Kp e: e.g. Kd [s] and Ks [units of s per s]
+    C_i = c_i Kd). Units follow from s having the units of Kp e: e.g. Kd [s] and Ks [units of s per s]
     for a PID surface with Kp = 1.
 
     Attributes:
@@ -85,8 +85,8 @@ class ChannelGains:
         gam: Weight gamma of the nonlinear term gamma sig^mu(e).
         mu: Exponent of the nonlinear term (>= 1).
         e_nl: The nonlinear term is evaluated on clip(e, -e_nl, e_nl), and its derivative is dropped outside
-            (spec section 4.4; ``inf`` = no clip). Units of e.
-        odd_power: True reads the book's e^mu as sig^mu(e) (spec A14); False is the literal e^mu.
+            (docs/controllers.md#mstftsmc-1; ``inf`` = no clip). Units of e.
+        odd_power: True reads the book's e^mu as sig^mu(e) (docs/controllers.md#nsmc-1); False is the literal e^mu.
         ks: Gain of the switching term Ks sw(s).
         sw: ``"sign"``, ``"tanh"`` (tanh(s / xi)) or ``"sat"``.
         xi: Boundary layer of ``"tanh"`` / ``"sat"``, units of s.
@@ -132,7 +132,7 @@ class ChannelGains:
 class SlidingChannel:
     """Channels of the generic law sharing one set of gains, with their three integrators each.
 
-    The law (``model_ch2_ch3.md`` sections 4.0, 9) is written once, elementwise over arrays of any shape
+    The law (docs/controllers.md#chapter-3) is written once, elementwise over arrays of any shape
     ``(n, c)``: n vehicles times c channels of one loop (the cascade uses c = 3). :meth:`output` returns the
     commanded channel accelerations; :meth:`integrate` then advances the integrators by forward Euler (after
     the output, so the caller can freeze them under anti-windup).
@@ -172,7 +172,8 @@ class SlidingChannel:
             return g.kp * e + g.ki * self.ie + g.kd * ed, g.kp * ed + g.ki * e
         if g.surface == "pd":
             return g.kp * e + g.kd * ed, g.kp * ed
-        # Nonlinear surface: beyond e_nl the term saturates, so its derivative vanishes (spec section 4.4).
+        # Nonlinear surface: beyond e_nl the term saturates, so its derivative vanishes
+        # (docs/controllers.md#mstftsmc-1).
         inside = np.abs(e) <= g.e_nl
         ec = np.where(inside, e, np.copysign(g.e_nl, e))
         edc = np.where(inside, ed, 0.0)
@@ -185,7 +186,7 @@ class SlidingChannel:
         return g.kp * e + g.kd * ed + nl, g.kp * ed + dnl
 
     def reaching(self, s: Array) -> Array:
-        """Reaching law R(s) at the s' level, with the current integrator values (spec section 4.0 table)."""
+        """Reaching law R(s) at the s' level, with the current integrators (docs/controllers.md#chapter-3)."""
         g = self.gains
         w = switch(s, g.sw, g.xi)
         return (g.ks * w + (g.k1 + g.c1) * np.sqrt(np.abs(s)) * np.sign(s) + g.k2 * self.ist + g.c2 * s
@@ -229,29 +230,33 @@ class SlidingChannel:
 
 
 # --- Gain tables ------------------------------------------------------------------------------------------
-# Table A.2 (ST-PID-ISMC; ISMC uses it without K1, K2, spec A22) and Table A.8 (MSTFTSMC, NSMC, ST-SMC).
+# Table A.2 (ST-PID-ISMC; ISMC uses it without K1, K2, docs/controllers.md#ismc-1) and Table A.8 (MSTFTSMC, NSMC,
+# ST-SMC).
 _A2_ATT = {"kp": 6.89, "ki": 0.003, "kd": 0.32, "k1": 6.92, "k2": 42.16, "ks": 6.6037}
 _A2_POS = {"kp": 2.47, "ki": 0.002, "kd": 0.53, "k1": 1.134, "k2": 1.2059, "ks": 1.1894}
 _A8_ATT = {"kp": 6.89, "kd": 0.32, "mu": 2.0, "gam": 10.0, "k1": 6.92, "k2": 42.16, "ks": 6.6037,
            "c1": 26.0, "c2": 26.0, "c3": 0.5, "c4": 0.5}
 _A8_POS = {"kp": 2.47, "kd": 0.53, "mu": 2.0, "gam": 5.0, "k1": 1.134, "k2": 1.2059, "ks": 1.1894,
            "c1": 26.0, "c2": 26.0, "c3": 0.5, "c4": 0.5}
-#: Position-loop reconstruction of MSTFTSMC (spec 4.4, A15): C1 = C2 = 1.0, nonlinear-term error clip 0.5 m.
+#: Position-loop reconstruction of MSTFTSMC (docs/controllers.md#mstftsmc-1): C1 = C2 = 1.0, nonlinear-term error clip
+#: 0.5 m.
 _MST_POS_RECON = {"c1": 1.0, "c2": 1.0, "e_nl": 0.5}
-#: Realistic-preset attitude gains of MSTFTSMC (spec A16): C1 = C2 = 5.
+#: Realistic-preset attitude gains of MSTFTSMC (docs/controllers.md#mstftsmc-2): C1 = C2 = 5.
 _MST_ATT_REALISTIC = {"c1": 5.0, "c2": 5.0}
 
 
 class Ch3Cascade(ControllerBase):
-    """The Ch. 3 cascade around :class:`SlidingChannel` (book section 3.2, Figs. 3.5/3.14; spec 2.3-2.4).
+    """The Ch. 3 cascade around :class:`SlidingChannel` (book section 3.2, Figs. 3.5/3.14).
+
+    See docs/controllers.md#the-cascade.
 
     Subclasses define :meth:`_gain_tables`, which returns the position and attitude :class:`ChannelGains` of
     the chosen configuration. Common configuration keywords:
 
     Args:
-        gains: ``"book"`` (the spec's defaults including its fixes) or ``"realistic"`` (differs only where
-            the spec gives a realistic set).
-        literal: Use the printed gains where the spec replaced them (MSTFTSMC, NSMC).
+        gains: ``"book"`` (the book's gains with the documented fixes) or ``"realistic"`` (differs only where
+            a realistic set is documented, docs/controllers.md#common-7).
+        literal: Use the printed gains where a documented fix replaced them (MSTFTSMC, NSMC).
         sw: Switching function of the Ks term, ``"sign"``, ``"tanh"`` or ``"sat"`` (default per controller).
         xi: Boundary layer of ``"tanh"``/``"sat"`` (default 0.05).
         st_placement: ``"surface"`` (default: super-twisting gains at the s' level, eq. 3.33) or
@@ -344,9 +349,9 @@ class Ch3Cascade(ControllerBase):
         a_att, s_att = self._att.output(e_att, ed_att, np.stack([phidd_f, thdd_f, ref.yaw_acc], axis=-1))
         torques = self.model.torques(a_att, x, omega_r(state.rotor_speeds))
         u = np.column_stack([u1, torques])
-        # Anti-windup (spec section 4.7, ERRATA B.8): hold the position integrators while the extraction
-        # limited V, an attitude channel's while the nominal mixer clips its torque. Thrust clipping by the
-        # priority mixer is deliberately not a position freeze: the spec does not ask for it, and it made the
+        # Anti-windup (docs/controllers.md#common-5, docs/controllers.md#common-3): hold the position integrators while
+        # the extraction limited V, an attitude channel's while the nominal mixer clips its torque. Thrust clipping by
+        # the priority mixer is deliberately not a position freeze: it is not needed, and it made the
         # realistic Scenario 1 landing limit-cycle (z IAE 11.9 against 1.8 m s without it).
         flags = saturation_flags(u, self._nominal) if self._limited_actuators else np.zeros(self.n, np.int64)
         frozen = np.column_stack([limited, limited, limited, (flags & SAT_ROLL) != 0, (flags & SAT_PITCH) != 0,
@@ -375,13 +380,14 @@ class ISMC(Ch3Cascade):
 
     s = Kp e + Ki int(e) + Kd e' (3.18) with the reaching law s' = -Ks sign(s) (3.20-3.21); control (3.22).
     ``sw="sign"`` (default) is the book's chattering reference; ``sw="tanh"`` is ISMC_tanh (xi = 0.05), the
-    usable baseline for the realistic environment (spec section 4.1).
+    usable baseline for the realistic environment (docs/controllers.md#ismc).
 
     Deviations from the book:
-        * Gains: the book gives none for ISMC; Table A.2 without K1, K2 is used (spec A22).
-        * phi_d', phi_d'' (and theta) come from a 40 rad/s command filter (spec A11); the book does not say.
-        * The extraction of (u1, phi_d, theta_d) from V is reconstructed (spec section 2.3) and guarded by
-          V_z + g >= 0.05 g; realistic preset: tilt/thrust limits and anti-windup (spec section 4.7).
+        * Gains: the book gives none for ISMC; Table A.2 without K1, K2 is used (docs/controllers.md#ismc-1).
+        * phi_d', phi_d'' (and theta) come from a 40 rad/s command filter (docs/controllers.md#common-4); the book does
+          not say.
+        * The extraction of (u1, phi_d, theta_d) from V is reconstructed (docs/controllers.md#common-3) and guarded by
+          V_z + g >= 0.05 g; realistic preset: tilt/thrust limits and anti-windup (docs/controllers.md#common-5).
     """
 
     name = "ismc"
@@ -402,9 +408,9 @@ class STPIDISMC(Ch3Cascade):
     Deviations from the book:
         * K1, K2 are read as s'-level gains (the book's K = kappa Kd, eq. 3.33), i.e. inside the 1/Kd bracket;
           the printed (3.34)/(3.35) put them outside with inconsistent signs (``st_placement="control"``
-          gives that placement with stabilising signs; spec section 4.2, A12).
+          gives that placement with stabilising signs; docs/controllers.md#st-pid-ismc-1).
         * Ks term with tanh(s / 0.05) instead of sign, because the book reports smooth, chattering-free
-          inputs (spec A13); ``sw="sign"`` is the literal version.
+          inputs (docs/controllers.md#st-pid-ismc-2); ``sw="sign"`` is the literal version.
         * Command filter for phi_d, theta_d derivatives and the reconstructed extraction, as for ISMC.
     """
 
@@ -421,13 +427,13 @@ class NSMC(Ch3Cascade):
     without the C's. The book never simulates it alone; it is the base of MSTFTSMC.
 
     Deviations from the book:
-        * e^mu is read as sig^mu(e) (the literal e^2 is not odd and repels e < -Kp/gamma, spec A14);
+        * e^mu is read as sig^mu(e) (the literal e^2 is not odd and repels e < -Kp/gamma, docs/controllers.md#nsmc-1);
           ``att_gains={"odd_power": False}`` / ``pos_gains=...`` give the literal term.
         * The switching term is -(Ks/Kd) sw(s) in the control (proof result 3.63), not the printed
-          "Kd Ks s sign(s)" of (3.57) (spec A17).
+          "Kd Ks s sign(s)" of (3.57) (docs/controllers.md#nsmc-2).
         * Ks with tanh(s / 0.05) by default (``sw="sign"`` for the literal switch).
         * Position loop: the nonlinear term is evaluated on clip(e, -0.5 m, 0.5 m) as for MSTFTSMC
-          (ERRATA C.12); ``literal=True`` removes the clip.
+          (docs/controllers.md#nsmc-4); ``literal=True`` removes the clip.
     """
 
     name = "nsmc"
@@ -445,16 +451,16 @@ class MSTFTSMC(Ch3Cascade):
     """Modified super-twisting fast terminal SMC, MSTFTSMC (book section 3.7, eqs. 3.67-3.74, Table A.8).
 
     U = U_nsmc + U_mst (3.67) with U_mst = -c1 |s|^1/2 sign(s) - c2 s + eps, eps' = -c3 sign(s) - c4 s
-    (3.68), on the nonlinear surface of NSMC; C_i = c_i Kd are s'-level gains (L600, 3.72-3.74).
+    (3.68), on the nonlinear surface of NSMC; C_i = c_i Kd are s'-level gains (3.72-3.74).
 
     Deviations from the book:
         * Position loop C1 = C2 = 1.0 (printed 26) and the nonlinear term on clip(e, -0.5 m, 0.5 m): the
-          printed gains diverge in every scenario in the reconstructed cascade (spec section 4.4, A15).
+          printed gains diverge in every scenario in the reconstructed cascade (docs/controllers.md#mstftsmc-1).
           ``literal=True`` restores the printed C1 = C2 = 26 and removes the clip.
         * ``gains="realistic"``: attitude C1 = C2 = 5 (printed 26 demands 3-8 N m against +-0.6 N m
-          available and limit-cycles under saturation, spec A16).
-        * e^mu read as sig^mu(e) (spec A14); the signs of the garbled (3.69)-(3.72) brackets fixed from
-          (3.68)/(3.74); Ks with tanh(s / 0.05) (``sw="sign"`` for the literal switch).
+          available and limit-cycles under saturation, docs/controllers.md#mstftsmc-2).
+        * e^mu read as sig^mu(e) (docs/controllers.md#nsmc-1); the signs of the garbled (3.69)-(3.72) brackets fixed
+          from (3.68)/(3.74); Ks with tanh(s / 0.05) (``sw="sign"`` for the literal switch).
         * Command filter for phi_d, theta_d derivatives and the reconstructed extraction, as for ISMC.
     """
 
@@ -474,7 +480,7 @@ class MSTFTSMC(Ch3Cascade):
 class STSMC(Ch3Cascade):
     """The "traditional super-twisting SMC" MSTFTSMC is compared with (book section 3.8, Table 3.2).
 
-    The book gives no equations. Reconstruction (spec section 4.5, A23): PD surface s = Kp e + Kd e' with the
+    The book gives no equations. Reconstruction (docs/controllers.md#st-smc-1): PD surface s = Kp e + Kd e' with the
     Table A.8 Kp, Kd and s' = -K1 |s|^1/2 sign(s) - K2 int(sign s) with the Table A.8 K1, K2, no Ks term.
 
     Deviations from the book:

@@ -1,6 +1,6 @@
 """Chapter 6: nonsingular fast terminal sliding-mode control, known-bound (NFTSMC) and adaptive (RANFTSMC).
 
-Both controllers are a cascade (``ch6_ch7.md`` sections 4-5): three position axes give the virtual
+Both controllers are a cascade (docs/controllers.md#ranftsmc): three position axes give the virtual
 accelerations V = (V_x, V_y, V_z) (gravity excluded), :func:`~baselines.common.extract` turns them into the
 thrust u1 and the desired roll and pitch, a :class:`~baselines.common.CommandFilter` supplies their first two
 derivatives, and three attitude axes give the torques (u2, u3, u4). Every axis uses the same law, written once
@@ -53,7 +53,7 @@ _ATT_BITS = np.array([SAT_ROLL, SAT_PITCH, SAT_YAW], dtype=np.int64)
 
 @dataclass(frozen=True)
 class NFTSMGains:
-    """Gains of one loop (three axes) of the NFTSM law (``ch6_ch7.md`` section 5.6, Table A.7 decoded).
+    """Gains of one loop (three axes) of the NFTSM law (docs/controllers.md#ranftsmc-4, Table A.7 decoded).
 
     Attributes:
         b1: b_k, weight of sig^Y(e) in the surface [1/unit(e)^(Y-1)].
@@ -91,7 +91,7 @@ ATT_GAINS = NFTSMGains(b1=8.7406, b2=0.4838, c=11.7180, h=(0.5, 0.5, 0.5), upsil
 POS_GAINS = NFTSMGains(b1=0.03, b2=0.8, c=1.21, h=(0.5, 0.5, 0.5), upsilon=2.0, lam=5.0 / 3.0,
                        mu=(0.5, 0.001, 0.01))
 
-#: The presets of ``ch6_ch7.md`` section 5.8 (ERRATA B.11): tanh width xi and the position h_n.
+#: The presets (docs/controllers.md#ranftsmc): tanh width xi and the position h_n.
 PRESETS: dict[str, dict[str, Any]] = {
     "literal": {"xi": 1.0, "h_pos": (0.5, 0.5, 0.5)},
     "sharp": {"xi": 0.01, "h_pos": (0.5, 0.5, 0.5)},
@@ -107,7 +107,7 @@ def _triple(v: Any) -> tuple[float, float, float]:
 
 def nftsm_axis(e: Array, de: Array, ddref: Array, g: NFTSMGains, h: Array, a: Array, sw: str,
                xi: float) -> tuple[Array, Array, Array]:
-    """The NFTSM law of ``ch6_ch7.md`` section 5.9 on three axes at once, drift excluded.
+    """The NFTSM law of docs/controllers.md#ranftsmc on three axes at once, drift excluded.
 
     Shape-polymorphic over a leading batch shape (...): one vehicle passes (3,) errors and (3, 3) coefficients,
     a batch of n passes (n, 3) and (n, 3, 3).
@@ -145,7 +145,7 @@ class RANFTSMC(ControllerBase):
     """Robust adaptive nonsingular fast terminal SMC, Chapter 6 (eqs. 6.4, 6.19-6.24, 6.36-6.42).
 
     Position loop: NFTSM law per axis (x, y, z) with adaptive bound estimates (6.19)-(6.24) -> V; the
-    inversion of ``ch6_ch7.md`` section 4.1 (:func:`~baselines.common.extract`, scope ``"ch6"``) -> u1, phi_d,
+    inversion of docs/controllers.md#common-3 (:func:`~baselines.common.extract`, scope ``"ch6"``) -> u1, phi_d,
     theta_d; a critically damped command filter (omega_n = 40 rad/s) -> phi_c, theta_c and their rates;
     attitude loop: NFTSM law per angle with the drift f(X) of the control-oriented model cancelled
     (6.36)-(6.42) -> u2, u3, u4. psi_d and its derivatives are taken from the reference unfiltered.
@@ -154,7 +154,7 @@ class RANFTSMC(ControllerBase):
         preset: ``"sharp"`` (default; alias ``"book"``): tanh(s / 0.01), Table A.7. ``"repro"``: as sharp with
             h_n = (1.5, 1.5, 6.0), reproduces Tables 6.1/6.2 position ISE. ``"literal"``: tanh(s), Table A.7
             (the equations as printed; position errors creep).
-        gains: ``"book"`` (default) or ``"realistic"``; the spec gives no realistic set, so both are Table A.7.
+        gains: ``"book"`` (default) or ``"realistic"``; no realistic set is documented, so both are Table A.7.
         sw: Switching function ``"tanh"`` (default), ``"sign"`` or ``"sat"``.
         xi: Override of the preset's boundary-layer width (both loops).
         h_pos: Override of h_n for (x, y, z) [m/s^2].
@@ -164,23 +164,25 @@ class RANFTSMC(ControllerBase):
         adapt: Integrate the adaptive laws (False gives the known-bound NFTSMC with a = a_known).
         a_known_pos: Known bound coefficients (a0, a1, a2) of the position axes when ``adapt=False``.
         a_known_att: Known bound coefficients of the attitude axes when ``adapt=False``.
-        filter_init: ``"ref"`` (default, ERRATA B.9) or ``"zero"`` (``ch6_ch7.md`` section 4.2).
+        filter_init: ``"ref"`` (default, docs/controllers.md#common-4) or ``"zero"`` (docs/controllers.md#common-4).
         omega_n: Command filter natural frequency [rad/s].
         pos_gains: Replacement :class:`NFTSMGains` of the position loop.
         att_gains: Replacement :class:`NFTSMGains` of the attitude loop.
 
     Deviations from the book:
         * sign(s) is replaced by tanh(s / xi) with xi = 0.01 (``sharp``); the book says only "tanh" and Ch. 3
-          defines tanh(s / xi) with xi "small enough" (spec 5.7-5.8, A8). ``literal`` keeps xi = 1.
-        * ``repro`` raises h_n to (1.5, 1.5, 6.0) (spec 5.8, A10): with the |e'|^(L-1) factor adaptation
-          stalls and the printed h_n cannot reject the 1 m/s^2 steps the book's tables show rejected.
+          defines tanh(s / xi) with xi "small enough" (docs/controllers.md#ranftsmc-1). ``literal`` keeps xi = 1.
+        * ``repro`` raises h_n to (1.5, 1.5, 6.0) (docs/controllers.md#ranftsmc-2): with the |e'|^(L-1) factor
+          adaptation stalls and the printed h_n cannot reject the 1 m/s^2 steps the book's tables show rejected.
         * The adaptive estimates start at 0 (not given). They are frozen while the inversion is limited or
-          the nominal mixer saturates the channel (ERRATA B.8; only with the realistic preset).
+          the nominal mixer saturates the channel (docs/controllers.md#common-3; only with the realistic preset).
         * The position -> attitude inversion, its 0.1 g floor on V_z + g and the command filter for the
-          derivatives of phi_d, theta_d are reconstructions (spec 4.1-4.2, A5-A6); the book's pages are lost.
-        * The filter starts at (phi_d(0), 0) (ERRATA B.9); ``filter_init="zero"`` gives the spec's (0, 0).
-        * f_phi, f_theta use the measured Omega_r of :func:`quav_gym.motors.omega_r` (ERRATA A.1), not 0.
-        * Table A.7 is scrambled in the extraction; the mapping of spec 5.6 is used.
+          derivatives of phi_d, theta_d are reconstructions (docs/controllers.md#ranftsmc-5); the book's pages are lost.
+        * The filter starts at (phi_d(0), 0) (docs/controllers.md#common-4); ``filter_init="zero"`` gives Ch. 6's (0,
+          0).
+        * f_phi, f_theta use the measured Omega_r of :func:`quav_gym.motors.omega_r` (docs/controllers.md#common-1), not
+          0.
+        * Table A.7 is scrambled in the extraction; the decoding of docs/controllers.md#ranftsmc-4 is used.
     """
 
     name = "ranftsmc"
@@ -255,7 +257,7 @@ class RANFTSMC(ControllerBase):
         u1, phi_d, theta_d, limited = extract(v, ref.yaw, m.m, m.g, self.limits)
         phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
         theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
-        # Attitude loop (6.36)-(6.39); psi_d is analytic (ERRATA B.9).
+        # Attitude loop (6.36)-(6.39); psi_d is analytic (docs/controllers.md#common-4).
         e_a = np.stack([x[:, 0] - phi_c, x[:, 2] - theta_c, wrap(x[:, 4] - ref.yaw)], axis=-1)
         de_a = np.stack([x[:, 1] - dphi_c, x[:, 3] - dtheta_c, x[:, 5] - ref.yaw_rate], axis=-1)
         dd_a = np.stack([ddphi_c, ddtheta_c, ref.yaw_acc], axis=-1)
@@ -264,7 +266,8 @@ class RANFTSMC(ControllerBase):
         u = np.concatenate([u1[:, None], tau], axis=-1)
         sat = saturation_flags(u, self.params)  # type: ignore[arg-type]
         if self.adapt:
-            # Pure integrators (no leakage, no projection), frozen while the command is limited (ERRATA B.8).
+            # Pure integrators (no leakage, no projection), frozen while the command is limited
+            # (docs/controllers.md#common-3).
             pos_on = ~limited & ((sat & SAT_THRUST) == 0)
             self.a_pos = np.where(pos_on[:, None, None], self.a_pos + self.dt * adot_p, self.a_pos)
             att_on = (sat[:, None] & _ATT_BITS) == 0  # (n, 3): roll, pitch, yaw channels
@@ -292,13 +295,13 @@ class RANFTSMC(ControllerBase):
 class NFTSMC(RANFTSMC):
     """Nonsingular fast terminal SMC with known disturbance bounds, Chapter 6 section 6.2.1 (eqs. 6.4-6.10).
 
-    The law of :class:`RANFTSMC` with the bound coefficients fixed: K = a0 + a1 |e| + a2 |e'| + h. ERRATA C.12
-    makes the default a0 = a1 = a2 = 0, i.e. K = h (RANFTSMC with mu = 0). Supply ``a_known_pos`` /
-    ``a_known_att`` for the known-bound variant (e.g. a0 >= sup |d| + margin, spec 5.4). Accepts the same
-    arguments as :class:`RANFTSMC` (``preset`` defaults to ``"sharp"``).
+    The law of :class:`RANFTSMC` with the bound coefficients fixed: K = a0 + a1 |e| + a2 |e'| + h.
+    docs/controllers.md#nftsmc-1 makes the default a0 = a1 = a2 = 0, i.e. K = h (RANFTSMC with mu = 0). Supply
+    ``a_known_pos`` / ``a_known_att`` for the known-bound variant (e.g. a0 >= sup |d| + margin,
+    docs/controllers.md#nftsmc-1). Accepts the same arguments as :class:`RANFTSMC` (``preset`` defaults to ``"sharp"``).
 
     Deviations from the book:
-        * The book gives no values of the known bounds; a = 0 by default (ERRATA C.12) [ours].
+        * The book gives no values of the known bounds; a = 0 by default (docs/controllers.md#nftsmc-1) [ours].
         * All deviations of :class:`RANFTSMC` (switching function, inversion, command filter, Omega_r).
     """
 

@@ -1,7 +1,7 @@
 """Chapter 7: global time-varying sliding-mode control, non-adaptive (GTVSMC) and adaptive (RAGTVSMC).
 
-Chapter 7 controls only altitude and attitude (channels phi, theta, psi, z; ``ch6_ch7.md`` section 7). Each
-channel has the global time-varying surface (7.2)-(7.3), with the sign fix of spec 7.2,
+Chapter 7 controls only altitude and attitude (channels phi, theta, psi, z; docs/controllers.md#chapter-7). Each
+channel has the global time-varying surface (7.2)-(7.3), with the sign fix of docs/controllers.md#gtvsmc-1,
 
     s = e' + lambda(t) e - Upsilon(t),   lambda = n / (t_f - t),   Upsilon = A ((t_f - t) / t_f)^p  (t <= t_f),
 
@@ -50,11 +50,11 @@ _CHANNEL_BITS = np.array([SAT_ROLL, SAT_PITCH, SAT_YAW, SAT_THRUST], dtype=np.in
 
 #: Channel order of every per-channel array of this module.
 CHANNELS = ("phi", "theta", "psi", "z")
-# The book's gains (``ch6_ch7.md`` section 7.5, line 1475); t_f is not given (2 s [ours]).
+# The book's gains (docs/controllers.md#gtvsmc); t_f is not given (2 s [ours]).
 K_BOOK = 120.0  # 1/s, "K j 120"
-#: Reaching gain of the ``realistic`` set [1/s] (ours, ERRATA D.15): with K = 120 the default task fails at the
-#: default 10 ms control period (one seed in three hits the 5 m error bound; K dt = 1.2 is past the discrete
-#: stability margin of the reaching term); K = 60 holds it at 10 ms.
+#: Reaching gain of the ``realistic`` set [1/s] (ours, docs/controllers.md#gtvsmc-6): with K = 120 the default task
+#: fails at the default 10 ms control period (one seed in three hits the 5 m error bound; K dt = 1.2 is past the
+#: discrete stability margin of the reaching term); K = 60 holds it at 10 ms.
 K_REALISTIC = 60.0
 ETA_BOOK = 0.5  # rad/s^2 (attitude) or m/s^2 (z)
 N_BOOK = 5.0  # exponent of lambda = n / (t_f - t)
@@ -75,14 +75,15 @@ def _per_channel(value: float | Sequence[float], what: str) -> Array:
 class GTVSMC(ControllerBase):
     """Global time-varying SMC with known bounds ("RTVGSMC"), Chapter 7 eqs. (7.2)-(7.9).
 
-    In the Ch. 7 scenarios the reference carries phi_d, theta_d directly (``RefPoint.att``, ERRATA F.24) and
-    x, y are left free, as printed. Without ``RefPoint.att`` (hover, the default task) an [ours] x/y outer loop
-    V = r'' - rho x' - 4 e' - 4 e gives phi_d, theta_d through :func:`~baselines.common.extract` (W from the
-    z law), filtered by the command filter (ERRATA D.16); u1 is still the z law's u_m.
+    In the Ch. 7 scenarios the reference carries phi_d, theta_d directly (``RefPoint.att``,
+    docs/controllers.md#controller-interface) and x, y are left free, as printed. Without ``RefPoint.att`` (hover, the
+    default task) an [ours] x/y outer loop V = r'' - rho x' - 4 e' - 4 e gives phi_d, theta_d through
+    :func:`~baselines.common.extract` (W from the z law), filtered by the command filter (docs/controllers.md#gtvsmc-8);
+    u1 is still the z law's u_m.
 
     Args:
-        gains: ``"book"`` (default) or ``"realistic"`` (ours, ERRATA D.15: K = 60 instead of 120 so the default
-            task holds at the default 10 ms control period; everything else as ``book``).
+        gains: ``"book"`` (default) or ``"realistic"`` (ours, docs/controllers.md#gtvsmc-6: K = 60 instead of 120 so the
+            default task holds at the default 10 ms control period; everything else as ``book``).
         tf: Predefined convergence time t_f [s], one value or one per channel (phi, theta, psi, z).
         n: Exponent n of the gain lambda = n / (t_f - t) (one or per channel; n > 2).
         p: Exponent p of Upsilon (one or per channel; p > 1, p - n + 1 != 0).
@@ -91,8 +92,8 @@ class GTVSMC(ControllerBase):
         mu: Adaptation rates (mu0, mu1, mu2) of RAGTVSMC.
         a_known: Known bound coefficients (a0, a1, a2) when not adapting (default 0: switching gain = eta).
         adapt: Integrate the adaptive laws (default: False for ``gtvsmc``, True for ``ragtvsmc``).
-        delta_frac: lambda is held at n / delta from t_f - delta on, delta = delta_frac t_f (spec 7.4; 0.1
-            without noise, 0.5 recommended with measurement noise).
+        delta_frac: lambda is held at n / delta from t_f - delta on, delta = delta_frac t_f
+            (docs/controllers.md#gtvsmc-3; 0.1 without noise, 0.5 recommended with measurement noise).
         sw: Switching function ``"tanh"`` (default, width ``xi``), ``"sign"`` (as printed) or ``"sat"``.
         xi: Boundary-layer width of ``tanh``/``sat`` [units of s].
         surface_sign: ``"fixed"`` (default, lambda = n / (t_f - t)) or ``"printed"`` (n / (t - t_f), diverges).
@@ -104,20 +105,23 @@ class GTVSMC(ControllerBase):
         cos_min: Floor of cos(phi) cos(theta) in the thrust law.
 
     Deviations from the book:
-        * lambda = n / (t_f - t) instead of the printed n / (t - t_f) (spec 7.2, A18): the book's own derivative
-          (7.4) and analytic solution need it; the printed sign diverges (``surface_sign="printed"``).
-        * A_j latched at the first call so that s_j(0) = 0 (spec 7.2, A20; ERRATA F.24); A_j may be negative.
-        * lambda and its rate are clipped from t_f - delta on (spec 7.4, A21): lambda = n / delta, lambda' = 0.
-          The book's Remark 7.2 form is garbled.
-        * t_f = 2 s (not given, A19). The typos of (7.14)-(7.18) are fixed as in A22: each channel uses its own
-          rate error, the a2 laws use mu2, the thrust law's drag term is rho_Z z' (not "k6").
-        * sign(s) -> tanh(s / 0.01) by default (spec 7.3 [ours]); ``sw="sign"`` gives the printed law.
+        * lambda = n / (t_f - t) instead of the printed n / (t - t_f) (docs/controllers.md#gtvsmc-1): the book's own
+          derivative (7.4) and analytic solution need it; the printed sign diverges (``surface_sign="printed"``).
+        * A_j latched at the first call so that s_j(0) = 0 (docs/controllers.md#gtvsmc-1, docs/controllers.md#gtvsmc-2,
+          docs/controllers.md#controller-interface); A_j may be negative.
+        * lambda and its rate are clipped from t_f - delta on (docs/controllers.md#gtvsmc-3): lambda = n / delta,
+          lambda' = 0. The book's Remark 7.2 form is garbled.
+        * t_f = 2 s (not given, docs/controllers.md#gtvsmc-4). The typos of (7.14)-(7.18) are fixed
+          (docs/controllers.md#gtvsmc-4): each channel uses its own rate error, the a2 laws use mu2, the thrust law's
+          drag term is rho_Z z' (not "k6").
+        * sign(s) -> tanh(s / 0.01) by default (docs/controllers.md#gtvsmc-5 [ours]); ``sw="sign"`` gives the printed
+          law.
         * ``gains="realistic"``: K = 60 1/s (ours), for the 10 ms control period of the default task.
         * Non-adaptive bounds default to a = 0 (switching gain eta; not given in the book).
         * cos(phi) cos(theta) >= 0.2 in the thrust law [ours].
-        * The x/y outer loop for hover and the default task is [ours] (ERRATA D.16); Ch. 7 has none.
+        * The x/y outer loop for hover and the default task is [ours] (docs/controllers.md#gtvsmc-8); Ch. 7 has none.
         * Adaptive estimates start at 0 and are frozen while the channel saturates (realistic preset only).
-        * f_phi, f_theta use the measured Omega_r (ERRATA A.1).
+        * f_phi, f_theta use the measured Omega_r (docs/controllers.md#common-1).
     """
 
     name = "gtvsmc"
@@ -151,7 +155,7 @@ class GTVSMC(ControllerBase):
         if np.any(self.tf <= 0) or np.any(self.n_exp <= 0) or np.any(self.p <= 0):
             raise ValueError(f"{self.name}: tf, n and p must be > 0")
         if np.any(np.abs(self.p - self.n_exp + 1.0) < 1e-12):
-            raise ValueError(f"{self.name}: p - n + 1 must not be 0 (analytic solution of spec 7.2)")
+            raise ValueError(f"{self.name}: p - n + 1 must not be 0 (the surface's analytic solution)")
         self.mu = np.asarray(mu, dtype=np.float64)
         self.a_known = np.asarray(a_known, dtype=np.float64)
         self.adapt = self._adaptive_default if adapt is None else bool(adapt)
@@ -176,7 +180,7 @@ class GTVSMC(ControllerBase):
             f.reset(n)
 
     def gain(self, t: float | Array) -> tuple[Array, Array]:
-        """lambda(t) [1/s] and its rate [1/s^2] per channel, clipped from t_f - delta on (spec 7.4).
+        """lambda(t) [1/s] and its rate [1/s^2] per channel, clipped from t_f - delta on (docs/controllers.md#gtvsmc-3).
 
         ``t`` is a float (result (4,)) or one time per row (n,) (result (n, 4)).
         """
@@ -200,7 +204,9 @@ class GTVSMC(ControllerBase):
         return ups, dups
 
     def nominal_error(self, t: float | Array, e0: Array) -> Array:
-        """The error on s = 0 at t <= t_f (spec 7.2): C (t_f - t)^n - A (t_f - t)^(p+1) / (t_f^p (p - n + 1)).
+        """The error on s = 0 at t <= t_f: C (t_f - t)^n - A (t_f - t)^(p+1) / (t_f^p (p - n + 1)).
+
+        See docs/controllers.md#gtvsmc-1.
 
         ``e0`` is (4,) for a single vehicle (n = 1) or (n, 4); ``t`` a float or (n,); the result has the shape
         of ``e0``. Uses the unclipped gain, so it is the exact solution only for t < t_f - delta.
@@ -232,9 +238,9 @@ class GTVSMC(ControllerBase):
             e[:, 0], e[:, 1] = x[:, 0] - att[:, 0], x[:, 2] - att[:, 1]
             de[:, 0], de[:, 1] = x[:, 1] - att[:, 2], x[:, 3] - att[:, 3]
             dd[:, :2] = att[:, 4:6]
-        # A_j makes s_j(0) = 0 (spec 7.2): A = e'(0) + lambda(0) e(0), latched on each row's first call
-        # (ERRATA F.24). The x/y loop's phi/theta references exist only once the z law has given W, so they
-        # latch below.
+        # A_j makes s_j(0) = 0 (docs/controllers.md#gtvsmc-1): A = e'(0) + lambda(0) e(0), latched on each row's first
+        # call (docs/controllers.md#controller-interface). The x/y loop's phi/theta references exist only once the z law
+        # has given W, so they latch below.
         latch = slice(0, 4) if not use_xy else slice(2, 4)
         self.A[:, latch] = np.where(first[:, None], de[:, latch] + lam[:, latch] * e[:, latch], self.A[:, latch])
         v = np.zeros((nb, 4))
@@ -244,7 +250,8 @@ class GTVSMC(ControllerBase):
         # z law (7.15d): W = g - rho_Z z' + v_z is the vertical specific thrust the channel asks for.
         w = m.g - m.rho_z * x[:, 11] + v[:, 3]
         if use_xy:
-            # [ours] x/y outer loop (ERRATA D.16), inverted with W of the z law; u1 stays the z law's u_m.
+            # [ours] x/y outer loop (docs/controllers.md#gtvsmc-8), inverted with W of the z law; u1 stays the z law's
+            # u_m.
             vxy = (ref.acc[:, :2] - np.stack([m.rho_x * x[:, 7], m.rho_y * x[:, 9]], axis=-1)
                    - self.kd_xy * (x[:, [7, 9]] - ref.vel[:, :2])
                    - self.kp_xy * (x[:, [6, 8]] - ref.pos[:, :2]))
@@ -308,9 +315,10 @@ class RAGTVSMC(GTVSMC):
     (mu = 0.0118, 6.2942e-4, 0.01), pure integrators from 0. Same arguments as :class:`GTVSMC`.
 
     Deviations from the book:
-        * All those of :class:`GTVSMC`; the a2 laws use mu2 and each channel's own rate error (A22).
+        * All those of :class:`GTVSMC`; the a2 laws use mu2 and each channel's own rate error
+          (docs/controllers.md#gtvsmc-4).
         * With K = 120 the estimates stay below ~1e-3, so RAGTVSMC and GTVSMC are practically identical
-          (spec 10.2): the book's claim that adaptation improves on RTVGSMC is not reproducible.
+          (docs/controllers.md#ragtvsmc-2): the book's claim that adaptation improves on RTVGSMC is not reproducible.
     """
 
     name = "ragtvsmc"

@@ -1,4 +1,4 @@
-"""Aerodynamic forces and moments of the full model (``model_ch2_ch3.md`` sections 1.5, 1.6.4; ERRATA A.5).
+"""Aerodynamic forces and moments of the full model (docs/model.md#aerodynamics).
 
 * Translational drag on the **air-relative** velocity v_rel = chi_dot - v_w (E frame):
   linear rotor / H-force drag applied in body axes, F = -R K R^T v_rel with K = diag(k1, k2, k3) [N s/m]
@@ -6,7 +6,7 @@
   -1/2 rho C_D A |v_rel| v_rel (off by default: C_D A = 0).
 * Rotational drag: the book's -diag(k4, k5, k6) eta_dot^2 (unsigned square of the Euler rates, book preset, so
   the plant equals the controllers' model) or the physical -diag(k4, k5, k6) omega |omega| (realistic preset).
-* Wind produces no moment in the simplified model (spec section 1.6.4).
+* Wind produces no moment in the simplified model (docs/model.md#aerodynamics).
 
 The functions are compiled kernels on flat arrays, called by :func:`quav_gym.dynamics.derivative_1`.
 """

@@ -1,4 +1,4 @@
-"""The book's additive disturbance profiles d(t) (``model_ch2_ch3.md`` section 1.7).
+"""The book's additive disturbance profiles d(t) (docs/model.md#additive-disturbances).
 
 A disturbance returns six accelerations at time t: (d_x, d_y, d_z) [m/s^2] added to the translational
 acceleration in the world frame, and (d_phi, d_theta, d_psi) [rad/s^2] added to the angular acceleration.

@@ -1,6 +1,6 @@
 """The full wind-disturbed quadrotor model: one implementation for the env, the vector env and the tests.
 
-State vector x (17 entries, ERRATA A.4), in the world frame E (East-North-Up) unless stated:
+State vector x (17 entries, docs/model.md#state-vector), in the world frame E (East-North-Up) unless stated:
 
 ====== ============================================ =========
 index  quantity                                     unit
@@ -13,7 +13,7 @@ index  quantity                                     unit
        right)
 ====== ============================================ =========
 
-Equations (``model_ch2_ch3.md`` section 1.5, ERRATA A.5):
+Equations (docs/model.md#equations-of-motion, docs/model.md#aerodynamics):
 
     m chi_ddot = R [0, 0, u1] - m g e_z - R K R^T (chi_dot - v_w) - 1/2 rho C_D A |v_rel| v_rel + m d_chi
     I omega_dot = -omega x I omega + M_gyro + M_drag + (u2, u3, u4) + I d_eta
@@ -23,10 +23,11 @@ Equations (``model_ch2_ch3.md`` section 1.5, ERRATA A.5):
     Omega_dot = (clip(Omega_cmd, 0, Omega_max) - Omega) / tau_m
 
 The input ``u`` (4,) is the rotor speed command [rad/s] with real actuators, or the wrench
-(u1 [N], u2, u3, u4 [N m]) applied directly with ideal actuators (``p[P_IDEAL] = 1``, ERRATA A.3); in that
-case, and when tau_m = 0, the rotor speeds are set algebraically at the start of each control step. The
-disturbance ``dist`` (6,) holds accelerations (d_x, d_y, d_z) [m/s^2] added to chi_ddot in E and
-(d_phi, d_theta, d_psi) [rad/s^2] added to omega_dot (spec section 1.7). The wind ``v_w`` [m/s] is in E.
+(u1 [N], u2, u3, u4 [N m]) applied directly with ideal actuators (``p[P_IDEAL] = 1``,
+docs/model.md#actuators-ideal-and-real); in that case, and when tau_m = 0, the rotor speeds are set algebraically at the
+start of each control step. The disturbance ``dist`` (6,) holds accelerations (d_x, d_y, d_z) [m/s^2] added to chi_ddot
+in E and (d_phi, d_theta, d_psi) [rad/s^2] added to omega_dot (docs/model.md#additive-disturbances). The wind ``v_w``
+[m/s] is in E.
 
 Integration is fixed-step RK4 with the input, disturbance and wind held over each step (ZOH); the quaternion
 is renormalised after every step. The kernels are compiled with numba (cached) and operate on flat float
@@ -64,7 +65,8 @@ Vec3 = npt.NDArray[np.float64]
 N_STATE = 17
 POS, VEL, QUAT, OMEGA, ROTORS = slice(0, 3), slice(3, 6), slice(6, 10), slice(10, 13), slice(13, 17)
 
-#: Divergence thresholds (ERRATA A.4): tilt of b_z from e_z [rad] and distance from the origin [m].
+#: Divergence thresholds (docs/model.md#divergence-and-termination): tilt of b_z from e_z [rad] and distance from the
+#: origin [m].
 MAX_TILT = 1.5
 MAX_DISTANCE = 1e3
 
@@ -312,6 +314,9 @@ def initial_state(pos: npt.ArrayLike = (0.0, 0.0, 0.0), euler: npt.ArrayLike = (
 
 
 def divergence(x: Array) -> str | None:
-    """Why the state has diverged (ERRATA A.4), or None: ``"non_finite"``, ``"tilt"`` or ``"out_of_bounds"``."""
+    """Why the state has diverged, or None: ``"non_finite"``, ``"tilt"`` or ``"out_of_bounds"``.
+
+    See docs/model.md#divergence-and-termination.
+    """
     code = divergence_code_1(np.ascontiguousarray(x, dtype=np.float64))
     return DIVERGENCE_REASONS[code] or None

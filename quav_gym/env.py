@@ -55,11 +55,11 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
 
     ## Description
     A 0.486 kg '+' quadrotor (Table A.1 of Labbadi, Boukal & Cherkaoui, *Advanced Robust Nonlinear Control
-    Approaches for Quadrotor UAV*, Springer 2022, with the spec's corrections) is simulated with the full
-    6-DOF Newton-Euler model: rotor speeds as state with first-order motor lag and limits, thrust k_p Omega^2,
-    drag torque c_d Omega^2, rotor gyroscopic torque, linear (rotor/H-force) drag on the **air-relative**
-    velocity, rotational drag, and a wind made of a mean, optional shear, 1-cosine gusts and Dryden turbulence
-    (MIL-F-8785C). The default task (``scenario="default"``) flies a 1 m-radius helix at 1 m/s climbing
+    Approaches for Quadrotor UAV*, Springer 2022, with the corrections of docs/model.md#corrections-of-the-printed-book)
+    is simulated with the full 6-DOF Newton-Euler model: rotor speeds as state with first-order motor lag and limits,
+    thrust k_p Omega^2, drag torque c_d Omega^2, rotor gyroscopic torque, linear (rotor/H-force) drag on the
+    **air-relative** velocity, rotational drag, and a wind made of a mean, optional shear, 1-cosine gusts and Dryden
+    turbulence (MIL-F-8785C). The default task (``scenario="default"``) flies a 1 m-radius helix at 1 m/s climbing
     0.1 m/s around (0, 0, 5) m for 20 s in a 3-6 m/s mean wind with moderate turbulence, with mass, inertia
     and drag randomised +-30 % per episode. Every simulation of the book (Ch. 3-10) is a named scenario:
     ``gym.make("QuavWind-v0", scenario="ch6-s5")``; ``quav_gym.scenarios.names()`` lists them.
@@ -99,7 +99,8 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     parameters) and ``.controller_config`` (the scenario's per-controller options).
 
     ## Arguments
-    All plain data; ``None`` means "the scenario's value" (ERRATA F.22). Unknown keywords raise TypeError.
+    All plain data; ``None`` means "the scenario's value" (docs/tasks.md#environment-arguments). Unknown keywords raise
+    TypeError.
 
     * ``scenario`` (str): scenario id, default ``"default"``.
     * ``preset`` (``"book"`` | ``"realistic"``): plant preset.

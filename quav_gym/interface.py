@@ -25,7 +25,7 @@ slice      quantity                                    scale (divide)
 
 The true wind and the true (randomised) parameters are never observed; they are reported in ``info``.
 
-Actions (``"wrench"`` mode, a in [-1, 1]^4, a = 0 is hover with the **nominal** parameters, ERRATA F.25):
+Actions (``"wrench"`` mode, a in [-1, 1]^4, a = 0 is hover with the **nominal** parameters, docs/model.md#action):
 thrust u1 = T_h (1 + a0) for a0 < 0 and T_h + a0 (T_max - T_h) for a0 >= 0, so the box spans exactly
 0..T_max; torques u_i = a_i tau_max_i. With real actuators T_max and tau_max are the rotors' limits; with ideal
 actuators (``book`` preset) the box spans 0..60 N and +-10 N m so no book scenario is clipped.

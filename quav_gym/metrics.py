@@ -1,7 +1,7 @@
 """Performance metrics of one logged episode: pure numpy functions of logged arrays.
 
 Every comparison in the project (book tables, baselines against agents) is read from these functions, so each
-definition is fixed here once (ERRATA G.27, ``model_ch2_ch3.md`` section 8.2, ``ch6_ch7.md`` (6.57)).
+definition is fixed here once (docs/conventions.md#metrics).
 
 Time grid and integration rule
 ------------------------------
@@ -14,15 +14,16 @@ use this **left rectangle rule** with per-sample weights
 i.e. ``w = np.diff(t)`` with its last entry appended once more. On a uniform grid this is exactly
 ``dt = t[1] - t[0]`` for every sample, so the uniform and the general formulas are the same number. The run
 length is ``duration = sum(w) = t[-1] - t[0] + w[-1]`` [s]: N steps of 1 ms give exactly N ms (80 000 steps
-give 80 s, the T of ERRATA G.27). Integrals run over the whole log, which starts at t = 0 for an episode
-(ERRATA G.27: "IAE/ISE over the whole run from t = 0"). At the book's 1 ms sampling the rectangle rule differs
-from the exact integral of a smooth signal by O(dt / T), < 1e-3 relative for every run of the spec.
+give 80 s, the T of docs/conventions.md#metrics). Integrals run over the whole log, which starts at t = 0 for an episode
+(IAE/ISE over the whole run from t = 0, docs/conventions.md#metrics). At the book's 1 ms sampling the rectangle rule
+differs from the exact integral of a smooth signal by O(dt / T), < 1e-3 relative for every book scenario.
 
 Definitions (``e`` is an error signal, ``a`` the normalised action, ``u`` the wrench)
 -------------------------------------------------------------------------------------
 * Position error ``e = pos - ref_pos`` [m]. Attitude error ``e = wrap(euler - euler_ref)`` [rad], each angle
-  wrapped into (-pi, pi] (ERRATA A.4). Which attitude reference is used (filtered ``euler_ref`` or a raw one)
-  is the caller's choice; model section 8.2 and ch6 use the filtered one (ERRATA G.27).
+  wrapped into (-pi, pi] (docs/controllers.md#common-11). Which attitude reference is used (filtered ``euler_ref`` or a
+  raw one) is the caller's choice; the Ch. 6 tables use the filtered one
+  (docs/conventions.md#attitude-reference-of-the-metrics).
 * ``rmse(e) = sqrt(mean_k e[k]^2)`` per axis [unit of e]; ``rmse_3d = sqrt(mean_k |e[k]|^2)`` with |.| the
   Euclidean norm over the axes [m]; ``mean_error = mean_k |e[k]|``, ``max_error = max_k |e[k]|`` [unit of e].
   These are sample statistics (every sample weighs the same), equal to the time averages on a uniform grid.
@@ -33,7 +34,7 @@ Definitions (``e`` is an error signal, ``a`` the normalised action, ``u`` the wr
   wrench divided channel-wise by a scale vector (u1 [N], u2..u4 [N·m] over the same units): dimensionless
   squared amplitude integrated over time.
 * ``total_variation_rate`` (chattering) ``TV_i = sum_{k<N-1} |u_i[k+1] - u_i[k]| / duration`` per channel,
-  on the raw wrench: [N/s] for u1, [N·m/s] for u2..u4 (ERRATA G.27; compare only at equal ctrl_dt).
+  on the raw wrench: [N/s] for u1, [N·m/s] for u2..u4 (docs/conventions.md#metrics; compare only at equal ctrl_dt).
 * ``saturation_fraction``: fraction of the N steps whose saturation flags are nonzero (optionally masked to
   some bits of ``quav_gym.motors.SAT_*``), or whose action has any channel with |a_i| >= 1 - eps [-].
 * ``settling_time(t, e, band)``: the first logged time t[k] after which the error norm |e[j]| <= band for
@@ -383,7 +384,9 @@ def control_effort(
 
 
 def total_variation_rate(t: npt.ArrayLike, u: npt.ArrayLike, *, allow_nan: bool = False) -> float | Array:
-    """Chattering: total variation per second, ``TV_i = sum_k |u_i[k+1] - u_i[k]| / duration`` (ERRATA G.27).
+    """Chattering: total variation per second, ``TV_i = sum_k |u_i[k+1] - u_i[k]| / duration``.
+
+    See docs/conventions.md#metrics.
 
     Args:
         t: Sample times (N,) [s] of the control grid.
@@ -526,7 +529,7 @@ def summarize(
             "action" (N, 4) in [-1, 1], "sat_flags" (N,). Other keys are ignored.
         wrench_scale: (4,) divisor [N, N·m, N·m, N·m] for the effort when no "action" is logged.
         att_ref_key: Log key of the attitude reference: "euler_ref" (the filtered command) by default; pass
-            the key of the raw command to measure against it (ERRATA G.27).
+            the key of the raw command to measure against it (docs/conventions.md#metrics).
         settle_band: Band [m] on the 3-D position error norm for ``settling_time``.
         sat_eps: ``eps`` of :func:`saturation_fraction` when it is computed from the action.
         allow_nan: Propagate NaN/inf in the logged signals instead of raising.

@@ -1,4 +1,4 @@
-"""Rotor mixer, priority allocation and the gyroscopic rotor speed (``model_ch2_ch3.md`` section 1.3).
+"""Rotor mixer, priority allocation and the gyroscopic rotor speed (docs/model.md#rotors-and-mixer).
 
 '+' layout: rotor 1 front (+x_B), 2 left (+y_B), 3 rear, 4 right; rotors 1 and 3 spin counter-clockwise
 seen from above. The wrench u = (u1, u2, u3, u4) is total thrust [N] and body torques [N m]:
@@ -9,7 +9,7 @@ seen from above. The wrench u = (u1, u2, u3, u4) is total thrust [N] and body to
     u4 = cd (-W1 + W2 - W3 + W4)        yaw   (b_z)
 
 ``omega_r`` is the one definition of the signed rotor speed sum Omega_r = Omega1 - Omega2 + Omega3 - Omega4
-that the plant's gyroscopic torque and every controller's drift term use (ERRATA A.1).
+that the plant's gyroscopic torque and every controller's drift term use (docs/controllers.md#common-1).
 
 The compiled ``*_1`` kernels take the flat parameter vector of :mod:`quav_gym.params`.
 """
@@ -59,7 +59,10 @@ def unmix_sq_1(u: Array, p: Array, out: Array) -> None:
 
 @njit(cache=True)
 def ideal_rotor_speeds_1(u: Array, p: Array, out: Array) -> None:
-    """Rotor speeds reconstructed from a wrench with ideal actuators: sqrt(max(W_i, 0)) (ERRATA A.3)."""
+    """Rotor speeds reconstructed from a wrench with ideal actuators: sqrt(max(W_i, 0)).
+
+    See docs/model.md#actuators-ideal-and-real.
+    """
     unmix_sq_1(u, p, out)
     for i in range(4):
         out[i] = math.sqrt(max(out[i], 0.0))
@@ -67,7 +70,7 @@ def ideal_rotor_speeds_1(u: Array, p: Array, out: Array) -> None:
 
 @njit(cache=True)
 def allocate_1(u: Array, p: Array, omega_cmd: Array, u_real: Array) -> int:
-    """Priority allocation of a wrench onto rotors limited to [0, Omega_max] (spec section 1.3).
+    """Priority allocation of a wrench onto rotors limited to [0, Omega_max] (docs/model.md#rotors-and-mixer).
 
     Roll and pitch are kept first, collective thrust is sacrificed before them, and yaw gets what is left,
     because losing attitude authority destabilises every cascade controller while a thrust or yaw error is
@@ -123,7 +126,7 @@ def allocate_1(u: Array, p: Array, omega_cmd: Array, u_real: Array) -> int:
 
 @njit(cache=True)
 def omega_r_1(omega: Array) -> float:
-    """Signed rotor speed sum Omega_r = Omega1 - Omega2 + Omega3 - Omega4 [rad/s] (ERRATA A.1)."""
+    """Signed rotor speed sum Omega_r = Omega1 - Omega2 + Omega3 - Omega4 [rad/s] (docs/controllers.md#common-1)."""
     return omega[0] - omega[1] + omega[2] - omega[3]
 
 

@@ -4,21 +4,21 @@ One frozen dataclass, :class:`QuadParams`, holds every coefficient the simulator
 The dynamics kernel reads a flat ``float64`` vector built by :meth:`QuadParams.to_array`; the index constants
 (``P_M``, ``P_IXX``, ...) are the only place that layout is written down.
 
-Sources (``spec/`` = the project's reconstructed spec, ``ERRATA`` = ``spec/ERRATA.md``):
+Sources (docs/model.md#parameters):
 
 * Table A.1 of Labbadi, Boukal & Cherkaoui (2022) for m, I, I_r and the drag coefficients k1..k6.
 * k_p and c_d: Table A.1 prints 2.9842e-3 and 3.2320e-2. Both are transcription errors (k_p is 100x off,
-  c_d 1e5x off, ERRATA A.6); the hover speed and the torque/thrust ratio only make sense with
-  k_p = 2.9842e-5 N s^2 and c_d = 3.2320e-7 N m s^2 (``model_ch2_ch3.md`` section 3). We use the corrected pair.
-* Arm length l = 0.25 m is not in the book; it is the value of the same parameter lineage (spec section 1.1).
+  c_d 1e5x off, docs/model.md#model-1, docs/model.md#model-2); the hover speed and the torque/thrust ratio only make
+  sense with k_p = 2.9842e-5 N s^2 and c_d = 3.2320e-7 N m s^2 (docs/model.md#model-2). We use the corrected pair.
+* Arm length l = 0.25 m is not in the book; it is the value of the same parameter lineage (docs/model.md#model-3).
 * The ``realistic`` preset (environment default) replaces the book's translational drag k1..k3 = 5.567e-4 N s/m,
   with which a 10 m/s wind pushes with only 0.01 m/s^2, by k_t = 0.25 N s/m per body axis (the rotor
-  H-force / induced drag, ERRATA A.5). A steady 5 m/s wind then pushes the nominal hovering vehicle with
+  H-force / induced drag, docs/model.md#aerodynamics). A steady 5 m/s wind then pushes the nominal hovering vehicle with
   0.25 * 5 / 0.486 = 2.6 m/s^2 (about 15 deg of tilt to hold position), inside the 1.5-3 m/s^2 of real
   quadrotors of this class. The quadratic parasitic drag 1/2 rho C_D A |v_rel| v_rel is implemented but off
-  (C_D A = 0 m^2) by default, as in the spec's measurements.
+  (C_D A = 0 m^2) by default, as in the reference measurements.
 * Realistic actuators: Omega_max = 400 rad/s (thrust/weight 4.0, the ~20 N peak of the book's Fig. 3.17) and
-  a motor time constant tau_m = 0.01 s (spec section 1.4); rotational drag -k omega|omega| instead of the
+  a motor time constant tau_m = 0.01 s (docs/model.md#model-9); rotational drag -k omega|omega| instead of the
   book's unsigned -k eta_dot^2.
 """
 
@@ -78,11 +78,11 @@ class QuadParams:
     ir: float = 2.8385e-5  # kg m^2, Table A.1
     kp: float = 2.9842e-5  # N s^2, Table A.1 corrected (printed 2.9842e-3)
     cd: float = 3.2320e-7  # N m s^2, Table A.1 corrected (printed 3.2320e-2)
-    arm: float = 0.25  # m, not in the book (spec section 1.1)
+    arm: float = 0.25  # m, not in the book (docs/model.md#model-3)
     g: float = GRAVITY  # m/s^2
     k_trans: tuple[float, float, float] = (5.567e-4, 5.567e-4, 5.567e-4)  # N s/m, Table A.1 k1..k3
     k_rot: tuple[float, float, float] = (5.567e-4, 5.567e-4, 5.567e-4)  # N m s^2/rad^2, Table A.1 k4..k6
-    cda: float = 0.0  # m^2, quadratic parasitic drag off by default (ERRATA A.5)
+    cda: float = 0.0  # m^2, quadratic parasitic drag off by default (docs/model.md#aerodynamics)
     rho_air: float = 1.293  # kg/m^3, book value (chapter 2)
     tau_m: float = 0.0  # s, ideal in the book (assumption 2.2)
     omega_max: float = math.inf  # rad/s, unlimited in the book
@@ -151,17 +151,17 @@ class QuadParams:
         return d
 
 
-#: Table A.1 with the spec's corrections (k_p, c_d, arm length): the nominal set of Ch. 3-5 and 8-10.
+#: Table A.1 with the documented corrections (k_p, c_d, arm length): the nominal set of Ch. 3-5 and 8-10.
 BOOK_QUAV = QuadParams()
 
-#: The nominal set of Ch. 6-7 (``ch6_ch7.md`` section 3.2, ERRATA A.7): m = 0.74 kg, Ixx = Iyy = 0.004,
+#: The nominal set of Ch. 6-7 (docs/model.md#nominal-parameter-sets): m = 0.74 kg, Ixx = Iyy = 0.004,
 #: Izz = 0.0084 kg m^2; everything else as BOOK_QUAV.
 CH67_QUAV = BOOK_QUAV.replace(m=0.74, ixx=0.004, iyy=0.004, izz=0.0084)
 
 #: Realistic-preset plant coefficients (see the module docstring for each source).
-REALISTIC_K_TRANS = 0.25  # N s/m per body axis, rotor H-force drag replacing k1..k3 (ERRATA A.5)
-REALISTIC_OMEGA_MAX = 400.0  # rad/s, thrust/weight 4.0 (spec section 1.3)
-REALISTIC_TAU_M = 0.01  # s, motor time constant (spec section 1.4)
+REALISTIC_K_TRANS = 0.25  # N s/m per body axis, rotor H-force drag replacing k1..k3 (docs/model.md#aerodynamics)
+REALISTIC_OMEGA_MAX = 400.0  # rad/s, thrust/weight 4.0 (docs/model.md#model-9)
+REALISTIC_TAU_M = 0.01  # s, motor time constant (docs/model.md#model-9)
 
 
 def apply_preset(p: QuadParams, preset: Preset) -> QuadParams:

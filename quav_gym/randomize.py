@@ -1,9 +1,9 @@
 """Per-episode domain randomisation and time-varying plant parameters, as pure functions of a generator.
 
 :func:`sample_params` draws one plant per episode (the book's +-30 % mass/inertia uncertainty scenarios and
-the default task). A :class:`ParamSchedule` varies the plant inside an episode (ERRATA E.19); the env
-evaluates it once per control step and holds the result over the sub-steps. Controllers always keep the
-nominal parameters: the difference is part of the disturbance they must reject.
+the default task). A :class:`ParamSchedule` varies the plant inside an episode
+(docs/model.md#time-varying-plant-parameters); the env evaluates it once per control step and holds the result over the
+sub-steps. Controllers always keep the nominal parameters: the difference is part of the disturbance they must reject.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 
 from quav_gym.params import QuadParams
 
-#: Default relative half-ranges of the default task (ERRATA E.21): uniform factor in [1 - r, 1 + r].
+#: Default relative half-ranges of the default task (docs/model.md#randomisation): uniform factor in [1 - r, 1 + r].
 DEFAULT_RANGES: dict[str, float] = {
     "m": 0.30,  # mass: the book's +-30 % uncertainty scenarios (Ch. 5 S2, Ch. 10 S3)
     "ixx": 0.30,  # roll inertia, drawn independently of the others
@@ -77,7 +77,7 @@ def sample_params(nominal: QuadParams, spec: RandomizationSpec, rng: np.random.G
 
 
 class ParamSchedule:
-    """Plant parameters that vary during an episode (ERRATA E.19).
+    """Plant parameters that vary during an episode (docs/model.md#time-varying-plant-parameters).
 
     ``reset(plant, rng)`` receives the episode's plant and the disturbance stream; ``schedule(t)`` returns the
     plant at time t [s]. Subclasses hold their random draws, so one instance serves one env.

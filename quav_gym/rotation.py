@@ -1,6 +1,6 @@
 """Rotations, written once for the whole project.
 
-Conventions (book section 2.2, ``model_ch2_ch3.md`` section 0):
+Conventions (book section 2.2, docs/model.md#frames-and-conventions):
 
 * World frame E is East-North-Up (z up); body frame B has x forward, y left, z up.
 * Euler angles eta = (phi, theta, psi) [rad] are ZYX Tait-Bryan: R = Rz(psi) Ry(theta) Rx(phi) maps body
@@ -169,7 +169,10 @@ def quat_multiply(q1: npt.ArrayLike, q2: npt.ArrayLike) -> Array:
 
 
 def tilt_angle(q: npt.ArrayLike) -> Array:
-    """Angle between the body z axis and the world z axis [rad] (the divergence test of ERRATA A.4)."""
+    """Angle between the body z axis and the world z axis [rad] (the divergence test of).
+
+    See docs/model.md#divergence-and-termination.
+    """
     a = np.asarray(q, dtype=np.float64)
     c = 1.0 - 2.0 * (a[..., 1] ** 2 + a[..., 2] ** 2)
     return np.arccos(np.clip(c, -1.0, 1.0))

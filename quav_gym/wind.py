@@ -1,19 +1,19 @@
-"""Wind: mean wind with power-law shear, 1-cosine gusts and Dryden turbulence (spec model section 1.6).
+"""Wind: mean wind with power-law shear, 1-cosine gusts and Dryden turbulence (docs/model.md#wind).
 
 Everything here is in the inertial East-North-Up frame E and in m/s unless stated otherwise.
 
-* **Mean wind** (spec 1.6.1): v_mean = W * [cos chi, sin chi, 0], chi the direction the wind blows *toward*,
-  measured from +x counter-clockwise. An optional power-law shear scales it with height,
+* **Mean wind** (docs/model.md#mean-wind-and-shear): v_mean = W * [cos chi, sin chi, 0], chi the direction the wind
+  blows *toward*, measured from +x counter-clockwise. An optional power-law shear scales it with height,
   v_mean(z) = v_mean * (max(z, 0.1 m) / z_ref)^alpha (alpha = 0: uniform).
 * **Gusts**: discrete 1-cosine gusts v = A/2 (1 - cos(2 pi (t - t_start) / duration)) on
   [t_start, t_start + duration], zero outside (:class:`Gust`).
-* **Dryden turbulence** (spec 1.6.2-1.6.3, MIL-F-8785C low-altitude form, *not* the MIL-HDBK-1797 2L form):
-  a 1st-order filter for the along-wind u and 2nd-order filters for the cross-wind v and vertical w, driven
+* **Dryden turbulence** (docs/model.md#dryden-turbulence, MIL-F-8785C low-altitude form, *not* the MIL-HDBK-1797 2L
+  form): a 1st-order filter for the along-wind u and 2nd-order filters for the cross-wind v and vertical w, driven
   by independent white noise, length scales and intensities from the altitude and W20
   (:func:`dryden_scales`). The turbulence is frozen (a function of time only) and generated in the
   mean-wind frame R_w = [e_wind, e_z x e_wind, e_z] (identity without mean wind), then rotated to E.
 
-Discretisation (spec 1.6.2, "noise scaling"): each filter is realised in state space and discretised
+Discretisation (docs/model.md#dryden-discretisation): each filter is realised in state space and discretised
 exactly with a zero-order hold on its input (closed form of the matrix exponential, see :func:`_zoh`); the input is
 n_k ~ N(0, pi / dt), held over the step. This is white noise of two-sided PSD pi, for which the stationary
 output standard deviation of the continuous MIL-F-8785C filters is exactly sigma; the discrete samples match
@@ -46,7 +46,8 @@ from numba import njit
 
 Array = npt.NDArray[np.float64]
 
-#: Dryden severities: W20, the mean wind speed 20 ft (6.1 m) above ground [m/s]; 15, 30, 45 kt (spec 1.6.3).
+#: Dryden severities: W20, the mean wind speed 20 ft (6.1 m) above ground [m/s]; 15, 30, 45 kt
+#: (docs/model.md#dryden-turbulence).
 SEVERITY_W20: dict[str, float] = {"light": 7.72, "moderate": 15.43, "severe": 23.15}
 
 #: Metres per foot (the MIL-F-8785C formulas are written in feet).
@@ -107,7 +108,7 @@ def w20_of(turbulence: str | float) -> float:
 
 
 def dryden_scales(altitude_m: float, w20: float) -> tuple[Array, Array]:
-    """MIL-F-8785C low-altitude turbulence intensities and length scales (spec 1.6.3).
+    """MIL-F-8785C low-altitude turbulence intensities and length scales (docs/model.md#dryden-turbulence).
 
     With h the altitude in feet, clamped to [10, 1000] ft (the model's range):
     L_w = h, L_u = L_v = h / (0.177 + 0.000823 h)^1.2 [ft], sigma_w = 0.1 W20,
@@ -275,7 +276,9 @@ def stationary_state(p0_sqrt: Array, rng: np.random.Generator) -> Array:
 
 
 class DrydenTurbulence:
-    """Dryden turbulence (u, v, w) in the mean-wind frame, MIL-F-8785C low-altitude form (spec 1.6.2).
+    """Dryden turbulence (u, v, w) in the mean-wind frame, MIL-F-8785C low-altitude form.
+
+    See docs/model.md#dryden-turbulence.
 
     Filters (tau = L / V [s]):
 
@@ -394,7 +397,7 @@ class WindField:
 
     v_w(t, p) = v_mean(p_z) + sum_gusts g(t) + R_w [u, v, w](t), with the time-varying parts sampled on
     the simulation grid t_k = k dt and held (ZOH). The turbulence is frozen (time only) with the airspeed
-    fixed per episode at V = max(mean_speed, 1 m/s) (ERRATA E.21; the shear does not change V).
+    fixed per episode at V = max(mean_speed, 1 m/s) (docs/model.md#dryden-airspeed; the shear does not change V).
 
     Args:
         mean_speed: Mean wind speed W at the shear reference height [m/s], >= 0.

@@ -1,4 +1,4 @@
-"""Meta-tests of the project's conventions: import direction (ARCHITECTURE.md, ERRATA F.26), no legacy RNG."""
+"""Meta-tests of the project's conventions: import direction (docs/conventions.md#dependency-rules), no legacy RNG."""
 
 import ast
 import inspect

@@ -1,9 +1,9 @@
 """Tests of the Chapter 3 controllers (baselines/ismc.py) and scenarios (quav_gym/scenarios/ch3.py).
 
-Algebraic checks substitute the control law into the control-oriented model (``model_ch2_ch3.md`` section 2.2)
-and compare the closed-loop s' with the reaching law written out independently from the spec's tables.
-Closed-loop checks fly the public env + ControllerPolicy path (tests/helpers.py). The book runs are 40-80 s at
-1 kHz; the default tests fly shortened windows, the full reproductions of spec section 8.2 are ``slow``.
+Algebraic checks substitute the control law into the control-oriented model (docs/controllers.md#control-oriented-model)
+and compare the closed-loop s' with the reaching law written out independently from the book's tables
+(docs/controllers.md#chapter-3). Closed-loop checks fly the public env + ControllerPolicy path (tests/helpers.py). The
+book runs are 40-80 s at 1 kHz; the default tests fly shortened windows, the full reproductions are ``slow``.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ from tests.helpers import fly
 IDS = ("ismc", "st-pid-ismc", "nsmc", "mstftsmc", "st-smc")
 REALISTIC = apply_preset(BOOK_QUAV, "realistic").replace(k_trans=BOOK_QUAV.k_trans)
 
-# Gains written out from spec section 4.6 (Tables A.2, A.8) and 4.4 (reconstructed MSTFTSMC position loop),
+# Gains written out from Tables A.2, A.8 and the reconstructed MSTFTSMC position loop (docs/controllers.md#mstftsmc-1),
 # independently of the module: (Kp, Ki, Kd, Ks, K1, K2, C1, C2, C3, C4, gamma, mu, e_nl).
 _T = {
     ("ismc", "att"): (6.89, 0.003, 0.32, 6.6037, 0, 0, 0, 0, 0, 0, 0, 2, math.inf),
@@ -60,7 +60,7 @@ def _ref(t: float) -> RefPoint:
 
 def _expected_sdot(cid: str, loop: str, e: float, ed: float, edd: float, ie: float, ist: float, imst: float,
                    sw: str) -> tuple[float, float, float]:
-    """(s, s' of the closed loop, -R(s)) from the spec's formulas (section 4.0)."""
+    """(s, s' of the closed loop, -R(s)) from the formulas of docs/controllers.md#chapter-3."""
     kp, ki, kd, ks, k1, k2, c1, c2, _c3, _c4, gam, mu, e_nl = _T[(cid, loop)]
     surf = _SURFACE[cid]
     if surf == "pid":
@@ -108,7 +108,7 @@ def test_gain_sets():
     real = baselines.make("mstftsmc", gains="realistic")
     assert (real.att_gains.c1, real.att_gains.c2) == (5.0, 5.0)
     assert real.pos_gains == m.pos_gains
-    # Realistic equals book for the controllers the spec gives no realistic set.
+    # Realistic equals book for the controllers without a documented realistic set.
     for cid in ("ismc", "st-pid-ismc", "nsmc", "st-smc"):
         a, b = baselines.make(cid), baselines.make(cid, gains="realistic")
         assert a.pos_gains == b.pos_gains and a.att_gains == b.att_gains
@@ -127,7 +127,7 @@ def test_gain_sets():
 @pytest.mark.parametrize("sw", ["default", "sign"])
 @pytest.mark.parametrize("cid", IDS)
 def test_closed_loop_sliding_dynamics(cid, sw):
-    """On the control-oriented model, every channel obeys s' = -R(s) (spec section 4.0)."""
+    """On the control-oriented model, every channel obeys s' = -R(s) (docs/controllers.md#chapter-3)."""
     cfg = {} if sw == "default" else {"sw": "sign"}
     law_sw = sw if sw == "sign" else ("sign" if cid == "ismc" else "tanh")
     rng = np.random.default_rng(7)
@@ -140,7 +140,8 @@ def test_closed_loop_sliding_dynamics(cid, sw):
     mem = ctrl.internal_state()[0]
     u = ctrl(t, st, r)
     d = ctrl.diagnostics
-    # Position: X8' = rho_X X8 + V with V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3 (spec section 2.2).
+    # Position: X8' = rho_X X8 + V with V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3
+    # (docs/controllers.md#control-oriented-model).
     phi_d, theta_d, psi_d = d["att_ref_raw"]
     v = u[0] / model.m * euler_to_rotmat([phi_d, theta_d, psi_d])[:, 2] - np.array([0.0, 0.0, model.g])
     acc = np.array([model.rho_x * st.vel[0], model.rho_y * st.vel[1], model.rho_z * st.vel[2]]) + v
@@ -185,7 +186,7 @@ def test_nonlinear_term_clipped_beyond_e_nl():
 
 @pytest.mark.parametrize("cid", IDS)
 def test_hover_equilibrium_is_exact(cid):
-    """At hover on the reference, u = (m g, 0, 0, 0) and nothing integrates (spec section 8.1.1)."""
+    """At hover on the reference, u = (m g, 0, 0, 0) and nothing integrates (docs/controllers.md#chapter-3)."""
     ctrl = baselines.make(cid, BOOK_QUAV, 0.001)
     st = State(pos=np.array([1.0, -2.0, 5.0]), vel=np.zeros(3), euler=np.zeros(3), euler_rate=np.zeros(3),
                body_rate=np.zeros(3), rotor_speeds=np.full(4, 199.85))
@@ -318,7 +319,7 @@ def test_book_piecewise_reference():
 
 # ------------------------------------------------------------------------------- closed loop (env)
 
-#: Spec section 8.2 (book preset, 1 kHz): full-run IAE [x y z phi theta psi] and TV(u1) [N/s].
+#: Reference measurements (book preset, 1 kHz): full-run IAE [x y z phi theta psi] and TV(u1) [N/s].
 SPEC_82 = {
     ("ch3-s1", "ismc"): ((0.95, 0.45, 1.30, 0.19, 0.28, 0.44), 1023.0),
     ("ch3-s1", "st-pid-ismc"): ((0.30, 0.04, 0.67, 0.007, 0.05, 0.16), 0.97),
@@ -375,7 +376,7 @@ HOVER_OPTIONS = {"init_pos": [_D, -_D, 5.0 + _D], "init_euler": [_A, -_A, 0.2]}
 
 # (id, config, preset, ctrl_dt): every id holds hover at the largest ctrl_dt it supports (see the report).
 HOVER_CASES: list[tuple[str, dict[str, Any], str, float]] = [
-    ("ismc", {}, "book", 0.01),  # sign-ISMC is allowed to fail with real rotors (spec section 8.3)
+    ("ismc", {}, "book", 0.01),  # sign-ISMC is allowed to fail with real rotors (docs/controllers.md#chapter-3)
     ("ismc", {"sw": "tanh"}, "realistic", 0.01),
     ("st-pid-ismc", {}, "realistic", 0.005),
     ("nsmc", {}, "realistic", 0.01),
@@ -384,9 +385,9 @@ HOVER_CASES: list[tuple[str, dict[str, Any], str, float]] = [
     ("st-pid-ismc", {}, "book", 0.01),
     ("mstftsmc", {}, "book", 0.01),
 ]
-# Known limits with real rotors (10 ms motor lag, priority mixer): sign-ISMC drifts at any rate (spec 8.3
-# allows it); ST-PID-ISMC and MSTFTSMC (realistic gains) fall into an attitude limit cycle (~0.3 rad) from
-# ctrl_dt = 8 ms on.
+# Known limits with real rotors (10 ms motor lag, priority mixer): sign-ISMC drifts at any rate
+# (docs/controllers.md#chapter-3 allows it); ST-PID-ISMC and MSTFTSMC (realistic gains) fall into an attitude limit
+# cycle (~0.3 rad) from ctrl_dt = 8 ms on.
 HOVER_KNOWN_FAIL: list[tuple[str, dict[str, Any], str, float]] = [
     ("ismc", {}, "realistic", 0.002),
     ("st-pid-ismc", {}, "realistic", 0.01),
@@ -423,10 +424,10 @@ BOOK_PAIRS = [("ch3-s1", "ismc"), ("ch3-s1", "st-pid-ismc"), ("ch3-s2", "ismc"),
 
 @pytest.mark.parametrize(("scen", "key"), BOOK_PAIRS)
 def test_book_scenario_tracking(scen, key):
-    """Book run (S1 shortened): no divergence, finite, and bounds from spec section 8.2.
+    """Book run (S1 shortened): no divergence, finite, and bounds from the reference measurements.
 
-    * IAE over the window <= 1.5x the spec's full-run IAE (the full run's IAE bounds any window's);
-    * position RMSE over the window's last third (after the transient) <= 2x the spec's IAE / T.
+    * IAE over the window <= 1.5x the reference full-run IAE (the full run's IAE bounds any window's);
+    * position RMSE over the window's last third (after the transient) <= 2x the reference IAE / T.
     NSMC is not in the book's simulations; it is held to ISMC's numbers (same first-order switching law).
     """
     t1 = WINDOW[scen] or SPEC_T[scen]
@@ -435,7 +436,7 @@ def test_book_scenario_tracking(scen, key):
     assert log["t"][-1] == pytest.approx(t1)
     iae, _ = SPEC_82[(scen, "ismc" if key == "nsmc" else key)]
     w = _window(log)
-    assert np.all(w["iae"][:3] <= 1.5 * np.array(iae[:3])), f"{key} {scen} IAE {w['iae'][:3]} vs spec {iae[:3]}"
+    assert np.all(w["iae"][:3] <= 1.5 * np.array(iae[:3])), f"{key} {scen} IAE {w['iae'][:3]} vs reference {iae[:3]}"
     tail = _window(log, t1, t0=2.0 * t1 / 3.0)
     bound = 2.0 * np.array(iae[:3]) / SPEC_T[scen]
     assert np.all(tail["rmse"] <= bound), f"{key} {scen} tail RMSE {tail['rmse']} vs {bound}"
@@ -443,21 +444,27 @@ def test_book_scenario_tracking(scen, key):
 
 @pytest.mark.parametrize("scen", ["ch3-s1", "ch3-s2"])
 def test_claim_st_pid_ismc_beats_ismc(scen):
-    """Spec 8.2 claim: IAE_x, IAE_y, IAE_z of ST-PID-ISMC < ISMC in S1 and S2 (book L519, L526-527)."""
+    """Book claim: IAE_x, IAE_y, IAE_z of ST-PID-ISMC < ISMC in S1 and S2 (book section 3.4).
+
+    See docs/controllers.md#chapter-3.
+    """
     a = _window(book_log("st-pid-ismc", scen, WINDOW[scen]))["iae"][:3]
     b = _window(book_log("ismc", scen, WINDOW[scen]))["iae"][:3]
     assert np.all(a < b), f"{scen}: ST-PID-ISMC {a} vs ISMC {b}"
 
 
 def test_claim_sign_ismc_chatters_in_s2():
-    """Spec 8.2 claim: TV(u1) of sign-ISMC >= 100x ST-PID-ISMC's in S2 (book L526-527, Remark 3)."""
+    """Book claim: TV(u1) of sign-ISMC >= 100x ST-PID-ISMC's in S2 (book section 3.4.2, Remark 3).
+
+    See docs/controllers.md#chapter-3.
+    """
     a = _window(book_log("ismc", "ch3-s2", WINDOW["ch3-s2"]))["tv"][0]
     b = _window(book_log("st-pid-ismc", "ch3-s2", WINDOW["ch3-s2"]))["tv"][0]
     assert a >= 100.0 * b, f"TV(u1) ISMC {a:.1f} vs ST-PID-ISMC {b:.2f} N/s"
 
 
 def test_claim_mstftsmc_beats_st_smc_in_s3():
-    """Spec 8.2 / Table 3.2 directions: MSTFTSMC IAE < ST-SMC IAE in x and z in S3."""
+    """Table 3.2 directions (docs/controllers.md#mstftsmc): MSTFTSMC IAE < ST-SMC IAE in x and z in S3."""
     a = _window(book_log("mstftsmc", "ch3-s3", WINDOW["ch3-s3"]))["iae"]
     b = _window(book_log("st-smc", "ch3-s3", WINDOW["ch3-s3"]))["iae"]
     assert a[0] < b[0] and a[2] < b[2], f"MSTFTSMC {a[:3]} vs ST-SMC {b[:3]}"
@@ -465,14 +472,20 @@ def test_claim_mstftsmc_beats_st_smc_in_s3():
 
 @pytest.mark.parametrize("key", ["mstftsmc", "st-smc"])
 def test_claim_no_chattering_in_s3(key):
-    """Spec 8.2: MSTFTSMC and ST-SMC inputs have TV <= 20 (N or N m)/s (chattering-free, book L655-692)."""
+    """Book claim: MSTFTSMC and ST-SMC inputs have TV <= 20 (N or N m)/s (chattering-free, book section 3.8).
+
+    See docs/controllers.md#chapter-3.
+    """
     tv = _window(book_log(key, "ch3-s3", WINDOW["ch3-s3"]))["tv"]
     assert np.all(tv <= 20.0), f"{key} TV {tv}"
 
 
 @pytest.mark.parametrize("scen", ["ch3-s1", pytest.param("ch3-s3", marks=pytest.mark.slow)])
 def test_100hz_position_iae_matches_1khz(scen):
-    """Spec 8.4: ST-PID-ISMC at 100 Hz (ZOH) changes the position IAE by < 5 % versus 1 kHz (first 10 s)."""
+    """Control rate: ST-PID-ISMC at 100 Hz (ZOH) changes the position IAE by < 5 % versus 1 kHz (first 10 s).
+
+    See docs/controllers.md#common-8.
+    """
     fast = _window(book_log("st-pid-ismc", scen, WINDOW[scen]), 10.0)["iae"][:3]
     slow = _window(book_log("st-pid-ismc", scen, 10.0, ctrl_dt=0.01))["iae"][:3]
     assert book_log("st-pid-ismc", scen, 10.0, ctrl_dt=0.01)["termination"] == ""
@@ -503,9 +516,9 @@ def test_reset_gives_identical_runs(scen):
 @pytest.mark.slow
 @pytest.mark.parametrize(("scen", "key"), sorted(SPEC_82))
 def test_full_book_reproduction(scen, key):
-    """Full-length spec section 8.2 runs: position IAE within 1.5x of the spec's, TV(u1) within 2x, and the
+    """Full-length reference runs: position IAE within 1.5x of the reference, TV(u1) within 2x, and the
     attitude IAE within 2x (+0.01 rad s) for the continuous laws. The sign-switching laws' attitude IAE is
-    dominated by chattering and depends on the plant (the spec's numbers came from the control-oriented
+    dominated by chattering and depends on the plant (the reference numbers came from the control-oriented
     model; ours is the full model): only bounded by 5x + 0.05."""
     log = book_log(key, scen)
     assert log["termination"] == "" and _finite(log)
@@ -524,7 +537,10 @@ def test_full_book_reproduction(scen, key):
 
 @pytest.mark.slow
 def test_full_book_claims():
-    """The spec 8.2 claims over the full runs of every scenario (S1 80 s, S2 and S3 40 s)."""
+    """The book's claims over the full runs of every scenario (S1 80 s, S2 and S3 40 s).
+
+    See docs/controllers.md#chapter-3.
+    """
     for scen in SPEC_T:
         a, b = _window(book_log("st-pid-ismc", scen)), _window(book_log("ismc", scen))
         assert np.all(a["iae"][:3] < b["iae"][:3])

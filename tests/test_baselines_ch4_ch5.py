@@ -1,18 +1,18 @@
-"""B-ITSMC, AGNSMC and AB-ABFTSMC (``ch4_ch5.md`` sections 2-4) and the Ch. 4-5 scenarios.
+"""B-ITSMC, AGNSMC and AB-ABFTSMC (docs/controllers.md#chapters-4-and-5) and the Ch. 4-5 scenarios.
 
-* Algebraic checks of ch4 section 9 (C1, C2): substitute each law into the control-oriented model
+* Algebraic checks of the algebraic checks C1, C2: substitute each law into the control-oriented model
   (``BookModel``) at arbitrary states and compare the sliding-variable derivative with the designed reaching
   dynamics, to floating-point precision. Position channels are checked at the virtual-control level, with the
   attitude placed at the extracted (phi_d, theta_d) and no limit active.
-* Closed loop on the book scenarios (full model, ``book`` preset, 1 ms): the spec's section 10 numbers with the
-  spec's +-10-20 % tolerance (we use 15 %), C4-C6, and the reproducible claims of section 7.2.
+* Closed loop on the book scenarios (full model, ``book`` preset, 1 ms): the reference numbers with a
+  +-10-20 % tolerance (we use 15 %), C4-C6, and the reproducible claims of section 7.2.
 * Hover from a 0.5 m / 0.2 rad offset in calm air on the realistic full model at ctrl_dt = 10 ms, through
   ``gym.make("QuavWind-v0", scenario="hover")`` and ``ControllerPolicy``.
 
-Claims of the book that the reconstruction does **not** reproduce (documented, not asserted; spec section 10):
-B-ITSMC holding x/y under persistent steps (it keeps d / (1 + c1 c2)); AB-ABFTSMC with zero z error under
-+-30 % mass (a slowly decaying offset remains); AGNSMC's adaptive gains levelling off under persistent
-disturbances with eps = 1 (they keep creeping, 6.6-10 at 60 s).
+Claims of the book that the reconstruction does **not** reproduce (documented, not asserted;
+docs/controllers.md#chapters-4-and-5): B-ITSMC holding x/y under persistent steps (it keeps d / (1 + c1 c2)); AB-ABFTSMC
+with zero z error under +-30 % mass (a slowly decaying offset remains); AGNSMC's adaptive gains levelling off under
+persistent disturbances with eps = 1 (they keep creeping, 6.6-10 at 60 s).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ IDS = ["b-itsmc", "agnsmc", "ab-abftsmc"]
 P = BOOK_QUAV
 MDL = BookModel.from_params(P)
 B = np.array([MDL.b1, MDL.b2, MDL.b3])
-REL = 0.15  # spec section 9: "use +-10-20 % tolerances"
+REL = 0.15  # reference tolerance +-10-20 %
 
 
 # ---------------------------------------------------------------------------------------------- helpers
@@ -48,7 +48,7 @@ def rmse(log):
 
 
 def torque_tv(log):
-    """Total variation per second of (u1, u2, u3, u4) (ERRATA G.27)."""
+    """Total variation per second of (u1, u2, u3, u4) (docs/conventions.md#metrics)."""
     return np.abs(np.diff(log["u"], axis=0)).sum(axis=0) / (log["t"][-1] - log["t"][0])
 
 
@@ -340,13 +340,14 @@ def test_bitsmc_s43_persistent_steps():
     np.testing.assert_allclose(log["err"][-1, :2], [1 / (1 + 1.68 * 2.34), 1 / (1 + 1.0 * 2.25)], atol=2e-3)
     assert abs(log["err"][-1, 2]) < 1e-3
     assert abs(log["mem"][-1, 3] - 1.0) < 1e-2
-    # d_hat_z reaches 90 % of the 1 m/s^2 step about 4.6 s after its onset at 25 s (spec section 10).
+    # d_hat_z reaches 90 % of the 1 m/s^2 step about 4.6 s after its onset at 25 s
+    # (docs/controllers.md#chapters-4-and-5).
     dz = log["mem"][:, 3]
     t90 = log["t"][np.argmax((log["t"] > 25.0) & (dz > 0.9))] - 25.0
     assert 3.5 < t90 < 6.0
     assert np.abs(log["err"][at(log, 25.0):at(log, 50.0), 2]).max() < 0.01  # peak z deviation 6.4 mm
     tv = torque_tv(log)
-    np.testing.assert_allclose(tv[1:] * 80.0, [335, 333, 658], rtol=0.2)  # spec's totals over the run
+    np.testing.assert_allclose(tv[1:] * 80.0, [335, 333, 658], rtol=0.2)  # reference totals over the run
 
 
 def test_bitsmc_s43_pulses_return_to_zero():
@@ -385,8 +386,9 @@ def test_agnsmc_s45():
     # the only jumps come from the filtered attitude reference at the waypoint steps).
     assert np.all(torque_tv(log)[1:] < 1.0)
     k_hat = log["mem"][-1, :6]
-    assert np.all(k_hat > 0) and np.all(np.diff(log["mem"][:, :6], axis=0) >= 0)  # only grows (spec A15)
-    # Spec section 10: K_hat(60) = [6.6, 6.6, 7.1, 9.6, 9.6, 9.4] with eps = 1 (still rising).
+    assert np.all(k_hat > 0) and np.all(np.diff(log["mem"][:, :6], axis=0) >= 0)  # only grows
+    # (docs/controllers.md#agnsmc-4)
+    # docs/controllers.md#chapters-4-and-5: K_hat(60) = [6.6, 6.6, 7.1, 9.6, 9.6, 9.4] with eps = 1 (still rising).
     np.testing.assert_allclose(k_hat, [6.6, 6.6, 7.1, 9.6, 9.6, 9.4], rtol=0.2)
 
 
@@ -399,7 +401,7 @@ def test_ababftsmc_s51():
     np.testing.assert_allclose(log["u"][-1], [4.7677, 0.0, 0.0, 0.0], atol=1e-3)  # the book's (4.768, 0, 0, 0)
     np.testing.assert_allclose(log["mem"][-1, :3], [3.09, 3.20, 3.48], rtol=0.1)  # c2_hat(60)
     assert np.abs(log["euler"][:, :2]).max() < 0.35  # max tilt about 0.26 rad
-    # Claim 12: x step at 10 s settles without overshoot (t_s(2 %) 1.73 s in the spec).
+    # Claim 12: x step at 10 s settles without overshoot (reference t_s(2 %) 1.73 s).
     seg = log["err"][at(log, 10.0):at(log, 20.0), 0]
     assert seg.min() > -0.02 * 0.3  # x_d steps down 0.3 m; overshoot would make e negative
     assert np.abs(seg[at(log, 12.5) - at(log, 10.0):]).max() < 0.006

@@ -1,11 +1,11 @@
 """Tests of the Chapter 6-7 controllers (terminal.py, time_varying.py, feedback_linearization.py) and the
 scenarios of quav_gym/scenarios/ch6_ch7.py.
 
-Algebraic checks substitute each law into the control-oriented model (``ch6_ch7.md`` section 3.1, the
+Algebraic checks substitute each law into the control-oriented model (docs/controllers.md#control-oriented-model, the
 controllers' ``BookModel``) and compare the closed-loop s' with the reaching law written out independently
-from the spec's tables (5.5-5.6, 7.3-7.5). Closed-loop checks fly the public env + ControllerPolicy path
-(tests/helpers.py). The book runs are 20-120 s at 1 kHz; the default tests fly shortened windows, the full
-acceptance checks of spec section 12 are ``slow``.
+from docs/controllers.md#ranftsmc and docs/controllers.md#gtvsmc. Closed-loop checks fly the public env +
+ControllerPolicy path (tests/helpers.py). The book runs are 20-120 s at 1 kHz; the default tests fly shortened windows,
+the full acceptance checks are ``slow``.
 """
 
 from __future__ import annotations
@@ -40,7 +40,8 @@ CH7_IDS = ("gtvsmc", "ragtvsmc")
 SCENARIOS = ("ch6-s1", "ch6-s2", "ch6-s3", "ch6-s4", "ch6-s5", "ch7-s1", "ch7-s2")
 NOM = CH67_QUAV
 
-# Table A.7 decoded (spec 5.6), written out independently of the module: (b1, b2, c, h, Y, L, mu0, mu1, mu2).
+# Table A.7 decoded (docs/controllers.md#ranftsmc-4), written out independently of the module: (b1, b2, c, h, Y, L, mu0,
+# mu1, mu2).
 _ATT = (8.7406, 0.4838, 11.7180, 0.5, 1.2, 1.0885, 0.0118, 6.2942e-4, 0.01)
 _POS = (0.03, 0.8, 1.21, 0.5, 2.0, 5.0 / 3.0, 0.5, 0.001, 0.01)
 
@@ -88,7 +89,10 @@ def _nftsm_sdot_actual(e: float, ed: float, edd: float, gains: tuple) -> float:
 
 
 def _fly_ise(log: dict, t_end: float | None = None) -> np.ndarray:
-    """ISE (6.57) of x, y, z, phi, theta, psi over the log (filtered attitude reference, ERRATA G.27)."""
+    """ISE (6.57) of x, y, z, phi, theta, psi over the log (filtered attitude reference).
+
+    See docs/conventions.md#metrics.
+    """
     n = len(log["t"]) - 1
     t = log["t"][:n]
     k = n if t_end is None else int(np.searchsorted(t, t_end))
@@ -113,7 +117,7 @@ def test_registry_ids_and_config():
     with pytest.raises(ValueError):
         GTVSMC(surface_sign="minus")
     with pytest.raises(ValueError):
-        GTVSMC(n=5.0, p=4.0)  # p - n + 1 = 0: the analytic solution of spec 7.2 is undefined
+        GTVSMC(n=5.0, p=4.0)  # p - n + 1 = 0: the analytic solution of docs/controllers.md#gtvsmc-1 is undefined
     with pytest.raises(ValueError):
         baselines.make("fl", kp_pos=-1.0)
 
@@ -128,13 +132,13 @@ def test_ranftsmc_presets():
     assert (g.b1, g.b2, g.c, g.upsilon, g.lam, g.mu) == (_POS[0], _POS[1], _POS[2], _POS[4], _POS[5], _POS[6:])
     g = sharp.att_gains
     assert (g.b1, g.b2, g.c, g.upsilon, g.lam, g.mu) == (_ATT[0], _ATT[1], _ATT[2], _ATT[4], _ATT[5], _ATT[6:])
-    # Default realistic gain set = book (no realistic set in the spec).
+    # Default realistic gain set = book (no documented realistic set).
     r = RANFTSMC(gains="realistic")
     assert r.pos_gains == sharp.pos_gains and r.att_gains == sharp.att_gains
 
 
 def test_nftsm_axis_matches_spec_reference_code():
-    """The module's law against the vectorised reference code of spec section 5.9 (written out here)."""
+    """The module's law against the vectorised reference code of docs/controllers.md#ranftsmc (written out here)."""
     rng = np.random.default_rng(3)
     ctrl = RANFTSMC()
     for gains, g in ((_POS, ctrl.pos_gains), (_ATT, ctrl.att_gains)):
@@ -191,7 +195,10 @@ def test_ranftsmc_closed_loop_sliding_dynamics(cid, preset):
 
 
 def test_ranftsmc_adaptation_and_nftsmc_equivalence():
-    """Estimates integrate (6.22)-(6.24) and never decrease; NFTSMC (ERRATA C.12) equals RANFTSMC with mu = 0."""
+    """Estimates integrate (6.22)-(6.24) and never decrease; NFTSMC equals RANFTSMC with mu = 0.
+
+    See docs/controllers.md#nftsmc-1.
+    """
     rng = np.random.default_rng(11)
     states = [_state(rng) for _ in range(30)]
     r = baselines.make("ranftsmc", NOM, 1e-3)
@@ -281,7 +288,7 @@ def test_gtvsmc_no_reaching_phase(att):
 
 
 def test_gtvsmc_predefined_time_nominal_solution():
-    """On the nominal model (level, no disturbance) the z error follows the analytic solution of spec 7.2,
+    """On the nominal model (level, no disturbance) the z error follows the analytic solution of the surface,
     e(t) = C (t_f - t)^n - A (t_f - t)^(p+1) / (t_f^p (p - n + 1)), and reaches e(t_f) ~ 0 (check 9)."""
     plant = apply_preset(NOM, "book").to_array()
     ctrl = baselines.make("gtvsmc", NOM, 1e-3)
@@ -326,7 +333,10 @@ def test_nonsingular_on_reference(cid):
 
 
 def test_fl_closed_loop_is_linear():
-    """FL: on the nominal model e'' = -k_d e' - k_p e with (4, 4) position and (100, 20) attitude (spec 6)."""
+    """FL: on the nominal model e'' = -k_d e' - k_p e with (4, 4) position and (100, 20) attitude.
+
+    See docs/controllers.md#fl.
+    """
     rng = np.random.default_rng(9)
     mdl = BookModel.from_params(NOM)
     for _ in range(5):
@@ -482,7 +492,7 @@ def test_scenario_references():
             a, b = r(t), shared(t)
             np.testing.assert_array_equal(a.pos, b.pos)
             assert a.yaw == 0.0 and a.att is None
-    # ERRATA E.17: with the book's assignment the 0.5 m initial error lies in y.
+    # docs/tasks.md#shared-piecewise-reference: with the book's assignment the 0.5 m initial error lies in y.
     assert r(0.0).pos[0] == pytest.approx(0.5) and r(0.0).pos[1] == pytest.approx(0.0)
     s5 = scenarios.get("ch6-s5").reference
     assert np.allclose(s5(54.9).pos, [0, 0, 0.7]) and np.allclose(s5(90).pos, [0.3 * math.cos(15 * math.pi),
@@ -544,7 +554,7 @@ def test_random_drag_schedule():
 @pytest.mark.parametrize("cid", IDS)
 def test_hover_from_offset(cid):
     """Every id holds hover from a 0.5 m / 0.2 rad offset in calm air on the full realistic model at 10 ms
-    (ranftsmc with its default ``sharp`` preset; Ch. 7 ids with the [ours] x/y loop, ERRATA D.16)."""
+    (ranftsmc with its default ``sharp`` preset; Ch. 7 ids with the [ours] x/y loop, docs/controllers.md#gtvsmc-8)."""
     log = hover_offset_log(cid, seconds=10.0, ctrl_dt=0.01)
     assert log["termination"] == ""
     assert np.all(np.isfinite(log["pos"])) and np.all(np.isfinite(log["wrench"]))
@@ -564,8 +574,8 @@ def test_env_reset_repeats_episode():
 @pytest.mark.parametrize("cid", CH6_IDS)
 def test_ch6_s2_window(cid):
     """The first 8 s of ch6-s2 (0.5 m initial x error, d_x step at 5 s). With ``repro`` (filter from zero, as
-    in spec 10) ISE_x reaches check 4's band [0.10, 0.17] (the x transient is over by 3 s) and |e| < 2 cm
-    after the step onset; every id tracks without crashing with an RMSE bound from section 10.1's S2 rows."""
+    in docs/controllers.md#ranftsmc) ISE_x reaches check 4's band [0.10, 0.17] (the x transient is over by 3 s) and |e|
+    < 2 cm after the step onset; every id tracks without crashing with an RMSE bound from section 10.1's S2 rows."""
     kw = {"preset": "repro", "filter_init": "zero"} if cid == "ranftsmc" else {}
     log = fly(cid, "ch6-s2", episode_s=8.0, controller_kwargs=kw)
     assert log["termination"] == "" and np.all(np.isfinite(log["pos"]))
@@ -576,8 +586,8 @@ def test_ch6_s2_window(cid):
         assert 0.10 <= ise[0] <= 0.17
         assert ise[1] < 5e-3 and ise[2] < 5e-3
         assert np.max(err[t > 5.0]) < 0.02
-    # FL and nftsmc (K = h = 0.5) do not reject the 1 m/s^2 x step: the offset grows to ~0.25 m by 8 s (spec
-    # 10.1: ~0.30 m steady for `sharp`); measured RMSE 0.128 (repro), 0.19-0.20 (others).
+    # FL and nftsmc (K = h = 0.5) do not reject the 1 m/s^2 x step: the offset grows to ~0.25 m by 8 s (reference:
+    # ~0.30 m steady for `sharp`); measured RMSE 0.128 (repro), 0.19-0.20 (others).
     assert M.rmse_3d(log["pos"], log["ref_pos"]) < (0.15 if cid == "ranftsmc" else 0.3)
     assert np.max(err[t > 3.0]) < (0.02 if cid == "ranftsmc" else 0.4)
 
@@ -596,16 +606,16 @@ def test_ch7_s1_window(cid):
     assert np.all(np.abs(e[k]) < 1e-3)
     assert np.all(np.abs(e[t > 2.5]) < 1e-3)
     assert np.abs(e[0]).max() > 0.4  # psi_d = 0.5 rad and z_d = 1 m start far away
-    assert np.max(np.abs(log["wrench"][:n, 0])) < 20.0  # spec 10.2: max u1 = 13 N at t = 0
+    assert np.max(np.abs(log["wrench"][:n, 0])) < 20.0  # docs/controllers.md#ragtvsmc-2: max u1 = 13 N at t = 0
 
 
 def test_ch7_printed_surface_sign_diverges():
-    """Check 9 negative test: the printed n / (t - t_f) surface diverges before t_f (spec 7.2)."""
+    """Check 9 negative test: the printed n / (t - t_f) surface diverges before t_f (docs/controllers.md#gtvsmc-1)."""
     log = fly("gtvsmc", "ch7-s1", episode_s=1.8, controller_kwargs={"surface_sign": "printed"})
     assert log["termination"] != "" or np.nanmax(np.abs(log["pos"][:, 2] - 1.0)) > 5.0
 
 
-# ------------------------------------------------------------------------------ spec section 12 (slow)
+# ------------------------------------------------------------------------------ acceptance checks (slow)
 def _fly_memory(cid: str, scenario: str, controller_kwargs: dict | None = None, seed: int = 0,
                 **env_kwargs) -> dict:
     """Like ``fly`` but also records the controller's internal state and sliding variables every step."""
@@ -674,7 +684,7 @@ def test_check4_s2_table_6_1():
 
 @pytest.mark.slow
 def test_check5_check6_s3_s4():
-    """Checks 5-6 (S3 and S4, ``repro``) with ERRATA E.17's swapped bounds: ISE_y < 0.2, ISE_x < 5e-3,
+    """Checks 5-6 (S3 and S4, ``repro``) with the x/y bounds swapped: ISE_y < 0.2, ISE_x < 5e-3,
     ISE_z < 0.2; < 5 mm over the last 5 s; with sigma = 0.005 noise the large position ISEs stay within 50 %."""
     s3 = _fly_memory("ranftsmc", "ch6-s3", {"preset": "repro", "filter_init": "zero"})
     assert s3["termination"] == ""
@@ -699,7 +709,10 @@ def test_check7_s5_table_6_2():
 
 @pytest.mark.slow
 def test_check8_literal_regression():
-    """Check 8 (``literal`` on S2): ISE_x = 9.0 +- 10 % and |e_x| ~ 0.5 m at the end (the creep of spec 5.8)."""
+    """Check 8 (``literal`` on S2): ISE_x = 9.0 +- 10 % and |e_x| ~ 0.5 m at the end (the creep of).
+
+    See docs/controllers.md#ranftsmc-2.
+    """
     log = _fly_memory("ranftsmc", "ch6-s2", {"preset": "literal", "filter_init": "zero"})
     assert abs(log["ise"][0] / 9.0 - 1.0) < 0.1
     ex = log["pos"][:, 0] - log["ref_pos"][:, 0]

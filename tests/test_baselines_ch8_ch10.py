@@ -2,7 +2,7 @@
 
 Fast by default (< ~90 s on 2 cores): sliding-dynamics checks on the control-oriented model, scenario contents,
 reset determinism, hover on the full realistic model at 10 ms, and short closed-loop runs of each chapter's
-scenario at 1 ms. The full 80 s reproductions of ``ch8_ch10.md`` section 10 (T8, T11) are ``slow``.
+scenario at 1 ms. The full 80 s reproductions are ``slow``.
 """
 
 from __future__ import annotations
@@ -67,7 +67,7 @@ def _double_integrator(step, e0, de0, d, seconds, dt=1e-3):
 
 
 @pytest.mark.parametrize(("gains", "axis", "kappa1", "kappa2"), [
-    (AFONFTSMC_POS, 0, 2.6044, 0.2204),  # x: 0.3672 s (spec T7)
+    (AFONFTSMC_POS, 0, 2.6044, 0.2204),  # x: 0.3672 s (reference)
     (replace(AFONFTSMC_POS, c1=(4.4265,) * 3, c2=(3.7049,) * 3, kappa1=(16.1251,) * 3, kappa2=(0.8876,) * 3),
      2, 16.1251, 0.8876),  # z: 0.0603 s
 ])
@@ -164,7 +164,8 @@ def test_fo_st_pid_smc_freezes_position_integrators_while_the_inversion_is_limit
 
 def test_realistic_gain_sets_meet_the_errata_discrete_rules():
     dt = 0.01
-    # ERRATA D.15: FO-ST-PID-SMC (eps1/k2) 1.6 dt / xi_att < 1; AFONFTSMC xi_att >= 0.6 kappa1 dt.
+    # docs/controllers.md#fo-st-pid-smc-5: FO-ST-PID-SMC (eps1/k2) 1.6 dt / xi_att < 1; AFONFTSMC xi_att >= 0.6 kappa1
+    # dt.
     g = FOSTPID_ATT_REALISTIC
     assert g.eps1 / g.k2 * 1.6 * dt / g.xi < 1.0
     assert FOSTPID_ATT.eps1 / FOSTPID_ATT.k2 * 1.6 * dt / FOSTPID_ATT.xi > 5.0  # the book set fails it
@@ -231,7 +232,7 @@ def test_chapter_references_and_disturbances_spot_values():
     r9 = scenarios.get("ch9-s2").reference
     np.testing.assert_allclose(r9(6.99).pos[:2], 0.0, atol=1e-12)
     np.testing.assert_allclose(r9(7.0 + 23.0 / 2).pos[0], 20.0)
-    np.testing.assert_allclose(r9(7.0).vel[1], 5.0 * 4.0 * math.pi / 23.0)  # the velocity step of spec T10
+    np.testing.assert_allclose(r9(7.0).vel[1], 5.0 * 4.0 * math.pi / 23.0)  # the velocity step of the Ch. 9 reference
     r10 = scenarios.get("ch10-s1").reference
     np.testing.assert_allclose(r10(10.0).pos, [0.0, 0.5, 2.0], atol=1e-12)
     np.testing.assert_allclose(r10(20.0).pos, [-0.5, 0.0, 4.0], atol=1e-12)
@@ -301,7 +302,7 @@ def test_reset_restores_identical_runs(cid, scenario):
 @pytest.mark.parametrize(("cid", "seconds", "final_err"), [
     ("fo-st-pid-smc", 10.0, 0.02),
     ("fogsmc", 10.0, 0.05),
-    ("afonftsmc", 30.0, 0.05),  # ERRATA D.16: slow x/y surface, < 5 cm after 30 s
+    ("afonftsmc", 30.0, 0.05),  # docs/controllers.md#afonftsmc: slow x/y surface, < 5 cm after 30 s
     ("nlimc", 10.0, 0.02),
 ])
 def test_hover_from_an_offset_on_the_full_model_at_10ms(cid, seconds, final_err):
@@ -320,7 +321,7 @@ def test_fo_bsmc_hovers_at_2ms():
     assert log["termination"] == "" and log["pos_err"][-1] < 0.01
 
 
-@pytest.mark.xfail(strict=True, reason="ERRATA C.13's untuned fo-bsmc gains oscillate at 10 ms on the realistic "
+@pytest.mark.xfail(strict=True, reason="the untuned fo-bsmc gains oscillate at 10 ms on the realistic "
                    "plant (position velocity gain ~34 1/s against the lagged attitude loop); no realistic set")
 def test_fo_bsmc_hovers_at_10ms():
     log = hover_offset_log("fo-bsmc", seconds=20.0, ctrl_dt=0.01)
@@ -330,7 +331,7 @@ def test_fo_bsmc_hovers_at_10ms():
 @pytest.mark.parametrize(("cid", "scenario", "seconds", "bound"), [
     ("fo-st-pid-smc", "ch8-s1", 19.5, 0.02),  # settles on the first waypoint and again after the 10 s step
     ("fogsmc", "ch9-s2", 8.0, 0.06),  # through the 2.73 m/s y_d' step at 7 s
-    ("afonftsmc", "ch10-s1", 10.0, 0.12),  # x error -0.085 m at 10 s (spec T8)
+    ("afonftsmc", "ch10-s1", 10.0, 0.12),  # x error -0.085 m at 10 s (reference)
     ("fo-bsmc", "ch10-s1", 8.0, 0.05),
     ("nlimc", "ch8-s2", 8.0, 0.3),
 ])
@@ -341,7 +342,7 @@ def test_tracks_its_chapter_scenario(cid, scenario, seconds, bound):
     assert log["pos_err"][-1] < bound
     e, t = log["pos"] - log["ref_pos"], log["t"]
     if cid == "afonftsmc":
-        assert -0.085 * 1.3 < e[-1, 0] < -0.085 * 0.7  # spec T8 error history
+        assert -0.085 * 1.3 < e[-1, 0] < -0.085 * 0.7  # reference error history
         assert -0.26 * 1.3 < e[np.searchsorted(t, 3.0), 0] < -0.26 * 0.7
         assert np.abs(e[-1, 1:]).max() < 0.01
     if cid == "fo-st-pid-smc":
@@ -350,7 +351,7 @@ def test_tracks_its_chapter_scenario(cid, scenario, seconds, bound):
 
 
 def test_t12_fo_st_pid_smc_ch8_s2_iae_against_table_8_3():
-    # Table 8.3 scenario 2 (+45 % m and I): spec T12 accepts x, y within 30 % of the book, z within 2x.
+    # Table 8.3 scenario 2 (+45 % m and I): the reference accepts x, y within 30 % of the book, z within 2x.
     log = fly("fo-st-pid-smc", "ch8-s2")
     assert log["termination"] == ""
     iae = np.abs(log["pos"] - log["ref_pos"])[:-1].sum(0) * 1e-3
@@ -360,7 +361,7 @@ def test_t12_fo_st_pid_smc_ch8_s2_iae_against_table_8_3():
 
 
 def test_t13_fogsmc_ch9_s2_first_30s():
-    # Spec T13 for t > 10 s: RMSE x 0.0035, y 0.004, z 0.036 m, angles <= 4e-4 rad (accept +-35 %).
+    # Reference for t > 10 s: RMSE x 0.0035, y 0.004, z 0.036 m, angles <= 4e-4 rad (accept +-35 %).
     log = fly("fogsmc", "ch9-s2", episode_s=30.0)
     assert log["termination"] == ""
     late = log["t"][:-1] > 10.0  # the log's last sample carries no controller reference
@@ -387,7 +388,7 @@ def test_t10_afonftsmc_ch10_s3():
     log = fly("afonftsmc", "ch10-s3", seed=0)
     assert log["termination"] == ""
     rmse = np.sqrt(((log["pos"] - log["ref_pos"]) ** 2).mean(0))
-    assert rmse[0] < 0.025 and 0.15 < rmse[1] < 0.35 and rmse[2] < 0.02  # spec T10: 0.016-0.019, 0.26, 0.009
+    assert rmse[0] < 0.025 and 0.15 < rmse[1] < 0.35 and rmse[2] < 0.02  # reference: 0.016-0.019, 0.26, 0.009
     assert 0.8 < log["pos_err"].max() < 1.5  # the y_d' step at 7 s: max |e_y| ~1.18 m
 
 

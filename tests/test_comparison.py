@@ -1,15 +1,16 @@
-"""The comparison controllers SMC, B-SMC, IB-SMC, SMC-2 (``ch4_ch5.md`` section 5, ``ch6_ch7.md`` sections 6,
-7.7, ERRATA C.12) and the reproducible comparison claims of Ch. 4-5.
+"""The comparison controllers SMC, B-SMC, IB-SMC, SMC-2 and the reproducible comparison claims of Ch. 4-5.
 
-Reproducible orderings are asserted (spec sections 9-10, with our measured margins):
+See docs/controllers.md#registry-ids, docs/controllers.md#b-smc, docs/controllers.md#smc.
+
+Reproducible orderings are asserted (with our measured margins):
 
 * S4.3 (``ch4-s1``): B-ITSMC beats SMC and B-SMC in z (RMSE, and its z error returns to 0 after the d_z
   step while theirs keep an offset), and needs far less control activity (claim 5).
 * S5.2 +30 % (``ch5-s2-plus``): AB-ABFTSMC has the smallest position RMSE on every axis, against SMC-2 and the
   integral ("full") backstepping (claim 14, first half).
-* S4.5 (``ch4-s2``): AGNSMC's inputs are far smoother than the sign ST-PID-ISMC of the spec's row (claim 8).
+* S4.5 (``ch4-s2``): AGNSMC's inputs are far smoother than the sign ST-PID-ISMC variant (claim 8).
 
-Not reproduced, documented only (spec sections 7.2 and 10): B-ITSMC beating SMC/B-SMC in x and y (it loses
+Not reproduced, documented only (docs/controllers.md#chapters-4-and-5): B-ITSMC beating SMC/B-SMC in x and y (it loses
 there under persistent steps: no integral action); full backstepping "cannot track / large oscillations"
 (it tracks, RMSE within 15 % of AB-ABFTSMC's in x/y); AGNSMC beating ST-PID-ISMC in position (ST-PID-ISMC's IAE
 is lower). The ch6-set B-SMC/IB-SMC fail the 10 ms hover (a 6 Hz limit cycle through the thin position layer,
@@ -31,7 +32,7 @@ from quav_gym.rotation import euler_to_rotmat
 from tests.helpers import hover_offset_log
 from tests.helpers import simulate_direct as simulate
 
-REL = 0.15  # spec section 9: "use +-10-20 % tolerances"
+REL = 0.15  # reference tolerance +-10-20 %
 SETS = [("smc", "ch4"), ("smc", "ch7"), ("b-smc", "ch6"), ("b-smc", "ch4"), ("ib-smc", "ch6"), ("ib-smc", "ch4"),
         ("smc2", "ch4")]
 ALL_IDS = ["b-itsmc", "agnsmc", "ab-abftsmc", "smc", "b-smc", "ib-smc", "smc2"]
@@ -132,7 +133,8 @@ def test_c1_laws_substituted_into_model(cid, gains, seed):
             c1, c2, k, lam = (g[n + "_" + loop] for n in ("c1", "c2", "k", "lam"))
             z2 = ed + c1 * e + lam * chi
             close(edd + c1 * ed + lam * e, -e - c2 * z2 - k * sw(ctrl, z2, loop))
-            # ERRATA C.12: the same law as r'' - (c1 + c2) e' - (1 + lam + c1 c2) e - c2 lam chi - k sw.
+            # docs/controllers.md#registry-ids: the same law as r'' - (c1 + c2) e' - (1 + lam + c1 c2) e - c2 lam chi -
+            # k sw.
             close(edd, -(c1 + c2) * ed - (1 + lam + c1 * c2) * e - c2 * lam * chi - k * sw(ctrl, z2, loop))
         else:
             w = mem[3 * i:3 * i + 3]
@@ -263,7 +265,7 @@ def test_hover_smc2_10ms():
 @pytest.mark.parametrize("cid", ["smc", "b-smc", "ib-smc"])
 def test_hover_default_policy_gains_10ms(cid):
     # ControllerPolicy picks gains="realistic" on the realistic preset: tanh switching for smc, the 0.1
-    # position layer for b-smc / ib-smc (ERRATA D.15, documented in the classes).
+    # position layer for b-smc / ib-smc (docs/controllers.md#b-smc-2, documented in the classes).
     assert _final(cid) < 0.05
 
 
@@ -328,7 +330,7 @@ def test_s52_comparators_match_spec_and_ababftsmc_is_best():
 @pytest.mark.parametrize(("cid", "expected"), [("b-smc", (0.108, 9.1e-4, 2.5e-4)),
                                                ("ib-smc", (0.108, 1.1e-4, 3.3e-5))])
 def test_ch6_sets_on_ch6_s2_match_spec_ise(cid, expected):
-    # ch6 section 10.1 "S2*" with the Ch. 6 filter initialisation at (0, 0) (ERRATA B.9 option).
+    # Reference run "S2*" with the Ch. 6 filter initialisation at (0, 0) (docs/controllers.md#common-4 option).
     log = run(cid, "ch6-s2", filter_init="zero")
     got = ise(log)
     np.testing.assert_allclose(got[0], expected[0], rtol=REL)
@@ -340,5 +342,5 @@ def test_s45_agnsmc_inputs_smoother_than_sign_st_pid_ismc():
     ag = run("agnsmc", "ch4-s2", episode_s=20.0)
     st = run("st-pid-ismc", "ch4-s2", episode_s=20.0, st_placement="control", sw="sign")
     assert np.all(tv_total(ag) < 0.05 * tv_total(st))
-    # Spec's row "S4.5 ST-PID-ISMC, sign": TV(u1) = 1.2e5 over 60 s, i.e. ~2e3 N/s.
+    # Reference for S4.5's sign ST-PID-ISMC: TV(u1) = 1.2e5 over 60 s, i.e. ~2e3 N/s.
     assert tv_total(st)[0] / 20.0 > 500.0

@@ -1,4 +1,4 @@
-"""Analytic checks of the full model (spec model_ch2_ch3.md section 8.1)."""
+"""Analytic checks of the full model (docs/model.md#parameters, docs/model.md#frames-and-conventions)."""
 
 import math
 
@@ -13,7 +13,7 @@ Z3, Z6 = np.zeros(3), np.zeros(6)
 
 
 def test_hover_rotor_speed_value():
-    # sqrt(m g / (4 kp)) with the corrected kp (ERRATA A.6: 199.85, not the spec's 199.88)
+    # sqrt(m g / (4 kp)) with the corrected kp (docs/model.md#parameters: 199.85 rad/s)
     assert hover_rotor_speed(BOOK_QUAV) == pytest.approx(math.sqrt(0.486 * 9.81 / (4 * 2.9842e-5)), rel=1e-12)
     assert hover_rotor_speed(BOOK_QUAV) == pytest.approx(199.85, abs=0.01)
     assert hover_thrust(BOOK_QUAV) == pytest.approx(4.76766, abs=1e-5)

@@ -266,7 +266,7 @@ def test_attitude_refs_read_both_diagnostics_forms():
 
 
 def _direct_log(name, seed, episode_s):
-    """Drive the controller ourselves on the same float32 observations (ERRATA F.25)."""
+    """Drive the controller ourselves on the same float32 observations (docs/model.md#action)."""
     env = gym.make("QuavWind-v0", episode_s=episode_s)
     base = env.unwrapped
     nominal, dt = base.nominal, base.dt

@@ -1,4 +1,6 @@
-"""Tests of baselines.fractional against closed forms (ch8_ch10.md section 2, ERRATA G.28).
+"""Tests of baselines.fractional against closed forms.
+
+See docs/controllers.md#fractional-operators, docs/controllers.md#frac-1.
 
 Every tolerance below is derived, not tuned; the derivation sits next to it. Notation: q is the signed order
 (q < 0 for I^|q|), r its fractional part (the Oustaloup part), n_int = q - r in {-1, 0, 1}, h = dt,
@@ -44,8 +46,8 @@ from baselines.fractional import (
     oustaloup_zpk,
 )
 
-DT = 1e-3  # s, the controllers' step (ch8 section 1.7)
-BAND = (0.01, 100.0)  # rad/s, Ch. 8/10 setting (ERRATA G.28)
+DT = 1e-3  # s, the controllers' step (docs/tasks.md#common-settings)
+BAND = (0.01, 100.0)  # rad/s, Ch. 8/10 setting (docs/controllers.md#frac-1)
 INNER = (0.1, 10.0)  # rad/s, one decade inside each band edge
 ALPHAS = (0.3, 0.5, 0.9, 1.5)
 KINDS = {"D": FractionalDerivative, "I": FractionalIntegral}
@@ -339,8 +341,9 @@ def test_ripple_is_small():
 
 
 def test_crone_book_settings_match_spec():
-    # Spec 2.3, for r = 0.9: the book's CRONE form with sigma = 10 gives <= 0.05 dB and <= 5.1 deg on all of
-    # [wA, wB] = [0.01, 100] with Ns = 10, and 1.4 dB / 10.5 deg with Ns = 2 (cells too sparse: ripple dominates).
+    # docs/controllers.md#frac-3, for r = 0.9: the book's CRONE form with sigma = 10 gives <= 0.05 dB and <= 5.1 deg on
+    # all of [wA, wB] = [0.01, 100] with Ns = 10, and 1.4 dB / 10.5 deg with Ns = 2 (cells too sparse: ripple
+    # dominates).
     w = np.logspace(-2, 2, 2001)
     for ns, db_max, deg_max in ((10, 0.05, 5.1), (2, 1.4, 10.5)):
         op = FractionalDerivative(0.9, DT, form="crone", order=ns, sigma=10.0)
@@ -361,7 +364,7 @@ def test_sections_count_and_symmetry():
     beta, eta = 1e4 ** (0.4 / 7), 1e4 ** (0.6 / 7)
     assert np.allclose(p / z, beta) and np.allclose(z[1:] / p[:-1], eta)  # book eqs. 2.68b, 2.68c
     assert math.isclose(z[0], 0.01 * math.sqrt(eta)) and math.isclose(p[-1], 100 / math.sqrt(eta))
-    # Gain: |H(j wc)| = wc^r at wc = sqrt(wb wh) (spec 2.3).
+    # Gain: |H(j wc)| = wc^r at wc = sqrt(wb wh) (docs/controllers.md#frac-3).
     for form in ("standard", "crone"):
         op = FractionalDerivative(0.4, DT, band=(0.02, 50.0), order=3, form=form)
         assert math.isclose(abs(op.frequency_response(np.array([1.0]))[0]), 1.0, rel_tol=1e-12)
@@ -441,7 +444,7 @@ def test_gl_short_memory_truncation(alpha):
     # Constant input 1, memory L samples, t_k > L h: the sum is h^-alpha sum_{j<=L} w_j = h^-alpha w_L(alpha - 1)
     # = h^-alpha Gamma(L + 1 - alpha)/(Gamma(1 - alpha) Gamma(L + 1)) ~ T_mem^-alpha / Gamma(1 - alpha): the derivative
     # "forgets" everything older than T_mem. The error vs the exact t^-alpha/Gamma(1-alpha) is below Podlubny's bound
-    # M T_mem^-alpha / |Gamma(1 - alpha)| (spec 2.2).
+    # M T_mem^-alpha / |Gamma(1 - alpha)| (docs/controllers.md#fractional-operators).
     n_mem = 1000
     op = FractionalDerivative(alpha, DT, method="gl", memory=1.0)
     assert op.memory_samples == n_mem
@@ -458,7 +461,8 @@ def test_gl_short_memory_truncation(alpha):
     assert np.allclose(full, y[: n_mem + 1], rtol=1e-13)
 
 
-# ----------------------------------------------------------------------------------------------- Caputo (spec 2.5)
+# ----------------------------------------------------------------------------------------------- Caputo
+# (docs/controllers.md#frac-4)
 @pytest.mark.parametrize("alpha", [0.5, 0.99, 1.5])
 def test_caputo_composition(alpha):
     # e(t) = cos t, e(0) = 1. Caputo D^alpha e = I^(n - alpha) e^(n): compare with the oracle (GL of the integral,
@@ -484,8 +488,9 @@ def test_caputo_composition(alpha):
 
 
 def test_caputo_avoids_startup_spike():
-    # Direct Oustaloup D^0.99 of cos t: first output = K prod(b0) * e(0) ~ wh^0.99 (the high-frequency gain, spec 2.5);
-    # the Caputo form I^0.01[-sin t] starts at -sin(0) = 0 and stays below max |I^0.01 sin| ~ 1.
+    # Direct Oustaloup D^0.99 of cos t: first output = K prod(b0) * e(0) ~ wh^0.99 (the high-frequency gain,
+    # docs/controllers.md#frac-4); the Caputo form I^0.01[-sin t] starts at -sin(0) = 0 and stays below max |I^0.01 sin|
+    # ~ 1.
     direct = FractionalDerivative(0.99, DT, band=BAND)
     y0 = direct(1.0)
     assert math.isclose(y0, direct.gain * np.prod(direct._b0), rel_tol=1e-12)

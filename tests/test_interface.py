@@ -36,7 +36,7 @@ def test_action_mapping(p):
     assert u[0, 0] == 0.0
     t_h, t_max, tau = interface.wrench_scale(p)
     assert u[1, 0] == pytest.approx(t_max)
-    if p.ideal_actuators:  # the book box must not clip any spec scenario (ERRATA F.25)
+    if p.ideal_actuators:  # the book box must not clip any book scenario (docs/model.md#action)
         assert t_max >= 50 and np.all(tau >= 10)
     assert interface.action_to_rotor_speeds(np.zeros(4), p) == pytest.approx([hover_rotor_speed(p)] * 4)
     om = interface.action_to_rotor_speeds(a, p)

@@ -1,4 +1,7 @@
-"""Conventions every registry controller must follow (ARCHITECTURE baselines, ERRATA C.12, F.24, G.27)."""
+"""Conventions every registry controller must follow.
+
+See docs/controllers.md#registry-ids, docs/controllers.md#controller-interface.
+"""
 
 import numpy as np
 import pytest
@@ -9,13 +12,13 @@ from quav_gym.dynamics import State
 from quav_gym.params import BOOK_QUAV, REALISTIC_QUAV
 from quav_gym.reference import RefPoint
 
-ERRATA_IDS = {"ismc", "st-pid-ismc", "nsmc", "mstftsmc", "st-smc", "b-itsmc", "agnsmc", "ab-abftsmc", "smc", "b-smc",
+REGISTRY_IDS = {"ismc", "st-pid-ismc", "nsmc", "mstftsmc", "st-smc", "b-itsmc", "agnsmc", "ab-abftsmc", "smc", "b-smc",
               "ib-smc", "smc2", "ranftsmc", "nftsmc", "fl", "gtvsmc", "ragtvsmc", "fo-st-pid-smc", "fogsmc",
               "afonftsmc", "fo-bsmc", "nlimc"}
 
 
-def test_registry_is_exactly_the_errata_list():
-    assert set(baselines.names()) == ERRATA_IDS
+def test_registry_is_exactly_the_documented_list():
+    assert set(baselines.names()) == REGISTRY_IDS
 
 
 def _state(k):
@@ -27,7 +30,7 @@ def _state(k):
 REF = RefPoint(pos=np.array([0.0, 0.0, 5.0]), vel=np.zeros(3), acc=np.zeros(3), yaw=0.0)
 
 
-@pytest.mark.parametrize("name", sorted(ERRATA_IDS))
+@pytest.mark.parametrize("name", sorted(REGISTRY_IDS))
 @pytest.mark.parametrize("params", [BOOK_QUAV, REALISTIC_QUAV], ids=["book", "realistic"])
 def test_controller_contract(name, params):
     gains = "realistic" if not params.ideal_actuators else "book"

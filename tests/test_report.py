@@ -62,10 +62,10 @@ def test_book_tables_are_complete_and_cited():
         assert tab.scenario in scenarios.names()
         assert set(tab.values) <= set(baselines.names())
         assert all(len(v) == 6 for v in tab.values.values())
-        assert "spec/" in tab.source and tab.metric in ("iae", "ise")
-    # a few values checked against the spec's tables
+        assert "docs/conventions.md#book-tables" in tab.source and tab.metric in ("iae", "ise")
+    # a few values checked against the book's tables
     assert rp.BOOK_TABLES["3.2"].values["mstftsmc"][2] == 9.58
-    assert rp.BOOK_TABLES["3.2"].att_ref_key == "euler_ref_raw"  # ERRATA G.27
+    assert rp.BOOK_TABLES["3.2"].att_ref_key == "euler_ref_raw"  # docs/conventions.md#attitude-reference-of-the-metrics
     assert rp.BOOK_TABLES["6.1"].values["ranftsmc"][1] == 1.322e-05
     assert rp.BOOK_TABLES["6.2"].values["ib-smc"][5] == 8.969
     assert rp.BOOK_TABLES["8.3/3"].values["fo-st-pid-smc"][3] == 0.8718

@@ -21,7 +21,7 @@ from quav_gym.wind import (
     w20_of,
 )
 
-# Spec example (model_ch2_ch3.md 1.6.3 and 8.1 item 5): light turbulence at 5 m, V = 5 m/s.
+# Example of docs/model.md#dryden-turbulence: light turbulence at 5 m, V = 5 m/s.
 W20, H, V = 7.72, 5.0, 5.0
 POS = np.array([0.3, -0.2, 5.0])
 

@@ -1,6 +1,7 @@
 """Named scenarios: every simulation of the book (Ch. 3-10) and the QuavWind tasks.
 
-``quav_gym.scenarios.get("ch6-s5")`` returns a fresh :class:`Scenario`; ``names()`` lists the ids (ERRATA E.18).
+``quav_gym.scenarios.get("ch6-s5")`` returns a fresh :class:`Scenario`; ``names()`` lists the ids
+(docs/tasks.md#scenario-ids).
 """
 
 from quav_gym.scenarios import ch3, ch4_ch5, ch6_ch7, ch8_ch10, tasks

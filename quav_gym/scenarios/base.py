@@ -1,6 +1,6 @@
 """The :class:`Scenario` record and the registry of named scenarios.
 
-A scenario is everything that defines one simulation of the book or one task (ERRATA E.18): reference,
+A scenario is everything that defines one simulation of the book or one task (docs/tasks.md#scenario-ids): reference,
 disturbances, nominal parameter set, plant perturbation, wind, sensor noise, initial state, duration, preset,
 control and simulation periods, and the controllers the book compares on it. Scenarios are registered as
 **factories** so every environment gets fresh objects (random disturbances hold per-episode state).
@@ -84,7 +84,7 @@ class Scenario:
         ctrl_dt: Control period [s].
         sim_dt: Integration step [s].
         strict_termination: Also terminate on ground contact and position error (default task, wind tasks);
-            book scenarios stop only on divergence (ERRATA E.20).
+            book scenarios stop only on divergence (docs/tasks.md#termination).
         chapter: Book chapter (0 for tasks that are not from the book).
         controllers: Registry ids of the controllers the book compares on this scenario.
         controller_config: Per-id constructor options the book's comparison used on this scenario (e.g. the
@@ -119,8 +119,8 @@ class Scenario:
     def controller_params(self, preset: Preset | None = None) -> QuadParams:
         """What controllers are told: the preset's actuator model with the chapter's nominal set.
 
-        Mass, inertia and the book drag k1..k3 stay nominal (ERRATA A.5: the drag mismatch is part of the
-        disturbance).
+        Mass, inertia and the book drag k1..k3 stay nominal (docs/model.md#aerodynamics: the drag mismatch is part of
+        the disturbance).
         """
         return self.plant_nominal(preset).replace(k_trans=self.nominal.k_trans)
 

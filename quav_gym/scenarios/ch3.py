@@ -1,8 +1,8 @@
-"""Book scenarios of chapter 3 (``model_ch2_ch3.md`` section 5, ERRATA E.17-E.18).
+"""Book scenarios of chapter 3 (docs/tasks.md#book-scenarios).
 
 All three fly the ``book`` preset (ideal actuators, Table A.1 drag, no wind) with the corrected Table A.1 set
-``BOOK_QUAV``, at ctrl_dt = sim_dt = 1 ms, start at rest, and stop only on divergence (ERRATA E.20). The
-disturbances are accelerations in the channels of ``quav_gym.disturbances`` (spec section 1.7).
+``BOOK_QUAV``, at ctrl_dt = sim_dt = 1 ms, start at rest, and stop only on divergence (docs/tasks.md#termination). The
+disturbances are accelerations in the channels of ``quav_gym.disturbances`` (docs/model.md#additive-disturbances).
 
 * ``ch3-s1`` (alias ``ch3-constant-steps``): section 3.4.1, staggered unit step disturbances and the piecewise
   reference :func:`book_piecewise_reference`, 80 s; ST-PID-ISMC against ISMC.
@@ -10,7 +10,8 @@ disturbances are accelerations in the channels of ``quav_gym.disturbances`` (spe
 * ``ch3-s3``: section 3.8, 0.4 cos t on every channel, x_d = cos t, y_d = cos t + 2 (as printed), 40 s;
   MSTFTSMC against ST-SMC.
 
-The wind hover of spec section 5.4 (``ch3-wind-hover``) is a task, defined in :mod:`quav_gym.scenarios.tasks`.
+The wind hover of docs/tasks.md#ch3-wind-hover (``ch3-wind-hover``) is a task, defined in
+:mod:`quav_gym.scenarios.tasks`.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ __all__ = ["book_piecewise_reference"]
 def book_piecewise_reference(yaw: ref.AxisFunction | float = 0.0) -> ref.AxesTrajectory:
     """The piecewise position reference of Ch. 3 Scenario 1 (eqs. 3.45-3.46), shared by ch6-s3/s4 and ch8-s3.
 
-    The pieces join continuously (C0 only; each piece's analytic derivatives are used, ERRATA E.17):
+    The pieces join continuously (C0 only; each piece's analytic derivatives are used,
+    docs/tasks.md#shared-piecewise-reference):
 
     * x_d [m]: 0.5 cos(0.5 t) on [0, 4 pi), 0.5 on [4 pi, 20), 0.25 t - 4.5 on [20, 30), 3 from 30 s on.
     * y_d [m]: 0.5 sin(0.5 t) on [0, 4 pi), 0.25 t - 3.14 on [4 pi, 20), 5 - pi on [20, 30),
@@ -59,8 +61,8 @@ def ch3_s1() -> Scenario:
     """Ch. 3 Scenario 1 (section 3.4.1, eqs. 3.42-3.46): constant step disturbances, piecewise path, 80 s.
 
     d_x, d_phi, d_y, d_theta, d_z, d_psi step from 0 to 1 (m/s^2 or rad/s^2) at 5, 10, 15, 20, 25, 30 s and
-    stay at 1 to the end (the book defines them on [0, 40] s, the references run to 80 s: spec A18). Start at
-    the origin with psi = 0.5 rad; psi_d = pi/4 until 50 s, then 0.
+    stay at 1 to the end (the book defines them on [0, 40] s, the references run to 80 s: docs/tasks.md#ch3-s1). Start
+    at the origin with psi = 0.5 rad; psi_d = pi/4 until 50 s, then 0.
     """
     d = channels(x=ref.steps((0.0, 5.0), (0.0, 1.0)), phi=ref.steps((0.0, 10.0), (0.0, 1.0)),
                  y=ref.steps((0.0, 15.0), (0.0, 1.0)), theta=ref.steps((0.0, 20.0), (0.0, 1.0)),
@@ -76,7 +78,7 @@ def ch3_s1() -> Scenario:
 
 @scenario("ch3-s2")
 def ch3_s2() -> Scenario:
-    """Ch. 3 Scenario 2 (section 3.4.2, eq. 3.47): d_i = 0.5 cos t on all six channels, 40 s (spec A19).
+    """Ch. 3 Scenario 2 (section 3.4.2, eq. 3.47): d_i = 0.5 cos t on all six channels, 40 s (docs/tasks.md#ch3-s2).
 
     x_d = cos t + 1, y_d = sin t + 1, z_d = 0.5 t + 1 [m], psi_d = 0.5 sin t [rad]; start at (0.5, 0.5, 1) m
     with psi = 0.5 rad.
@@ -95,7 +97,7 @@ def ch3_s2() -> Scenario:
 def ch3_s3() -> Scenario:
     """Ch. 3 Scenario 3 (section 3.8, eq. 3.75): d_i = 0.4 cos t on all six channels, 40 s.
 
-    x_d = cos t, y_d = cos t + 2 (printed so, spec A20), z_d = 0.5 t + 5 [m], psi_d = 0.5 rad; start at
+    x_d = cos t, y_d = cos t + 2 (printed so, docs/tasks.md#ch3-s3), z_d = 0.5 t + 5 [m], psi_d = 0.5 rad; start at
     (0, -2, -2) m, level, psi = 0.
     """
     dist = ref.cosine(0.4, 1.0)

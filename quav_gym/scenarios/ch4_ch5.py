@@ -1,23 +1,26 @@
-"""Book scenarios of chapters 4 and 5 (``ch4_ch5.md`` section 6, ERRATA E.18-E.19).
+"""Book scenarios of chapters 4 and 5.
+
+See docs/tasks.md#book-scenarios, docs/tasks.md#scenario-ids, docs/model.md#time-varying-plant-parameters.
 
 All fly the ``book`` preset (ideal actuators, Table A.1 drag, no wind) with the corrected Table A.1 set
-``BOOK_QUAV`` at ctrl_dt = sim_dt = 1 ms, and stop only on divergence (ERRATA E.20). Disturbances are
-accelerations added to the model (spec section 1.8).
+``BOOK_QUAV`` at ctrl_dt = sim_dt = 1 ms, and stop only on divergence (docs/tasks.md#termination). Disturbances are
+accelerations added to the model (docs/tasks.md#common-settings).
 
 * ``ch4-s1`` (S4.3): Table 4.1 step square from the origin, persistent 1 m/s^2 steps on x, y, z at 5, 15, 25 s
-  (amplitude and duration [ASSUMED], spec A18), 80 s; B-ITSMC against SMC and B-SMC.
-* ``ch4-s1-pulse``: the same with 1 s pulses instead of persistent steps (the A18 variant).
+  (amplitude and duration [ASSUMED], docs/tasks.md#ch4-s1), 80 s; B-ITSMC against SMC and B-SMC.
+* ``ch4-s1-pulse``: the same with 1 s pulses instead of persistent steps (the docs/tasks.md#ch4-s1 variant).
 * ``ch4-s2`` (S4.5): the eq. (4.40)-(4.42) square with psi_d = 0.5 rad, sinusoidal disturbances and the drag
-  variation k_i (1 + 0.5 sin 0.2 t) of :class:`DragVariation` (profiles [ASSUMED], spec A16), 60 s; AGNSMC
+  variation k_i (1 + 0.5 sin 0.2 t) of :class:`DragVariation` (profiles [ASSUMED], docs/tasks.md#ch4-s2), 60 s; AGNSMC
   against ST-PID-ISMC.
-* ``ch5-s1``: Table 4.1 square, no disturbance, 60 s (spec A20); AB-ABFTSMC against B-SMC and SMC.
+* ``ch5-s1``: Table 4.1 square, no disturbance, 60 s (docs/tasks.md#ch5-s1); AB-ABFTSMC against B-SMC and SMC.
 * ``ch5-s2-plus`` / ``ch5-s2-minus``: as ch5-s1 plus d_i = 0.01 cos(0.1 t) m/s^2, d_j = 0.5 cos(0.7 t)
-  rad/s^2, and m, Ixx, Iyy, Izz of the plant +30 % / -30 % (spec A24); AB-ABFTSMC against SMC-2 and the full
-  (integral) backstepping.
+  rad/s^2, and m, Ixx, Iyy, Izz of the plant +30 % / -30 % (docs/tasks.md#ch5-s2-plus); AB-ABFTSMC against SMC-2 and the
+  full (integral) backstepping.
 
 The comparators' Ch. 4-5 gain sets are ``gains="ch4"`` for ``b-smc`` and ``ib-smc`` (their default sets are
-the Ch. 6 ones); ``smc`` and ``smc2`` default to theirs (ERRATA C.12). ST-PID-ISMC's ch4 variant (the spec's
-"sign" row of S4.5) is ``st_placement="control", sw="sign"`` (ERRATA B.10). ``controllers`` holds registry ids.
+the Ch. 6 ones); ``smc`` and ``smc2`` default to theirs (docs/controllers.md#registry-ids). ST-PID-ISMC's ch4 variant
+(the printed "sign" variant of S4.5) is ``st_placement="control", sw="sign"`` (docs/controllers.md#st-pid-ismc-3).
+``controllers`` holds registry ids.
 """
 
 from __future__ import annotations
@@ -47,7 +50,7 @@ def table_4_1_reference(yaw_switch: bool = True) -> ref.AxesTrajectory:
 
     Args:
         yaw_switch: True: psi_d = 0.5 rad before 50 s, then 0 (Table 4.1); False: 0.5 rad throughout
-            (eq. 4.42, spec A17).
+            (eq. 4.42, docs/tasks.md#ch4-s2).
 
     Returns:
         The trajectory.
@@ -95,8 +98,8 @@ def _ch4(name: str, description: str, reference: ref.Trajectory, duration: float
          controllers: tuple[str, ...], disturbance: Disturbance | None = None,
          init: InitialState | None = None, plant_factors: dict[str, float] | None = None,
          param_schedule: ParamSchedule | None = None) -> Scenario:
-    # The Ch. 4-5 comparisons use the Ch. 4 gain sets of the shared comparators (ERRATA C.12), and S4.5's
-    # ST-PID-ISMC row is the printed placement with sign switching (ERRATA B.10).
+    # The Ch. 4-5 comparisons use the Ch. 4 gain sets of the shared comparators (docs/controllers.md#registry-ids), and
+    # S4.5's ST-PID-ISMC row is the printed placement with sign switching (docs/controllers.md#st-pid-ismc-3).
     config = {cid: CH45_CONTROLLER_CONFIG[cid] for cid in controllers if cid in CH45_CONTROLLER_CONFIG}
     return Scenario(name=name, description=description, reference=reference, duration=duration, preset="book",
                     nominal=BOOK_QUAV, disturbance=disturbance or NoDisturbance(),
@@ -125,7 +128,7 @@ def ch4_s1() -> Scenario:
 
 @scenario("ch4-s1-pulse")
 def ch4_s1_pulse() -> Scenario:
-    """S4.3 with 1 s pulses of 1 m/s^2 on x, y, z starting at 5, 15, 25 s (spec A18 variant)."""
+    """S4.3 with 1 s pulses of 1 m/s^2 on x, y, z starting at 5, 15, 25 s (docs/tasks.md#ch4-s1 variant)."""
     d = channels(x=_pulse(5.0), y=_pulse(15.0), z=_pulse(25.0))
     return _ch4("ch4-s1-pulse", "S4.3 variant: Table 4.1 square, 1 s pulses of 1 m/s^2 on x, y, z at 5, 15, "
                 "25 s; 80 s", table_4_1_reference(), 80.0, chapter=4, controllers=("b-itsmc", "smc", "b-smc"),

@@ -1,14 +1,15 @@
-"""Book scenarios of Chapters 6 (RANFTSMC) and 7 (GTVSMC / RAGTVSMC), ``ch6_ch7.md`` section 8.
+"""Book scenarios of Chapters 6 (RANFTSMC) and 7 (GTVSMC / RAGTVSMC), docs/tasks.md#book-scenarios.
 
 All run the ``book`` preset with the Ch. 6-7 nominal set ``CH67_QUAV`` (m = 0.74 kg, I = 0.004/0.004/0.0084
-kg m^2; ERRATA A.7) at ctrl_dt = sim_dt = 1 ms, and stop only on divergence (ERRATA E.20).
+kg m^2; docs/model.md#nominal-parameter-sets) at ctrl_dt = sim_dt = 1 ms, and stop only on divergence
+(docs/tasks.md#termination).
 
 ==========  =====================================================================================
 id          content
 ==========  =====================================================================================
 ch6-s1      Table 4.1 square of steps [ours], nominal, 60 s
 ch6-s2      circle (6.49) with 1 m/s^2 / 1 rad/s^2 steps (6.50)-(6.52), 40 s (Table 6.1)
-ch6-s3      the shared piecewise reference (ERRATA E.17) with the wind-gust profile (6.53), 80 s
+ch6-s3      the shared piecewise reference with the wind-gust profile (6.53), 80 s
 ch6-s4      ch6-s3 with sensor noise sigma = 0.005 [ours], 80 s
 ch6-s5      plant 0.5 x nominal (6.55), steps + circle (6.56), 120 s (Table 6.2)
 ch7-s1      direct attitude/altitude references [ours], Gaussian disturbances and drag held 0.1 s, 20 s
@@ -37,7 +38,7 @@ CH6_S5_CONTROLLERS = ("ranftsmc", "ib-smc")
 CH7_S1_CONTROLLERS = ("ragtvsmc", "gtvsmc")
 CH7_S2_CONTROLLERS = ("ragtvsmc", "gtvsmc", "smc", "b-smc")
 
-#: Initial state "[0, 0, 0.5] rad and [0.5, 0.5, 0.5] m" of Scenarios 3-5 (French decimals, spec section 8).
+#: Initial state "[0, 0, 0.5] rad and [0.5, 0.5, 0.5] m" of Scenarios 3-5 (French decimals).
 _INIT_S345 = InitialState(pos=(0.5, 0.5, 0.5), euler=(0.0, 0.0, 0.5))
 
 
@@ -59,7 +60,7 @@ def _step(t_on: float, value: float = 1.0) -> ref.Piecewise:
 
 @scenario("ch6-s1")
 def ch6_s1() -> Scenario:
-    """Ch. 6 Scenario 1 (line 1241): the Table 4.1 square of steps [ours, spec 8.1 / A14], nominal, 60 s.
+    """Ch. 6 Scenario 1: the Table 4.1 square of steps [ours, docs/tasks.md#ch6-s1], nominal, 60 s.
 
     Waypoints (x, y, z) [m] (0.6, 0.6, 0.6) at 0 s, (0.3, 0.6, 0.6) at 10 s, (0.3, 0.3, 0.6) at 20 s,
     (0.6, 0.3, 0.6) at 30 s, (0.6, 0.6, 0.6) at 40 s, (0.6, 0.6, 0) at 50 s; psi_d = 0.5 rad before 50 s, 0 after.
@@ -81,7 +82,7 @@ def ch6_s2() -> Scenario:
     x_d = 0.5 cos(pi t / 20), y_d = 0.5 sin(pi t / 20), z_d = 2 - 0.5 cos(pi t / 20) [m], psi_d = 0. Steps of
     1 m/s^2 on x, y, z from 5, 15, 25 s and of 1 rad/s^2 on phi, theta, psi from 10, 20, 30 s (held to the end).
     Initial attitude (0, 0, 0.5) rad and position (0, 0, 1.5) m: the book prints z(0) = 0, but its ISE_z of
-    5.8e-7 needs z(0) = z_d(0) (spec A11), so the start is on the z reference [RECON].
+    5.8e-7 needs z(0) = z_d(0) (docs/tasks.md#ch6-s2), so the start is on the z reference [RECON].
     """
     w = math.pi / 20.0  # rad/s
     traj = ref.AxesTrajectory(ref.cosine(0.5, w), ref.Sinusoid(0.5, w), ref.cosine(-0.5, w, offset=2.0),
@@ -107,22 +108,22 @@ def _s3_disturbance() -> object:
 def ch6_s3() -> Scenario:
     """Ch. 6 Scenario 3 (6.53)-(6.54): time-varying wind disturbance on the shared piecewise reference, 80 s.
 
-    Reference: :func:`quav_gym.scenarios.ch3.book_piecewise_reference` with psi_d = 0 (ERRATA E.17: the spec's
-    x_d/y_d columns were swapped). Disturbances: the x gust sum on [10, 30] s, d_y = 0.5 sin(0.4 t) +
-    0.5 cos(0.7 t) on [10, 50] s, d_z = 0.5 cos(0.7 t), d_phi = 0.5 cos(0.4 t), d_theta = 0.5 sin(0.5 t),
-    d_psi = 0.5 sin(0.7 t) on [0, 80] s. Start (0, 0, 0.5) rad, (0.5, 0.5, 0.5) m.
+    Reference: :func:`quav_gym.scenarios.ch3.book_piecewise_reference` with psi_d = 0
+    (docs/tasks.md#shared-piecewise-reference: the book's x_d/y_d labels). Disturbances: the x gust sum on [10, 30] s,
+    d_y = 0.5 sin(0.4 t) + 0.5 cos(0.7 t) on [10, 50] s, d_z = 0.5 cos(0.7 t), d_phi = 0.5 cos(0.4 t), d_theta = 0.5
+    sin(0.5 t), d_psi = 0.5 sin(0.7 t) on [0, 80] s. Start (0, 0, 0.5) rad, (0.5, 0.5, 0.5) m.
     """
-    return _book("ch6-s3", "Ch. 6 S3: piecewise reference (ERRATA E.17), x gust + sinusoidal disturbances, 80 s",
+    return _book("ch6-s3", "Ch. 6 S3: piecewise reference, x gust + sinusoidal disturbances, 80 s",
                  book_piecewise_reference(0.0), 80.0, disturbance=_s3_disturbance(), init=_INIT_S345,
                  chapter=6, controllers=CH6_CONTROLLERS)
 
 
 @scenario("ch6-s4")
 def ch6_s4() -> Scenario:
-    """Ch. 6 Scenario 4 (lines 1299-1302): Scenario 3 plus white Gaussian sensor noise on every measured state.
+    """Ch. 6 Scenario 4: Scenario 3 plus white Gaussian sensor noise on every measured state.
 
     The book states neither the reference, the disturbances nor the noise level: Scenario 3's reference and
-    disturbances and sigma = 0.005 (SI units of each state, new sample every 1 ms step) [ours, spec 8.4 / A16].
+    disturbances and sigma = 0.005 (SI units of each state, new sample every 1 ms step) [ours, docs/tasks.md#ch6-s4].
     """
     return _book("ch6-s4", "Ch. 6 S4: ch6-s3 plus sensor noise sigma = 0.005 on every state, 80 s",
                  book_piecewise_reference(0.0), 80.0, disturbance=_s3_disturbance(), obs_noise=0.005,
@@ -134,7 +135,7 @@ def ch6_s5() -> Scenario:
     """Ch. 6 Scenario 5 (6.55)-(6.56), Table 6.2: parametric uncertainty, 120 s.
 
     The plant's mass, inertias and drag coefficients are 0.5 x nominal, the controllers keep the nominal set
-    (spec A15: "underestimated by 50 %" read as plant = 0.5 x nominal). d_x: the x gust on [10, 30] s;
+    (docs/tasks.md#ch6-s5: "underestimated by 50 %" read as plant = 0.5 x nominal). d_x: the x gust on [10, 30] s;
     d_y = 0.5 sin(0.4 t) + 0.5 cos(0.7 t) on [10, 50] s; d_z = 0.5 cos(0.7 t) + 0.7 sin(0.3 t); d_phi =
     0.5 cos(0.4 t) + 1, d_theta = 0.5 sin(0.5 t) + 1, d_psi = 0.5 sin(0.7 t) + 1 on [0, 120] s. Reference:
     x_d, y_d = 0 before 55 s and 0.3 cos / 0.3 sin(pi t / 6) after (a jump at 55 s, kept), z_d = 0.5, 0.7 from
@@ -158,7 +159,9 @@ def ch6_s5() -> Scenario:
 
 
 class RandomDragSchedule(ParamSchedule):
-    """Drag coefficients drawn from a Gaussian and held (Ch. 7, Fig. 7.2; ERRATA E.19) [statistics ours].
+    """Drag coefficients drawn from a Gaussian and held (Ch. 7, Fig. 7.2) [statistics ours].
+
+    See docs/model.md#time-varying-plant-parameters.
 
     k_i(t) = k_i,plant * max(0, 1 + rel_sigma xi_i[floor(t / hold)]), xi ~ N(0, 1) i.i.d. for each of the six
     coefficients k1..k6 and each hold interval; drawn lazily in blocks so any duration works and a seed repeats.
@@ -203,10 +206,10 @@ class RandomDragSchedule(ParamSchedule):
 
 
 def ch7_reference() -> ref.AxesTrajectory:
-    """The Ch. 7 references [ours, spec 8.6].
+    """The Ch. 7 references [ours, docs/tasks.md#ch7-s1].
 
     phi_d = 0.1 sin(0.5 t), theta_d = 0.1 cos(0.5 t) [rad], given directly to the controllers through
-    ``RefPoint.att`` (ERRATA F.24); psi_d = 0.5 rad; z_d = 1 m; x_d = y_d = 0 are placeholders (x and y are
+    ``RefPoint.att`` (docs/tasks.md#ch7-s1); psi_d = 0.5 rad; z_d = 1 m; x_d = y_d = 0 are placeholders (x and y are
     free in Ch. 7).
     """
     return ref.AxesTrajectory(ref.Const(0.0), ref.Const(0.0), ref.Const(1.0), ref.Const(0.5),
@@ -215,8 +218,8 @@ def ch7_reference() -> ref.AxesTrajectory:
 
 def _ch7(name: str, description: str, noise: float, controllers: tuple[str, ...]) -> Scenario:
     dist = GaussianHold(sigma=(0.0, 0.0, 0.5, 0.5, 0.5, 0.5), hold=0.1)
-    # Ch. 7 compares against Xiong & Zheng's SMC with the ch7 gain set (ERRATA C.12); with sensor noise the
-    # spec recommends delta_frac = 0.5 for the time-varying surfaces (spec 8.7).
+    # Ch. 7 compares against Xiong & Zheng's SMC with the ch7 gain set (docs/controllers.md#registry-ids); with sensor
+    # noise the time-varying surfaces use delta_frac = 0.5 (docs/tasks.md#ch7-s2).
     config: dict[str, dict[str, Any]] = {"smc": {"gains": "ch7"}}
     if noise > 0:
         config.update({"gtvsmc": {"delta_frac": 0.5}, "ragtvsmc": {"delta_frac": 0.5}})
@@ -227,11 +230,11 @@ def _ch7(name: str, description: str, noise: float, controllers: tuple[str, ...]
 
 @scenario("ch7-s1")
 def ch7_s1() -> Scenario:
-    """Ch. 7 Scenario 1 (line 1475): random drag and Gaussian random disturbances, 20 s [statistics ours].
+    """Ch. 7 Scenario 1: random drag and Gaussian random disturbances, 20 s [statistics ours].
 
     Gaussian disturbances N(0, 0.5^2) (m/s^2, rad/s^2) on z, phi, theta, psi held 0.1 s; every drag coefficient
     k_i(t) = k_nom max(0, 1 + 0.3 xi) held 0.1 s; references of :func:`ch7_reference`; start level at rest at
-    the origin (spec 8.6). The book states none of these numbers.
+    the origin (docs/tasks.md#ch7-s1). The book states none of these numbers.
     """
     return _ch7("ch7-s1", "Ch. 7 S1: direct attitude + z refs, N(0, 0.5) disturbances and +-30 % random drag held "
                 "0.1 s, 20 s", 0.0, CH7_S1_CONTROLLERS)
@@ -239,9 +242,9 @@ def ch7_s1() -> Scenario:
 
 @scenario("ch7-s2")
 def ch7_s2() -> Scenario:
-    """Ch. 7 Scenario 2 (lines 1484-1490): Scenario 1 plus Gaussian sensor noise sigma = 0.001 [ours, spec 8.7].
+    """Ch. 7 Scenario 2: Scenario 1 plus Gaussian sensor noise sigma = 0.001 [ours, docs/tasks.md#ch7-s2].
 
-    The spec recommends the controllers' delta_frac = 0.5 here; the scenario's ``controller_config`` sets it
+    The controllers use delta_frac = 0.5 here; the scenario's ``controller_config`` sets it
     for ``gtvsmc``/``ragtvsmc`` when they are built by id through ControllerPolicy.
     """
     return _ch7("ch7-s2", "Ch. 7 S2: ch7-s1 plus sensor noise sigma = 0.001 on every state, 20 s", 0.001,

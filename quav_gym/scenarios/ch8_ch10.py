@@ -1,9 +1,11 @@
-"""Book scenarios of Chapters 8-10: the fractional-order controllers' simulations (``ch8_ch10.md`` section 7).
+"""Book scenarios of Chapters 8-10: the fractional-order controllers' simulations (docs/tasks.md#book-scenarios).
 
 Every scenario runs the ``book`` preset (ideal actuators, Table A.1 drag, no wind) with the nominal set
-``BOOK_QUAV`` at ctrl_dt = sim_dt = 1 ms (ERRATA A.7, D.15) and stops only on divergence (ERRATA E.20).
+``BOOK_QUAV`` at ctrl_dt = sim_dt = 1 ms (docs/tasks.md#common-settings) and stops only on divergence
+(docs/tasks.md#termination).
 
-The random ingredients are drawn only from the generators the environment hands over (ERRATA E.19, F.23):
+The random ingredients are drawn only from the generators the environment hands over
+(docs/model.md#time-varying-plant-parameters, docs/conventions.md#randomness-streams):
 
 * :class:`RandomDrag`: the "time-varying drag coefficients" of Figs. 8.1, 9.2 and 10.1, a
   :class:`~quav_gym.randomize.ParamSchedule` drawn from the schedule stream.
@@ -14,8 +16,8 @@ The random ingredients are drawn only from the generators the environment hands 
   factor in [1 - 0.15/1.15, 1 + 0.15/1.15], i.e. exactly U[1, 1.3] on m, Ixx, Iyy, Izz, drawn from the
   parameter stream (so ``randomize=False`` leaves the mid value x1.15).
 
-Ids (ERRATA E.18): ``ch8-s1``, ``ch8-s2``, ``ch8-s2-nominal``, ``ch8-s3``, ``ch9-s1``, ``ch9-s2``, ``ch9-s3``,
-``ch10-s1``, ``ch10-s2`` (alias ``ch10-random-gaussian``), ``ch10-s3``.
+Ids (docs/tasks.md#scenario-ids): ``ch8-s1``, ``ch8-s2``, ``ch8-s2-nominal``, ``ch8-s3``, ``ch9-s1``, ``ch9-s2``,
+``ch9-s3``, ``ch10-s1``, ``ch10-s2`` (alias ``ch10-random-gaussian``), ``ch10-s3``.
 """
 
 from __future__ import annotations
@@ -46,24 +48,25 @@ __all__ = [
     "ch10_circle_reference",
 ]
 
-#: Controllers each chapter compares (registry ids, ERRATA C.12; Ch. 10's NFTSMC is ``ranftsmc`` "sharp").
+#: Controllers each chapter compares (registry ids, docs/controllers.md#registry-ids; Ch. 10's NFTSMC is ``ranftsmc``
+#: "sharp").
 CH8_CONTROLLERS = ("fo-st-pid-smc", "fo-bsmc", "nlimc")
 CH9_CONTROLLERS = ("fogsmc", "fo-bsmc", "ib-smc", "b-smc")
 CH10_CONTROLLERS = ("afonftsmc", "fl", "b-smc", "fo-bsmc", "ranftsmc")
 
 
 class RandomDrag(ParamSchedule):
-    """Random time-varying drag coefficients k1..k6 (Figs. 8.1, 9.2, 10.1; ``ch8_ch10.md`` section 7.1, A17).
+    """Random time-varying drag coefficients k1..k6 (Figs. 8.1, 9.2, 10.1; docs/tasks.md#ch8-s1).
 
     k_i(t) = k_i,plant + w_i(t), w_i ~ N(0, sigma^2) clipped to +-clip, held for ``hold`` seconds, independent
     per coefficient. The book's figures show only noise-like curves within +-0.015 over 0-80 s; the generator
-    (Gaussian, sigma, hold) is the spec's [ASSUMED] reconstruction. Samples are drawn lazily, in blocks, from
+    (Gaussian, sigma, hold) is reconstructed (docs/tasks.md#ch8-s1). Samples are drawn lazily, in blocks, from
     the generator handed to :meth:`reset`, so a seed repeats exactly for any duration.
 
-    Deviation from the spec: the translational coefficients are floored at 0, because the plant does not
+    Deviation from the reconstruction: the translational coefficients are floored at 0, because the plant does not
     accept negative drag (QuadParams forbids it); at |k| <= 0.015 N s/m on 0.486 kg this term is below
-    0.03 s^-1 either way. The rotational coefficients may go negative, as in the spec (with the book's
-    -k eta_dot^2 this is anti-damping); ``rot_scale`` scales their noise (A17's "x 0.1" fallback).
+    0.03 s^-1 either way. The rotational coefficients may go negative, as the book's curves suggest (with the book's
+    -k eta_dot^2 this is anti-damping); ``rot_scale`` scales their noise (a fallback for the anti-damping book drag).
 
     Args:
         sigma: Standard deviation of each sample [N s/m for k1..k3, N m s^2/rad^2 for k4..k6].
@@ -123,8 +126,8 @@ class Ch8LoadSchedule(RandomDrag):
     """Ch. 8 Sim 3: load (mass) and inertia variation on top of the random drag (book section 8.3.3).
 
     The book shows the curves only as Figs. 8.13-8.14 (mass axis 0.6-1.8 kg; "sine waves at different
-    frequencies are added to nominal values" of the inertia), whose traces were lost; the profiles are the
-    spec's [ASSUMED] ones (``ch8_ch10.md`` section 7.2, A14): total mass 0.6 kg (t < 10 s), 1.0 (10-30),
+    frequencies are added to nominal values" of the inertia), whose traces were lost; the profiles are
+    reconstructed (docs/tasks.md#ch8-s3): total mass 0.6 kg (t < 10 s), 1.0 (10-30),
     1.8 (30-50), 1.2 (50-65), 0.6 kg (t >= 65 s), absolute values; Ixx = Ixx_plant (1 + 0.5 sin 0.5t),
     Iyy = Iyy_plant (1 + 0.5 sin 0.7t), Izz = Izz_plant (1 + 0.5 sin 0.3t).
 
@@ -170,7 +173,10 @@ def _sum(*terms: AxisFunction) -> Sum:
 # ----------------------------------------------------------------------------------------------- Chapter 8
 
 def ch8_s1_reference(yaw_zero: bool = False) -> ref.AxesTrajectory:
-    """Table 8.2 waypoints, raw steps (A13), psi_d = 0.5 rad before 50 s (A12: ``yaw_zero`` gives 0)."""
+    """Table 8.2 waypoints, raw steps, psi_d = 0.5 rad before 50 s (``yaw_zero`` gives 0).
+
+    See docs/tasks.md#ch8-s1.
+    """
     times = (0.0, 10.0, 20.0, 30.0, 40.0, 50.0)
     x = ref.steps(times, (0.6, 0.3, 0.3, 0.6, 0.6, 0.6))
     y = ref.steps(times, (0.6, 0.6, 0.3, 0.3, 0.6, 0.6))
@@ -180,7 +186,7 @@ def ch8_s1_reference(yaw_zero: bool = False) -> ref.AxesTrajectory:
 
 
 def _ch8_s1_disturbance() -> Disturbance:
-    """Eq. 8.34 (phases reconstructed from the Ch. 6 version, A20; the second "dy" read as dz)."""
+    """Eq. 8.34 (phases reconstructed from the Ch. 6 version, docs/tasks.md#ch8-s1; the second "dy" read as dz)."""
     dx = _sum(_s(-0.8, 0.1, -0.97), _s(-0.4, 0.45, -4.3), _s(-0.08, 0.5 * math.pi, -15.0),
               _s(-0.056, math.pi / 11.0, -2.73))
     return channels(x=Window(dx, 10.0, 30.0),
@@ -225,7 +231,7 @@ def _ch8_s2(name: str, factor: float) -> Scenario:
 
 @scenario("ch8-s2")
 def ch8_s2() -> Scenario:
-    """Ch. 8 Sim 2: helix with +45 % mass and inertia (A15: fixed increase) and eq. 8.36, 20 s."""
+    """Ch. 8 Sim 2: helix with +45 % mass and inertia (docs/tasks.md#ch8-s2: fixed increase) and eq. 8.36, 20 s."""
     return _ch8_s2("ch8-s2", 1.45)
 
 
@@ -253,8 +259,8 @@ def _ch8_s3_disturbance() -> Disturbance:
 def ch8_s3() -> Scenario:
     """Ch. 8 Sim 3: the shared piecewise path, load and inertia variation, random drag and eq. 8.37, 80 s.
 
-    The path is :func:`~quav_gym.scenarios.ch3.book_piecewise_reference` (ERRATA E.17) with psi_d = pi/4
-    before 50 s and 0 after.
+    The path is :func:`~quav_gym.scenarios.ch3.book_piecewise_reference` (docs/tasks.md#shared-piecewise-reference) with
+    psi_d = pi/4 before 50 s and 0 after.
     """
     yaw = ref.steps((0.0, 50.0), (0.25 * math.pi, 0.0))
     return Scenario(name="ch8-s3", description="Ch.8 Sim 3: piecewise circle/line/exp path (eqs. 8.38-8.41), "
@@ -269,7 +275,7 @@ def ch8_s3() -> Scenario:
 # ----------------------------------------------------------------------------------------------- Chapter 9
 
 def ch9_reference() -> ref.AxesTrajectory:
-    """The eq. 9.33 reference of Ch. 9 Sim 2, also used for Sims 1 and 3 (A19).
+    """The eq. 9.33 reference of Ch. 9 Sim 2, also used for Sims 1 and 3 (docs/tasks.md#ch9-s1).
 
     x_d = 10 [1 - cos(2 pi (t - 7)/23)], y_d = 5 sin(4 pi (t - 7)/23) from 7 s (0 before),
     z_d = 7 (1 - exp(-0.3 t)) [m], psi_d = 0.5 sin t [rad].
@@ -288,11 +294,11 @@ _CH9_INIT = InitialState(pos=(0.0, 0.0, 0.0), euler=(0.0, 0.0, 0.1))
 
 @scenario("ch9-s1")
 def ch9_s1() -> Scenario:
-    """Ch. 9 Sim 1: random drag, step disturbances (eq. 9.31), from (0, 4.6, 0) m (A19), 155 s."""
+    """Ch. 9 Sim 1: random drag, step disturbances (eq. 9.31), from (0, 4.6, 0) m (docs/tasks.md#ch9-s1), 155 s."""
     dist = channels(x=ref.steps((0.0, 10.0), (0.0, 0.5)), y=ref.steps((0.0, 20.0, 50.0), (0.4, -0.2, 0.2)),
                     z=ref.steps((0.0, 10.0, 40.0), (0.0, -0.2, 0.3)),
                     phi=_s(0.5, 0.5), theta=_c(0.5, 1.0), psi=_s(0.5, 0.7))
-    return Scenario(name="ch9-s1", description="Ch.9 Sim 1: eq. 9.33 path (assumed, A19), random drag, "
+    return Scenario(name="ch9-s1", description="Ch.9 Sim 1: eq. 9.33 path (assumed), random drag, "
                     "eq. 9.31 steps, from (0,4.6,0) m psi 0.1 rad, 155 s",
                     reference=ch9_reference(), duration=155.0, disturbance=dist, param_schedule=RandomDrag(),
                     init=InitialState(pos=(0.0, 4.6, 0.0), euler=(0.0, 0.0, 0.1)),
@@ -301,7 +307,7 @@ def ch9_s1() -> Scenario:
 
 @scenario("ch9-s2")
 def ch9_s2() -> Scenario:
-    """Ch. 9 Sim 2: +30 % on m, I and all drag coefficients (A15), eq. 9.32 disturbances, 155 s."""
+    """Ch. 9 Sim 2: +30 % on m, I and all drag coefficients (docs/tasks.md#ch8-s2), eq. 9.32 disturbances, 155 s."""
     dist = channels(x=_s(1.0, 1.0), y=_c(1.0, 1.0), z=_s(0.5, 2.0),  # sin t cos t = 0.5 sin 2t
                     phi=_c(0.5, 0.5), theta=_s(0.5, 1.0), psi=_s(0.25, 1.4))  # 0.5 sin 0.7t cos 0.7t
     f = 1.3
@@ -314,7 +320,10 @@ def ch9_s2() -> Scenario:
 
 @scenario("ch9-s3")
 def ch9_s3() -> Scenario:
-    """Ch. 9 Sim 3: multi-sine disturbances (eq. 9.34) on the eq. 9.33 path (A19), nominal plant, 155 s."""
+    """Ch. 9 Sim 3: multi-sine disturbances (eq. 9.34) on the eq. 9.33 path, nominal plant, 155 s.
+
+    See docs/tasks.md#ch9-s1.
+    """
     dist = channels(x=_sum(_s(0.15, 2.5), _c(0.1, 4.0)), y=_sum(_s(0.15, 1.0), _c(0.1, 2.5)),
                     z=_sum(_s(0.5, 1.5), _c(0.3, 2.0)),
                     phi=_sum(_s(0.8, 2.0), _c(1.5, 3.0)), theta=_sum(_c(2.0, 2.5), _s(0.9, 1.5)),
@@ -331,7 +340,7 @@ _CH10_INIT = InitialState(pos=(0.05, 0.01, 0.0), euler=(0.01, 0.01, 0.1))
 
 
 def ch10_circle_reference() -> ref.AxesTrajectory:
-    """The circle of eqs. 10.37-10.38 (every t was lost in the print; A21).
+    """The circle of eqs. 10.37-10.38 (every t was lost in the print; docs/tasks.md#ch10-s1).
 
     x_d = 0.5 cos(pi t/20), y_d = 0.5 sin(pi t/20), z_d = 2 - 2 cos(pi t/20) [m], psi_d = 0.5 rad.
     """
@@ -350,14 +359,15 @@ def _ch10_s1_disturbance() -> Disturbance:
                     psi=Window(_s(0.05, 0.7, offset=0.1), 0.0, 80.0))
 
 
-#: Ch. 10 Scenario 2's Gaussian disturbance [ASSUMED, A18]: sigma 0.1 m/s^2 and 0.1 rad/s^2, held 10 ms.
+#: Ch. 10 Scenario 2's Gaussian disturbance [ASSUMED, docs/tasks.md#ch10-s2]: sigma 0.1 m/s^2 and 0.1 rad/s^2,
+#: held 10 ms.
 CH10_GAUSSIAN_SIGMA = 0.1
 
 
 @scenario("ch10-s1")
 def ch10_s1() -> Scenario:
     """Ch. 10 Scenario 1: slow circle with a 2 m climb, random drag and eq. 10.36, 80 s."""
-    return Scenario(name="ch10-s1", description="Ch.10 Scn 1: circle r 0.5 m, z 0-4 m, period 40 s (A21), "
+    return Scenario(name="ch10-s1", description="Ch.10 Scn 1: circle r 0.5 m, z 0-4 m, period 40 s, "
                     "psi_d 0.5, random drag + eq. 10.36, 80 s",
                     reference=ch10_circle_reference(), duration=80.0, disturbance=_ch10_s1_disturbance(),
                     param_schedule=RandomDrag(), init=_CH10_INIT, chapter=10, controllers=CH10_CONTROLLERS)
@@ -365,7 +375,10 @@ def ch10_s1() -> Scenario:
 
 @scenario("ch10-s2", aliases=("ch10-random-gaussian",))
 def ch10_s2() -> Scenario:
-    """Ch. 10 Scenario 2: Scenario 1 plus Gaussian random disturbances (sigma 0.1, 10 ms hold; A18), 80 s."""
+    """Ch. 10 Scenario 2: Scenario 1 plus Gaussian random disturbances (sigma 0.1, 10 ms hold), 80 s.
+
+    See docs/tasks.md#ch10-s2.
+    """
     gauss = GaussianHold(sigma=(CH10_GAUSSIAN_SIGMA,) * 6, hold=0.01)
     return Scenario(name="ch10-s2", description="Ch.10 Scn 2: Scenario 1 + Gaussian disturbances sigma 0.1 "
                     "(m/s^2, rad/s^2) held 10 ms, random drag, 80 s",
@@ -376,7 +389,10 @@ def ch10_s2() -> Scenario:
 
 @scenario("ch10-s3")
 def ch10_s3() -> Scenario:
-    """Ch. 10 Scenario 3: Random[0, 30 %] on m and I (A16), random drag, eq. 10.39, eq. 10.40 path, 50 s."""
+    """Ch. 10 Scenario 3: Random[0, 30 %] on m and I, random drag, eq. 10.39, eq. 10.40 path, 50 s.
+
+    See docs/tasks.md#ch10-s3.
+    """
     dist = channels(x=_sum(_s(0.3, 2.0), _s(0.1, 3.0)), y=_sum(_c(0.2, 2.0), _s(0.2, 2.0)),
                     z=_sum(_c(0.5, 2.0), _s(0.7, 3.0)),
                     phi=_sum(_c(0.9, 0.4), _s(2.2, 2.0)), theta=_sum(_s(0.8, 1.0), _c(1.4, 2.0)),

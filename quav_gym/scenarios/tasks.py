@@ -12,7 +12,8 @@ from quav_gym.params import BOOK_QUAV
 from quav_gym.randomize import RandomizationSpec
 from quav_gym.scenarios.base import InitialState, Scenario, WindSpec, scenario
 
-#: Wind of the default task (ERRATA E.21): mean U[3, 6] m/s toward U[0, 2 pi), moderate Dryden at h = 5 m.
+#: Wind of the default task (docs/tasks.md#default-task-wind-statistics): mean U[3, 6] m/s toward U[0, 2 pi), moderate
+#: Dryden at h = 5 m.
 DEFAULT_WIND = WindSpec(mean=(3.0, 6.0), direction=None, turbulence="moderate", altitude=5.0)
 
 
@@ -33,9 +34,9 @@ def default() -> Scenario:
 
 @scenario("ch3-wind-hover")
 def ch3_wind_hover() -> Scenario:
-    """``model_ch2_ch3.md`` section 5.4: hover at (0, 0, 5) m in 5 m/s wind toward +x, moderate Dryden, 40 s."""
+    """docs/tasks.md#ch3-wind-hover: hover at (0, 0, 5) m in 5 m/s wind toward +x, moderate Dryden, 40 s."""
     return Scenario(name="ch3-wind-hover", description="hover at 5 m in 5 m/s wind toward +x + moderate Dryden, "
-                    "realistic preset, 40 s (spec 5.4, not in the book)", reference=ref.hover((0.0, 0.0, 5.0)),
+                    "realistic preset, 40 s (not in the book)", reference=ref.hover((0.0, 0.0, 5.0)),
                     duration=40.0, preset="realistic", wind=WindSpec(mean=5.0, direction=0.0, turbulence="moderate"),
                     init=InitialState(pos=(0.0, 0.0, 5.0)), ctrl_dt=0.001, sim_dt=0.001, strict_termination=True,
                     chapter=3, controllers=("st-pid-ismc", "mstftsmc", "st-smc", "ismc"))
