@@ -212,7 +212,33 @@ def gl_weights(q: float, n: int) -> Array:
     return w
 
 
-class _FractionalOperator:
+class _CascadeViews:
+    """Pickling of the row views into an Oustaloup work array (shared by single operators and groups).
+
+    The views (``_VIEWS``) are not part of the pickled or copied state: a copy rebuilds its own from its own
+    work array (views of a copied array would still point into the original).
+    """
+
+    _VIEWS = ("_plan", "_head", "_tail", "_x0", "_last")
+
+    def _make_views(self) -> None:
+        raise NotImplementedError
+
+    def _set_views(self, coeffs: Any) -> None:
+        """Views of the work array: section inputs, outputs, the first and the last row, and the step plan."""
+        w = self._work  # type: ignore[attr-defined]
+        self._head, self._tail, self._x0, self._last = w[:-1], w[1:], w[0], w[-1]
+        self._plan = list(zip(w[:-1], w[1:], self._s, coeffs, strict=True))  # type: ignore[attr-defined]
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._make_views()
+
+
+class _FractionalOperator(_CascadeViews):
     """Shared implementation of ``D^q``, ``q = sign * alpha``, streaming at a fixed step ``dt``.
 
     The state has a leading batch axis: after ``reset(n)`` each call takes ``x`` of shape ``(n, *shape)`` (one
@@ -349,21 +375,9 @@ class _FractionalOperator:
     # Views into the Oustaloup arrays, cached because building them costs as much as a section's arithmetic.
     # They are not part of the pickled/copied state: a copy rebuilds its own (views of a copied array would
     # still point into the original).
-    _VIEWS = ("_plan", "_head", "_tail", "_x0", "_last")
-
     def _make_views(self) -> None:
-        if self.method != "oustaloup":
-            return
-        w = self._work
-        self._head, self._tail, self._x0, self._last = w[:-1], w[1:], w[0], w[-1]
-        self._plan = list(zip(w[:-1], w[1:], self._s, self._b0_list, strict=True))
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._make_views()
+        if self.method == "oustaloup":
+            self._set_views(self._b0_list)
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Return the selected rows to the state just after :meth:`reset` (their next call is their ``t = 0``).
@@ -554,7 +568,7 @@ class _FractionalOperator:
         return f"{type(self).__name__}(alpha={self.alpha:g}, dt={self.dt:g}, method={self.method!r}, {extra})"
 
 
-class OperatorGroup:
+class OperatorGroup(_CascadeViews):
     """Advance several independent Oustaloup operators in one call, bit for bit as calling each of them.
 
     The members (same batch size, section count and integer part; ``method="oustaloup"``) keep their own
@@ -572,11 +586,9 @@ class OperatorGroup:
         ops: The operators, in the order of the inputs of :meth:`__call__`.
     """
 
-    _VIEWS = ("_plan", "_head", "_tail", "_x0", "_last")
-
     def __init__(self, ops: list[Any] | tuple[Any, ...]) -> None:
         self.ops = list(ops)
-        first = self.ops[0] if self.ops else None
+        first: Any = self.ops[0] if self.ops else None
         self.fused = bool(self.ops) and all(
             isinstance(op, _FractionalOperator) and op.method == "oustaloup" and op.n == first.n
             and op._m == first._m and op.n_int == first.n_int and op.dt == first.dt and op._m > 0
@@ -602,16 +614,7 @@ class OperatorGroup:
 
     def _make_views(self) -> None:
         if self.fused:
-            w = self._work
-            self._head, self._tail, self._x0, self._last = w[:-1], w[1:], w[0], w[-1]
-            self._plan = list(zip(w[:-1], w[1:], self._s, self._b0, strict=True))
-
-    def __getstate__(self) -> dict[str, Any]:
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
-        self._make_views()
+            self._set_views(self._b0)
 
     def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Nothing to do: the members restart their own rows (in place, in the group's storage)."""
