@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: venv run test lint type bench clean
+.PHONY: venv run test lint type bench clean clean-numba
 
 $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# Main job: train a residual SAC agent on the ST-SMC prior (small budget, about 2 min here) and score it against
+# Main job: train a residual SAC agent on the ST-SMC prior (small budget, a few minutes here) and score it against
 # its prior and the baselines on paired evaluation seeds -> runs/train/sac-st-smc-seed0/summary.md
 run: $(STAMP)
 	$(BIN)/python train.py train --algo sac --prior st-smc --timesteps 20000
@@ -28,10 +28,15 @@ type: $(STAMP)
 	$(BIN)/mypy quav_gym baselines agents
 
 test: lint type
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" --durations=15
 
 bench: $(STAMP)
-	$(BIN)/python -m quav_gym.bench
+	$(BIN)/python -m agents.bench
 
-clean:
+# numba caches compiled kernels per module (*.nbi/*.nbc) and does not notice a change in a kernel they call from
+# another module: `make clean-numba` after editing a compiled function if results look stale.
+clean-numba:
+	find quav_gym baselines -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+clean: clean-numba
 	rm -rf $(VENV) runs .pytest_cache .ruff_cache .mypy_cache
