@@ -230,6 +230,24 @@ class _CascadeViews:
         self._head, self._tail, self._x0, self._last = w[:-1], w[1:], w[0], w[-1]
         self._plan = list(zip(w[:-1], w[1:], self._s, coeffs, strict=True))  # type: ignore[attr-defined]
 
+    def _run_sections(self, b1: Array, a1: Array, h: npt.NDArray[np.bool_] | None) -> None:
+        """One step of the section cascade (transposed direct form II), input already in the first work row.
+
+        Section j: y = b0 x + s, then s <- b1 x - a1 y for the elements not held by ``h``.
+        """
+        for xin, xout, si, b0 in self._plan:  # type: ignore[attr-defined]
+            np.multiply(xin, b0, out=xout)
+            xout += si
+        s, tmp = self._s, self._tmp  # type: ignore[attr-defined]
+        if h is None:
+            np.multiply(b1, self._head, out=s)
+            np.multiply(a1, self._tail, out=tmp)
+            s -= tmp
+        else:
+            new = b1 * self._head
+            new -= a1 * self._tail
+            np.copyto(s, new, where=~h)
+
     def __getstate__(self) -> dict[str, Any]:
         return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
 
@@ -448,18 +466,8 @@ class _FractionalOperator(_CascadeViews):
     def _step_oustaloup(self, x: Array, h: BoolArray | None) -> Array:
         # Transposed direct form II per section: y = b0 x + s, s <- b1 x - a1 y (section inputs in work rows).
         np.copyto(self._x0, x)
-        for xin, xout, si, b0 in self._plan:
-            np.multiply(xin, b0, out=xout)
-            xout += si
         if self._m:
-            if h is None:
-                np.multiply(self._b1_col, self._head, out=self._s)
-                np.multiply(self._a1_col, self._tail, out=self._tmp)
-                self._s -= self._tmp
-            else:
-                new = self._b1_col * self._head
-                new -= self._a1_col * self._tail
-                np.copyto(self._s, new, where=~h)
+            self._run_sections(self._b1_col, self._a1_col, h)
         v = self.gain * self._last
         if self.n_int == 1:
             y = (v - self._v_prev) / self.dt
@@ -672,17 +680,7 @@ class OperatorGroup(_CascadeViews):
         x0 = self._x0
         for i, x in enumerate(xs):
             x0[bounds[i]:bounds[i + 1]] = x.reshape(-1) if isinstance(x, np.ndarray) else np.reshape(x, -1)
-        for xin, xout, si, b0 in self._plan:
-            np.multiply(xin, b0, out=xout)
-            xout += si
-        if h is None:
-            np.multiply(self._b1, self._head, out=self._s)
-            np.multiply(self._a1, self._tail, out=self._tmp)
-            self._s -= self._tmp
-        else:
-            new = self._b1 * self._head
-            new -= self._a1 * self._tail
-            np.copyto(self._s, new, where=~h)
+        self._run_sections(self._b1, self._a1, h)
         v = self._gain * self._last
         if self._n_int == 1:
             y = (v - self._extra) / self._dt
