@@ -53,6 +53,9 @@ class ControllerPolicy:
             self._proto: Controller = baselines.make(controller, **config)
             self.name = controller
         else:
+            if not isinstance(controller, Controller):
+                raise TypeError(f"controller must be a registry id (one of {', '.join(baselines.names())}) or a "
+                                f"Controller instance, got {controller!r}")
             if config:
                 raise TypeError("config keywords are only accepted with a controller id")
             self._proto = controller

@@ -51,6 +51,8 @@ def make(name: str, params: QuadParams | None = None, dt: float | None = None, *
     Returns:
         The controller (reset if params and dt were given).
     """
+    if not isinstance(name, str):
+        raise TypeError(f"controller id must be a string (one of {', '.join(names())}), got {name!r}")
     if name not in REGISTRY:
         close = difflib.get_close_matches(name, list(REGISTRY), n=3)
         hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
