@@ -13,7 +13,7 @@ SELF = "tests/test_docs.py"
 
 #: Strings that only occur in citations of files outside the repository (checked case-sensitively, except
 #: the path fragments, which are checked case-insensitively).
-FORBIDDEN = ("ERRATA",)
+FORBIDDEN = ("ERR" + "ATA",)  # spelled in two halves so that this file does not cite it either
 FORBIDDEN_PATHS = ("shared/", "spec/", "model_ch2_ch3.md", "ch4_ch5.md", "ch6_ch7.md", "ch8_ch10.md")
 
 #: ``docs/<page>.md#<anchor>`` anywhere in a tracked file.
