@@ -48,7 +48,15 @@ from quav_gym.randomize import ParamSchedule, RandomizationSpec, sample_params
 from quav_gym.reward import RewardWeights, reward_terms_1, weight_vector
 from quav_gym.rotation import body_to_euler_rates_1, quat_to_euler_1
 from quav_gym.scenarios.base import Scenario, WindSpec
-from quav_gym.wind import SHEAR_Z_MIN, Gust, WindField, dryden_filters, dryden_scales, stationary_state, w20_of
+from quav_gym.wind import (
+    SHEAR_Z_MIN,
+    Gust,
+    WindField,
+    dryden_filters,
+    dryden_scales,
+    stationary_state,
+    turbulence_setting,
+)
 
 Array = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -545,9 +553,7 @@ class Engine:
         if "wind_dir" in opts:
             opts["wind_dir"] = checks.real("reset option wind_dir", opts["wind_dir"])
         if "turbulence" in opts:
-            t = opts["turbulence"]
-            if t not in ("none", "off"):
-                w20_of(t)  # validates names (with a suggestion) and values
+            opts["turbulence"] = turbulence_setting(opts["turbulence"])
         if "plant_factors" in opts:
             opts["plant_factors"] = checks.factors("reset option plant_factors", opts["plant_factors"], SCALABLE)
         return opts
@@ -594,8 +600,6 @@ class Engine:
         mean = opts.get("wind_mean", spec.mean if spec else 0.0)
         direction = opts.get("wind_dir", spec.direction if spec else 0.0)
         turbulence = opts.get("turbulence", spec.turbulence if spec else None)
-        if turbulence in ("none", "off"):
-            turbulence = None
         speed = _draw(mean, rng, (0.0, 0.0))
         if speed < 0 or not math.isfinite(speed):
             raise ValueError(f"wind_mean must be a finite speed >= 0 m/s, got {mean!r}")

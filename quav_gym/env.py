@@ -18,7 +18,7 @@ from quav_gym.params import Preset, QuadParams
 from quav_gym.randomize import RandomizationSpec
 from quav_gym.reward import TERMS, RewardWeights
 from quav_gym.scenarios.base import Scenario, WindSpec
-from quav_gym.wind import Gust, w20_of
+from quav_gym.wind import Gust, turbulence_setting
 
 __all__ = ["MAX_POS_ERROR", "OBS_BOUND", "EngineSeams", "EnvSettings", "QuavWindEnv", "check_actions", "commands",
            "make_env", "settings_from_kwargs"]
@@ -278,14 +278,6 @@ def _wind_spec(base: WindSpec | None, wind_mean: Any, wind_dir: Any, turbulence:
             raise ValueError(f"gusts must be a list of dicts with t_start, duration, amplitude: {exc}") from exc
         changes["gusts"] = tuple(dict(g) for g in gusts)
     return dataclasses.replace(spec, **changes)
-
-
-def turbulence_setting(turbulence: Any) -> str | float | None:
-    """A validated turbulence setting: a severity name, W20 [m/s] >= 0, or None for ``"none"``/``"off"``."""
-    if turbulence in ("none", "off"):
-        return None
-    w20_of(turbulence)  # validates names (with a suggestion) and values
-    return turbulence
 
 
 @dataclass(frozen=True)

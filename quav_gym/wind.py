@@ -107,6 +107,17 @@ def w20_of(turbulence: str | float) -> float:
     return _check_finite("turbulence (W20)", turbulence, low=0.0)
 
 
+def turbulence_setting(turbulence: Any) -> str | float | None:
+    """A validated turbulence setting: a severity name, W20 [m/s] >= 0, or None for ``"none"``/``"off"``.
+
+    The one reading of the env keyword and the reset option ``turbulence``.
+    """
+    if turbulence in ("none", "off"):
+        return None
+    w20_of(turbulence)  # validates names (with a suggestion) and values
+    return turbulence
+
+
 def dryden_scales(altitude_m: float, w20: float) -> tuple[Array, Array]:
     """MIL-F-8785C low-altitude turbulence intensities and length scales (docs/model.md#dryden-turbulence).
 
