@@ -295,6 +295,7 @@ def test_hover_holds_where_it_should(cid, ctrl_dt, kw):
 
 
 # ---------------------------------------------------------------------------------------------- S4.3
+@pytest.mark.slow  # 25-55 s of 1 ms simulation: run with -m slow (README, Tests)
 def test_s43_smc_and_bsmc_match_spec():
     smc, bsmc = run("smc", "ch4-s1"), run("b-smc", "ch4-s1", gains="ch4")
     np.testing.assert_allclose(rmse(smc), [0.136, 0.130, 0.133], rtol=REL)
@@ -305,6 +306,7 @@ def test_s43_smc_and_bsmc_match_spec():
     np.testing.assert_allclose(tv_total(bsmc)[0], 1.2e4, rtol=0.3)
 
 
+@pytest.mark.slow  # 25-55 s of 1 ms simulation: run with -m slow (README, Tests)
 def test_s43_bitsmc_wins_in_z_and_in_control_activity():
     b, smc, bsmc = run("b-itsmc", "ch4-s1"), run("smc", "ch4-s1"), run("b-smc", "ch4-s1", gains="ch4")
     assert rmse(b)[2] < 0.5 * min(rmse(smc)[2], rmse(bsmc)[2])
@@ -316,6 +318,7 @@ def test_s43_bitsmc_wins_in_z_and_in_control_activity():
 
 
 # ---------------------------------------------------------------------------------------------- S5.2
+@pytest.mark.slow  # 25-55 s of 1 ms simulation: run with -m slow (README, Tests)
 def test_s52_comparators_match_spec_and_ababftsmc_is_best():
     ab, ib = run("ab-abftsmc", "ch5-s2-plus"), run("ib-smc", "ch5-s2-plus", gains="ch4")
     sta = run("smc2", "ch5-s2-plus")
