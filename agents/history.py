@@ -57,7 +57,7 @@ class HistoryBuffer:
         return self.k * (self.obs_dim + self.act_dim)
 
     def start(self, rows: npt.ArrayLike, obs: npt.ArrayLike) -> None:
-        """Begin new episodes in ``rows`` (bool mask or indices) with first observations ``obs`` (len(rows), obs_dim)."""
+        """Begin new episodes in ``rows`` (bool mask or indices) with first observations ``obs`` (rows, obs_dim)."""
         idx = _rows(rows, self.n)
         if idx.size:
             first = np.asarray(obs, np.float32).reshape(idx.size, self.obs_dim)
@@ -121,15 +121,18 @@ class VecHistory(VecEnvWrapper):
         self._actions = np.zeros((venv.num_envs, act_dim), np.float32)
 
     def reset(self) -> npt.NDArray[np.float32]:
+        """Reset the wrapped VecEnv; every history starts from its first observation."""
         obs = self.venv.reset()
         self.buffer.start(np.ones(self.num_envs, bool), obs)
         return self.buffer.stacked()
 
     def step_async(self, actions: np.ndarray) -> None:
+        """Remember the actions (they enter the history) and pass them on."""
         self._actions = np.asarray(actions, np.float32).reshape(self.num_envs, -1)
         self.venv.step_async(actions)
 
     def step_wait(self) -> VecEnvStepReturn:
+        """Step, stack (terminal observations included), and restart the histories of finished sub-envs."""
         obs, rewards, dones, infos = self.venv.step_wait()
         for i in np.flatnonzero(dones):
             term = infos[i].get("terminal_observation")
@@ -157,8 +160,10 @@ class HistoryPolicy:
 
     def predict(self, observation: npt.ArrayLike, state: Any = None, episode_start: Any = None,
                 deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """Stack ``observation`` (n, obs_dim) into the history and ask the inner policy (rows restart where
-        ``episode_start`` is true; a new batch size restarts every row)."""
+        """Stack ``observation`` (n, obs_dim) into the history and ask the inner policy.
+
+        Rows restart where ``episode_start`` is true; a new batch size restarts every row.
+        """
         obs = np.asarray(observation, np.float32)
         single = obs.ndim == 1
         obs = obs.reshape(-1, self.obs_dim)

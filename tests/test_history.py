@@ -44,7 +44,7 @@ def test_training_stack_equals_evaluation_stack_across_episode_ends(k):
     evalp = HistoryPolicy(inner, 3, 1, k)
     obs_t, obs_p = train.reset(), plain.reset()
     start = np.ones(2, bool)
-    for step in range(230):
+    for _ in range(230):
         a_t, _ = inner.predict(obs_t)
         a_p, _ = evalp.predict(obs_p, episode_start=start)
         np.testing.assert_array_equal(a_t, a_p)
