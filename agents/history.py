@@ -122,7 +122,7 @@ class VecHistory(VecEnvWrapper):
 
     def reset(self) -> npt.NDArray[np.float32]:
         """Reset the wrapped VecEnv; every history starts from its first observation."""
-        obs = self.venv.reset()
+        obs = np.asarray(self.venv.reset())  # a flat Box space (checked in __init__): an array
         self.buffer.start(np.ones(self.num_envs, bool), obs)
         return self.buffer.stacked()
 
@@ -133,13 +133,14 @@ class VecHistory(VecEnvWrapper):
 
     def step_wait(self) -> VecEnvStepReturn:
         """Step, stack (terminal observations included), and restart the histories of finished sub-envs."""
-        obs, rewards, dones, infos = self.venv.step_wait()
+        vobs, rewards, dones, infos = self.venv.step_wait()
+        obs = np.asarray(vobs)
         for i in np.flatnonzero(dones):
             term = infos[i].get("terminal_observation")
             if term is not None:
                 infos[i]["terminal_observation"] = self.buffer.stacked_after(int(i), term, self._actions[i])
         self.buffer.push(obs, self._actions)
-        self.buffer.start(dones, np.asarray(obs)[np.asarray(dones, bool)])
+        self.buffer.start(dones, obs[np.asarray(dones, bool)])
         return self.buffer.stacked(), rewards, dones, infos
 
 
