@@ -198,6 +198,51 @@ def checkpoint_callback(run_dir: str | pathlib.Path, every: int | None, stop: St
     return Checkpoint()
 
 
+def snapshot_callback(run_dir: str | pathlib.Path, every: int) -> Any:
+    """The SB3 callback that keeps a copy of the model every ``every`` steps, for learning curves.
+
+    Snapshots go to ``<run_dir>/snapshots/<num_timesteps>/`` (model.zip, and vecnormalize.pkl when the run
+    normalises) and are evaluated after training (the learning curve of ``results/agents.md``), so training never
+    waits for an evaluation and the curve's seeds never influence the run.
+
+    Args:
+        run_dir: The run folder.
+        every: Steps between snapshots (>= 1).
+    """
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    if not (isinstance(every, int) and not isinstance(every, bool) and every >= 1):
+        raise ValueError(f"snapshot_every must be an integer >= 1, got {every!r}")
+
+    class Snapshot(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.next = every
+
+        def _on_training_start(self) -> None:
+            self.next = (self.num_timesteps // every + 1) * every
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps >= self.next:
+                folder = pathlib.Path(run_dir) / "snapshots" / str(int(self.num_timesteps))
+                folder.mkdir(parents=True, exist_ok=True)
+                self.model.save(folder / "model.zip")
+                vn = find_vecnormalize(self.model.get_env())
+                if vn is not None:
+                    vn.save(str(folder / "vecnormalize.pkl"))
+                self.next += every
+            return True
+
+    return Snapshot()
+
+
+def snapshots(run_dir: str | pathlib.Path) -> list[tuple[int, pathlib.Path]]:
+    """The run's snapshots as (num_timesteps, folder), in step order."""
+    root = pathlib.Path(run_dir) / "snapshots"
+    found = [(int(p.name), p) for p in root.iterdir() if p.is_dir() and p.name.isdigit()] if root.is_dir() else []
+    return sorted(found)
+
+
 def _atomic(path: pathlib.Path, write: Any) -> None:
     """``write(tmp)`` then rename onto ``path`` (SB3 appends .zip to a name without it, so keep the suffix)."""
     tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
