@@ -440,6 +440,11 @@ class Engine:
         return self.config.ctrl_dt
 
     @property
+    def plant_base(self) -> QuadParams:
+        """The scenario's true plant before randomisation (the centre of the per-episode draws)."""
+        return self._plant_base
+
+    @property
     def t(self) -> Array:
         """Time since each vehicle's reset [s] (N,)."""
         return np.asarray(self.k * self.config.ctrl_dt, dtype=np.float64)
