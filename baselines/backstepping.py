@@ -14,6 +14,7 @@ import numpy as np
 
 from baselines.common import sig
 from baselines.comparison import Array, ChannelCascade
+from baselines.gains import GainRange, around, uniform
 
 
 class BITSMC(ChannelCascade):
@@ -64,6 +65,15 @@ class BITSMC(ChannelCascade):
         "book": {"scope": "ch4", "filter_yaw": True, "sw": "sign", "xi": 0.05,
                  "c1_pos": (1.68, 1.0, 6.4), "c2_pos": (2.34, 2.25, 20.0), "gamma_z": 10.0,
                  "alpha": 59.78, "beta": 974.57, "p": 54.0, "q": 52.0, "lam": 5.0, "k": 0.5},
+    }
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.3 per axis (c1, c2 differ between x, y
+    #: and z); p stays 54 and q is uniform in [30, 53.5], so q < p keeps both terminal exponents q/p and
+    #: q/(2p - q) in (0, 1) (only their ratio matters, so tuning q alone loses nothing).
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "c1_pos[0]": around(1.68), "c1_pos[1]": around(1.0), "c1_pos[2]": around(6.4),
+        "c2_pos[0]": around(2.34), "c2_pos[1]": around(2.25), "c2_pos[2]": around(20.0),
+        "gamma_z": around(10.0), "alpha": around(59.78), "beta": around(974.57), "lam": around(5.0),
+        "k": around(0.5), "q": uniform(30.0, 53.5),
     }
 
     def _reset_states(self) -> None:
@@ -160,6 +170,13 @@ class ABABFTSMC(ChannelCascade):
         "book": {"scope": "ch4", "filter_yaw": True, "sw": "tanh", "xi": 1.0,
                  "c1_pos": 3.227, "gamma_pos": 2.0, "c": 0.0527, "ups": 9.3414, "lam": 0.2146,
                  "p": 2.4429, "q": 4.3864, "gamma_att": 17.4513, "mu": 0.01},
+    }
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.6; q stays 4.3864 and p is uniform in
+    #: [0.5, 4.2], so the fast-terminal power r = p/q stays in (0, 1) as in the book (r = 0.557). mu, the
+    #: singularity-avoidance margin, is not a gain of the law and is kept.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "c1_pos": around(3.227), "gamma_pos": around(2.0), "c": around(0.0527), "ups": around(9.3414),
+        "lam": around(0.2146), "gamma_att": around(17.4513), "p": uniform(0.5, 4.2),
     }
 
     def __init__(self, variant: str = "book", **kwargs: Any) -> None:

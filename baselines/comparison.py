@@ -52,6 +52,7 @@ from baselines.common import (
     switch,
     wrap,
 )
+from baselines.gains import GainRange, around
 from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
@@ -318,6 +319,11 @@ class SMC(ChannelCascade):
         "ch7": _ch6(lam_pos=(2.0, 2.0, 5.0), eta_pos=(2.0, 2.0, 10.0), k_pos=(0.0, 0.0, 1.0),
                     lam_att=10.0, eta_att=10.0, k_att=1.0),
     }
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around the ch4 / realistic gains.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "lam_pos": around(2.0), "eta_pos": around(2.0), "k_pos": around(0.5),
+        "lam_att": around(15.0), "eta_att": around(10.0), "k_att": around(2.0),
+    }
 
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
         g = self.gains
@@ -371,6 +377,11 @@ class BSMC(ChannelCascade):
         "ch6": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, c1_att=10.0, c2_att=10.0, k_att=1.5),
         "realistic": _ch6(c1_pos=2.0, c2_pos=2.0, k_pos=1.5, c1_att=10.0, c2_att=10.0, k_att=1.5, layer_pos=0.1),
         "ch4": _ch4(c1_pos=2.0, c2_pos=2.0, k_pos=0.5, c1_att=15.0, c2_att=10.0, k_att=2.0),
+    }
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around the ch6 / realistic gains.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "c1_pos": around(2.0), "c2_pos": around(2.0), "k_pos": around(1.5),
+        "c1_att": around(10.0), "c2_att": around(10.0), "k_att": around(1.5),
     }
 
     def _law(self, e: Array, ed: Array, rdd: Array, loop: str) -> Array:
@@ -429,6 +440,11 @@ class IBSMC(ChannelCascade):
         "ch4": _ch4(c1_pos=2.0, c2_pos=2.0, k_pos=0.0, lam_pos=0.5, c1_att=15.0, c2_att=10.0, k_att=0.0,
                     lam_att=2.0),
     }
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around the ch6 / realistic gains.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "c1_pos": around(2.0), "c2_pos": around(2.0), "k_pos": around(1.5), "lam_pos": around(0.5),
+        "c1_att": around(10.0), "c2_att": around(10.0), "k_att": around(1.5), "lam_att": around(0.5),
+    }
 
     def _reset_states(self) -> None:
         # Integrals of the errors: m s (x, y, z) in [:, 0] and rad s (phi, theta, psi) in [:, 1].
@@ -482,6 +498,11 @@ class SMC2(ChannelCascade):
     DEFAULT_SET = "ch4"
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {
         "ch4": _ch4(lam_pos=2.0, k1_pos=1.5, k2_pos=1.1, lam_att=15.0, k1_att=6.0, k2_att=20.0),
+    }
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around the ch4 gains.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "lam_pos": around(2.0), "k1_pos": around(1.5), "k2_pos": around(1.1),
+        "lam_att": around(15.0), "k1_att": around(6.0), "k2_att": around(20.0),
     }
 
     def _reset_states(self) -> None:

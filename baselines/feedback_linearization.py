@@ -12,6 +12,8 @@ attitude command filter in between. docs/controllers.md#common-12 reuses these g
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 import numpy as np
 import numpy.typing as npt
 
@@ -26,6 +28,7 @@ from baselines.common import (
     saturation_flags,
     wrap,
 )
+from baselines.gains import GainRange, around
 from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
@@ -59,6 +62,10 @@ class FeedbackLinearization(ControllerBase):
     """
 
     name = "fl"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around our PD gains.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "kp_pos": around(4.0), "kd_pos": around(4.0), "kp_att": around(100.0), "kd_att": around(20.0),
+    }
 
     def __init__(self, gains: str = "book", kp_pos: float = FL_POS_GAINS[0], kd_pos: float = FL_POS_GAINS[1],
                  kp_att: float = FL_ATT_GAINS[0], kd_att: float = FL_ATT_GAINS[1], scope: str = "ch6",

@@ -12,12 +12,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 import numpy.typing as npt
 
 from baselines.common import switch
 from baselines.fractional_smc import OMEGA_N, OPS_CH8_CH10, FOBank, FOBankGroup, FOCascade, OperatorSettings, lead_shape
+from baselines.gains import GainRange, around, uniform
 
 Array = npt.NDArray[np.float64]
 
@@ -99,6 +101,13 @@ class FOBSMC(FOCascade):
     """
 
     name = "fo-bsmc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around our gains; alpha uniform inside (0, 1).
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.c1": around(2.0), "pos.lam": around(0.5), "pos.k1": around(2.0), "pos.k2": around(1.5),
+        "pos.alpha": uniform(0.05, 0.99),
+        "att.c1": around(10.0), "att.lam": around(0.5), "att.k1": around(10.0), "att.k2": around(1.5),
+        "att.alpha": uniform(0.05, 0.99),
+    }
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOBSMCGains | None = None,
                  att_gains: FOBSMCGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
@@ -213,6 +222,11 @@ class NLIMC(FOCascade):
     """
 
     name = "nlimc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around our gains and the filter time constant tau [s].
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.kp": around(4.0), "pos.kd": around(4.0), "pos.tau": around(0.1),
+        "att.kp": around(100.0), "att.kd": around(20.0), "att.tau": around(0.1),
+    }
 
     def __init__(self, gains: str = "book", pos_gains: NLIMCGains | None = None,
                  att_gains: NLIMCGains | None = None, omega_n: float = OMEGA_N,

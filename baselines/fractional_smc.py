@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
@@ -56,6 +56,7 @@ from baselines.common import (
     wrap,
 )
 from baselines.fractional import FractionalDerivative, FractionalIntegral, OperatorGroup
+from baselines.gains import GainRange, around, uniform
 from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
@@ -427,6 +428,16 @@ class FOSTPIDSMC(FOCascade):
     """
 
     name = "fo-st-pid-smc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table 8.1; the orders alpha, lambda, q
+    #: uniform inside (0, 1), where the fractional operators are defined. The tanh widths stay the set's.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.k0": around(0.7474), "pos.k1": around(0.0144), "pos.k2": around(0.1374), "pos.eps1": around(0.6617),
+        "pos.eps2": around(1.0), "pos.b1": around(0.6617), "pos.b2": around(1.0), "pos.alpha": uniform(0.05, 0.99),
+        "pos.lam": uniform(0.05, 0.99), "pos.q": uniform(0.05, 0.95),
+        "att.k0": around(7.6041), "att.k1": around(0.0375), "att.k2": around(0.2133), "att.eps1": around(71.2189),
+        "att.eps2": around(1.0), "att.b1": around(0.11), "att.b2": around(0.1), "att.alpha": uniform(0.05, 0.99),
+        "att.lam": uniform(0.05, 0.99), "att.q": uniform(0.05, 0.95),
+    }
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOSTPIDGains | None = None,
                  att_gains: FOSTPIDGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,
@@ -627,6 +638,14 @@ class FOGSMC(FOCascade):
     """
 
     name = "fogsmc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.10; the surface order gamma and the
+    #: power q uniform inside (0, 1). The tanh width mu, delta and the bending time ts stay the set's.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.gamma": uniform(0.05, 0.995), "pos.beta": around(0.0171), "pos.kappa": around(16.3958),
+        "pos.sigma": around(0.6), "pos.eps": around(3.3689), "pos.q": uniform(0.05, 0.95),
+        "att.gamma": uniform(0.05, 0.995), "att.beta": around(0.1124), "att.kappa": around(39.1590),
+        "att.sigma": around(0.8), "att.eps": around(35.6089), "att.q": uniform(0.05, 0.95),
+    }
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: FOGSMCGains | None = None,
                  att_gains: FOGSMCGains | None = None, operators: OperatorSettings = OPS_CH9,
@@ -810,6 +829,21 @@ class AFONFTSMC(FOCascade):
     """
 
     name = "afonftsmc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Remark 10.3, x and y together and z apart as
+    #: the book's rows; phi uniform in [1.05, 5] (> 1), p/q uniform in [1.01, 1.99] (1 < p/q < 2, nonsingular),
+    #: the orders uniform inside (0, 1). The tanh widths stay the set's.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.c1[0,1]": around(0.1797), "pos.c1[2]": around(4.4265), "pos.c2[0,1]": around(0.1769),
+        "pos.c2[2]": around(3.7049), "pos.kappa1[0,1]": around(2.6044), "pos.kappa1[2]": around(16.1251),
+        "pos.kappa2[0,1]": around(0.2204), "pos.kappa2[2]": around(0.8876), "pos.phi": uniform(1.05, 5.0),
+        "pos.pq": uniform(1.01, 1.99), "pos.eta[0]": around(0.01), "pos.eta[1]": around(0.01),
+        "pos.eta[2]": around(0.01), "pos.gamma1": uniform(0.05, 0.995), "pos.gamma2": uniform(0.005, 0.95),
+        "pos.mu": around(0.01),
+        "att.c1": around(35.5118), "att.c2": around(3.9926), "att.kappa1": around(156.4373),
+        "att.kappa2": around(5.8670), "att.phi": uniform(1.05, 5.0), "att.pq": uniform(1.01, 1.99),
+        "att.eta[0]": around(0.01), "att.eta[1]": around(0.01), "att.eta[2]": around(0.01),
+        "att.gamma1": uniform(0.05, 0.995), "att.gamma2": uniform(0.005, 0.95), "att.mu": around(0.01),
+    }
 
     def __init__(self, gains: str = "book", sw: str = "tanh", pos_gains: AFONFTSMCGains | None = None,
                  att_gains: AFONFTSMCGains | None = None, operators: OperatorSettings = OPS_CH8_CH10,

@@ -11,6 +11,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from baselines.comparison import LOOP, Array, ChannelCascade, frozen_loops
+from baselines.gains import GainRange, around
 
 
 class AGNSMC(ChannelCascade):
@@ -51,6 +52,14 @@ class AGNSMC(ChannelCascade):
         "book": {"scope": "ch4", "filter_yaw": True, "sw": "tanh", "xi": 1.0,
                  "lam_pos": 4.0, "beta_pos": 5.0, "xi_pos": 1.0, "h_pos": 1.1, "gamma_pos": 0.1,
                  "lam_att": 30.0, "beta_att": 10.0, "xi_att": 3.0, "h_att": 1.9, "gamma_att": 0.001},
+    }
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.9 (xi_* are adaptation rates, not the
+    #: boundary layer, which stays the set's).
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "lam_pos": around(4.0), "beta_pos": around(5.0), "xi_pos": around(1.0), "h_pos": around(1.1),
+        "gamma_pos": around(0.1),
+        "lam_att": around(30.0), "beta_att": around(10.0), "xi_att": around(3.0), "h_att": around(1.9),
+        "gamma_att": around(0.001),
     }
 
     def _reset_states(self) -> None:

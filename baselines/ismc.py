@@ -30,7 +30,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -49,6 +49,7 @@ from baselines.common import (
     switch,
     wrap,
 )
+from baselines.gains import GainRange, around, uniform
 from quav_gym.dynamics import State
 from quav_gym.params import QuadParams
 from quav_gym.reference import RefPoint
@@ -410,6 +411,11 @@ class ISMC(Ch3Cascade):
 
     name = "ismc"
     _default_sw = "sign"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.2 (without K1, K2).
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.kp": around(2.47), "pos.ki": around(0.002), "pos.kd": around(0.53), "pos.ks": around(1.1894),
+        "att.kp": around(6.89), "att.ki": around(0.003), "att.kd": around(0.32), "att.ks": around(6.6037),
+    }
 
     def _gain_tables(self) -> tuple[dict[str, Any], dict[str, Any]]:
         drop = ("k1", "k2")
@@ -433,6 +439,13 @@ class STPIDISMC(Ch3Cascade):
     """
 
     name = "st-pid-ismc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.2.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.kp": around(2.47), "pos.ki": around(0.002), "pos.kd": around(0.53), "pos.ks": around(1.1894),
+        "pos.k1": around(1.134), "pos.k2": around(1.2059),
+        "att.kp": around(6.89), "att.ki": around(0.003), "att.kd": around(0.32), "att.ks": around(6.6037),
+        "att.k1": around(6.92), "att.k2": around(42.16),
+    }
 
     def _gain_tables(self) -> tuple[dict[str, Any], dict[str, Any]]:
         return {"surface": "pid", **_A2_POS}, {"surface": "pid", **_A2_ATT}
@@ -455,6 +468,14 @@ class NSMC(Ch3Cascade):
     """
 
     name = "nsmc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.8; the exponent mu uniform in [1, 3]
+    #: (mu >= 1 keeps |e|^(mu - 1) finite).
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.kp": around(2.47), "pos.kd": around(0.53), "pos.gam": around(5.0), "pos.ks": around(1.1894),
+        "pos.mu": uniform(1.0, 3.0),
+        "att.kp": around(6.89), "att.kd": around(0.32), "att.gam": around(10.0), "att.ks": around(6.6037),
+        "att.mu": uniform(1.0, 3.0),
+    }
 
     def _gain_tables(self) -> tuple[dict[str, Any], dict[str, Any]]:
         keep = ("kp", "kd", "mu", "gam", "ks")
@@ -483,6 +504,16 @@ class MSTFTSMC(Ch3Cascade):
     """
 
     name = "mstftsmc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.8 with the position reconstruction
+    #: (C1 = C2 = 1) and both attitude C1, C2 (26 book, 5 realistic); mu uniform in [1, 3] as for NSMC.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.kp": around(2.47), "pos.kd": around(0.53), "pos.gam": around(5.0), "pos.ks": around(1.1894),
+        "pos.mu": uniform(1.0, 3.0), "pos.c1": around(1.0), "pos.c2": around(1.0), "pos.c3": around(0.5),
+        "pos.c4": around(0.5),
+        "att.kp": around(6.89), "att.kd": around(0.32), "att.gam": around(10.0), "att.ks": around(6.6037),
+        "att.mu": uniform(1.0, 3.0), "att.c1": around(5.0, 26.0), "att.c2": around(5.0, 26.0),
+        "att.c3": around(0.5), "att.c4": around(0.5),
+    }
 
     def _gain_tables(self) -> tuple[dict[str, Any], dict[str, Any]]:
         keep = ("kp", "kd", "mu", "gam", "ks", "c1", "c2", "c3", "c4")
@@ -508,6 +539,11 @@ class STSMC(Ch3Cascade):
     """
 
     name = "st-smc"
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around the Table A.8 Kp, Kd, K1, K2.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.kp": around(2.47), "pos.kd": around(0.53), "pos.k1": around(1.134), "pos.k2": around(1.2059),
+        "att.kp": around(6.89), "att.kd": around(0.32), "att.k1": around(6.92), "att.k2": around(42.16),
+    }
 
     def _gain_tables(self) -> tuple[dict[str, Any], dict[str, Any]]:
         keep = ("kp", "kd", "k1", "k2")

@@ -21,7 +21,7 @@ coefficients (n, 3, 3), wrench (n, 4); the freezes of the estimates are per row 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
@@ -42,6 +42,7 @@ from baselines.common import (
     switch,
     wrap,
 )
+from baselines.gains import GainRange, around, uniform
 from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
@@ -188,6 +189,16 @@ class RANFTSMC(ControllerBase):
 
     name = "ranftsmc"
     _adaptive_default = True
+    #: Tuning ranges (docs/controllers.md#tuning): a decade around Table A.7 (decoded); the exponents uniform
+    #: in disjoint intervals, Lambda below Upsilon, so 1 < Lambda < 2 and Upsilon > Lambda hold for any draw.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "pos.b1": around(0.03), "pos.b2": around(0.8), "pos.c": around(1.21), "pos.h": around(0.5),
+        "pos.lam": uniform(1.05, 1.95), "pos.upsilon": uniform(2.0, 4.0),
+        "pos.mu[0]": around(0.5), "pos.mu[1]": around(0.001), "pos.mu[2]": around(0.01),
+        "att.b1": around(8.7406), "att.b2": around(0.4838), "att.c": around(11.7180), "att.h": around(0.5),
+        "att.lam": uniform(1.01, 1.19), "att.upsilon": uniform(1.2, 2.5),
+        "att.mu[0]": around(0.0118), "att.mu[1]": around(6.2942e-4), "att.mu[2]": around(0.01),
+    }
 
     def __init__(self, preset: str = "sharp", gains: str = "book", sw: str = "tanh", xi: float | None = None,
                  h_pos: tuple[float, float, float] | None = None, h_att: tuple[float, float, float] | None = None,
@@ -315,6 +326,9 @@ class NFTSMC(RANFTSMC):
 
     name = "nftsmc"
     _adaptive_default = False
+    #: RANFTSMC's ranges without the adaptation rates, which the known-bound law does not use.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        k: v for k, v in RANFTSMC.SEARCH_SPACE.items() if ".mu[" not in k}
 
 
 CONTROLLERS: dict[str, type] = {"ranftsmc": RANFTSMC, "nftsmc": NFTSMC}

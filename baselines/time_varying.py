@@ -20,6 +20,7 @@ and every per-channel array is (n, 4).
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import ClassVar
 
 import numpy as np
 import numpy.typing as npt
@@ -40,6 +41,7 @@ from baselines.common import (
     switch,
     wrap,
 )
+from baselines.gains import GainRange, around, uniform
 from quav_gym.dynamics import State
 from quav_gym.reference import RefPoint
 
@@ -126,6 +128,13 @@ class GTVSMC(ControllerBase):
 
     name = "gtvsmc"
     _adaptive_default = False
+    #: Tuning ranges (docs/controllers.md#tuning). K [1/s] is bounded by the discrete stability of the reaching
+    #: term (K ctrl_dt past about 1.2 fails at 10 ms, docs/controllers.md#gtvsmc-6), so [6, 150] rather than a
+    #: decade; n uniform in [2.5, 10] (n > 2), p in [1.5, 10] (p > 1); our x/y loop gains a decade around 4.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        "K": GainRange(6.0, 150.0), "eta": around(0.5), "n": uniform(2.5, 10.0), "p": uniform(1.5, 10.0),
+        "kp_xy": around(4.0), "kd_xy": around(4.0),
+    }
 
     def __init__(self, gains: str = "book", tf: float | Sequence[float] = TF_DEFAULT,
                  n: float | Sequence[float] = N_BOOK, p: float | Sequence[float] = P_BOOK,
@@ -335,6 +344,9 @@ class RAGTVSMC(GTVSMC):
 
     name = "ragtvsmc"
     _adaptive_default = True
+    #: GTVSMC's ranges and a decade around each adaptation rate.
+    SEARCH_SPACE: ClassVar[dict[str, GainRange]] = {
+        **GTVSMC.SEARCH_SPACE, "mu[0]": around(0.0118), "mu[1]": around(6.2942e-4), "mu[2]": around(0.01)}
 
 
 CONTROLLERS: dict[str, type] = {"gtvsmc": GTVSMC, "ragtvsmc": RAGTVSMC}
