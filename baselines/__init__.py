@@ -2,7 +2,8 @@
 
 ``baselines.make("st-pid-ismc", params, dt)`` builds and resets a controller by its registry id; ``REGISTRY``
 maps every id to its class. Every class declares its tuning ``SEARCH_SPACE`` beside its gains, and
-``gains="tuned"`` loads the tuned set with its provenance (:mod:`baselines.gains`, docs/controllers.md#tuning). Each module listed in ``_MODULES`` defines ``CONTROLLERS = {id: class}``.
+``gains="tuned"`` loads the tuned set with its provenance (:mod:`baselines.gains`,
+docs/controllers.md#tuning). Each module listed in ``_MODULES`` defines ``CONTROLLERS = {id: class}``.
 """
 
 from __future__ import annotations

@@ -1,0 +1,215 @@
+"""Search spaces beside the gains, gains="tuned", and agents.tune (docs/controllers.md#tuning)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import baselines
+from baselines import gains as G
+from quav_gym.dynamics import State
+from quav_gym.params import QuadParams
+from quav_gym.reference import RefPoint
+
+optuna = pytest.importorskip("optuna")
+
+from agents import tune as T  # noqa: E402
+
+IDS = baselines.names()
+#: A small, fast study: few seeds, a short horizon (the objective's code path, not a tuning result).
+QUICK = {"seeds": (0, 1, 2, 3), "max_steps": 120}
+
+
+# ------------------------------------------------------------------------------------------ search spaces
+
+
+def _perturbed_hover():
+    state = State(pos=np.array([0.3, -0.2, 1.1]), vel=np.array([0.1, 0.0, -0.1]), euler=np.array([0.02, -0.01, 0.1]),
+                  euler_rate=np.array([0.1, 0.0, 0.0]), body_rate=np.array([0.1, 0.0, 0.0]),
+                  rotor_speeds=np.full(4, 400.0))
+    ref = RefPoint(pos=np.array([0.0, 0.0, 1.0]), vel=np.zeros(3), acc=np.zeros(3), yaw=0.0, yaw_rate=0.0,
+                   yaw_acc=0.0)
+    return state, ref
+
+
+def test_every_id_has_a_search_space():
+    assert len(IDS) == 22
+    for cid in IDS:
+        space = G.search_space(cid)
+        assert space, cid
+        assert all(isinstance(r, G.GainRange) for r in space.values()), cid
+
+
+@pytest.mark.parametrize("cid", IDS)
+def test_space_names_are_real_gains_and_hold_book_and_realistic(cid):
+    space = G.search_space(cid)
+    for gain_set in ("book", "realistic"):
+        values = G.set_values(cid, gain_set)  # raises if a name addresses no gain
+        assert set(values) == set(space)
+        outside = {k: (v, space[k]) for k, v in values.items() if v not in space[k]}
+        assert not outside, f"{cid} {gain_set}: {outside}"
+
+
+@pytest.mark.parametrize("cid", IDS)
+def test_gain_config_applies_exactly_the_named_gains(cid):
+    space = G.search_space(cid)
+    # Geometric / arithmetic middle of every range: a valid law by construction of the ranges.
+    mid = {k: float(np.sqrt(r.low * r.high)) if r.log else 0.5 * (r.low + r.high) for k, r in space.items()}
+    ctrl = baselines.make(cid, **G.gain_config(cid, mid, base="book"))
+    got = G.gain_values(ctrl)
+    np.testing.assert_allclose([got[k] for k in mid], [mid[k] for k in mid], rtol=1e-12)
+
+
+@pytest.mark.parametrize("cid", IDS)
+def test_book_values_through_gain_config_reproduce_the_set(cid):
+    """Applying a set's own values changes nothing: same wrench at a perturbed hover state."""
+    p = QuadParams()
+    for gain_set in ("book", "realistic"):
+        ref_ctrl = baselines.make(cid, p, 0.01, gains=gain_set)
+        ctrl = baselines.make(cid, p, 0.01, **G.gain_config(cid, G.set_values(cid, gain_set), base=gain_set))
+        state, ref = _perturbed_hover()
+        for t in (0.0, 0.01):  # two steps: the integrators and adaptive laws act too
+            np.testing.assert_array_equal(ctrl(t, state, ref), ref_ctrl(t, state, ref))
+
+
+def test_bad_gain_names():
+    with pytest.raises(ValueError, match="not tunable"):
+        G.gain_config("st-smc", {"pos.nope": 1.0})
+    with pytest.raises(ValueError, match="different values"):
+        G.gain_values(baselines.make("b-itsmc"), ["c1_pos"])  # x, y, z differ: must be indexed
+    with pytest.raises(ValueError, match="unknown controller"):
+        G.search_space("st-smcc")
+
+
+# ------------------------------------------------------------------------------------------ gains="tuned"
+
+
+def _write_tuned(directory: Path, cid: str, gains: dict, **extra) -> Path:
+    prov = {k: "x" for k in G.PROVENANCE_KEYS}
+    data = {"controller": cid, "base": "realistic", "gains": gains, "provenance": prov, **extra}
+    path = directory / f"{cid}.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_tuned_loads_from_the_overridable_directory(tmp_path, monkeypatch):
+    monkeypatch.setenv(G.TUNED_DIR_ENV, str(tmp_path))
+    values = G.set_values("st-smc", "realistic")
+    values["pos.kp"] = 3.0
+    _write_tuned(tmp_path, "st-smc", values)
+    ctrl = baselines.make("st-smc", gains="tuned")
+    assert ctrl.pos_gains.kp == 3.0 and ctrl.att_gains.kp == values["att.kp"]
+    assert ctrl.config["gains"] == "tuned" and ctrl.config["tuned_file"].endswith("st-smc.json")
+    # book and realistic stay selectable and keep their gains
+    assert baselines.make("st-smc", gains="book").pos_gains.kp == 2.47
+
+
+def test_tuned_without_file_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv(G.TUNED_DIR_ENV, str(tmp_path))
+    with pytest.raises(ValueError, match=r"st-smc: no tuned gains .*st-smc\.json"):
+        baselines.make("st-smc", gains="tuned")
+
+
+def test_tuned_missing_or_extra_names_fail_at_load(tmp_path, monkeypatch):
+    monkeypatch.setenv(G.TUNED_DIR_ENV, str(tmp_path))
+    values = G.set_values("smc", "realistic")
+    del values["k_att"]
+    values["k_yaw"] = 1.0
+    _write_tuned(tmp_path, "smc", values)
+    with pytest.raises(ValueError, match=r"missing \['k_att'\], extra \['k_yaw'\]"):
+        baselines.make("smc", gains="tuned")
+
+
+def test_tuned_needs_provenance(tmp_path):
+    path = _write_tuned(tmp_path, "fl", G.set_values("fl", "book"))
+    data = json.loads(path.read_text())
+    del data["provenance"]["seeds"]
+    path.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="provenance"):
+        G.load_tuned("fl", tmp_path)
+
+
+def test_no_tuned_files_are_shipped_yet():
+    assert not list((Path(G.__file__).parent / "tuned").glob("*.json"))
+
+
+# ------------------------------------------------------------------------------------------ agents.tune
+
+
+def test_bad_inputs(tmp_path):
+    base = T.TuneConfig("st-smc", run_dir=str(tmp_path), **QUICK)
+    with pytest.raises(ValueError, match=r"controller: unknown controller id 'st-smcc'.*Did you mean 'st-smc'"):
+        T.tune(T.TuneConfig("st-smcc"))
+    for n in (0, -3):
+        with pytest.raises(ValueError, match="n_trials: must be a positive integer"):
+            T.tune(T.TuneConfig("st-smc", n_trials=n))
+    with pytest.raises(ValueError, match=r"seeds: 10000 is an evaluation seed.*0\.\.9999"):
+        T.tune(T.TuneConfig("st-smc", seeds=(0, 10_000)))
+    with pytest.raises(ValueError, match="seeds: need at least one"):
+        T.tune(T.TuneConfig("st-smc", seeds=()))
+    with pytest.raises(ValueError, match="n_jobs"):
+        T.check_config(T.TuneConfig("st-smc", n_jobs=0))
+    for url in ("not a url", "nosuchdb://x/y", f"sqlite:///{tmp_path}/file.txt/sub/tune.db"):
+        if "file.txt" in url:
+            (tmp_path / "file.txt").write_text("")
+        with pytest.raises(ValueError, match=r"storage: .*accepted: an SQLAlchemy URL"):
+            T.tune(T.TuneConfig("st-smc", storage=url, **QUICK))
+    with pytest.raises(ValueError, match="seeds: 'a-b' is not a seed list"):
+        T.parse_seeds("a-b")
+    assert T.parse_seeds("0-3,7") == (0, 1, 2, 3, 7)
+    assert T.check_config(base).seeds == (0, 1, 2, 3)
+
+
+def test_objective_terms_from_logs():
+    log = {"steps": 3, "t": np.array([0.0, 0.1, 0.2, 0.3]), "pos": np.array([[0, 0, 1.0]] * 4),
+           "ref_pos": np.zeros((4, 3)), "wrench": np.array([[5, 0, 0, 0], [5, 1, 0, 0], [5, 0, 0, 0], [0, 0, 0, 0.0]]),
+           "termination": ""}
+    rmse, tv, crashed = T.episode_terms(log)
+    # RMSE of a 1 m error; TV of u2 over the first 3 rows: |1| + |-1| over 0.3 s (the padding row left out).
+    assert rmse == pytest.approx(1.0) and tv == pytest.approx(2.0 / 0.3) and not crashed
+    assert T.objective_value([1.0], [10.0], [1.0], crash_penalty=10, chatter_weight=0.01) == pytest.approx(11.1)
+
+
+def test_tune_resumes_and_writes_tuned_file(tmp_path, monkeypatch):
+    cfg = T.TuneConfig("st-smc", n_trials=3, run_dir=str(tmp_path / "run"), pruning=False, **QUICK)
+    study = T.tune(cfg)
+    assert len(study.trials) == 3
+    # Trial 0 is the base set, enqueued.
+    assert study.trials[0].params == G.set_values("st-smc", "realistic")
+    assert (tmp_path / "run" / "tune.db").is_file()
+    study = T.tune(T.TuneConfig("st-smc", n_trials=4, run_dir=str(tmp_path / "run"), pruning=False, **QUICK))
+    assert len(study.trials) == 4  # resumed: one more, not four
+    out = T.write_tuned(study, tmp_path / "tuned", command="train.py tune --controller st-smc")
+    data = json.loads(out.read_text())
+    assert set(data["gains"]) == set(G.search_space("st-smc"))
+    assert data["provenance"]["trials"] == 4 and data["provenance"]["seeds"] == "0-3"
+    assert data["provenance"]["best_value"] == pytest.approx(study.best_value)
+    monkeypatch.setenv(G.TUNED_DIR_ENV, str(tmp_path / "tuned"))
+    ctrl = baselines.make("st-smc", gains="tuned")
+    assert G.gain_values(ctrl) == pytest.approx(study.best_params)
+    with pytest.raises(ValueError, match=r"study_name: .*other seeds"):
+        T.tune(T.TuneConfig("st-smc", n_trials=5, run_dir=str(tmp_path / "run"), seeds=(5, 6), max_steps=120))
+
+
+def test_pruning_reports_rungs(tmp_path):
+    cfg = T.TuneConfig("st-smc", n_trials=2, run_dir=str(tmp_path), **QUICK)
+    study = T.tune(cfg)
+    steps = sorted(study.trials[0].intermediate_values)
+    assert steps == [30, 60, 90]  # 25/50/75 % of the 120-step horizon
+
+
+def test_two_worker_processes_share_one_sqlite_study(tmp_path):
+    cfg = T.TuneConfig("fl", n_trials=4, n_jobs=2, run_dir=str(tmp_path), pruning=False, **QUICK)
+    study = T.tune(cfg)
+    done = [t for t in study.trials if t.state == optuna.trial.TrialState.COMPLETE]
+    assert len(done) >= 4
+    by_worker = {}
+    for t in done:
+        pid, worker = t.user_attrs["worker"].split(":")
+        by_worker.setdefault(worker, set()).add(pid)
+    # Trial 0 (the enqueued base set) in this process, then trials of both worker processes.
+    assert {"1", "2"} <= set(by_worker)
+    assert by_worker["1"].isdisjoint(by_worker["2"])
