@@ -223,8 +223,8 @@ def episode_terms(log: Mapping[str, Any]) -> tuple[float, float, bool]:
 def objective_value(rmse: npt.ArrayLike, tv: npt.ArrayLike, crashed: npt.ArrayLike, crash_penalty: float,
                     chatter_weight: float) -> float:
     """J = mean RMSE + crash_penalty * crash rate + chatter_weight * mean TV (module docstring); inf if not finite."""
-    j = float(np.mean(np.asarray(rmse, dtype=np.float64)) + crash_penalty * np.mean(np.asarray(crashed, dtype=np.float64))
-              + chatter_weight * np.mean(np.asarray(tv, dtype=np.float64)))
+    r, c, v = (np.asarray(x, dtype=np.float64) for x in (rmse, crashed, tv))
+    j = float(np.mean(r) + crash_penalty * np.mean(c) + chatter_weight * np.mean(v))
     return j if math.isfinite(j) else math.inf
 
 
