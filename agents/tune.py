@@ -36,6 +36,7 @@ import dataclasses
 import difflib
 import json
 import math
+import multiprocessing
 import os
 import sys
 from collections.abc import Iterable, Mapping, Sequence
@@ -44,10 +45,12 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 
 import baselines
+import quav_gym  # noqa: F401  (registers QuavWind-v0)
 from agents.policies import ControllerPolicy
 from agents.rollout import rollout_batch
 from baselines import gains as gainsets
@@ -198,10 +201,6 @@ def base_set(config: TuneConfig, env: Any | None = None) -> str:
     """The gain set a study starts from (:attr:`TuneConfig.base`, resolved from the task's preset)."""
     if config.base is not None:
         return config.base
-    import gymnasium as gym
-
-    import quav_gym  # noqa: F401  (registers QuavWind-v0)
-
     made: Any = env if env is not None else gym.make("QuavWind-v0", **dict(config.env_kwargs))
     return "book" if made.unwrapped.nominal.ideal_actuators else "realistic"
 
@@ -242,10 +241,6 @@ def evaluate_gains(config: TuneConfig, values: Mapping[str, float], trial: Any =
     Raises:
         optuna.TrialPruned: The pruner stopped the trial at a rung.
     """
-    import gymnasium as gym
-
-    import quav_gym  # noqa: F401  (registers QuavWind-v0)
-
     env_kwargs = dict(config.env_kwargs)
     env: Any = gym.make("QuavWind-v0", **env_kwargs)
     base = base_set(config, env)
@@ -270,7 +265,8 @@ class _RungPolicy:
     commanded torques, from the normalised wrench action) and ``episode_start`` (a row restarted before the
     horizon was terminated, i.e. crashed). The provisional J uses the commanded torques and counts the one
     terminal observation a crashed row shows, so it differs slightly from the exact J of the logs; the pruner
-    compares provisional values at the same rung only, where every trial is measured alike.
+    compares provisional values at the same rung only, where every trial is measured alike. With rotor-speed
+    actions the commanded torques are not at hand and the provisional J has no TV term.
     """
 
     def __init__(self, policy: ControllerPolicy, trial: Any, horizon: int, env: Any, config: TuneConfig) -> None:
@@ -427,8 +423,6 @@ def tune(config: TuneConfig) -> Any:
     if config.n_jobs == 1:
         _run_worker(config, 0)
     else:
-        import multiprocessing
-
         # The enqueued trials (the base set) run here first: SQLite has no row locks, so two workers could pop
         # the same waiting trial.
         waiting = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.WAITING,))

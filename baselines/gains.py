@@ -246,6 +246,8 @@ def tuned_config(controller: str, config: Mapping[str, Any],
 
 
 def _cls(controller: str) -> Any:
+    # The registry is read at call time: baselines/__init__ imports every controller module, and those import
+    # this one for GainRange while the package is still initialising.
     import baselines
 
     baselines.make(controller)  # the registry's unknown-id error (with suggestions)

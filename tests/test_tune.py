@@ -213,3 +213,18 @@ def test_two_worker_processes_share_one_sqlite_study(tmp_path):
     # Trial 0 (the enqueued base set) in this process, then trials of both worker processes.
     assert {"1", "2"} <= set(by_worker)
     assert by_worker["1"].isdisjoint(by_worker["2"])
+
+
+def test_tune_all_and_the_cli_entry(tmp_path):
+    with pytest.raises(ValueError, match="controller: unknown controller id 'nope'"):
+        T.tune_all(["fl", "nope"], T.TuneConfig("fl", n_trials=1, run_dir=str(tmp_path), **QUICK))
+    studies = T.tune_all(["fl", "smc"], T.TuneConfig("fl", n_trials=1, run_dir=str(tmp_path), pruning=False,
+                                                     **QUICK))
+    assert set(studies) == {"fl", "smc"}
+    assert (tmp_path / "fl" / "tune.db").is_file() and (tmp_path / "smc" / "tune.db").is_file()
+    assert studies["smc"].study_name == "tune-smc"
+    args = {"controller": "fl", "trials": 2, "seeds": "0-1", "out": str(tmp_path / "cli"), "write": True,
+            "tuned_dir": str(tmp_path / "tuned"), "max_steps": 60, "no_pruning": True}
+    assert T.main_from_args(args) == 0
+    tuned = G.load_tuned("fl", tmp_path / "tuned")
+    assert tuned.provenance["seeds"] == "0-1" and tuned.provenance["trials"] == 2
