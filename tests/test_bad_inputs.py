@@ -135,7 +135,8 @@ CONTROLLERS = [
     (lambda: baselines.make(None), TypeError, r"controller id must be a string \(one of ab-abftsmc"),
     (lambda: baselines.make(42), TypeError, r"controller id must be a string"),
     (lambda: baselines.make("st-smcc"), ValueError, r"unknown controller 'st-smcc'. Did you mean 'st-smc'"),
-    (lambda: baselines.make("st-smc", gains="tuned"), ValueError, r"gains must be 'book' or 'realistic'"),
+    # "tuned" is a gain set now (baselines.make loads it; its missing-file errors are in tests/test_tune.py).
+    (lambda: baselines.make("st-smc", gains="tunned"), ValueError, r"gains must be 'book' or 'realistic'"),
     (lambda: baselines.make("st-smc")(0.0, None, None), RuntimeError, r"call reset\(params, dt\) before"),
 ]
 
