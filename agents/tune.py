@@ -190,7 +190,8 @@ def open_storage(url: str) -> Any:
             Path(url[len("sqlite:///"):]).parent.mkdir(parents=True, exist_ok=True)
         return optuna.storages.RDBStorage(url)
     except Exception as exc:  # OSError for the folder; SQLAlchemy's ArgumentError, OperationalError, missing drivers
-        raise ValueError(f"storage: cannot open {_redact(url)!r} ({type(exc).__name__}: {exc}); "
+        first = (str(exc).splitlines() or [""])[0]  # SQLAlchemy appends the SQL and a help link on more lines
+        raise ValueError(f"storage: cannot open {_redact(url)!r} ({type(exc).__name__}: {first}); "
                          f"accepted: {accepted}") from exc
 
 
@@ -240,7 +241,9 @@ def evaluate_gains(config: TuneConfig, values: Mapping[str, float], trial: Any =
 
     Raises:
         optuna.TrialPruned: The pruner stopped the trial at a rung.
+        ValueError: A seed outside the training range (the objective never sees an evaluation seed).
     """
+    seeds = check_train_seeds(config.seeds)
     env_kwargs = dict(config.env_kwargs)
     env: Any = gym.make("QuavWind-v0", **env_kwargs)
     base = base_set(config, env)
@@ -251,7 +254,7 @@ def evaluate_gains(config: TuneConfig, values: Mapping[str, float], trial: Any =
         horizon = min(horizon, int(config.max_steps))
     if trial is not None and config.pruning:
         policy = _RungPolicy(policy, trial, horizon, env.unwrapped, config)
-    logs = rollout_batch(policy, list(config.seeds), env_kwargs, max_steps=config.max_steps)
+    logs = rollout_batch(policy, list(seeds), env_kwargs, max_steps=config.max_steps)
     terms = np.array([episode_terms(log) for log in logs], dtype=np.float64)
     j = objective_value(terms[:, 0], terms[:, 1], terms[:, 2], config.crash_penalty, config.chatter_weight)
     return {"objective": j, "rmse": float(np.mean(terms[:, 0])), "crash_rate": float(np.mean(terms[:, 2])),

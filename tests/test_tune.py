@@ -152,11 +152,14 @@ def test_bad_inputs(tmp_path):
         T.tune(T.TuneConfig("st-smc", seeds=()))
     with pytest.raises(ValueError, match="n_jobs"):
         T.check_config(T.TuneConfig("st-smc", n_jobs=0))
-    for url in ("not a url", "nosuchdb://x/y", f"sqlite:///{tmp_path}/file.txt/sub/tune.db"):
-        if "file.txt" in url:
-            (tmp_path / "file.txt").write_text("")
+    (tmp_path / "file.txt").write_text("")
+    (tmp_path / "garbage.db").write_bytes(b"not a database" * 100)
+    for url in ("not a url", "nosuchdb://x/y", f"sqlite:///{tmp_path}/file.txt/sub/tune.db",
+                f"sqlite:///{tmp_path}/garbage.db"):
         with pytest.raises(ValueError, match=r"storage: .*accepted: an SQLAlchemy URL"):
             T.tune(T.TuneConfig("st-smc", storage=url, **QUICK))
+    with pytest.raises(ValueError, match="seeds: 12345 is an evaluation seed"):
+        T.evaluate_gains(T.TuneConfig("st-smc", seeds=(12345,)), {})
     with pytest.raises(ValueError, match="seeds: 'a-b' is not a seed list"):
         T.parse_seeds("a-b")
     assert T.parse_seeds("0-3,7") == (0, 1, 2, 3, 7)
