@@ -53,7 +53,6 @@ from quav_gym.wind import (
     Gust,
     WindField,
     dryden_filters,
-    dryden_scales,
     stationary_state,
     turbulence_setting,
 )
@@ -621,8 +620,10 @@ class Engine:
         turb = [(b, rng) for b, rng in zip(rows.tolist(), wind_rngs, strict=True) if self._turb_on[b]]
         if not turb:
             return
-        first = self.winds[turb[0][0]]
-        sigma, length = dryden_scales(first.altitude, first.w20)  # the same options apply to every row
+        # Per-vehicle intensities: with "mil" turbulence each episode's W20 follows its own drawn mean wind
+        # (quav_gym.wind.episode_w20), so sigma differs row by row; one batched discretisation serves all.
+        sigma = np.stack([self.winds[b].sigma for b, _ in turb])
+        length = np.stack([self.winds[b].length for b, _ in turb])
         f = dryden_filters(sigma, length, [self.winds[b].airspeed for b, _ in turb], self.config.sim_dt)
         for j, (b, rng) in enumerate(turb):
             self._ad[b], self._bd[b], self._c[b] = f.ad[j], f.bd[j], f.c[j]

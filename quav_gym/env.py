@@ -60,9 +60,26 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     thrust k_p Omega^2, drag torque c_d Omega^2, rotor gyroscopic torque, linear (rotor/H-force) drag on the
     **air-relative** velocity, rotational drag, and a wind made of a mean, optional shear, 1-cosine gusts and Dryden
     turbulence (MIL-F-8785C). The default task (``scenario="default"``) flies a 1 m-radius helix at 1 m/s climbing
-    0.1 m/s around (0, 0, 5) m for 20 s in a 3-6 m/s mean wind with moderate turbulence, with mass, inertia
-    and drag randomised +-30 % per episode. Every simulation of the book (Ch. 3-10) is a named scenario:
-    ``gym.make("QuavWind-v0", scenario="ch6-s5")``; ``quav_gym.scenarios.names()`` lists them.
+    0.1 m/s around (0, 0, 5) m for 20 s in a 3-6 m/s mean wind with the MIL-F-8785C turbulence of that wind
+    (``turbulence="mil"``, see "Default wind" below), with mass, inertia and drag randomised +-30 % per episode.
+    Every simulation of the book (Ch. 3-10) is a named scenario: ``gym.make("QuavWind-v0", scenario="ch6-s5")``;
+    ``quav_gym.scenarios.names()`` lists them.
+
+    ## Default wind
+    Mean speed W ~ U[3, 6] m/s toward a direction ~ U[0, 2 pi), no shear, no gusts. Turbulence ``"mil"``: W20 (the
+    wind at 20 ft) is the episode's own W (docs/tasks.md#default-task-wind-statistics), and MIL-F-8785C's
+    low-altitude model at h = 5 m (16.4 ft) gives sigma_w = 0.1 W20 and sigma_u = sigma_v = 1.941 sigma_w, with
+    L_u = L_v = 36.57 m and L_w = 5.00 m for every episode; the Dryden airspeed is V = W:
+
+    ======================  =====  =====  =====  =====
+    W = W20 [m/s]            3.0    4.0    5.0    6.0
+    sigma_u = sigma_v [m/s]  0.582  0.776  0.971  1.165
+    sigma_w [m/s]            0.300  0.400  0.500  0.600
+    tau_u = L_u / V [s]      12.2   9.14   7.31   6.09
+    tau_w = L_w / V [s]      1.67   1.25   1.00   0.83
+    ======================  =====  =====  =====  =====
+
+    The episode's values are in the reset ``info["turbulence"]`` (setting, W20, sigma, L, V).
 
     ## Action Space
     ``Box(-1, 1, (4,), float32)``. ``action_mode="wrench"`` (default): normalised (thrust, roll, pitch, yaw
@@ -105,7 +122,9 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     * ``scenario`` (str): scenario id, default ``"default"``.
     * ``preset`` (``"book"`` | ``"realistic"``): plant preset.
     * ``wind_mean`` (float | (lo, hi)) [m/s], ``wind_dir`` (float) [rad, direction the wind blows toward].
-    * ``turbulence`` (``"light"`` | ``"moderate"`` | ``"severe"`` | W20 [m/s] | ``"none"``).
+    * ``turbulence`` (``"mil"`` | ``"light"`` | ``"moderate"`` | ``"severe"`` | ``"none"`` | W20 [m/s], a finite
+      number >= 0): ``"mil"`` takes W20 from the episode's mean wind (referred to 20 ft by the shear law when shear
+      is on); the others fix W20 (15, 30, 45 kt; docs/model.md#dryden-turbulence). Anything else raises ValueError.
     * ``gusts`` (list of dicts with ``t_start`` [s], ``duration`` [s], ``amplitude`` (3,) [m/s]).
     * ``randomize`` (bool), ``randomize_ranges`` (dict field -> relative half-range, see
       :mod:`quav_gym.randomize`).
@@ -120,6 +139,12 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     ## Version History
     * v0: initial release. The batched engine (same v0 task) reproduces the earlier per-env implementation to
       within 1e-13 in the wind (closed-form Dryden discretisation) and bit for bit elsewhere.
+    * v0 (unreleased, before the first release): the default task's turbulence is ``"mil"`` (W20 = the
+      episode's mean wind, sigma_u 0.58-1.17 m/s) instead of ``"moderate"`` (W20 = 15.43 m/s, sigma_u = 3.0 m/s,
+      about 3x what a 3-6 m/s mean implies). Default-task rollouts changed (golden values re-measured); every
+      random draw is unchanged and the named severities give the same episodes as before. The tasks sharing
+      the default wind (``hover``, ``step``, ``circle``, ``lemniscate``, ``square``) changed with it;
+      ``strong-wind`` and ``ch3-wind-hover`` keep their severities.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}  # noqa: RUF012
@@ -166,6 +191,7 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
         info["params"] = self.engine.plants[0].to_dict()
         info["nominal_params"] = self.engine.nominal.to_dict()
         info["wind_mean"] = self.engine.winds[0].mean_vector(self.engine.x[0, 0:3])
+        info["turbulence"] = self.engine.winds[0].turbulence_summary()
         if self.render_mode == "human":
             self.render()
         return self.engine.obs[0].copy(), info

@@ -12,6 +12,9 @@ Everything here is in the inertial East-North-Up frame E and in m/s unless state
   by independent white noise, length scales and intensities from the altitude and W20
   (:func:`dryden_scales`). The turbulence is frozen (a function of time only) and generated in the
   mean-wind frame R_w = [e_wind, e_z x e_wind, e_z] (identity without mean wind), then rotated to E.
+  W20 is either fixed (a severity name or a number) or, with ``turbulence="mil"``, the episode's own mean wind
+  referred to 20 ft through the shear law (:func:`episode_w20`, docs/model.md#turbulence-consistent-with-the-mean-wind):
+  one formula, :func:`dryden_scales`, serves both.
 
 Discretisation (docs/model.md#dryden-discretisation): each filter is realised in state space and discretised
 exactly with a zero-order hold on its input (closed form of the matrix exponential, see :func:`_zoh`); the input is
@@ -80,42 +83,99 @@ def _check_finite(name: str, value: float, *, low: float | None = None, strict: 
     return v
 
 
+#: The turbulence setting whose W20 is the episode's own mean wind at 20 ft (docs/model.md#turbulence-consistent-with-the-mean-wind).
+MIL = "mil"
+
+#: Height at which MIL-F-8785C defines W20: 20 ft [m].
+W20_HEIGHT = 20.0 * 0.3048
+
+#: Every accepted turbulence name (besides a W20 number), for messages and suggestions.
+TURBULENCE_NAMES: tuple[str, ...] = (MIL, *SEVERITY_W20, "none")
+
+_ACCEPTED = f"{', '.join(repr(n) for n in TURBULENCE_NAMES)}, or W20 >= 0 in m/s (a finite number)"
+
+
+def turbulence_setting(turbulence: Any) -> str | float | None:
+    """The one reading of a turbulence setting (env keyword, reset option, :class:`WindField`).
+
+    Args:
+        turbulence: ``"mil"`` (W20 from the episode's mean wind, :func:`episode_w20`), a severity
+            ``"light"``/``"moderate"``/``"severe"``, ``"none"`` (case-insensitive, surrounding blanks ignored),
+            or W20 itself [m/s], a finite real >= 0 (numpy scalars too).
+
+    Returns:
+        The normalised setting: a lower-case name, W20 as a float [m/s], or None for ``"none"``.
+
+    Raises:
+        ValueError: Anything else; the message names ``turbulence``, the accepted values and close matches.
+    """
+    if isinstance(turbulence, str):
+        key = turbulence.strip().lower()
+        if key == "none":
+            return None
+        if key == MIL or key in SEVERITY_W20:
+            return key
+        close = difflib.get_close_matches(key, list(TURBULENCE_NAMES), n=3, cutoff=0.5)
+        hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
+        raise ValueError(f"turbulence: unknown setting {turbulence!r}.{hint} Accepted: {_ACCEPTED}")
+    if isinstance(turbulence, (bool, np.bool_)) or not isinstance(turbulence, (int, float, np.integer, np.floating)):
+        raise ValueError(f"turbulence must be one of {_ACCEPTED}; got {turbulence!r}")
+    value = float(turbulence)
+    if not math.isfinite(value) or value < 0.0:
+        raise ValueError(f"turbulence (W20) must be >= 0 and finite, got {turbulence!r}; accepted: {_ACCEPTED}")
+    return value
+
+
 def w20_of(turbulence: str | float) -> float:
-    """Turbulence intensity W20 [m/s] of a severity name or an explicit value.
+    """Turbulence intensity W20 [m/s] of a fixed setting: a severity name or an explicit value.
 
     Args:
         turbulence: ``"light"``, ``"moderate"`` or ``"severe"`` (case-insensitive), or W20 itself [m/s], >= 0.
+            ``"mil"`` has no fixed W20 (it depends on the mean wind): use :func:`episode_w20`.
 
     Returns:
         W20, the wind speed at 20 ft [m/s].
 
     Raises:
-        ValueError: Unknown name (with the closest known names suggested) or a negative/non-finite number.
+        ValueError: Unknown name (with the closest known names suggested), ``"mil"``, ``"none"``, or a
+            negative/non-finite number.
     """
-    if isinstance(turbulence, str):
-        key = turbulence.strip().lower()
-        if key in SEVERITY_W20:
-            return SEVERITY_W20[key]
-        close = difflib.get_close_matches(key, list(SEVERITY_W20), n=3, cutoff=0.5)
-        hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
-        raise ValueError(
-            f"turbulence: unknown severity {turbulence!r}.{hint} Known: {', '.join(SEVERITY_W20)}, "
-            "or W20 in m/s"
-        )
-    if isinstance(turbulence, bool):
-        raise ValueError(f"turbulence must be a severity name or W20 in m/s, got {turbulence!r}")
-    return _check_finite("turbulence (W20)", turbulence, low=0.0)
+    setting = turbulence_setting(turbulence)
+    if setting is None or setting == MIL:
+        raise ValueError(f"turbulence {turbulence!r} has no fixed W20; use episode_w20 with the mean wind")
+    return SEVERITY_W20[setting] if isinstance(setting, str) else setting
 
 
-def turbulence_setting(turbulence: Any) -> str | float | None:
-    """A validated turbulence setting: a severity name, W20 [m/s] >= 0, or None for ``"none"``/``"off"``.
+def _shear_scale(z: float, alpha: float, z_ref: float) -> float:
+    """Power-law shear (max(z, SHEAR_Z_MIN) / z_ref)^alpha of the mean wind at height z [m] (1 without shear)."""
+    if alpha == 0.0:
+        return 1.0
+    return float((max(z, SHEAR_Z_MIN) / z_ref) ** alpha)
 
-    The one reading of the env keyword and the reset option ``turbulence``.
+
+def episode_w20(turbulence: Any, mean_speed: float, shear_exponent: float = 0.0, shear_ref: float = 5.0) -> float:
+    """W20 [m/s] of an episode's turbulence setting (0 for none).
+
+    For ``"mil"``, W20 is the episode's own mean wind referred to 20 ft (6.096 m) with the shear law:
+    W20 = mean_speed (6.096 / shear_ref)^shear_exponent, i.e. W20 = mean_speed without shear. MIL-F-8785C ties
+    the low-altitude intensities to that wind (sigma_w = 0.1 W20), so the turbulence then matches the mean wind
+    the episode drew instead of a fixed severity. Fixed settings return their own W20.
+
+    Args:
+        turbulence: Any setting :func:`turbulence_setting` accepts, or None (none).
+        mean_speed: Mean wind speed at the shear reference height [m/s], >= 0.
+        shear_exponent: Power-law shear exponent alpha, >= 0.
+        shear_ref: Reference height of the shear law [m], > 0.
+
+    Returns:
+        W20 [m/s], >= 0.
     """
-    if turbulence in ("none", "off"):
-        return None
-    w20_of(turbulence)  # validates names (with a suggestion) and values
-    return turbulence
+    setting = None if turbulence is None else turbulence_setting(turbulence)
+    if setting is None:
+        return 0.0
+    if setting == MIL:
+        return mean_speed * _shear_scale(W20_HEIGHT, shear_exponent, shear_ref)
+    return w20_of(setting)
 
 
 def dryden_scales(altitude_m: float, w20: float) -> tuple[Array, Array]:
@@ -239,23 +299,26 @@ def dryden_filters(sigma: Array, length: Array, airspeed: npt.ArrayLike, dt: flo
     The stationary covariance solves the discrete Lyapunov equation (Kronecker form, batched).
 
     Args:
-        sigma: Intensities (3,) [m/s].
-        length: Length scales (3,) [m].
+        sigma: Intensities (3,) shared by every row, or (M, 3) one row per episode [m/s] (e.g. ``"mil"``
+            turbulence, whose W20 follows each episode's mean wind).
+        length: Length scales (3,) or (M, 3) [m].
         airspeed: Airspeeds V (M,) [m/s], > 0.
         dt: Sample period [s].
 
     Returns:
-        The filters of every airspeed.
+        The filters of every row.
     """
     v = np.atleast_1d(np.asarray(airspeed, dtype=np.float64))
     m = v.shape[0]
-    tau = length[None, :] / v[:, None]  # (M, 3) s
+    sig = np.broadcast_to(np.asarray(sigma, dtype=np.float64), (m, 3))
+    lng = np.broadcast_to(np.asarray(length, dtype=np.float64), (m, 3))
+    tau = lng / v[:, None]  # (M, 3) s
     h = dt / tau
     e = np.exp(-h)
     ad = np.zeros((m, 3, 2, 2))
     bd = np.zeros((m, 3, 2))
     c = np.zeros((m, 3, 2))
-    gain_u = sigma[0] * np.sqrt(2.0 * length[0] / (math.pi * v))
+    gain_u = sig[:, 0] * np.sqrt(2.0 * lng[:, 0] / (math.pi * v))
     ad[:, 0, 0, 0] = e[:, 0]
     bd[:, 0, 0] = -tau[:, 0] * np.expm1(-h[:, 0])
     c[:, 0, 0] = gain_u / tau[:, 0]
@@ -267,7 +330,7 @@ def dryden_filters(sigma: Array, length: Array, airspeed: npt.ArrayLike, dt: flo
         ad[:, i, 1, 1] = ei * (1.0 - hi)
         bd[:, i, 0] = _one_minus_e1x(hi) * ti * ti
         bd[:, i, 1] = ei * dt
-        gain = sigma[i] * np.sqrt(length[i] / (math.pi * v))
+        gain = sig[:, i] * np.sqrt(lng[:, i] / (math.pi * v))
         c[:, i, 0] = gain / ti**2
         c[:, i, 1] = gain / ti**2 * math.sqrt(3.0) * ti
     bd *= math.sqrt(math.pi / dt)  # std of n_k: two-sided PSD pi over a hold of dt
@@ -413,11 +476,20 @@ class WindField:
     Args:
         mean_speed: Mean wind speed W at the shear reference height [m/s], >= 0.
         direction: Direction the mean wind blows toward, from +x counter-clockwise [rad].
-        turbulence: Dryden severity (``"light"``, ``"moderate"``, ``"severe"``), W20 [m/s], or None (none).
+        turbulence: ``"mil"`` (W20 = this field's mean wind at 20 ft, :func:`episode_w20`), a Dryden severity
+            (``"light"``, ``"moderate"``, ``"severe"``), W20 [m/s], ``"none"`` or None (none); read by
+            :func:`turbulence_setting`.
         altitude: Altitude at which the Dryden scales are evaluated, fixed per episode [m].
         gusts: 1-cosine gusts (:class:`Gust` or mappings of its fields).
         shear_exponent: Power-law exponent alpha, >= 0 (0: no shear; ~0.14-0.3 over open terrain).
         shear_ref: Height z_ref at which the mean wind equals ``mean_speed`` [m], > 0.
+
+    Attributes:
+        setting: The normalised turbulence setting (None: no turbulence).
+        w20: The episode's W20 [m/s] (0 without turbulence).
+        sigma: Intensities (sigma_u, sigma_v, sigma_w) [m/s] at ``altitude`` (zeros without turbulence).
+        length: Length scales (L_u, L_v, L_w) [m] at ``altitude``.
+        airspeed: Dryden airspeed V [m/s], max(mean_speed, 1).
 
     Call :meth:`reset` once per episode before sampling (a field with neither turbulence nor gusts also
     works without it).
@@ -435,13 +507,15 @@ class WindField:
     ) -> None:
         self.mean_speed = _check_finite("mean_speed", mean_speed, low=0.0)
         self.direction = _check_finite("direction", direction)
-        self.w20 = 0.0 if turbulence is None else w20_of(turbulence)
+        self.setting = None if turbulence is None else turbulence_setting(turbulence)
         self.altitude = _check_finite("altitude", altitude, low=0.0)
         self.gusts: tuple[Gust, ...] = tuple(
             g if isinstance(g, Gust) else Gust(**g) for g in gusts
         )
         self.shear_exponent = _check_finite("shear_exponent", shear_exponent, low=0.0)
         self.shear_ref = _check_finite("shear_ref", shear_ref, low=0.0, strict=True)
+        self.w20 = episode_w20(self.setting, self.mean_speed, self.shear_exponent, self.shear_ref)  # m/s
+        self.sigma, self.length = dryden_scales(self.altitude, self.w20)
         c, s = math.cos(self.direction), math.sin(self.direction)
         self._mean = self.mean_speed * np.array([c, s, 0.0])  # m/s, at the reference height
         # Turbulence frame: x along the mean wind, y = e_z x e_wind, z up (identity without mean wind).
@@ -516,7 +590,7 @@ class WindField:
         if self.shear_exponent == 0.0 or position is None:
             return self._mean.copy()
         z = float(np.asarray(position, dtype=np.float64).reshape(-1)[2])
-        return self._mean * (max(z, SHEAR_Z_MIN) / self.shear_ref) ** self.shear_exponent
+        return self._mean * _shear_scale(z, self.shear_exponent, self.shear_ref)
 
     def __call__(self, t: float, position: npt.ArrayLike, velocity: npt.ArrayLike | None = None) -> Array:
         """Wind velocity (3,) in E [m/s] at time t >= 0 [s] and position [m].
@@ -552,7 +626,16 @@ class WindField:
         assert self._buf is not None
         return self._buf[k0:k1] + mean
 
+    def turbulence_summary(self) -> dict[str, Any]:
+        """The episode's turbulence as plain data: setting, W20 [m/s], sigma (u, v, w) [m/s], L (u, v, w) [m], V [m/s].
+
+        What the env reports in its reset ``info["turbulence"]``, so the realised intensities can be checked.
+        """
+        return {"setting": "none" if self.setting is None else self.setting, "w20": self.w20,
+                "sigma": self.sigma.tolist(), "length": self.length.tolist(), "airspeed": self.airspeed}
+
     def __repr__(self) -> str:
-        return (f"WindField(mean_speed={self.mean_speed}, direction={self.direction}, w20={self.w20}, "
+        return (f"WindField(mean_speed={self.mean_speed}, direction={self.direction}, turbulence={self.setting!r}, "
+                f"w20={self.w20}, "
                 f"altitude={self.altitude}, gusts={self.gusts}, shear_exponent={self.shear_exponent}, "
                 f"shear_ref={self.shear_ref})")

@@ -12,9 +12,12 @@ from quav_gym.params import BOOK_QUAV
 from quav_gym.randomize import RandomizationSpec
 from quav_gym.scenarios.base import InitialState, Scenario, WindSpec, scenario
 
-#: Wind of the default task (docs/tasks.md#default-task-wind-statistics): mean U[3, 6] m/s toward U[0, 2 pi), moderate
-#: Dryden at h = 5 m.
-DEFAULT_WIND = WindSpec(mean=(3.0, 6.0), direction=None, turbulence="moderate", altitude=5.0)
+#: Wind of the default task (docs/tasks.md#default-task-wind-statistics): mean U[3, 6] m/s toward U[0, 2 pi) and
+#: MIL-F-8785C turbulence for that wind at h = 5 m ("mil": W20 = the episode's mean wind, no shear), so
+#: sigma_u = sigma_v = 0.194 W and sigma_w = 0.1 W. A fixed "moderate" (W20 = 15.43 m/s) would be about 3x
+#: the intensity the drawn mean wind implies (gusts of 9-14 m/s on a 4-5 m/s mean); the named severities
+#: stay for the stress tasks (``strong-wind``, ``ch3-wind-hover``) and the ``turbulence`` argument.
+DEFAULT_WIND = WindSpec(mean=(3.0, 6.0), direction=None, turbulence="mil", altitude=5.0)
 
 
 def _task(name: str, description: str, reference: ref.Trajectory, wind: WindSpec | None = DEFAULT_WIND,
@@ -27,8 +30,8 @@ def _task(name: str, description: str, reference: ref.Trajectory, wind: WindSpec
 
 @scenario("default")
 def default() -> Scenario:
-    """The QuavWind task: a 1 m-radius helix at 1 m/s in 3-6 m/s wind with moderate turbulence, plant +-30 %."""
-    return _task("default", "helix r=1 m at 1 m/s climbing 0.1 m/s, wind U[3,6] m/s + moderate Dryden, "
+    """The QuavWind task: a 1 m-radius helix at 1 m/s in 3-6 m/s wind with its MIL-F-8785C turbulence, plant +-30 %."""
+    return _task("default", "helix r=1 m at 1 m/s climbing 0.1 m/s, wind U[3,6] m/s + MIL-F-8785C Dryden for that wind, "
                  "mass/inertia/drag randomized +-30 %, 20 s", ref.helix((0.0, 0.0, 5.0), 1.0, 1.0, 0.1))
 
 
