@@ -13,7 +13,7 @@ Everything here is in the inertial East-North-Up frame E and in m/s unless state
   (:func:`dryden_scales`). The turbulence is frozen (a function of time only) and generated in the
   mean-wind frame R_w = [e_wind, e_z x e_wind, e_z] (identity without mean wind), then rotated to E.
   W20 is either fixed (a severity name or a number) or, with ``turbulence="mil"``, the episode's own mean wind
-  referred to 20 ft through the shear law (:func:`episode_w20`, docs/model.md#turbulence-consistent-with-the-mean-wind):
+  referred to 20 ft through the shear law (:func:`episode_w20`, docs/model.md#mil-turbulence):
   one formula, :func:`dryden_scales`, serves both.
 
 Discretisation (docs/model.md#dryden-discretisation): each filter is realised in state space and discretised
@@ -83,7 +83,7 @@ def _check_finite(name: str, value: float, *, low: float | None = None, strict: 
     return v
 
 
-#: The turbulence setting whose W20 is the episode's own mean wind at 20 ft (docs/model.md#turbulence-consistent-with-the-mean-wind).
+#: The turbulence setting whose W20 is the episode's own mean wind at 20 ft (docs/model.md#mil-turbulence).
 MIL = "mil"
 
 #: Height at which MIL-F-8785C defines W20: 20 ft [m].

@@ -27,7 +27,7 @@ class WindSpec:
         mean: Mean wind speed [m/s], or a (low, high) range drawn uniformly per episode.
         direction: Direction the wind blows toward, from +x counter-clockwise [rad], a (low, high) range, or
             None for uniform in [0, 2 pi).
-        turbulence: ``"mil"`` (W20 = the episode's mean wind at 20 ft, docs/model.md#turbulence-consistent-with-the-mean-wind),
+        turbulence: ``"mil"`` (W20 = the episode's mean wind at 20 ft, docs/model.md#mil-turbulence),
             a Dryden severity ``"light"``/``"moderate"``/``"severe"``, an explicit W20 [m/s], or None.
         altitude: Altitude at which the Dryden scales are evaluated, fixed per episode [m].
         gusts: 1-cosine gusts as dicts of :class:`quav_gym.wind.Gust` fields.

@@ -31,8 +31,8 @@ def _task(name: str, description: str, reference: ref.Trajectory, wind: WindSpec
 @scenario("default")
 def default() -> Scenario:
     """The QuavWind task: a 1 m-radius helix at 1 m/s in 3-6 m/s wind with its MIL-F-8785C turbulence, plant +-30 %."""
-    return _task("default", "helix r=1 m at 1 m/s climbing 0.1 m/s, wind U[3,6] m/s + MIL-F-8785C Dryden for that wind, "
-                 "mass/inertia/drag randomized +-30 %, 20 s", ref.helix((0.0, 0.0, 5.0), 1.0, 1.0, 0.1))
+    return _task("default", "helix r=1 m at 1 m/s climbing 0.1 m/s, wind U[3,6] m/s + MIL-F-8785C Dryden of that "
+                 "wind, mass/inertia/drag randomized +-30 %, 20 s", ref.helix((0.0, 0.0, 5.0), 1.0, 1.0, 0.1))
 
 
 @scenario("ch3-wind-hover")
