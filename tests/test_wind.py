@@ -1,4 +1,5 @@
-"""Tests of quav_gym.wind: MIL-F-8785C scales, Dryden statistics, determinism, gusts, shear, validation."""
+"""Tests of quav_gym.wind: MIL-F-8785C scales, Dryden statistics, determinism, gusts, shear, validation, and the
+``"mil"`` setting of the default task (W20 from each episode's mean wind)."""
 
 from __future__ import annotations
 
@@ -11,13 +12,21 @@ import pytest
 from scipy.integrate import quad
 from scipy.signal import welch
 
+from quav_gym import scenarios
+from quav_gym.engine import Engine
+from quav_gym.env import QuavWindEnv, settings_from_kwargs
 from quav_gym.wind import (
     CHUNK,
     SEVERITY_W20,
+    TURBULENCE_NAMES,
+    W20_HEIGHT,
     DrydenTurbulence,
     Gust,
     WindField,
+    dryden_filters,
     dryden_scales,
+    episode_w20,
+    turbulence_setting,
     w20_of,
 )
 
@@ -351,3 +360,153 @@ def test_bad_runtime_inputs():
         DrydenTurbulence(-1.0, H, V, 0.01)
     with pytest.raises(ValueError, match="rng"):
         DrydenTurbulence(W20, H, V, 0.01).reset(np.random.RandomState(0))
+
+
+# --------------------------------------------------------------------------- "mil": turbulence of the mean wind
+def _mil_sigma(w20, h_m):
+    """MIL-F-8785C low-altitude intensities written out here (h in ft), independent of quav_gym.wind."""
+    h = max(h_m / 0.3048, 10.0)
+    sigma_w = 0.1 * w20
+    return np.array([sigma_w / (0.177 + 0.000823 * h) ** 0.4] * 2 + [sigma_w])
+
+
+def _mil_lengths(h_m):
+    h = max(h_m / 0.3048, 10.0)
+    return np.array([h / (0.177 + 0.000823 * h) ** 1.2] * 2 + [h]) * 0.3048
+
+
+def _dryden_psd(f, sigma, length, airspeed):
+    """One-sided Dryden PSD [(m/s)^2/Hz] of the MIL-F-8785C filters (u first order, v and w second order)."""
+    tau = length / airspeed
+    x = (2.0 * np.pi * f[:, None] * tau[None, :]) ** 2
+    out = 2.0 * sigma**2 * tau * (1.0 + 3.0 * x) / (1.0 + x) ** 2
+    out[:, 0] = 4.0 * sigma[0] ** 2 * tau[0] / (1.0 + x[:, 0])
+    return out
+
+
+@pytest.mark.parametrize(("value", "expected"), [
+    ("mil", "mil"), (" MIL ", "mil"), ("Moderate", "moderate"), ("light", "light"), ("severe", "severe"),
+    ("none", None), ("NONE", None), (3, 3.0), (0.0, 0.0), (np.float32(2.5), 2.5), (np.int64(7), 7.0),
+    (np.float64(15.43), 15.43),
+])
+def test_turbulence_setting_accepts(value, expected):
+    got = turbulence_setting(value)
+    assert got == expected and type(got) is type(expected)
+
+
+@pytest.mark.parametrize("value", ["moderat", "off", "", "hurricane", True, np.bool_(False), None, -0.5,
+                                   float("nan"), float("inf"), np.float64(-1.0), [3.0], {"w20": 3.0}, 1 + 2j])
+def test_turbulence_setting_rejects(value):
+    with pytest.raises(ValueError, match=r"turbulence") as exc:
+        turbulence_setting(value)
+    msg = str(exc.value)
+    assert all(name in msg for name in ("'mil'", "'light'", "'moderate'", "'severe'", "'none'", "W20"))
+
+
+def test_mil_w20_is_the_mean_wind_at_20_ft():
+    assert TURBULENCE_NAMES == ("mil", "light", "moderate", "severe", "none")
+    assert W20_HEIGHT == pytest.approx(6.096)
+    # no shear: W20 is the mean speed itself; fixed settings keep their W20; none is 0
+    assert episode_w20("mil", 4.2) == 4.2
+    assert episode_w20("moderate", 4.2) == 15.43 and episode_w20(3.0, 4.2) == 3.0
+    assert episode_w20(None, 4.2) == 0.0 and episode_w20("none", 4.2) == 0.0
+    # shear on: the mean wind at 20 ft through the same power law the field uses
+    wind = WindField(mean_speed=4.0, direction=0.3, turbulence="mil", shear_exponent=0.2, shear_ref=5.0)
+    assert wind.w20 == pytest.approx(4.0 * (6.096 / 5.0) ** 0.2, rel=1e-15)
+    assert wind.w20 == pytest.approx(np.linalg.norm(wind.mean_vector([0.0, 0.0, 6.096])), rel=1e-15)
+    with pytest.raises(ValueError, match="no fixed W20"):
+        w20_of("mil")
+
+
+@pytest.mark.parametrize("mean", [0.0, 0.6, 3.0, 4.5, 6.0])
+def test_mil_field_intensities_and_summary(mean):
+    wind = WindField(mean_speed=mean, direction=1.0, turbulence="mil", altitude=H)
+    assert wind.setting == "mil" and wind.w20 == mean
+    np.testing.assert_allclose(wind.sigma, _mil_sigma(mean, H), rtol=1e-12)
+    np.testing.assert_allclose(wind.length, _mil_lengths(H), rtol=1e-12)
+    # the one formula: a fixed W20 equal to the mean gives the same field
+    fixed = WindField(mean_speed=mean, direction=1.0, turbulence=mean, altitude=H)
+    np.testing.assert_array_equal(wind.sigma, fixed.sigma)
+    summary = wind.turbulence_summary()
+    assert summary == {"setting": "mil", "w20": mean, "sigma": wind.sigma.tolist(), "length": wind.length.tolist(),
+                       "airspeed": max(mean, 1.0)}
+    wind.reset(np.random.default_rng(0), 0.01)
+    assert (wind.turbulence is None) == (mean == 0.0)  # calm air has no turbulence under "mil"
+    assert WindField(mean_speed=mean).turbulence_summary()["setting"] == "none"
+
+
+def test_batched_filters_take_one_sigma_per_row():
+    sig = np.stack([_mil_sigma(w, H) for w in (3.0, 4.5, 6.0)])
+    length = _mil_lengths(H)
+    v = np.array([3.0, 4.5, 6.0])
+    batched = dryden_filters(sig, length, v, 0.001)
+    for j in range(3):
+        one = dryden_filters(sig[j], length, v[j:j + 1], 0.001)
+        for a, b in zip(batched, one, strict=True):
+            np.testing.assert_array_equal(a[j], b[0])
+
+
+def _default_engine(seeds):
+    cfg = settings_from_kwargs().config  # the default task, as gym.make("QuavWind-v0") builds it
+    eng = Engine(cfg, len(seeds))
+    eng.reset(list(range(len(seeds))), [np.random.default_rng(s) for s in seeds])
+    return cfg, eng
+
+
+def test_default_task_turbulence_follows_each_episodes_mean_wind():
+    assert scenarios.get("default").wind.turbulence == "mil"
+    cfg, eng = _default_engine([0, 1, 2, 3, 4])
+    means = np.array([w.mean_speed for w in eng.winds])
+    assert np.all((means >= 3.0) & (means <= 6.0)) and means.std() > 0.3
+    for b, wind in enumerate(eng.winds):
+        assert wind.w20 == wind.mean_speed  # no shear in the default task
+        np.testing.assert_allclose(wind.sigma, _mil_sigma(wind.mean_speed, 5.0), rtol=1e-12)
+        # the engine's per-vehicle discretisation is the field's own filter at sim_dt
+        ref = DrydenTurbulence(wind.w20, wind.altitude, wind.airspeed, cfg.sim_dt)
+        for got, want in zip((eng._ad[b], eng._bd[b], eng._c[b]), ref.filters, strict=True):
+            np.testing.assert_allclose(got, want, rtol=1e-14, atol=0)
+    # the single env reports the same numbers at reset
+    env = QuavWindEnv()
+    _, info = env.reset(seed=3)
+    assert info["turbulence"] == eng.winds[3].turbulence_summary()
+    assert info["turbulence"]["w20"] == pytest.approx(np.linalg.norm(info["wind_mean"]), rel=1e-15)
+
+
+# Long series of the default task's turbulence at three drawn winds. dt = 10 ms (the filters are exact at any
+# dt, test_discrete_stationary_std_is_sigma) lets T = 20 000 s run in about a second per wind. The slowest
+# process is u at the lowest wind (tau_u = L_u / V ~ 12 s at 3 m/s): the variance estimate has relative std
+# sqrt(2 tau / T) = 3.5 %, so the std is good to ~1.8 % and 10 % is more than 5 standard errors. PSD: the
+# lowest band (0.01-0.047 Hz) averaged over T has relative std 1 / sqrt(T B) = 3.7 %, and 1 dB (-21 %/+26 %)
+# is more than 5 of them.
+MIL_T, MIL_DT = 20_000.0, 0.01
+MIL_BANDS = np.geomspace(0.01, 5.0, 5)  # Hz
+
+
+def test_mil_dryden_statistics_match_mil_f_8785c():
+    _, eng = _default_engine([0, 1, 2])
+    fields = eng.winds
+    print("drawn mean winds [m/s]:", [round(w.mean_speed, 3) for w in fields])
+    # the batched discretisation with one sigma per row, as the engine runs it at reset
+    f = dryden_filters(np.stack([w.sigma for w in fields]), np.stack([w.length for w in fields]),
+                       [w.airspeed for w in fields], MIL_DT)
+    for j, wind in enumerate(fields):
+        turb = wind.turbulence_filter(np.random.default_rng(1000 + j), MIL_DT)
+        assert turb is not None
+        np.testing.assert_allclose(turb.filters[0], f.ad[j], rtol=1e-14, atol=0)
+        np.testing.assert_allclose(turb.filters[1], f.bd[j], rtol=1e-14, atol=0)
+        np.testing.assert_allclose(turb.filters[2], f.c[j], rtol=1e-14, atol=0)
+        x = turb.sample(round(MIL_T / MIL_DT))
+        sigma = _mil_sigma(wind.mean_speed, wind.altitude)
+        ratio = x.std(axis=0) / sigma
+        freq, pxx = welch(x, fs=1.0 / MIL_DT, nperseg=2**17, axis=0)  # 1311 s segments
+        g = _dryden_psd(freq, sigma, _mil_lengths(wind.altitude), wind.airspeed)
+        db = []
+        for lo, hi in itertools.pairwise(MIL_BANDS):
+            band = (freq >= lo) & (freq < hi)
+            assert band.sum() >= 10
+            db.append(10.0 * np.log10(pxx[band].mean(axis=0) / g[band].mean(axis=0)))
+        db = np.array(db)
+        print(f"W = {wind.mean_speed:.3f} m/s: std / sigma (u, v, w) = {np.round(ratio, 4)}; band PSD error [dB] "
+              f"(rows: bands from {np.round(MIL_BANDS, 3)} Hz)\n{np.round(db, 3)}")
+        np.testing.assert_allclose(ratio, 1.0, atol=0.10)
+        assert np.abs(db).max() < 1.0
