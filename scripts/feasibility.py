@@ -16,7 +16,8 @@
 2. **Realised statistics** over the episodes of seeds 0..N-1 (training seeds) of the default task flown by the
    best controllers (batched, ``agents.rollout.rollout_batch``): per-episode mean wind, sigma_u, sigma_w (from
    the reset ``info["turbulence"]``), peak horizontal gust (largest |horizontal wind - mean| over the control
-   grid) and peak horizontal wind speed, and each controller's saturation fraction and crash count.
+   grid) and peak horizontal wind speed, and each controller's saturation fraction and crash count; then the
+   same seeds with the previous default (``--compare moderate``) for comparison.
 """
 
 from __future__ import annotations
@@ -115,36 +116,42 @@ def feasibility() -> dict[str, Any]:
     return out
 
 
-def episode_statistics(n_seeds: int, controllers: list[str]) -> dict[str, Any]:
-    """Per-episode wind statistics and each controller's saturation and crashes on seeds 0..n_seeds-1."""
+def episode_statistics(n_seeds: int, controllers: list[str], turbulence: str | None = None) -> dict[str, Any]:
+    """Per-episode wind statistics and each controller's saturation and crashes on seeds 0..n_seeds-1.
+
+    ``turbulence`` overrides the default task's setting (None: the task's own, ``"mil"``).
+    """
     from agents.policies import ControllerPolicy
     from agents.rollout import rollout_batch
 
     seeds = list(range(n_seeds))
-    env = gym.make("QuavWind-v0")
-    turb = []
-    for s in seeds:  # the reset info of each seed (a reset draws no more than the flown episode does)
+    kw: dict[str, Any] = {"scenario": "default"} | ({} if turbulence is None else {"turbulence": turbulence})
+    env = gym.make("QuavWind-v0", **kw)
+    turb, means = [], []
+    for s in seeds:  # each seed's reset info: the same draws as the flown episode of that seed
         _, info = env.reset(seed=s)
-        turb.append((float(np.linalg.norm(info["wind_mean"])), *info["turbulence"]["sigma"],
-                     info["turbulence"]["w20"]))
-    res: dict[str, Any] = {"seeds": n_seeds, "turb": np.array(turb), "ctrl": {}}
+        ti = info["turbulence"]
+        turb.append((float(np.linalg.norm(info["wind_mean"])), ti["w20"], ti["sigma"][0], ti["sigma"][2]))
+        means.append(info["wind_mean"][:2])
+    res: dict[str, Any] = {"seeds": n_seeds, "turb": np.array(turb), "ctrl": {}, "setting": ti["setting"]}
     for cid in controllers:
         t0 = time.perf_counter()
-        logs = rollout_batch(ControllerPolicy(cid, env), seeds, {"scenario": "default"})
+        logs = rollout_batch(ControllerPolicy(cid, env), seeds, kw)
         wall = time.perf_counter() - t0
-        sat, crash, rmse, gust, peak, steps = [], [], [], [], [], []
-        for lg, row in zip(logs, turb, strict=True):
+        sat, crash, rmse, gust, peak, crashes = [], [], [], [], [], []
+        for s, lg, m in zip(seeds, logs, means, strict=True):
             n = lg["steps"]
             sat.append(metrics.saturation_fraction(lg["sat_flags"][:n], kind="flags"))
             crash.append(metrics.crashed(lg["termination"]))
             rmse.append(metrics.rmse_3d(lg["pos"], lg["ref_pos"]))
             w = lg["wind"][:, :2]
-            gust.append(w)
+            gust.append(float(np.linalg.norm(w - m, axis=1).max()))
             peak.append(float(np.linalg.norm(w, axis=1).max()))
-            steps.append(n)
+            if crash[-1]:
+                crashes.append(f"seed {s}: {lg['termination']} at {n * env.unwrapped.dt:.2f} s, W = "
+                               f"{turb[s][0]:.2f} m/s, m = {lg['params']['m']:.3f} kg")
         res["ctrl"][cid] = {"sat": np.array(sat), "crash": np.array(crash), "rmse": np.array(rmse),
-                            "peak_speed": np.array(peak), "winds": gust, "steps": np.array(steps),
-                            "wall": wall, "terminations": [lg["termination"] for lg in logs if lg["termination"]]}
+                            "gust": np.array(gust), "peak": np.array(peak), "wall": wall, "crashes": crashes}
     env.close()
     return res
 
@@ -154,7 +161,49 @@ def _q(x: Array) -> str:
     return " | ".join(f"{v:.3g}" for v in qs)
 
 
-def report(feas: dict[str, Any], stats: dict[str, Any] | None, cmd: str, wall: float) -> str:
+def _stats_section(stats: dict[str, Any], title: str) -> list[str]:
+    t = stats["turb"]
+    first_id, first = next(iter(stats["ctrl"].items()))
+    lines = [
+        f"## {title}",
+        "",
+        f"Turbulence `{stats['setting']!r}`. Mean wind, W20 and sigma from each episode's reset "
+        "`info[\"turbulence\"]`; peak horizontal gust = largest |horizontal wind - horizontal mean wind| over the "
+        "episode's control-grid samples (the wind at the last 1 ms sub-step of each 10 ms step), peak speed = "
+        f"largest |horizontal wind|, both from the episodes flown by `{first_id}` (the flown part where an episode "
+        "terminated).",
+        "",
+        "| quantity | min | 5 % | 25 % | median | 75 % | 95 % | max |",
+        "|---|---|---|---|---|---|---|---|",
+        f"| mean wind W [m/s] | {_q(t[:, 0])} |",
+        f"| W20 [m/s] | {_q(t[:, 1])} |",
+        f"| sigma_u = sigma_v [m/s] | {_q(t[:, 2])} |",
+        f"| sigma_w [m/s] | {_q(t[:, 3])} |",
+        f"| peak horizontal gust [m/s] | {_q(first['gust'])} |",
+        f"| peak horizontal wind speed [m/s] | {_q(first['peak'])} |",
+        "",
+        "Saturation fraction = share of control steps with any mixer saturation flag "
+        "(`quav_gym.metrics.saturation_fraction` on `sat_flags`); crash = any termination "
+        "(`quav_gym.metrics.crashed`); RMSE over the flown part.",
+        "",
+        "| controller | crashes | sat. fraction mean | median | 95 % | max | RMSE 3-D mean [m] | median | max | "
+        "wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for cid, c in stats["ctrl"].items():
+        sat, rm = c["sat"], c["rmse"]
+        lines.append(f"| {cid} | {int(c['crash'].sum())} / {len(sat)} | {sat.mean():.4f} | {np.median(sat):.4f} | "
+                     f"{np.quantile(sat, 0.95):.4f} | {sat.max():.4f} | {rm.mean():.4f} | {np.median(rm):.4f} | "
+                     f"{rm.max():.4f} | {c['wall']:.0f} |")
+    for cid, c in stats["ctrl"].items():
+        if c["crashes"]:
+            lines += ["", f"{cid} crashes: " + "; ".join(c["crashes"][:20])
+                      + (f"; ... ({len(c['crashes'])} in all)" if len(c["crashes"]) > 20 else "")]
+    lines.append("")
+    return lines
+
+
+def report(feas: dict[str, Any], stats: list[tuple[str, dict[str, Any]]], cmd: str, wall: float) -> str:
     """The markdown of results/feasibility.md."""
     sig, lng = feas["sigma"], feas["length"]
     lines = [
@@ -192,53 +241,8 @@ def report(feas: dict[str, Any], stats: dict[str, Any] | None, cmd: str, wall: f
         "vehicle while the drag pushes it sideways; the worst thrust combines it with a downdraft.",
         "",
     ]
-    if stats is None:
-        return "\n".join(lines)
-    t = stats["turb"]
-    lines += [
-        f"## Realised wind over {stats['seeds']} training-seed episodes (seeds 0..{stats['seeds'] - 1})",
-        "",
-        "Mean wind, W20 and sigma from each episode's reset `info[\"turbulence\"]`; peak horizontal gust = "
-        "largest |horizontal wind - horizontal mean wind| over the episode's control-grid samples (wind at the "
-        "last 1 ms sub-step of each 10 ms step), peak speed = largest |horizontal wind|, from the episodes flown "
-        f"by `{next(iter(stats['ctrl']))}` (over the flown part where an episode terminated).",
-        "",
-        "| quantity | min | 5 % | 25 % | median | 75 % | 95 % | max |",
-        "|---|---|---|---|---|---|---|---|",
-        f"| mean wind W [m/s] | {_q(t[:, 0])} |",
-        f"| W20 [m/s] | {_q(t[:, 4])} |",
-        f"| sigma_u = sigma_v [m/s] | {_q(t[:, 1])} |",
-        f"| sigma_w [m/s] | {_q(t[:, 3])} |",
-    ]
-    first = next(iter(stats["ctrl"].values()))
-    env = gym.make("QuavWind-v0")
-    gusts, peaks = [], []
-    for s, w in enumerate(first["winds"]):
-        _, info = env.reset(seed=s)
-        m = info["wind_mean"][:2]
-        gusts.append(float(np.linalg.norm(w - m, axis=1).max()))
-        peaks.append(float(np.linalg.norm(w, axis=1).max()))
-    env.close()
-    lines += [f"| peak horizontal gust [m/s] | {_q(np.array(gusts))} |",
-              f"| peak horizontal wind speed [m/s] | {_q(np.array(peaks))} |",
-              "",
-              "## Controllers",
-              "",
-              "Saturation fraction = share of control steps with any mixer saturation flag "
-              "(`quav_gym.metrics.saturation_fraction`); crash = any termination (`quav_gym.metrics.crashed`).",
-              "",
-              "| controller | crashes | sat. fraction mean | median | 95 % | max | RMSE 3-D mean [m] | median | max | "
-              "wall [s] |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-    for cid, c in stats["ctrl"].items():
-        sat, rm = c["sat"], c["rmse"]
-        lines.append(f"| {cid} | {int(c['crash'].sum())} / {len(sat)} | {sat.mean():.4f} | {np.median(sat):.4f} | "
-                     f"{np.quantile(sat, 0.95):.4f} | {sat.max():.4f} | {rm.mean():.4f} | {np.median(rm):.4f} | "
-                     f"{rm.max():.4f} | {c['wall']:.0f} |")
-    for cid, c in stats["ctrl"].items():
-        if c["terminations"]:
-            lines.append(f"\n{cid} terminations: {', '.join(c['terminations'])}")
-    lines.append("")
+    for title, st in stats:
+        lines += _stats_section(st, title)
     return "\n".join(lines)
 
 
@@ -247,12 +251,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--seeds", type=int, default=1000, help="episodes (seeds 0..N-1); 0 skips part 2")
     ap.add_argument("--controllers", nargs="*", default=["fo-st-pid-smc", "st-smc"])
+    ap.add_argument("--compare", default="moderate",
+                    help="also fly the same seeds with this turbulence (the previous default); 'skip' for none")
     ap.add_argument("--out", default="results/feasibility.md")
     args = ap.parse_args()
     cmd = "python -m scripts.feasibility " + " ".join(sys.argv[1:])
     t0 = time.perf_counter()
     feas = feasibility()
-    stats = episode_statistics(args.seeds, args.controllers) if args.seeds > 0 else None
+    stats: list[tuple[str, dict[str, Any]]] = []
+    if args.seeds > 0:
+        stats.append((f"Realised wind over {args.seeds} training-seed episodes (seeds 0..{args.seeds - 1})",
+                      episode_statistics(args.seeds, args.controllers)))
+        if args.compare != "skip":
+            stats.append((f"Before: the same seeds with turbulence {args.compare!r}",
+                          episode_statistics(args.seeds, args.controllers, args.compare)))
     text = report(feas, stats, cmd.strip(), time.perf_counter() - t0)
     pathlib.Path(args.out).write_text(text, encoding="utf-8")
     print(text)

@@ -23,7 +23,7 @@ MAKE = [
     ({"wind_dir": float("inf")}, ValueError, r"wind_dir must be finite"),
     ({"turbulence": "moderat"}, ValueError, r"Did you mean 'moderate'"),
     ({"turbulence": -1.0}, ValueError, r"turbulence \(W20\) must be >= 0"),
-    ({"turbulence": True}, ValueError, r"turbulence must be a severity name or W20"),
+    ({"turbulence": True}, ValueError, r"turbulence must be one of 'mil', 'light', 'moderate', 'severe', 'none'"),
     ({"gusts": [{"t": 1}]}, ValueError, r"gusts must be a list of dicts with t_start, duration, amplitude"),
     ({"gusts": "big"}, ValueError, r"gusts must be a list of dicts"),
     ({"randomize": "no"}, ValueError, r"randomize must be True or False"),

@@ -9,10 +9,14 @@ import pytest
 
 from tests.helpers import fly
 
-GOLDEN = {  # controller: (return over 2 s, x position at 2 s [m]), seed 10000, measured with numpy 2.4 / numba 0.68
-    "st-smc": (116.49717967376401, -0.42879337368547055),
-    "fo-st-pid-smc": (149.98765800489642, -0.45281590529974586),
-    "ab-abftsmc": (108.82971782395711, -0.5374614304623737),
+# controller: (return over 2 s, x position at 2 s [m]), seed 10000, measured with numpy 2.4 / numba 0.68.
+# Re-measured when the default task's turbulence became "mil" (W20 = the episode's mean wind instead of
+# moderate's 15.43 m/s; a Version History entry of the unreleased v0): same seed, same draws, calmer gusts,
+# so every return rose (st-smc 116.50 -> 144.62, fo-st-pid-smc 149.99 -> 163.37, ab-abftsmc 108.83 -> 117.80).
+GOLDEN = {
+    "st-smc": (144.6219430927343, -0.4165589361100883),
+    "fo-st-pid-smc": (163.3735164885467, -0.4222584535333883),
+    "ab-abftsmc": (117.79579893696189, -0.5512695516649921),
 }
 
 
