@@ -36,11 +36,15 @@ import numpy.typing as npt
 import quav_gym  # noqa: F401  (registers QuavWind-v0)
 from quav_gym import metrics, scenarios
 from quav_gym.aero import drag_force_1
+from quav_gym.motors import SAT_PITCH, SAT_ROLL, SAT_THRUST, SAT_YAW
 from quav_gym.params import QuadParams, max_thrust
 from quav_gym.randomize import DEFAULT_RANGES
 from quav_gym.wind import dryden_scales, episode_w20
 
 Array = npt.NDArray[np.float64]
+
+#: Saturation flag bits of the priority mixer, by channel.
+SAT_BITS = {"thrust": SAT_THRUST, "roll": SAT_ROLL, "pitch": SAT_PITCH, "yaw": SAT_YAW}
 
 #: Thrust fraction and tilt limits of the criterion.
 THRUST_LIMIT = 0.80  # fraction of the maximum collective thrust
@@ -138,10 +142,11 @@ def episode_statistics(n_seeds: int, controllers: list[str], turbulence: str | N
         t0 = time.perf_counter()
         logs = rollout_batch(ControllerPolicy(cid, env), seeds, kw)
         wall = time.perf_counter() - t0
-        sat, crash, rmse, gust, peak, crashes = [], [], [], [], [], []
+        sat, crash, rmse, gust, peak, crashes, flags = [], [], [], [], [], [], []
         for s, lg, m in zip(seeds, logs, means, strict=True):
             n = lg["steps"]
             sat.append(metrics.saturation_fraction(lg["sat_flags"][:n], kind="flags"))
+            flags.append(np.asarray(lg["sat_flags"][:n], dtype=np.int64))
             crash.append(metrics.crashed(lg["termination"]))
             rmse.append(metrics.rmse_3d(lg["pos"], lg["ref_pos"]))
             w = lg["wind"][:, :2]
@@ -150,8 +155,11 @@ def episode_statistics(n_seeds: int, controllers: list[str], turbulence: str | N
             if crash[-1]:
                 crashes.append(f"seed {s}: {lg['termination']} at {n * env.unwrapped.dt:.2f} s, W = "
                                f"{turb[s][0]:.2f} m/s, m = {lg['params']['m']:.3f} kg")
+        allf = np.concatenate(flags)
+        by_channel = {name: float(np.mean((allf & bit) != 0)) for name, bit in SAT_BITS.items()}
         res["ctrl"][cid] = {"sat": np.array(sat), "crash": np.array(crash), "rmse": np.array(rmse),
-                            "gust": np.array(gust), "peak": np.array(peak), "wall": wall, "crashes": crashes}
+                            "gust": np.array(gust), "peak": np.array(peak), "wall": wall, "crashes": crashes,
+                            "by_channel": by_channel}
     env.close()
     return res
 
@@ -183,18 +191,20 @@ def _stats_section(stats: dict[str, Any], title: str) -> list[str]:
         f"| peak horizontal wind speed [m/s] | {_q(first['peak'])} |",
         "",
         "Saturation fraction = share of control steps with any mixer saturation flag "
-        "(`quav_gym.metrics.saturation_fraction` on `sat_flags`); crash = any termination "
+        "(`quav_gym.metrics.saturation_fraction` on `sat_flags`, per episode); the channel columns are the share "
+        "of all flown steps with that channel limited by the priority mixer; crash = any termination "
         "(`quav_gym.metrics.crashed`); RMSE over the flown part.",
         "",
-        "| controller | crashes | sat. fraction mean | median | 95 % | max | RMSE 3-D mean [m] | median | max | "
-        "wall [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| controller | crashes | sat. fraction mean | median | 95 % | max | thrust / roll / pitch / yaw sat. | "
+        "RMSE 3-D mean [m] | median | max | wall [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for cid, c in stats["ctrl"].items():
         sat, rm = c["sat"], c["rmse"]
+        ch = " / ".join(f"{v:.4f}" for v in c["by_channel"].values())
         lines.append(f"| {cid} | {int(c['crash'].sum())} / {len(sat)} | {sat.mean():.4f} | {np.median(sat):.4f} | "
-                     f"{np.quantile(sat, 0.95):.4f} | {sat.max():.4f} | {rm.mean():.4f} | {np.median(rm):.4f} | "
-                     f"{rm.max():.4f} | {c['wall']:.0f} |")
+                     f"{np.quantile(sat, 0.95):.4f} | {sat.max():.4f} | {ch} | {rm.mean():.4f} | "
+                     f"{np.median(rm):.4f} | {rm.max():.4f} | {c['wall']:.0f} |")
     for cid, c in stats["ctrl"].items():
         if c["crashes"]:
             lines += ["", f"{cid} crashes: " + "; ".join(c["crashes"][:20])

@@ -51,7 +51,13 @@ def test_default_task_configuration():
     obs, info = env.reset(seed=3)
     speed = np.linalg.norm(info["wind_mean"])
     assert 3.0 <= speed <= 6.0
-    assert set(info) >= {"wind", "disturbance", "wrench", "rotor_speeds", "pos_error", "params", "termination"}
+    assert set(info) >= {"wind", "disturbance", "wrench", "rotor_speeds", "pos_error", "params", "termination",
+                         "turbulence"}
+    # MIL-F-8785C turbulence of the episode's own wind (docs/tasks.md#default-task-wind-statistics)
+    turb = info["turbulence"]
+    assert turb["setting"] == "mil" and turb["w20"] == pytest.approx(speed, rel=1e-15)
+    assert turb["sigma"] == pytest.approx([0.1941 * speed] * 2 + [0.1 * speed], rel=1e-3)
+    assert turb["length"] == pytest.approx([36.57, 36.57, 5.0], abs=0.005) and turb["airspeed"] == turb["w20"]
     o = interface.decode_obs(obs)
     # starts on the reference, at rest
     assert o.state.pos == pytest.approx(o.ref.pos, abs=1e-5)
