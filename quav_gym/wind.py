@@ -87,7 +87,7 @@ def _check_finite(name: str, value: float, *, low: float | None = None, strict: 
 MIL = "mil"
 
 #: Height at which MIL-F-8785C defines W20: 20 ft [m].
-W20_HEIGHT = 20.0 * 0.3048
+W20_HEIGHT = 20.0 * FT
 
 #: Every accepted turbulence name (besides a W20 number), for messages and suggestions.
 TURBULENCE_NAMES: tuple[str, ...] = (MIL, *SEVERITY_W20, "none")
