@@ -510,3 +510,16 @@ def test_mil_dryden_statistics_match_mil_f_8785c():
               f"(rows: bands from {np.round(MIL_BANDS, 3)} Hz)\n{np.round(db, 3)}")
         np.testing.assert_allclose(ratio, 1.0, atol=0.10)
         assert np.abs(db).max() < 1.0
+
+
+def test_mil_intensities_depend_only_on_the_vehicles_own_draws():
+    # A vehicle's W20, sigma and discrete filters are the same alone or in any batch (bit for bit), and a reset
+    # option of the mean wind moves its turbulence with it.
+    _, batch = _default_engine([5, 6, 7, 8])
+    _, alone = _default_engine([7])
+    assert batch.winds[2].turbulence_summary() == alone.winds[0].turbulence_summary()
+    for a, b in ((batch._ad, alone._ad), (batch._bd, alone._bd), (batch._c, alone._c), (batch._xf, alone._xf)):
+        np.testing.assert_array_equal(a[2], b[0])
+    alone.reset([0], [np.random.default_rng(7)], {"wind_mean": 2.0})
+    assert alone.winds[0].w20 == 2.0
+    np.testing.assert_allclose(alone.winds[0].sigma, _mil_sigma(2.0, 5.0), rtol=1e-12)
