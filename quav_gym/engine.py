@@ -45,7 +45,7 @@ from quav_gym.dynamics import DIVERGENCE_REASONS, WORK, divergence_code_1, initi
 from quav_gym.motors import allocate_1, mix_1
 from quav_gym.params import P_IDEAL, P_OMEGA_MAX, Preset, QuadParams, hover_rotor_speed
 from quav_gym.randomize import ParamSchedule, RandomizationSpec, sample_params
-from quav_gym.reward import RewardWeights, reward_terms_1, weight_vector
+from quav_gym.reward import TERMS, RewardWeights, reward_terms_1, weight_vector
 from quav_gym.rotation import body_to_euler_rates_1, quat_to_euler_1
 from quav_gym.scenarios.base import Scenario, WindSpec
 from quav_gym.wind import (
@@ -290,7 +290,7 @@ def _step_one(b: int, inputs: tuple, flags: tuple, state: tuple, tables: tuple, 
     pe = tmp[0:3]
     ve = w[8:11]
     if cd == 1:
-        # Nothing about a non-finite state is meaningful: zero observation, crash penalty only.
+        # Nothing about a non-finite state is meaningful: zero observation and errors, tilt pi, crash penalty.
         for i in range(3):
             pe[i] = 0.0
             ve[i] = 0.0
@@ -360,7 +360,7 @@ class Engine:
         x: Dynamics state (N, 17), see :mod:`quav_gym.dynamics`.
         k: Control steps since each vehicle's reset.
         obs: Observation of the last step or reset (N, OBS_DIM) float32.
-        reward: Reward of the last step (N,); terms: its terms (N, 8) in :data:`quav_gym.reward.TERMS` order.
+        reward: Reward of the last step (N,); terms: its terms (N, len(TERMS)) in :data:`quav_gym.reward.TERMS` order.
         code: Termination code of the last step (N,), see :data:`REASONS`.
         wind: Wind at the last sub-step (N, 3) [m/s]; disturbance: (N, 6); wrench: wrench on the body at the
             end of the step (N, 4) [N, N m]; sat: mixer saturation flags (N,); euler: true Euler angles (N, 3).
@@ -422,7 +422,7 @@ class Engine:
         # Outputs and scratch.
         self.obs = np.zeros((n, interface.OBS_DIM), np.float32)
         self.reward = np.zeros(n)
-        self.terms = np.zeros((n, 8))
+        self.terms = np.zeros((n, len(TERMS)))
         self.code = np.zeros(n, dtype=np.int64)
         self.wind = np.zeros((n, 3))
         self.disturbance = np.zeros((n, 6))

@@ -78,8 +78,11 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     ``quav_gym.interface.decode_obs`` inverts it. The true wind and parameters are never observed.
 
     ## Rewards
-    alive - tracking error - velocity error - tilt - yaw error - effort - action change - crash penalty, each
-    term in ``info["reward_terms"]`` (see :mod:`quav_gym.reward`; weights via ``reward_weights``).
+    Per step ``exp(-||p - p_ref|| / 0.5 m)`` (proximity, in [0, 1], 0 on the terminating step) minus small
+    velocity-error, tilt, yaw-error, effort and action-change (chattering) penalties, minus 200 on the step that
+    terminates; each term in ``info["reward_terms"]`` (:mod:`quav_gym.reward`, docs/tasks.md#reward). Weights
+    via ``reward_weights`` (a dict of term -> weight >= 0; ``alive`` and the linear ``tracking`` term default to 0).
+    The episode return ranks policies as the position RMSE does (results/reward_ranking.md).
 
     ## Starting State
     The scenario's initial state; the default task starts on the reference, at rest, rotors at hover speed.
@@ -120,6 +123,10 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     ## Version History
     * v0: initial release. The batched engine (same v0 task) reproduces the earlier per-env implementation to
       within 1e-13 in the wind (closed-form Dryden discretisation) and bit for bit elsewhere.
+    * v0 (unreleased, reward change): the default reward is the bounded proximity term exp(-||e|| / 0.5 m) with a
+      200 crash penalty and small shaping terms, instead of the alive bonus of 1 minus the linear error (which went
+      negative beyond 1 m, so crashing paid). Trajectories are unchanged; returns differ. The old reward is
+      ``reward_weights=quav_gym.reward.LEGACY_WEIGHTS``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 25}  # noqa: RUF012
