@@ -1,4 +1,12 @@
-"""Residual policies on a book controller: ``clip(prior(obs) + scale * a, -1, 1)`` in the wrench action space.
+"""Residual policies on a book controller, at the ``wrench`` or the ``acceleration`` level.
+
+* ``level="wrench"``: the env receives ``clip(prior(obs) + scale * a, -1, 1)`` in its normalised wrench action
+  space; ``a`` has 4 entries, ``scale`` is in normalised action units (default 0.2).
+* ``level="acceleration"``: ``scale * a`` (3 entries, ``scale`` in m/s^2, default :data:`DEFAULT_SCALES`) is
+  added to the prior's virtual acceleration (V_x, V_y, V_z) before its extraction of (u1, phi_d, theta_d)
+  (:meth:`baselines.base.ControllerBase.set_acceleration_residual`, applied in :func:`baselines.common.extract`), so
+  the correction passes through the prior's limits, command filter and attitude loop. Only controllers with
+  ``supports_acceleration_residual`` take it (all but ``gtvsmc`` and ``ragtvsmc``); the others raise ValueError.
 
 Two objects share one computation (:class:`_Prior`), so training and evaluation see the same observations:
 
@@ -31,14 +39,16 @@ would become indistinguishable), of order 1 for the typical values and only loga
 the prior's action, memory and clock in the observation, the pair (plant, prior) is Markov in what the agent
 sees, up to what the env itself leaves out (the true wind and plant parameters).
 
-Levels: only ``level="wrench"`` (the env's normalised wrench action) is implemented. The book's outer-loop
-"virtual acceleration" level (a residual on (u_x, u_y, u_z) before the extraction of u1, phi_d, theta_d) would
-need a hook inside every controller's cascade and is **not implemented**; asking for it raises
-``NotImplementedError``.
+At the acceleration level the observation is the same: its prior action and internal state are those of the
+prior's call with a zero residual on that observation, computed on a copy of the prior; when the agent's
+residual arrives, the prior itself runs on the same observation with the residual, so its integrators and filters
+evolve with the correction it actually applied. A zero residual reproduces the prior bit for bit at both levels.
 """
 
 from __future__ import annotations
 
+import copy
+import difflib
 import math
 import pathlib
 from collections.abc import Mapping, Sequence
@@ -54,9 +64,14 @@ from baselines.base import Controller
 from quav_gym import interface
 from quav_gym.env import OBS_BOUND
 
-#: Residual levels: implemented, and known but not implemented.
-LEVELS = ("wrench",)
-UNIMPLEMENTED_LEVELS = ("virtual_acceleration", "virtual", "acceleration")
+#: Residual levels.
+LEVELS = ("wrench", "acceleration")
+#: Default residual scale per level: normalised action units for ``wrench``; m/s^2 for ``acceleration`` (about 0.2 g,
+#: the order of the virtual accelerations the position loops command against the default task's wind; the prior's
+#: extraction limits still bound the sum).
+DEFAULT_SCALES = {"wrench": 0.2, "acceleration": 2.0}
+#: Residual action dimension per level.
+ACTION_DIMS = {"wrench": 4, "acceleration": 3}
 #: Scale of the prior's clock in the observation [s].
 CLOCK_SCALE = 10.0
 
@@ -83,11 +98,25 @@ class _Prior:
         self.policy.reset(0)
         self.steps = 0
 
-    def act(self, obs: npt.ArrayLike) -> npt.NDArray[np.float32]:
-        """The prior's normalised action for ``obs``; advances its clock by one control period."""
+    def act(self, obs: npt.ArrayLike, acc_residual: npt.ArrayLike | None = None) -> npt.NDArray[np.float32]:
+        """The prior's normalised action for ``obs``; advances its clock by one control period.
+
+        Args:
+            obs: The env's observation.
+            acc_residual: (3,) offset [m/s^2] added to the prior's virtual acceleration in this call, or None.
+        """
+        if acc_residual is not None:
+            self.policy.batch_controller.set_acceleration_residual(np.reshape(acc_residual, (1, 3)))
         a = self.policy.act(obs, 0)
         self.steps += 1
         return a
+
+    def preview(self, obs: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
+        """(zero-residual action, augmented observation) for ``obs``, computed on a copy: the prior does not advance."""
+        shadow = copy.copy(self)
+        shadow.policy = copy.deepcopy(self.policy)
+        a = shadow.act(obs)
+        return a, shadow.features(obs, a)
 
     def features(self, obs: npt.ArrayLike, prior_action: npt.ArrayLike) -> npt.NDArray[np.float32]:
         """The augmented observation after :meth:`act` was called on ``obs`` (``obs`` alone without observe_prior)."""
@@ -126,21 +155,49 @@ def prior_features(obs: npt.ArrayLike, prior_action: npt.ArrayLike, internal: np
 
 
 def _check_level(level: str, env: Any) -> None:
-    if level in UNIMPLEMENTED_LEVELS:
-        raise NotImplementedError(f"residual level {level!r} (outer-loop virtual acceleration) is not implemented; "
-                                  "use level='wrench'")
-    if level not in LEVELS:
-        raise ValueError(f"unknown residual level {level!r}; implemented: {LEVELS}")
+    if not isinstance(level, str) or level not in LEVELS:
+        close = difflib.get_close_matches(str(level), LEVELS, n=1, cutoff=0.5)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown residual level {level!r}.{hint} Known: {', '.join(LEVELS)}")
+    if env is None:
+        return
     base = env.unwrapped
     if getattr(base, "action_mode", "wrench") != "wrench":
-        raise ValueError(f"level='wrench' needs the env's action_mode='wrench', got {base.action_mode!r}")
+        raise ValueError(f"level={level!r} needs the env's action_mode='wrench', got {base.action_mode!r}")
 
 
-def _check_scale(scale: float) -> float:
+def check_prior_level(controller: Any, level: str) -> None:
+    """Raise ValueError when ``controller`` cannot take a residual at ``level`` (naming both).
+
+    Only the ``acceleration`` level needs the controller's support (its ``supports_acceleration_residual``).
+    """
+    if level == "acceleration" and not getattr(controller, "supports_acceleration_residual", False):
+        note = getattr(controller, "acceleration_residual_note", "it has no acceleration residual hook")
+        name = getattr(controller, "name", type(controller).__name__)
+        raise ValueError(f"residual level 'acceleration' is not supported by controller {name!r}: {note}; "
+                         "use level='wrench'")
+
+
+def _check_scale(scale: float | None, level: str = "wrench") -> float:
+    if scale is None:
+        return DEFAULT_SCALES[level]
     s = float(scale)
     if not (math.isfinite(s) and s > 0):
         raise ValueError(f"residual scale must be a positive finite number, got {scale!r}")
     return s
+
+
+def fit_batch(policy: ControllerPolicy, obs: npt.NDArray[np.float32]) -> None:
+    """Give ``policy``'s controller the batch size of ``obs`` (n, obs_dim), all rows fresh, before a residual is set.
+
+    :class:`~agents.policies.ControllerPolicy` rebuilds its controller when the batch size changes, which would
+    drop an acceleration residual set on the old instance; a rebuilt controller has fresh rows and zero clocks,
+    which is what the call and :meth:`ControllerPolicy.reset` below leave (nothing else changes).
+    """
+    n = int(obs.shape[0])
+    if policy.n != n:
+        policy.predict(obs, episode_start=np.ones(n, dtype=bool))
+        policy.reset()
 
 
 def compose(prior_action: npt.ArrayLike, residual: npt.ArrayLike, scale: float) -> npt.NDArray[np.float32]:
@@ -157,7 +214,11 @@ def compose(prior_action: npt.ArrayLike, residual: npt.ArrayLike, scale: float) 
 
 
 class ResidualWrapper(gym.Wrapper):
-    """Learn a correction on top of a book controller: the env applies ``clip(prior(obs) + scale * a, -1, 1)``.
+    """Learn a correction on top of a book controller, at the wrench or the virtual-acceleration level.
+
+    ``level="wrench"``: the env applies ``clip(prior(obs) + scale * a, -1, 1)``, ``a`` in [-1, 1]^4.
+    ``level="acceleration"``: the env applies the prior's action computed with ``scale * a`` [m/s^2] added to its
+    virtual acceleration, ``a`` in [-1, 1]^3 (module docstring).
 
     Example:
         >>> import gymnasium as gym, numpy as np, quav_gym
@@ -172,30 +233,34 @@ class ResidualWrapper(gym.Wrapper):
     Args:
         env: A ``QuavWind-v0`` env (any wrapper of a QuavWindEnv) in ``action_mode="wrench"``.
         prior: Registry id (e.g. ``"st-smc"``) or a Controller instance (deep-copied, reset at every env reset).
-        scale: Largest change of each normalised action entry the agent can make (its action is in [-1, 1]).
-        level: ``"wrench"`` (the only one implemented; ``"virtual_acceleration"`` raises NotImplementedError).
+        scale: Largest change the agent can make per entry (its action is in [-1, 1]): normalised action units at
+            the wrench level, m/s^2 at the acceleration level; None: :data:`DEFAULT_SCALES` (0.2, 2 m/s^2).
+        level: ``"wrench"`` or ``"acceleration"`` (the prior must support it: ValueError otherwise).
         observe_prior: Append the prior's action, symlog of its ``internal_state()`` and its clock to the
             observation (module docstring); False leaves the env's observation unchanged.
         prior_config: Constructor options of a registry prior (e.g. ``{"gains": "book"}``).
 
     ``info`` of ``reset`` and ``step`` carries ``"prior_action"`` (the prior's action for the step that follows
-    the observation of reset, resp. the one used in this step), and ``step``'s ``"residual"`` (the agent's
-    action, clipped to the box); the env's own ``info["action"]`` is the applied action.
+    the observation of reset, resp. the one used in this step; with a zero residual at the acceleration level),
+    and ``step``'s ``"residual"`` (the agent's action, clipped to the box); the env's own ``info["action"]`` is the
+    applied action.
     """
 
-    def __init__(self, env: gym.Env, prior: str | Controller, scale: float = 0.2, level: str = "wrench",
+    def __init__(self, env: gym.Env, prior: str | Controller, scale: float | None = None, level: str = "wrench",
                  observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None) -> None:
         super().__init__(env)
         _check_level(level, env)
-        self.scale = _check_scale(scale)
+        self.scale = _check_scale(scale, level)
         self.level = level
         self._prior = _Prior(prior, env, observe_prior, prior_config)
+        check_prior_level(self._prior.policy.batch_controller, level)
         base = env.observation_space
         assert isinstance(base, spaces.Box)
         dim = int(base.shape[0]) + self._prior.extra_dim
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (dim,), np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIMS[level],), np.float32)
         self._prior_action = np.zeros(4, np.float32)
+        self._obs: npt.NDArray[np.float32] | None = None  # the observation the prior acts on next (acceleration)
 
     @property
     def prior(self) -> ControllerPolicy:
@@ -212,30 +277,48 @@ class ResidualWrapper(gym.Wrapper):
         """Reset the env, then the prior and its clock; the prior acts on the first observation."""
         obs, info = self.env.reset(seed=seed, options=options)
         self._prior.reset()
-        self._prior_action = self._prior.act(obs)
+        feats = self._prior_act(obs)
         info["prior_action"] = self._prior_action.copy()
-        return self._prior.features(obs, self._prior_action), info
+        return feats, info
+
+    def _prior_act(self, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        """Run the prior on ``obs`` (on a copy at the acceleration level); return the augmented observation."""
+        if self.level == "acceleration":
+            self._obs = obs
+            self._prior_action, feats = self._prior.preview(obs)
+            return feats
+        self._prior_action = self._prior.act(obs)
+        return self._prior.features(obs, self._prior_action)
 
     def step(self, action: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        """Apply ``clip(prior + scale * action, -1, 1)``; the prior then acts on the new observation."""
+        """Apply the prior corrected by ``scale * action``; the prior then acts on the new observation."""
+        dim = ACTION_DIMS[self.level]
         residual = np.asarray(action, dtype=np.float64).reshape(-1)
-        if residual.shape != (4,):
-            raise ValueError(f"residual action must have 4 entries, got shape {np.shape(action)}")
+        if residual.shape != (dim,):
+            raise ValueError(f"residual action must have {dim} entries at level {self.level!r}, got shape "
+                             f"{np.shape(action)}")
         if not np.all(np.isfinite(residual)):
             raise ValueError(f"residual action must be finite, got {residual.tolist()}")
         used = self._prior_action
-        obs, rew, terminated, truncated, info = self.env.step(compose(used, residual, self.scale))
+        clipped = np.clip(residual, -1.0, 1.0)
+        if self.level == "acceleration":
+            assert self._obs is not None
+            applied = self._prior.act(self._obs, self.scale * clipped)
+        else:
+            applied = compose(used, residual, self.scale)
+        obs, rew, terminated, truncated, info = self.env.step(applied)
         info["prior_action"] = used.copy()
-        info["residual"] = np.clip(residual, -1.0, 1.0)
+        info["residual"] = clipped
         # The prior also acts on a final observation: off-policy algorithms bootstrap from it on truncation.
         # After a termination that action is never applied, so a prior failing on a diverged state is not fatal.
         try:
-            self._prior_action = self._prior.act(obs)
+            feats = self._prior_act(obs)
         except Exception:
             if not terminated:
                 raise
             self._prior_action = np.zeros(4, np.float32)
-        return self._prior.features(obs, self._prior_action), float(rew), terminated, truncated, info
+            feats = self._prior.features(obs, self._prior_action)
+        return feats, float(rew), terminated, truncated, info
 
 
 class ResidualPolicy:
@@ -253,7 +336,7 @@ class ResidualPolicy:
     Args:
         model_path: The model's ``.zip``.
         prior: Registry id of the prior (or a Controller instance).
-        scale: The residual scale used in training.
+        scale: The residual scale used in training (None: the level's default, :data:`DEFAULT_SCALES`).
         env_kwargs: ``gym.make("QuavWind-v0", **env_kwargs)`` of the evaluation (scenario included); read only
             for the prior's nominal parameters, ``ctrl_dt`` and preset.
         algo: SB3 algorithm; None reads it from the file.
@@ -261,24 +344,27 @@ class ResidualPolicy:
         prior_config: As in training.
         vecnormalize: VecNormalize statistics; None looks for ``vecnormalize.pkl`` beside the model.
         name: Label in evaluation tables.
+        level: The residual level used in training, ``"wrench"`` or ``"acceleration"``.
     """
 
-    def __init__(self, model_path: str | pathlib.Path, prior: str | Controller, scale: float,
+    def __init__(self, model_path: str | pathlib.Path, prior: str | Controller, scale: float | None,
                  env_kwargs: Mapping[str, Any] | None = None, algo: str | None = None, observe_prior: bool = True,
                  prior_config: Mapping[str, Any] | None = None, vecnormalize: str | None = None,
-                 name: str = "") -> None:
+                 name: str = "", level: str = "wrench") -> None:
         import quav_gym  # noqa: F401  (registers QuavWind-v0)
 
         self.model_path = str(model_path)
         self.algo = algo
-        self.scale = _check_scale(scale)
         self.vecnormalize = vecnormalize
         env = gym.make("QuavWind-v0", **dict(env_kwargs or {}))
         try:
-            _check_level("wrench", env)
+            _check_level(level, env)
+            self.scale = _check_scale(scale, level)
             self._prior = _Prior(prior, env, observe_prior, prior_config)
+            check_prior_level(self._prior.policy.batch_controller, level)
         finally:
             env.close()
+        self.level = level
         self.prior_name = self._prior.name
         self.name = name or f"{algo or 'sb3'}+{self.prior_name}"
         self._model: Any = None
@@ -337,22 +423,32 @@ class ResidualPolicy:
         else:
             start = np.broadcast_to(np.atleast_1d(np.asarray(episode_start, dtype=bool)), (n,))
         prior = self._prior.policy
-        prior_action, _ = prior.predict(batch, episode_start=start, deterministic=True)
+        acc = getattr(self, "level", "wrench") == "acceleration"
+        if acc:
+            fit_batch(prior, batch)
+        seen = copy.deepcopy(prior) if acc else prior  # at the acceleration level the features come from a copy
+        prior_action, _ = seen.predict(batch, episode_start=start, deterministic=True)
         prior_action = np.asarray(prior_action, dtype=np.float32).reshape(n, 4)
         self._clock = clock = np.where(start, 1, clock + 1)
         feats = batch
         if self._prior.observe_prior:
-            internal = np.asarray(prior.internal_state(), dtype=np.float64).reshape(n, -1)
+            internal = np.asarray(seen.internal_state(), dtype=np.float64).reshape(n, -1)
             if internal.shape[1] != self._prior.n_internal:
                 raise RuntimeError(f"{self.prior_name}: internal_state() changed size from {self._prior.n_internal} "
                                    f"to {internal.shape[1]}")
             feats = prior_features(batch, prior_action, internal, clock * prior.ctrl_dt)
         residual, _ = self.model.predict(feats, deterministic=deterministic)
-        actions = compose(prior_action, np.asarray(residual).reshape(n, 4), self.scale)
+        if acc:
+            delta = self.scale * np.clip(np.asarray(residual, dtype=np.float64).reshape(n, 3), -1.0, 1.0)
+            prior.batch_controller.set_acceleration_residual(delta)
+            out, _ = prior.predict(batch, episode_start=start, deterministic=True)
+            actions = np.asarray(out, dtype=np.float32).reshape(n, 4)
+        else:
+            actions = compose(prior_action, np.asarray(residual).reshape(n, 4), self.scale)
         return (actions[0] if single else actions), state
 
 
-def make_residual_env(prior: str | Controller = "st-smc", level: str = "wrench", scale: float = 0.2,
+def make_residual_env(prior: str | Controller = "st-smc", level: str = "wrench", scale: float | None = None,
                       observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None,
                       **env_kwargs: Any) -> gym.Env:
     """Entry point of ``QuavWindResidual-v0`` (registered on ``import agents``).
@@ -364,18 +460,18 @@ def make_residual_env(prior: str | Controller = "st-smc", level: str = "wrench",
 
     Args:
         prior: Registry id of the book controller the agent corrects (or a Controller instance).
-        level: ``"wrench"`` (the only level implemented; ``"virtual_acceleration"`` raises NotImplementedError).
-        scale: Largest change of each normalised action entry the residual can make (> 0).
+        level: ``"wrench"`` or ``"acceleration"`` (module docstring).
+        scale: Largest change per residual entry (> 0): normalised action units (wrench), m/s^2 (acceleration);
+            None: the level's default (:data:`DEFAULT_SCALES`).
         observe_prior: Append the prior's action, internal state and clock to the observation.
         prior_config: Constructor options of a registry prior (e.g. ``{"gains": "book"}``).
         **env_kwargs: Any keyword of ``QuavWind-v0`` (``scenario``, ``episode_s``, ``wind_mean``, ...).
 
     Raises:
-        ValueError: Unknown prior (with suggestions), unknown level, or a scale that is not a positive number.
-        NotImplementedError: The virtual-acceleration level.
+        ValueError: Unknown prior (with suggestions), unknown level, a prior without the acceleration hook at that
+            level, or a scale that is not a positive number.
         TypeError: A keyword ``QuavWind-v0`` does not take, or options that are not mappings.
     """
-    import difflib
     import inspect
 
     import baselines
@@ -386,13 +482,11 @@ def make_residual_env(prior: str | Controller = "st-smc", level: str = "wrench",
             baselines.make(prior)  # raises ValueError naming the known ids and the closest ones
     elif not isinstance(prior, Controller):
         raise TypeError(f"prior must be a controller id (e.g. 'st-smc') or a Controller, got {prior!r}")
-    if not isinstance(level, str) or not (level in LEVELS or level in UNIMPLEMENTED_LEVELS):
-        raise ValueError(f"unknown residual level {level!r}; implemented: {LEVELS}")
-    if level in UNIMPLEMENTED_LEVELS:
-        _check_level(level, None)  # raises NotImplementedError before an env is built
-    if isinstance(scale, bool) or not isinstance(scale, (int, float, np.integer, np.floating)):
+    _check_level(level, None)  # before an env is built
+    if scale is not None and (isinstance(scale, bool)
+                              or not isinstance(scale, (int, float, np.integer, np.floating))):
         raise ValueError(f"residual scale must be a positive finite number, got {scale!r}")
-    _check_scale(scale)
+    _check_scale(scale, level)
     if prior_config is not None and not isinstance(prior_config, Mapping):
         raise TypeError(f"prior_config must be a mapping of the prior's options, got {prior_config!r}")
     known = [p for p in inspect.signature(QuavWindEnv.__init__).parameters if p != "self"]

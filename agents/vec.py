@@ -46,7 +46,15 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 
 from agents.policies import ControllerPolicy
-from agents.residual import _check_level, _check_scale, compose, prior_features
+from agents.residual import (
+    ACTION_DIMS,
+    _check_level,
+    _check_scale,
+    check_prior_level,
+    compose,
+    fit_batch,
+    prior_features,
+)
 from baselines.base import Controller
 from quav_gym.env import OBS_BOUND
 
@@ -376,13 +384,19 @@ class VecResidual(VecEnvWrapper):
     failing on the terminal observation of a *terminated* (crashed) episode is not fatal: that terminal
     observation then carries a zero prior action and internal state.
 
+    At ``level="acceleration"`` the residual (num_envs, 3) times ``scale`` [m/s^2] is added to the prior's virtual
+    acceleration before its extraction (:mod:`agents.residual`): the observation's prior action and internal state
+    come from a copy of the prior run with a zero residual, and the prior itself runs with the residual in
+    :meth:`step_async`, on the same observations.
+
     Args:
         venv: A VecEnv of ``QuavWind-v0`` sub-envs in ``action_mode="wrench"`` (e.g. :class:`GymnasiumVecEnv`).
         prior: Registry id (e.g. ``"st-smc"``) or a Controller instance (copied per sub-env).
         env: One env built with the same keywords as the sub-envs (any wrapper of a QuavWindEnv): the prior reads
             only its nominal parameters, ``ctrl_dt``, preset, scenario and action mode.
-        scale: Largest change of each normalised action entry the residual can make.
-        level: ``"wrench"`` (the only level implemented).
+        scale: Largest change per residual entry: normalised action units (wrench), m/s^2 (acceleration); None:
+            the level's default (:data:`agents.residual.DEFAULT_SCALES`).
+        level: ``"wrench"`` or ``"acceleration"`` (the prior must support it: ValueError otherwise).
         observe_prior: Append the prior's action, internal state and clock to the observation.
         prior_config: Constructor options of a registry prior.
 
@@ -392,16 +406,18 @@ class VecResidual(VecEnvWrapper):
         applied_actions: (num_envs, 4) the actions the last step applied (float32, as the env received them).
     """
 
-    def __init__(self, venv: VecEnv, prior: str | Controller, env: Any, scale: float = 0.2, level: str = "wrench",
-                 observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None) -> None:
+    def __init__(self, venv: VecEnv, prior: str | Controller, env: Any, scale: float | None = None,
+                 level: str = "wrench", observe_prior: bool = True,
+                 prior_config: Mapping[str, Any] | None = None) -> None:
         _check_level(level, env)
         base = venv.observation_space
         if not (isinstance(base, spaces.Box) and len(base.shape) == 1):
             raise TypeError(f"VecResidual needs a flat Box observation space, got {base}")
-        self.scale = _check_scale(scale)
+        self.scale = _check_scale(scale, level)
         self.level = level
         self.observe_prior = bool(observe_prior)
         self.prior = ControllerPolicy(prior, env, **dict(prior_config or {}))
+        check_prior_level(self.prior.batch_controller, level)
         self.prior_name = self.prior.name
         self.ctrl_dt = float(self.prior.ctrl_dt)
         n = int(venv.num_envs)
@@ -410,10 +426,13 @@ class VecResidual(VecEnvWrapper):
         extra = (4 + self.n_internal + 1) if self.observe_prior else 0
         obs_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (int(base.shape[0]) + extra,), np.float32)
         super().__init__(venv, observation_space=obs_space,
-                         action_space=spaces.Box(-1.0, 1.0, (4,), np.float32))
+                         action_space=spaces.Box(-1.0, 1.0, (ACTION_DIMS[level],), np.float32))
         self._steps = np.zeros(n, dtype=np.int64)  # prior calls since each sub-env's episode started
         self.prior_actions = np.zeros((n, 4), np.float32)
         self.applied_actions = np.zeros((n, 4), np.float32)
+        # Acceleration level: the observations the prior acts on in the next step_async, and which rows restart.
+        self._obs: np.ndarray | None = None
+        self._start = np.ones(n, dtype=bool)
 
     def _internal(self, policy: ControllerPolicy) -> npt.NDArray[np.float64]:
         """(num_envs, n_internal) internal states of the sub-envs' priors."""
@@ -440,19 +459,35 @@ class VecResidual(VecEnvWrapper):
         """Reset every sub-env and its prior; the priors act on the first observations."""
         obs = np.asarray(self.venv.reset())
         self.reset_infos = self.venv.reset_infos
-        self.prior_actions, internal = self._act(self.prior, obs, np.ones(self.num_envs, dtype=bool))
+        self.prior_actions, internal = self._prior_step(obs, np.ones(self.num_envs, dtype=bool))
         self._steps[:] = 1
         return self._features(obs, self.prior_actions, internal, self._steps)
 
+    def _prior_step(self, obs: np.ndarray, start: np.ndarray
+                    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float64] | None]:
+        """The prior's actions and internal states on ``obs`` (on a copy of the prior at the acceleration level)."""
+        if self.level != "acceleration":
+            return self._act(self.prior, obs, start)
+        fit_batch(self.prior, obs)
+        self._obs, self._start = obs.copy(), start.copy()
+        return self._act(copy.deepcopy(self.prior), obs, start)
+
     def step_async(self, actions: np.ndarray) -> None:
-        """Apply ``clip(prior + scale * clip(actions, -1, 1), -1, 1)`` in every sub-env."""
+        """Apply the prior corrected by ``scale * clip(actions, -1, 1)`` in every sub-env (wrench or acceleration)."""
+        dim = ACTION_DIMS[self.level]
         residual = np.asarray(actions, dtype=np.float64)
-        if residual.size != self.num_envs * 4:
-            raise ValueError(f"residual actions must have shape ({self.num_envs}, 4), got {residual.shape}")
-        residual = residual.reshape(self.num_envs, 4)
+        if residual.size != self.num_envs * dim:
+            raise ValueError(f"residual actions must have shape ({self.num_envs}, {dim}), got {residual.shape}")
+        residual = residual.reshape(self.num_envs, dim)
         if not np.all(np.isfinite(residual)):
             raise ValueError("residual actions must be finite")
-        self.applied_actions = compose(self.prior_actions, residual, self.scale)
+        if self.level == "acceleration":
+            if self._obs is None:
+                raise RuntimeError("step_async() before reset()")
+            self.prior.batch_controller.set_acceleration_residual(self.scale * np.clip(residual, -1.0, 1.0))
+            self.applied_actions, _ = self._act(self.prior, self._obs, self._start)
+        else:
+            self.applied_actions = compose(self.prior_actions, residual, self.scale)
         self.venv.step_async(self.applied_actions)
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -464,7 +499,7 @@ class VecResidual(VecEnvWrapper):
         ended = np.flatnonzero(dones)
         if ended.size:
             self._terminal_features(obs, ended, infos)
-        self.prior_actions, internal = self._act(self.prior, obs, dones)
+        self.prior_actions, internal = self._prior_step(obs, dones)
         self._steps = np.where(dones, 1, self._steps + 1)
         return self._features(obs, self.prior_actions, internal, self._steps), rewards, dones, infos
 

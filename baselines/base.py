@@ -11,6 +11,12 @@ axis of ``n`` vehicles and the wrench is (n, 4). Single mode (``state.pos.ndim =
 promoted to a batch of one here, in :meth:`ControllerBase.__call__` only, and returns (4,). Rows are
 independent: :meth:`ControllerBase.reset_rows` restarts some of them (vehicles whose episode ended).
 
+Residual hook (the ``acceleration`` level of ``agents.residual``): a controller whose cascade inverts a virtual
+acceleration V = (V_x, V_y, V_z) [m/s^2] with :func:`baselines.common.extract` declares
+``supports_acceleration_residual = True``; :meth:`ControllerBase.set_acceleration_residual` then stores an (n, 3)
+offset that the next call adds to V inside ``extract`` (and forgets afterwards). Controllers that do not declare
+it raise ``ValueError`` naming the level and the controller.
+
 Whether the plant has real actuator limits is read from the nominal parameters: with
 ``params.ideal_actuators = False`` (the ``realistic`` preset) controllers apply the realistic virtual-control
 limits of docs/controllers.md#common-6 and freeze their integrators when their own command, allocated with
@@ -20,7 +26,7 @@ the nominal parameters, saturates (docs/controllers.md#common-3, docs/controller
 from __future__ import annotations
 
 import copy
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -35,7 +41,7 @@ Array = npt.NDArray[np.float64]
 _STATE_FIELDS = ("pos", "vel", "euler", "euler_rate", "body_rate", "rotor_speeds")
 _STATE_WIDTH = {"pos": 3, "vel": 3, "euler": 3, "euler_rate": 3, "body_rate": 3, "rotor_speeds": 4}
 #: Attributes of a ControllerBase that reset_rows never touches (configuration and bookkeeping).
-_NOT_STATE = frozenset({"config", "params", "dt", "n", "diagnostics", "_fresh"})
+_NOT_STATE = frozenset({"config", "params", "dt", "n", "diagnostics", "_fresh", "_acc_residual"})
 
 
 @runtime_checkable
@@ -93,6 +99,10 @@ class ControllerBase:
     """
 
     name: str = "controller"
+    #: Whether the cascade goes through :func:`baselines.common.extract`, so an ``acceleration`` residual applies.
+    supports_acceleration_residual: ClassVar[bool] = False
+    #: Why not, for the error message of controllers that do not support it.
+    acceleration_residual_note: ClassVar[str] = "its cascade does not invert a virtual acceleration"
 
     def __init__(self, **config: Any) -> None:
         self.config = dict(config)
@@ -101,6 +111,36 @@ class ControllerBase:
         self.n: int = 1
         self.diagnostics: dict[str, Any] = {}
         self._fresh: dict[str, Any] | None = None
+        self._acc_residual: Array | None = None
+
+    def set_acceleration_residual(self, delta: npt.ArrayLike | None) -> None:
+        """Add ``delta`` to the virtual acceleration V of the next call only (the ``acceleration`` residual level).
+
+        Args:
+            delta: (n, 3) offsets (dV_x, dV_y, dV_z) [m/s^2] (a (3,) offset is accepted for n = 1), or None to
+                clear a pending one. A zero offset reproduces the controller bit for bit.
+
+        Raises:
+            ValueError: The controller does not support the level (message names both), or ``delta`` has the
+                wrong shape or a non-finite entry.
+        """
+        if delta is None:
+            self._acc_residual = None
+            return
+        if not self.supports_acceleration_residual:
+            raise ValueError(f"residual level 'acceleration' is not supported by controller {self.name!r}: "
+                             f"{self.acceleration_residual_note}; use level='wrench'")
+        d = np.array(delta, dtype=np.float64)
+        if d.shape == (3,) and self.n == 1:
+            d = d[None]
+        if d.shape != (self.n, 3) or not np.all(np.isfinite(d)):
+            raise ValueError(f"{self.name}: acceleration residual must be finite with shape ({self.n}, 3) [m/s^2], "
+                             f"got shape {np.shape(delta)}")
+        self._acc_residual = d
+
+    def _take_acceleration_residual(self) -> Array | None:
+        """The pending acceleration residual (n, 3) [m/s^2] or None, for the ``extract`` call of this step."""
+        return getattr(self, "_acc_residual", None)
 
     # Protocol --------------------------------------------------------------------------------------------
     def reset(self, params: QuadParams, dt: float, n: int = 1) -> None:
@@ -116,6 +156,7 @@ class ControllerBase:
         self.n = int(n)
         self.diagnostics = {}
         self._fresh = None
+        self._acc_residual = None
         self._reset()
         # Snapshot of the freshly reset memory, from which reset_rows restores rows.
         self._fresh = copy.deepcopy({k: v for k, v in vars(self).items() if k not in _NOT_STATE})
@@ -156,7 +197,10 @@ class ControllerBase:
         # A fresh (n,) float64 copy of t, broadcast (and shape-checked) by the assignment.
         tb = np.empty(self.n)
         tb[...] = t
-        u = self._compute(tb, state, ref)
+        try:
+            u = self._compute(tb, state, ref)
+        finally:
+            self._acc_residual = None  # an acceleration residual applies to one call only
         if type(u) is not np.ndarray or u.dtype != np.float64:
             u = np.asarray(u, dtype=np.float64)
         u = self._check(u, (self.n, 4))

@@ -251,11 +251,14 @@ def extract_limits(params: QuadParams, scope: str) -> ExtractLimits:
     raise ValueError(f"scope must be 'ch3', 'ch4' or 'ch6', got {scope!r}")
 
 
-def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractLimits
-            ) -> tuple[Any, Any, Any, Any]:
+def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractLimits,
+            residual: Array | None = None) -> tuple[Any, Any, Any, Any]:
     """Invert the virtual control V = (u1/m) R(phi_d, theta_d, psi_d) e3 - g e3, elementwise.
 
     See docs/controllers.md#common-3.
+
+    This is also the hook of the ``acceleration`` residual level: ``residual`` is added to V before the limits and
+    the inversion, so a learned correction passes through the same limits (and anti-windup flags) as the law.
 
     V_z excludes gravity: controllers whose law contains g (B-ITSMC, FOGSMC) pass V_z - g. With W =
     max(V_z + g, w_min) and the horizontal part scaled (never the angles clipped alone) so that its norm is at
@@ -268,6 +271,8 @@ def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractL
         m: Nominal mass [kg].
         g: Gravitational acceleration [m/s^2].
         limits: See :func:`extract_limits`.
+        residual: Virtual-acceleration offset (dV_x, dV_y, dV_z) [m/s^2] of the shape of ``v``, or None (nothing
+            added; a zero offset gives the same result bit for bit).
 
     Returns:
         (u1 [N], phi_d [rad], theta_d [rad], limited), each of shape (...): Python floats and a bool for a
@@ -275,6 +280,8 @@ def extract(v: Array, psi_d: float | Array, m: float, g: float, limits: ExtractL
         limit was active; the position integrators and adaptive laws must then be frozen.
     """
     va = _f64(v)
+    if residual is not None:
+        va = va + _f64(residual)
     vx, vy, vz = va[..., 0], va[..., 1], va[..., 2]
     psi = _f64(psi_d)
     if psi.shape != vx.shape:

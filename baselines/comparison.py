@@ -96,6 +96,9 @@ class ChannelCascade(ControllerBase):
             ``filter_init`` (``"ref"`` or ``"zero"``).
     """
 
+    #: V goes through baselines.common.extract, where an ``acceleration`` residual is added.
+    supports_acceleration_residual = True
+
     GAIN_SETS: ClassVar[dict[str, dict[str, Any]]] = {}
     DEFAULT_SET: ClassVar[str] = "book"
     #: Set used by ``gains="realistic"`` (what ControllerPolicy picks on the realistic preset); the default set
@@ -173,9 +176,12 @@ class ChannelCascade(ControllerBase):
         v = a_p - mdl.position_drift(x)  # (n, 3)
         yaw = ref.yaw
         if ref.att is None:
-            u1, phi_raw, theta_raw, limited = extract(v, yaw, p.m, p.g, self.limits)
+            u1, phi_raw, theta_raw, limited = extract(v, yaw, p.m, p.g, self.limits, self._take_acceleration_residual())
             f_phi, f_theta = self._filters[0](phi_raw), self._filters[1](theta_raw)
         else:
+            if self._take_acceleration_residual() is not None:
+                raise ValueError(f"residual level 'acceleration' needs the extraction, which controller {self.name!r} "
+                                 "skips when the reference gives the attitude directly (RefPoint.att)")
             att = ref.att
             phi_raw, theta_raw = att[:, 0], att[:, 1]
             f_phi, f_theta = (att[:, 0], att[:, 2], att[:, 4]), (att[:, 1], att[:, 3], att[:, 5])

@@ -58,6 +58,9 @@ class FeedbackLinearization(ControllerBase):
           f_phi, f_theta use the measured Omega_r (docs/controllers.md#common-1).
     """
 
+    #: V goes through baselines.common.extract, where an ``acceleration`` residual is added.
+    supports_acceleration_residual = True
+
     name = "fl"
 
     def __init__(self, gains: str = "book", kp_pos: float = FL_POS_GAINS[0], kd_pos: float = FL_POS_GAINS[1],
@@ -89,7 +92,7 @@ class FeedbackLinearization(ControllerBase):
         yaw = ref.yaw  # (n,) float64, as ControllerBase hands it over
         e_p, de_p = state.pos - ref.pos, state.vel - ref.vel
         v = ref.acc - m.position_drift(x) - self.kd_pos * de_p - self.kp_pos * e_p
-        u1, phi_d, theta_d, limited = extract(v, yaw, m.m, m.g, self.limits)
+        u1, phi_d, theta_d, limited = extract(v, yaw, m.m, m.g, self.limits, self._take_acceleration_residual())
         phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
         theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
         # Per-axis arrays (n, 3) filled column by column (no np.stack): errors, rates, reference accelerations.

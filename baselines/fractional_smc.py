@@ -194,6 +194,9 @@ class FOCascade(ControllerBase):
         **config: Recorded in :attr:`config`.
     """
 
+    #: V goes through baselines.common.extract, where an ``acceleration`` residual is added.
+    supports_acceleration_residual = True
+
     name = "fo-cascade"
     #: The laws run on a leading batch axis of n vehicles.
 
@@ -261,7 +264,8 @@ class FOCascade(ControllerBase):
         e_p, de_p = state.pos - ref.pos, state.vel - ref.vel
         v = ref.acc - m.position_drift(x) + self._position(t, e_p, de_p, hold_p, ref.acc, state.vel)
         # 2. inversion and command filter.
-        u1, phi_raw, theta_raw, limited = extract(v, ref.yaw, m.m, m.g, self.limits)
+        u1, phi_raw, theta_raw, limited = extract(v, ref.yaw, m.m, m.g, self.limits,
+                                                    self._take_acceleration_residual())
         phi_d, dphi_d, ddphi_d = self.filters[0](phi_raw)
         theta_d, dtheta_d, ddtheta_d = self.filters[1](theta_raw)
         # 3. attitude loop with this step's phi_d, theta_d (docs/controllers.md#chapters-8-to-10).

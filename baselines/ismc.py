@@ -283,6 +283,9 @@ class Ch3Cascade(ControllerBase):
     held this step).
     """
 
+    #: V goes through baselines.common.extract, where an ``acceleration`` residual is added.
+    supports_acceleration_residual = True
+
     name = "ch3-cascade"
     _default_sw = "tanh"
     _configurable = frozenset({"gains", "literal", "sw", "xi", "st_placement", "pos_gains", "att_gains"})
@@ -345,7 +348,8 @@ class Ch3Cascade(ControllerBase):
         a_pos, s_pos = self._pos.output(state.pos - ref.pos, state.vel - ref.vel, ref.acc)
         v = a_pos - self.model.position_drift(x)
         psi_d = ref.yaw
-        u1, phi_d, theta_d, limited = extract(v, psi_d, self.model.m, self.model.g, self.limits)
+        u1, phi_d, theta_d, limited = extract(v, psi_d, self.model.m, self.model.g, self.limits,
+                                              self._take_acceleration_residual())
         phi_f, phid_f, phidd_f = self._filters[0](phi_d)
         th_f, thd_f, thdd_f = self._filters[1](theta_d)
         # Inner loop: attitude errors against the filtered references (psi analytic, error wrapped).

@@ -186,6 +186,9 @@ class RANFTSMC(ControllerBase):
         * Table A.7 is scrambled in the extraction; the decoding of docs/controllers.md#ranftsmc-4 is used.
     """
 
+    #: V goes through baselines.common.extract, where an ``acceleration`` residual is added.
+    supports_acceleration_residual = True
+
     name = "ranftsmc"
     _adaptive_default = True
 
@@ -255,7 +258,7 @@ class RANFTSMC(ControllerBase):
         de_p = state.vel - ref.vel
         v, s_p, adot_p = nftsm_axis(e_p, de_p, ref.acc, self.pos_gains, self._h_pos, self.a_pos, self.sw, self.xi)
         v = v - m.position_drift(x)
-        u1, phi_d, theta_d, limited = extract(v, ref.yaw, m.m, m.g, self.limits)
+        u1, phi_d, theta_d, limited = extract(v, ref.yaw, m.m, m.g, self.limits, self._take_acceleration_residual())
         phi_c, dphi_c, ddphi_c = self.filters[0](phi_d)
         theta_c, dtheta_c, ddtheta_c = self.filters[1](theta_d)
         # Attitude loop (6.36)-(6.39); psi_d is analytic (docs/controllers.md#common-4).

@@ -124,6 +124,11 @@ class GTVSMC(ControllerBase):
         * f_phi, f_theta use the measured Omega_r (docs/controllers.md#common-1).
     """
 
+    #: Its thrust u1 = m W / (cos phi cos theta) comes from its own z law; the extraction only gives phi_d, theta_d.
+    supports_acceleration_residual = False
+    acceleration_residual_note = ("its thrust comes from its own altitude law (u1 = m W / (cos phi cos theta)), "
+                                  "not from the shared extraction of the virtual acceleration")
+
     name = "gtvsmc"
     _adaptive_default = False
 

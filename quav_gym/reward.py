@@ -20,8 +20,9 @@ crash          -w on the step that terminates                  200.0
 Why this default (measured in results/reward_ranking.md): the episode return should order policies as the
 benchmark does, tracking error first. The bounded proximity term is the reward of a step flown, between 0 (far
 away) and 1 (on the reference): it halves per 0.35 m of error, so a 0.05 m controller earns 0.90 per step and
-a 0.3 m one 0.55 (0.95 and 0.70 under the old alive-minus-error reward), and it never turns negative, so ending an episode early always
-forfeits reward (the old ``1 - ||e||`` went negative beyond 1 m, where crashing became the better choice).
+a 0.3 m one 0.55 (0.95 and 0.70 under the old alive-minus-error reward), and it never turns negative, so
+ending an episode early always forfeits reward (the old ``1 - ||e||`` went negative beyond 1 m, where crashing
+became the better choice).
 The crash penalty of 200 is twice the discounted value of flying perfectly for ever at the zoo's
 gamma = 0.99 (1 / (1 - gamma) = 100), so avoiding a crash matters even where the proximity term has decayed.
 The velocity, attitude and yaw terms are small shaping (a tilt is needed to hold position in wind); effort

@@ -1,6 +1,6 @@
 """Does the episode return rank policies as the position RMSE does? Old and new default reward, same episodes.
 
-``OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python -m scripts.reward_ranking [--seeds 20] [--out results/reward_ranking.md]``
+``OMP_NUM_THREADS=1 NUMBA_NUM_THREADS=1 python -m scripts.reward_ranking [--seeds 20] [--out PATH]``
 
 Every registry controller (22) flies the default task as a :class:`~agents.policies.ControllerPolicy`, one batch of
 training seeds 0..seeds-1 per controller on the batched engine (:func:`agents.rollout.rollout_batch`), twice: once
