@@ -133,8 +133,8 @@ def test_symlog_is_invertible_and_orders_large_gains():
 
 
 def test_wrapper_rejects_unimplemented_levels_and_modes():
-    with pytest.raises(NotImplementedError, match="virtual acceleration"):
-        ResidualWrapper(gym.make("QuavWind-v0", **SHORT), "st-smc", level="virtual_acceleration")
+    with pytest.raises(ValueError, match="'acceleration' is not supported by controller 'gtvsmc'"):
+        ResidualWrapper(gym.make("QuavWind-v0", **SHORT), "gtvsmc", level="acceleration")
     with pytest.raises(ValueError, match="unknown residual level"):
         ResidualWrapper(gym.make("QuavWind-v0", **SHORT), "st-smc", level="rotor")
     with pytest.raises(ValueError, match="action_mode='wrench'"):

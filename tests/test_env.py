@@ -58,7 +58,7 @@ def test_default_task_configuration():
     assert o.state.vel == pytest.approx(np.zeros(3))
     assert o.ref.pos == pytest.approx([1.0, 0.0, 5.0], abs=1e-5)
     obs, r, term, trunc, info = env.step(np.zeros(4, np.float32))
-    assert set(info["reward_terms"]) == {"alive", "tracking", "velocity", "attitude", "yaw", "effort",
+    assert set(info["reward_terms"]) == {"alive", "proximity", "tracking", "velocity", "attitude", "yaw", "effort",
                                          "smoothness", "crash"}
     assert r == pytest.approx(sum(info["reward_terms"].values()))
 
@@ -204,7 +204,7 @@ def test_crash_terminates_with_reason():
         if term:
             break
     assert term and info["termination"] in ("ground", "position_error")
-    assert info["reward_terms"]["crash"] == -100.0
+    assert info["reward_terms"]["crash"] == -200.0 and info["reward_terms"]["proximity"] == 0.0
     env = gym.make("QuavWind-v0", scenario="ch3-s1")
     env.reset(seed=0)
     for _ in range(3000):
