@@ -106,7 +106,7 @@ class _Prior:
             acc_residual: (3,) offset [m/s^2] added to the prior's virtual acceleration in this call, or None.
         """
         if acc_residual is not None:
-            self.policy.batch_controller.set_acceleration_residual(np.reshape(acc_residual, (1, 3)))
+            apply_acceleration_residual(self.policy.batch_controller, np.reshape(acc_residual, (1, 3)))
         a = self.policy.act(obs, 0)
         self.steps += 1
         return a
@@ -176,6 +176,16 @@ def check_prior_level(controller: Any, level: str) -> None:
         name = getattr(controller, "name", type(controller).__name__)
         raise ValueError(f"residual level 'acceleration' is not supported by controller {name!r}: {note}; "
                          "use level='wrench'")
+
+
+def apply_acceleration_residual(controller: Any, delta: npt.ArrayLike) -> None:
+    """Hand ``delta`` (n, 3) [m/s^2] to ``controller`` for its next call (``set_acceleration_residual``).
+
+    The :class:`~baselines.base.Controller` protocol does not require the hook (a user's controller need not have
+    it), so the support is checked here, with the error of :func:`check_prior_level`.
+    """
+    check_prior_level(controller, "acceleration")
+    controller.set_acceleration_residual(delta)
 
 
 def _check_scale(scale: float | None, level: str = "wrench") -> float:
@@ -440,7 +450,7 @@ class ResidualPolicy:
         residual, _ = self.model.predict(feats, deterministic=deterministic)
         if acc:
             delta = self.scale * np.clip(np.asarray(residual, dtype=np.float64).reshape(n, 3), -1.0, 1.0)
-            prior.batch_controller.set_acceleration_residual(delta)
+            apply_acceleration_residual(prior.batch_controller, delta)
             out, _ = prior.predict(batch, episode_start=start, deterministic=True)
             actions = np.asarray(out, dtype=np.float32).reshape(n, 4)
         else:

@@ -50,6 +50,7 @@ from agents.residual import (
     ACTION_DIMS,
     _check_level,
     _check_scale,
+    apply_acceleration_residual,
     check_prior_level,
     compose,
     fit_batch,
@@ -484,7 +485,7 @@ class VecResidual(VecEnvWrapper):
         if self.level == "acceleration":
             if self._obs is None:
                 raise RuntimeError("step_async() before reset()")
-            self.prior.batch_controller.set_acceleration_residual(self.scale * np.clip(residual, -1.0, 1.0))
+            apply_acceleration_residual(self.prior.batch_controller, self.scale * np.clip(residual, -1.0, 1.0))
             self.applied_actions, _ = self._act(self.prior, self._obs, self._start)
         else:
             self.applied_actions = compose(self.prior_actions, residual, self.scale)

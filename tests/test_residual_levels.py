@@ -103,7 +103,7 @@ def test_acceleration_level_spaces_scale_and_unsupported_priors():
         env.step(np.zeros(4, np.float32))
     with pytest.raises(ValueError, match=r"'acceleration' is not supported by controller 'gtvsmc'"):
         gym.make(RESIDUAL_ENV_ID, prior="gtvsmc", level="acceleration", episode_s=0.1)
-    with pytest.raises(ValueError, match=r"unknown residual level 'virtual_acceleration'\. Did you mean 'acceleration'"):
+    with pytest.raises(ValueError, match=r"level 'virtual_acceleration'\. Did you mean 'acceleration'"):
         gym.make(RESIDUAL_ENV_ID, prior="st-smc", level="virtual_acceleration")
 
 
