@@ -2,6 +2,7 @@
 residual wrapper and of VecResidual (a zero residual is the prior bit for bit; a residual acts as expected)."""
 
 import copy
+import dataclasses
 
 import gymnasium as gym
 import numpy as np
@@ -156,3 +157,46 @@ def test_fit_batch_leaves_fresh_rows():
     ua, _ = a.predict(obs, episode_start=np.ones(2, bool))
     ub, _ = b.predict(obs, episode_start=np.ones(2, bool))
     assert np.array_equal(ua, ub) and np.array_equal(a.internal_state(), b.internal_state())
+
+
+def test_direct_attitude_reference_skips_the_extraction_and_refuses_the_residual():
+    env = gym.make("QuavWind-v0")
+    ctrl = ControllerPolicy("smc", env).batch_controller
+    obs, _ = env.reset(seed=0)
+    o = interface.decode_obs(obs[None])
+    ref = dataclasses.replace(o.ref, att=np.zeros((1, 6)))
+    ctrl(np.zeros(1), o.state, ref)  # fine without a residual
+    ctrl.set_acceleration_residual(np.zeros((1, 3)))
+    with pytest.raises(ValueError, match="needs the extraction"):
+        ctrl(np.zeros(1), o.state, ref)
+
+
+class _ZeroModel:
+    """Stands in for a saved SB3 model: a zero residual of ``dim`` entries per row."""
+
+    def __init__(self, dim):
+        self.dim = dim
+
+    def predict(self, obs, deterministic=True):
+        return np.zeros((np.asarray(obs).shape[0], self.dim), np.float32), None
+
+
+@pytest.mark.parametrize(("level", "dim"), [("wrench", 4), ("acceleration", 3)])
+def test_residual_policy_with_a_zero_residual_flies_the_prior(level, dim):
+    from agents.residual import ResidualPolicy
+    from agents.rollout import rollout_batch
+
+    kw = {"episode_s": 0.3}
+    rp = ResidualPolicy("unused.zip", "st-smc", None, kw, algo="sac", level=level)
+    rp._model = _ZeroModel(dim)
+    assert rp.scale == DEFAULT_SCALES[level]
+    got = rollout_batch(rp, [3, 4], kw)
+    want = rollout_batch(ControllerPolicy("st-smc", gym.make("QuavWind-v0", **kw)), [3, 4], kw)
+    for g, w in zip(got, want, strict=True):
+        assert np.array_equal(g["pos"], w["pos"]) and np.array_equal(g["action"], w["action"])
+
+
+def test_sb3_check_env_at_the_acceleration_level():
+    from stable_baselines3.common.env_checker import check_env
+
+    check_env(ResidualWrapper(gym.make("QuavWind-v0", episode_s=0.2), "nlimc", level="acceleration"), warn=True)
