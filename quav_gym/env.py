@@ -82,7 +82,7 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     velocity-error, tilt, yaw-error, effort and action-change (chattering) penalties, minus 200 on the step that
     terminates; each term in ``info["reward_terms"]`` (:mod:`quav_gym.reward`, docs/tasks.md#reward). Weights
     via ``reward_weights`` (a dict of term -> weight >= 0; ``alive`` and the linear ``tracking`` term default to 0).
-    The episode return ranks policies as the position RMSE does (results/reward_ranking.md).
+    The episode return ranks policies as the position RMSE does (docs/tasks.md#reward).
 
     ## Starting State
     The scenario's initial state; the default task starts on the reference, at rest, rotors at hover speed.

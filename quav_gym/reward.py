@@ -17,7 +17,7 @@ smoothness     -w * ||a - a_prev||^2 (chattering)              0.02
 crash          -w on the step that terminates                  200.0
 =============  ==============================================  =================
 
-Why this default (measured in results/reward_ranking.md): the episode return should order policies as the
+Why this default (docs/tasks.md#reward, with its measurement): the episode return should order policies as the
 benchmark does, tracking error first. The bounded proximity term is the reward of a step flown, between 0 (far
 away) and 1 (on the reference): it halves per 0.35 m of error, so a 0.05 m controller earns 0.90 per step and
 a 0.3 m one 0.55 (0.95 and 0.70 under the old alive-minus-error reward), and it never turns negative, so

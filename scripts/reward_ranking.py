@@ -98,6 +98,14 @@ def main() -> None:
                  f"{rho(np.array([means[n]['new'] for n in names]), ctrl_rmse, every):.4f} | "
                  f"{rho(np.array([means[n]['old'] for n in names]), ctrl_rmse, every):.4f} |")
     lines += ["", f"Crashed episodes: {int(crashed.sum())} of {len(rows)}.", "",
+              "Reading: both rewards rank the episodes as the RMSE does (target >= 0.9). The old one, 1 - ||e|| minus "
+              "shaping, is close to a linear function of the error, hence its slightly higher rank correlation with "
+              "an L2 statistic; but its step reward turns negative beyond 1 m of error, where a crash (-100) is "
+              "cheaper than flying on. The new proximity term exp(-||e|| / 0.5 m) is bounded in [0, 1], so a step "
+              "flown is never worth less than ending the episode, and it is twice as steep near the reference (-2 "
+              "per m of error at zero error, against -1), so it weighs precision more: 0.90 per step at 0.05 m and "
+              "0.55 at 0.3 m, against 0.95 and 0.70. Being robust to a few bad seeds, it ranks the per-controller "
+              "means less like the mean RMSE, which those seeds dominate.", "",
               "Per controller (means over the seeds), by RMSE:", "",
               "| controller | RMSE [m] | crash rate | return new | return old |", "|---|---|---|---|---|"]
     for n in sorted(names, key=lambda n: means[n]["rmse"]):
