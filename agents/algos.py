@@ -42,6 +42,8 @@ import pathlib
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from agents.envs import normalize_options
+
 #: Algorithms this factory builds (lowercase name -> SB3 class name).
 ALGOS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3"}
 #: Folder of the YAML files ``<algo>.yaml``.
@@ -156,8 +158,6 @@ def validate_hyperparams(algo: str, hp: Mapping[str, Any]) -> None:
     if "n_timesteps" in hp and not (isinstance(hp["n_timesteps"], (int, float)) and hp["n_timesteps"] >= 1):
         raise ValueError(f"n_timesteps must be a number >= 1, got {hp['n_timesteps']!r}")
     if "normalize" in hp:
-        from agents.envs import normalize_options
-
         if hp["normalize"] is not False:
             normalize_options(hp["normalize"])
 

@@ -1,4 +1,4 @@
-"""Training-side throughput: ``python -m agents.bench [--seconds S] [--ppo-steps N] [--json PATH] [--quick]``.
+"""Training-side throughput: ``python train.py bench --training [--seconds S] [--ppo-steps N] [--json PATH] [--quick]``.
 
 Runs the environment benchmark of :mod:`quav_gym.bench` and adds, in the same process and run:
 
@@ -15,8 +15,6 @@ torch runs on one thread. Nothing here is a test.
 
 from __future__ import annotations
 
-import argparse
-import json
 import time
 from typing import Any
 
@@ -81,31 +79,31 @@ def ppo_throughput(steps: int, prior: str = "st-smc", n_envs: int = N_ENVS) -> d
             "pendulum_ppo_env_steps_per_s": pendulum, "ratio": residual / pendulum}
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Command-line entry: print the environment and training measurements as Markdown (and JSON)."""
-    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=3.0, help="duration of each environment measurement [s]")
-    ap.add_argument("--ppo-steps", type=int, default=2 * 512 * N_ENVS, help="timed PPO env-steps per run")
-    ap.add_argument("--json", type=str, default=None, help="also write the numbers to this JSON file")
-    ap.add_argument("--quick", action="store_true", help="only N = 1 and 64 for the vector env")
-    args = ap.parse_args(argv)
-    sizes = (1, 64) if args.quick else env_bench.SIZES
-    res = env_bench.run(args.seconds, sizes=sizes)
-    res["prior_st_smc"] = prior_cost(seconds=args.seconds)
-    res["ppo"] = ppo_throughput(args.ppo_steps)
-    print(env_bench.markdown(res))
+def run(seconds: float = 3.0, ppo_steps: int = 2 * 512 * N_ENVS, quick: bool = False) -> dict[str, Any]:
+    """The environment benchmark of :mod:`quav_gym.bench` plus the prior's cost and the PPO throughput.
+
+    Args:
+        seconds: Duration of each environment measurement [s].
+        ppo_steps: Timed PPO env-steps per run.
+        quick: Only N = 1 and 64 for the vector env.
+    """
+    sizes = (1, 64) if quick else env_bench.SIZES
+    res: dict[str, Any] = env_bench.run(seconds, sizes=sizes)
+    res["prior_st_smc"] = prior_cost(seconds=seconds)
+    res["ppo"] = ppo_throughput(ppo_steps)
+    return res
+
+
+def markdown(res: dict[str, Any]) -> str:
+    """The Markdown table of :func:`run`'s numbers."""
     p, ppo = res["prior_st_smc"], res["ppo"]
+    lines = [env_bench.markdown(res).rstrip("\n")]
     for key, value in p.items():
-        print(f"| prior st-smc, batched predict, N = {key.rsplit('_', 1)[1]}: us per vehicle-step | {value:.2f} |")
-    print(f"| residual PPO (st-smc prior, {ppo['n_envs']} envs, engine): env steps/s | "
-          f"{ppo['residual_ppo_env_steps_per_s']:,.0f} |")
-    print(f"| SB3 PPO, same hyperparameters, Pendulum-v1 ({ppo['n_envs']} envs): env steps/s | "
-          f"{ppo['pendulum_ppo_env_steps_per_s']:,.0f} |")
-    print(f"| ratio residual PPO / Pendulum PPO | {ppo['ratio']:.2f} |")
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(res, f, indent=2)
-
-
-if __name__ == "__main__":
-    main()
+        n = key.rsplit("_", 1)[1]
+        lines.append(f"| prior st-smc, batched predict, N = {n}: us per vehicle-step | {value:.2f} |")
+    lines.append(f"| residual PPO (st-smc prior, {ppo['n_envs']} envs, engine): env steps/s | "
+                 f"{ppo['residual_ppo_env_steps_per_s']:,.0f} |")
+    lines.append(f"| SB3 PPO, same hyperparameters, Pendulum-v1 ({ppo['n_envs']} envs): env steps/s | "
+                 f"{ppo['pendulum_ppo_env_steps_per_s']:,.0f} |")
+    lines.append(f"| ratio residual PPO / Pendulum PPO | {ppo['ratio']:.2f} |")
+    return "\n".join(lines) + "\n"

@@ -1,53 +1,315 @@
-"""``quav`` / ``python train.py``: the project's command line.
+"""``quav`` / ``python train.py`` / ``python -m agents``: the project's command line (every argparse definition).
 
 Subcommands:
 
 * ``fly``: fly registry controllers in a scenario, write per-episode metrics (JSON + Markdown), the episode
   logs (``.npz``) and a figure per controller.
 * ``scenarios``: list the scenario ids.
-* ``bench``: the throughput benchmark of :mod:`quav_gym.bench`.
+* ``bench``: the throughput benchmark of :mod:`quav_gym.bench`; ``--training`` adds the prior's cost and the
+  PPO training throughput (:mod:`agents.bench`).
 * ``eval``: paired evaluation of policies on the fixed evaluation seeds (:mod:`agents.evaluate`).
 * ``report``: figures and report of an evaluation folder, or ``--book``: the book-reproduction tables
   (:mod:`agents.report`).
 * ``sweep``: robustness sweep over wind, turbulence and mass/inertia (:mod:`agents.sweep`).
 * ``train``: train an SB3 agent from scratch or as a residual on a controller, save a run folder and evaluate
-  it against its prior and baselines (:mod:`agents.train`).
+  it against its prior and baselines (:mod:`agents.train`); ``--seeds 0-4`` trains one run per seed, serially
+  or as Ray tasks.
+
+Each option shared by several subcommands is defined once, by one ``_add_*`` function below. A mistake on the
+command line is reported as one line on stderr (``train.py: error: --policies: no model at ...``) with exit
+code 2, before anything runs: the commands check their options first (:class:`UserError`), and only those
+checks are turned into that form, so an error while running keeps its traceback. Nothing imports this module;
+it imports every other one.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
 import json
+import math
+import os
 import pathlib
 import sys
 import time
-from typing import Any
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any, NoReturn
 
+import gymnasium as gym
 import numpy as np
+
+import baselines
+from agents import algos, envs
+from agents import bench as agents_bench
+from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, evaluate
+from agents.policies import ControllerPolicy
+from agents.report import book_report, book_table_keys, metrics_markdown, plot_episode, report
+from agents.rollout import rollout
+from agents.runio import progress_enabled
+from agents.seeds import check_train_seed, parse_seed_spec, resolve_seeds
+from agents.sweep import SweepGrid, sweep
+from agents.train import TRAIN_BACKENDS, TrainArgs, field_docs, train_seeds
+from quav_gym import bench as env_bench
+from quav_gym import metrics, scenarios
 
 #: Metrics shown in the ``fly`` table.
 FLY_KEYS = ["rmse_3d", "max_err_3d", "rmse_x", "rmse_y", "rmse_z", "att_rmse", "tv_u2", "tv_u3", "tv_u4",
             "sat_frac", "crashed", "duration"]
 
 
+class UserError(Exception):
+    """A mistake in the command line, found before anything runs: one line on stderr and exit code 2."""
+
+
+@contextlib.contextmanager
+def _flag(name: str) -> Iterator[None]:
+    """Turn the validation errors of the block into a :class:`UserError` that names the option ``name``.
+
+    Only the checks of the options run inside such a block, so a ValueError of a bug while running is not
+    mistaken for a user's mistake.
+    """
+    try:
+        yield
+    except (ValueError, TypeError, FileNotFoundError, KeyError) as exc:
+        text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
+        raise UserError(f"{name}: {text}") from exc
+
+
+#: EvalConfig fields whose option is not ``--<field with dashes>``.
+_FIELD_FLAGS = {"env_kwargs": "--env-json", "options": "--options-json", "att_ref_key": "--att-ref",
+                "seeds": "--seeds", "out": "--out"}
+
+
+@contextlib.contextmanager
+def _config_flag() -> Iterator[None]:
+    """As :func:`_flag`, naming the option of the config field the error message starts with."""
+    try:
+        yield
+    except (ValueError, TypeError, FileNotFoundError, KeyError) as exc:
+        text = str(exc)
+        first = text.split(" ", 1)[0]
+        name = _FIELD_FLAGS.get(first, "--" + first.replace("_", "-") if first.isidentifier() else "options")
+        raise UserError(f"{name}: {text}") from exc
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with its errors on one line (``prog: error: ...``, exit code 2), without the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``prog: error: message`` (and where to find help) and exit with code 2."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+# ----------------------------------------------------------------------------------------- value types
+
+
+def _positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {v}")
+    return v
+
+
+def _nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {v}")
+    return v
+
+
+def _positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive finite number, got {text}")
+    return v
+
+
+def _seed_spec(text: str) -> int | list[int]:
+    try:
+        return parse_seed_spec(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    try:
+        v = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not valid JSON ({exc.msg} at character {exc.pos}): {text!r}") from None
+    if not isinstance(v, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object like '{{\"episode_s\": 5}}', got {text!r}")
+    return v
+
+
+# ------------------------------------------------------------------------- options shared by subcommands
+
+
+def _add_scenario(p: argparse.ArgumentParser, help_text: str = "scenario id (see `quav scenarios`)") -> None:
+    p.add_argument("--scenario", default="default", help=help_text)
+
+
+def _add_env_overrides(p: argparse.ArgumentParser, env_json_help: str = "further gym.make keywords") -> None:
+    """Env keywords on top of the scenario: ``--episode-s``, ``--ctrl-dt``, ``--preset``, ``--env-json``."""
+    p.add_argument("--episode-s", type=_positive_float, default=None, help="episode length override [s]")
+    p.add_argument("--ctrl-dt", type=_positive_float, default=None, help="control period override [s]")
+    p.add_argument("--preset", choices=["book", "realistic"], default=None, help="plant preset override")
+    p.add_argument("--env-json", type=_json_object, default=None, help=env_json_help + ", as a JSON object")
+
+
+def _add_policies(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--policies", nargs="+", required=True,
+                   help="registry ids ('all' for every one), '<algo>:<model.zip>', model paths or training run "
+                        "folders; 'label=...' names one")
+
+
+def _add_seeds(p: argparse.ArgumentParser, default: int | None, help_text: str) -> None:
+    p.add_argument("--seeds", type=_seed_spec, default=default, help=help_text)
+
+
+def _add_seed_list(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seed-list", type=int, nargs="+", default=None, help="explicit evaluation seeds")
+
+
+def _add_jobs(p: argparse.ArgumentParser, name: str = "--jobs",
+              help_text: str = "worker processes (results do not depend on it)") -> None:
+    p.add_argument(name, type=_positive_int, default=1, help=help_text)
+
+
+def _add_backend(p: argparse.ArgumentParser, choices: Sequence[str], default: str, help_text: str) -> None:
+    p.add_argument("--backend", choices=list(choices), default=default, help=help_text)
+    p.add_argument("--ray-address", default=None,
+                   help="HOST:6379 of a running Ray cluster for --backend ray (default: RAY_ADDRESS, else a new "
+                        "local Ray)")
+
+
+def _add_batching(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--batch-size", type=_positive_int, default=BATCH_SIZE,
+                   help="largest number of episodes of one policy flown together on the batched engine")
+
+
+def _add_bootstrap(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--n-boot", type=_positive_int, default=2000, help="bootstrap resamples")
+    p.add_argument("--boot-seed", type=_nonneg_int, default=0, help="bootstrap seed")
+
+
+def _add_progress(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-progress", dest="progress", action="store_false",
+                   help="no progress bar (there is none anyway when stderr is not a terminal or CI=true)")
+
+
+def _add_out(p: argparse.ArgumentParser, default: str | None, help_text: str = "output folder") -> None:
+    p.add_argument("--out", default=default, help=help_text)
+
+
+def _add_eval_run(p: argparse.ArgumentParser, seeds: int) -> None:
+    """The options of running an evaluation or a sweep: seeds, workers, backend, batches, bootstrap, progress."""
+    _add_seeds(p, seeds, "evaluation seeds: a count N (the first N of EVAL_SEEDS), a range A-B or a list A,B,C")
+    _add_seed_list(p)
+    _add_jobs(p)
+    _add_backend(p, BACKENDS, "local", "local: in-process (--jobs 1) or processes; serial; process; ray: Ray tasks "
+                 "(pip install -e '.[distributed]')")
+    _add_batching(p)
+    _add_bootstrap(p)
+    _add_progress(p)
+
+
+# ------------------------------------------------------------------------------------- option checks
+
+
+def _check_scenario(name: str) -> str:
+    with _flag("--scenario"):
+        scenarios.get(name)
+    return name
+
+
+def _check_controllers(flag: str, ids: Sequence[str]) -> list[str]:
+    """The registry ids, ``all`` expanded; an unknown one is an error with the closest ids."""
+    out: list[str] = []
+    for name in ids:
+        if name == "all":
+            out.extend(baselines.names())
+            continue
+        with _flag(flag):
+            baselines.make(name)  # ValueError naming the known ids and the closest ones
+        out.append(name)
+    return out
+
+
+def policies_from(names: Sequence[str]) -> list[str]:
+    """Expand ``all`` into every registry id."""
+    out: list[str] = []
+    for n in names:
+        out.extend(baselines.names() if n == "all" else [n])
+    return out
+
+
+def _env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``gym.make`` keywords (without the scenario) of the :func:`_add_env_overrides` options."""
+    kw: dict[str, Any] = dict(args.env_json or {})
+    if "scenario" in kw:
+        raise UserError("--env-json: give the scenario with --scenario, not inside --env-json")
+    for name in ("episode_s", "ctrl_dt", "preset"):
+        v = getattr(args, name, None)
+        if v is not None:
+            kw[name] = v
+    return kw
+
+
+def _eval_seeds(args: argparse.Namespace) -> int | list[int]:
+    seeds = args.seed_list if args.seed_list else args.seeds
+    with _flag("--seed-list" if args.seed_list else "--seeds"):
+        resolve_seeds(seeds)
+    return seeds
+
+
+def _eval_config(args: argparse.Namespace, **fields: Any) -> EvalConfig:
+    """The :class:`EvalConfig` of the shared evaluation options (plus ``fields``), every option checked."""
+    scenario = _check_scenario(args.scenario)
+    seeds = _eval_seeds(args)
+    kwargs = _env_kwargs(args)
+    with _flag("--env-json / --episode-s / --ctrl-dt / --preset"):
+        gym.make("QuavWind-v0", scenario=scenario, **kwargs).close()  # the env's own checks, before anything flies
+    with _flag("--ray-address"):
+        if args.ray_address is not None and args.backend != "ray":
+            raise ValueError(f"is only used with --backend ray (got --backend {args.backend})")
+    with _config_flag():
+        return EvalConfig(scenario=scenario, seeds=seeds, env_kwargs=kwargs, jobs=args.jobs, backend=args.backend,
+                          ray_address=args.ray_address, batch_size=args.batch_size, n_boot=args.n_boot,
+                          boot_seed=args.boot_seed, progress=args.progress, **fields)
+
+
+def _specs(names: Sequence[str]) -> list[Any]:
+    """The policies of ``--policies``, each parsed and checked (unknown ids, missing models) before any episode."""
+    out = []
+    for text in policies_from(names):
+        with _flag("--policies"):
+            out.append(as_spec(text))
+    return out
+
+
+# ----------------------------------------------------------------------------------------- subcommands
+
+
 def _fly(args: argparse.Namespace) -> int:
-    import gymnasium as gym
-
-    import quav_gym  # noqa: F401
-    from agents.policies import ControllerPolicy
-    from agents.report import metrics_markdown, plot_episode
-    from agents.rollout import rollout
-    from quav_gym import metrics
-
+    scenario = _check_scenario(args.scenario)
+    names = _check_controllers("--controllers", args.controllers)
+    env_kwargs: dict[str, Any] = {"scenario": scenario, **_env_kwargs(args)}
+    with _flag("--episode-s / --ctrl-dt / --preset / --env-json"):
+        gym.make("QuavWind-v0", **env_kwargs).close()
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env_kwargs: dict[str, Any] = {"scenario": args.scenario}
-    if args.episode_s is not None:
-        env_kwargs["episode_s"] = args.episode_s
-    if args.ctrl_dt is not None:
-        env_kwargs["ctrl_dt"] = args.ctrl_dt
     rows: dict[str, dict[str, float]] = {}
-    for name in args.controllers:
+    for name in names:
         env = gym.make("QuavWind-v0", **env_kwargs)
         policy = ControllerPolicy(name, env)
         t0 = time.perf_counter()
@@ -58,11 +320,11 @@ def _fly(args: argparse.Namespace) -> int:
         arrays = {k: v for k, v in log.items() if isinstance(v, np.ndarray)}
         arrays["termination"] = np.array(log["termination"])
         np.savez_compressed(out / f"{name}.npz", **arrays)  # type: ignore[arg-type]
-        plot_episode(log, out / f"{name}.png", title=f"{name} on {args.scenario} (seed {args.seed})")
+        plot_episode(log, out / f"{name}.png", title=f"{name} on {scenario} (seed {args.seed})")
         print(f"{name:>14s}: rmse_3d = {m['rmse_3d']:.4f} m, max = {m['max_err_3d']:.3f} m, "
               f"termination = {log['termination'] or '-'}, {log['steps']} steps in {wall:.1f} s", flush=True)
     (out / "metrics.json").write_text(json.dumps(rows, indent=2))
-    md = f"# {args.scenario}, seed {args.seed}\n\n" + metrics_markdown(rows, FLY_KEYS)
+    md = f"# {scenario}, seed {args.seed}\n\n" + metrics_markdown(rows, FLY_KEYS)
     (out / "metrics.md").write_text(md)
     print(md)
     print(f"wrote {out}/metrics.md, metrics.json, <controller>.png, <controller>.npz")
@@ -70,8 +332,6 @@ def _fly(args: argparse.Namespace) -> int:
 
 
 def _scenarios(args: argparse.Namespace) -> int:
-    from quav_gym import scenarios
-
     for name in scenarios.names():
         sc = scenarios.get(name)
         print(f"{name:16s} {sc.description}")
@@ -79,45 +339,264 @@ def _scenarios(args: argparse.Namespace) -> int:
 
 
 def _bench(args: argparse.Namespace) -> int:
-    from quav_gym import bench
+    from tqdm.auto import tqdm
 
-    bench.main(["--seconds", str(args.seconds)])
+    if args.json is not None and not pathlib.Path(args.json).parent.is_dir():
+        raise UserError(f"--json: no folder {pathlib.Path(args.json).parent} to write into")
+    stages: list[tuple[str, Callable[[dict[str, Any]], None]]] = [
+        ("engine", lambda r: r.update(env_bench.run(args.seconds, sizes=(1, 64) if args.quick else env_bench.SIZES)))]
+    if args.training:
+        stages += [("prior", lambda r: r.__setitem__("prior_st_smc", agents_bench.prior_cost(seconds=args.seconds))),
+                   ("ppo", lambda r: r.__setitem__("ppo", agents_bench.ppo_throughput(args.ppo_steps)))]
+    res: dict[str, Any] = {}
+    with tqdm(stages, desc="bench", disable=not progress_enabled(args.progress), file=sys.stderr) as bar:
+        for name, stage in bar:
+            bar.set_postfix_str(name)
+            stage(res)
+    print(agents_bench.markdown(res) if args.training else env_bench.markdown(res))
+    if args.json:
+        pathlib.Path(args.json).write_text(json.dumps(res, indent=2))
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of every subcommand."""
-    ap = argparse.ArgumentParser(prog="quav", description="QuavWind: SMC baselines and RL agents in wind.")
-    sub = ap.add_subparsers(dest="command", required=True)
+def _eval(args: argparse.Namespace) -> int:
+    specs = _specs(args.policies)
+    with _flag("--reference"):
+        names = [s.name for s in specs]
+        if args.reference is not None and args.reference not in names:
+            raise ValueError(f"{args.reference!r} is not among the policies {names}")
+    cfg = _eval_config(args, options=args.options_json, reference=args.reference, out=args.out,
+                       att_ref_key="euler_ref_raw" if args.att_ref == "raw" else "euler_ref",
+                       save_logs=not args.no_logs)
+    ev = evaluate(specs, cfg)
+    print(ev.markdown.split("## Per metric")[0])
+    print(f"{len(ev.rows)} episodes in {ev.wall_s:.1f} s; wrote {ev.out}/episodes.csv, summary.md, summary.csv"
+          + (", episodes/*/*.npz" if not args.no_logs else ""))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    if args.book:
+        with _flag("--tables"):
+            book_table_keys(args.tables)
+        with _flag("--seeds"):
+            resolve_seeds(args.seeds)
+        path = book_report(args.out or "runs/book", args.tables, args.seeds, args.episode_s, args.jobs,
+                           args.backend, progress=args.progress)
+        print(path.read_text())
+        print(f"wrote {path}")
+        return 0
+    if args.folder is None:
+        raise UserError("report: give an evaluation folder, or --book")
+    if not (pathlib.Path(args.folder) / "episodes.csv").is_file():
+        raise UserError(f"report: {args.folder} is not an evaluation folder (no episodes.csv); run `eval` first")
+    path = report(args.folder, args.out)
+    print(f"wrote {path} and its figures/")
+    return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    d = SweepGrid()
+    for flag, field_name, value in (("--wind", "wind", tuple(args.wind)), ("--mass", "mass", tuple(args.mass)),
+                                    ("--turbulence", "turbulence", tuple(args.turbulence)),
+                                    ("--base-wind", "base_wind", args.base_wind),
+                                    ("--base-turbulence", "base_turbulence", args.base_turbulence)):
+        with _flag(flag):
+            dataclasses.replace(d, **{field_name: value})
+    grid = SweepGrid(wind=tuple(args.wind), turbulence=tuple(args.turbulence), mass=tuple(args.mass),
+                     base_wind=args.base_wind, base_turbulence=args.base_turbulence)
+    specs = _specs(args.policies)
+    cfg = _eval_config(args, out=args.out, save_logs=args.save_logs)
+    if args.randomize:
+        cfg = dataclasses.replace(cfg, env_kwargs={**cfg.env_kwargs, "randomize": True})
+    res = sweep(specs, grid, cfg)
+    print(res.markdown)
+    print(f"{len(res.rows)} episodes in {res.wall_s:.1f} s; wrote {res.out}/sweep.md, sweep.csv, sweep.png")
+    return 0
+
+
+def train_args(ns: argparse.Namespace) -> TrainArgs:
+    """A :class:`TrainArgs` from parsed ``train`` options, every option checked (UserError naming it)."""
+    scenario = _check_scenario(ns.scenario)
+    prior = None if ns.prior in (None, "", "none", "None") else ns.prior
+    if prior is not None:
+        _check_controllers("--prior", [prior])
+    baseline_ids = tuple(_check_controllers("--baselines", ns.baselines))
+    env_kwargs = _env_kwargs(ns)
+    with _flag("--env-json / --episode-s / --ctrl-dt / --preset"):
+        gym.make("QuavWind-v0", scenario=scenario, **env_kwargs).close()
+    seed = TrainArgs.seed if ns.seed is None else ns.seed
+    with _flag("--seed"):
+        check_train_seed(seed, ns.n_envs or 1)
+    with _flag("--hyperparams-json / --hyperparams-file"):
+        algos.read_hyperparams(ns.algo, envs.ENV_ID, ns.hyperparams_file, ns.hyperparams_json or {})
+    if ns.eval_seeds > 1000:
+        raise UserError(f"--eval-seeds: at most 1000 evaluation seeds exist, got {ns.eval_seeds}")
+    args = TrainArgs(algo=ns.algo, prior=prior, residual_scale=ns.residual_scale, observe_prior=ns.observe_prior,
+                     prior_config=ns.prior_json or {}, total_timesteps=ns.total_timesteps, n_envs=ns.n_envs,
+                     seed=seed, scenario=scenario, env_kwargs=env_kwargs, hyperparams=ns.hyperparams_json or {},
+                     hyperparams_file=ns.hyperparams_file, eval_seeds=ns.eval_seeds, baselines=baseline_ids,
+                     out=ns.out, eval_jobs=ns.eval_jobs, save_eval_logs=ns.save_eval_logs, verbose=ns.verbose,
+                     progress=ns.progress, tensorboard=ns.tensorboard)
+    with _flag("train"):
+        return args.validate()
+
+
+def _train_seed_list(ns: argparse.Namespace, args: TrainArgs) -> list[int]:
+    """The seeds of ``--seeds`` (a count N: ``--seed`` .. ``--seed`` + N - 1), each checked with ``--n-envs``."""
+    if ns.seeds is None:
+        return [args.seed]
+    if ns.seed is not None:
+        raise UserError("--seeds: give either --seed or --seeds, not both")
+    seeds = list(range(args.seed, args.seed + ns.seeds)) if isinstance(ns.seeds, int) else list(ns.seeds)
+    with _flag("--seeds"):
+        for s in seeds:
+            check_train_seed(s, args.n_envs or 1)
+    return seeds
+
+
+def _train(ns: argparse.Namespace) -> int:
+    args = train_args(ns)
+    seeds = _train_seed_list(ns, args)
+    if ns.ray_address is not None and ns.backend != "ray":
+        raise UserError(f"--ray-address: is only used with --backend ray (got --backend {ns.backend})")
+    results = train_seeds(args, seeds, ns.backend, ns.ray_address)
+    for res in results:
+        if res.evaluation is not None:
+            print((res.run_dir / "summary.md").read_text())
+        print(f"wrote {res.run_dir}/: model.zip, config.yml, timing.json, monitor/"
+              + (", vecnormalize.pkl" if (res.run_dir / "vecnormalize.pkl").exists() else "")
+              + (", tb/" if args.tensorboard else "")
+              + (", eval/, summary.md, result.json" if res.evaluation is not None else ""))
+    return 0
+
+
+# -------------------------------------------------------------------------------------------- parsers
+
+
+def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
+    """The options of ``train`` (one per :class:`TrainArgs` field; help = the field's docstring)."""
+    d = field_docs()
+    defaults = TrainArgs()
+    ap.add_argument("--algo", default=defaults.algo, choices=sorted(algos.ALGOS), help=d["algo"])
+    ap.add_argument("--prior", default=None, help=d["prior"] + " ('none' also means from scratch)")
+    ap.add_argument("--residual-scale", type=_positive_float, default=defaults.residual_scale,
+                    help=d["residual_scale"])
+    ap.add_argument("--no-observe-prior", dest="observe_prior", action="store_false", help=d["observe_prior"]
+                    + " (this flag turns it off)")
+    ap.add_argument("--prior-json", type=_json_object, default=None, help=d["prior_config"] + " As a JSON object.")
+    ap.add_argument("--timesteps", "--total-timesteps", dest="total_timesteps", type=_positive_int, default=None,
+                    help=d["total_timesteps"])
+    ap.add_argument("--n-envs", type=_positive_int, default=None, help=d["n_envs"])
+    ap.add_argument("--seed", type=_nonneg_int, default=None, help=d["seed"] + f" Default {defaults.seed}.")
+    _add_seeds(ap, None, "train one run per seed, each in its own folder: a range A-B, a list A,B,C or a count N "
+               "(--seed .. --seed+N-1); training seeds lie in 0..9999")
+    _add_backend(ap, TRAIN_BACKENDS, "serial", "how the runs of --seeds are trained: serial (one after the other) "
+                 "or ray (parallel Ray tasks, pip install -e '.[distributed]')")
+    _add_scenario(ap, d["scenario"])
+    _add_env_overrides(ap, "further gym.make keywords of training and evaluation (e.g. {\"wind_mean\": 2.0})")
+    ap.add_argument("--hyperparams-json", type=_json_object, default=None, help=d["hyperparams"] + " As a JSON object.")
+    ap.add_argument("--hyperparams-file", default=None, help=d["hyperparams_file"])
+    ap.add_argument("--eval-seeds", type=_nonneg_int, default=defaults.eval_seeds, help=d["eval_seeds"])
+    ap.add_argument("--baselines", nargs="*", default=list(defaults.baselines), help=d["baselines"])
+    _add_out(ap, None, d["out"] + " With several --seeds: one sub-folder per run.")
+    _add_jobs(ap, "--eval-jobs", d["eval_jobs"])
+    ap.add_argument("--no-eval-logs", dest="save_eval_logs", action="store_false", help=d["save_eval_logs"])
+    ap.add_argument("--verbose", type=_nonneg_int, default=defaults.verbose, help=d["verbose"])
+    ap.add_argument("--tensorboard", action="store_true", help=d["tensorboard"])
+    _add_progress(ap)
+    ap.add_argument("--quiet", dest="progress", action="store_false", help="no progress output (= --no-progress)")
+
+
+def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
+    """The argument parser of every subcommand (``prog``: the program name in messages; default: argv[0])."""
+    if prog is None:
+        base = os.path.basename(sys.argv[0]) if sys.argv and sys.argv[0] else ""
+        prog = base if base in ("train.py", "quav") else "quav"
+    ap = _Parser(prog=prog, description="QuavWind: SMC baselines and RL agents in wind.")
+    sub = ap.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
     fly = sub.add_parser("fly", help="fly controllers in a scenario; write metrics, logs and figures")
-    fly.add_argument("--scenario", default="default", help="scenario id (see `quav scenarios`)")
-    fly.add_argument("--controllers", nargs="+", default=["st-pid-ismc"], help="registry ids")
-    fly.add_argument("--seed", type=int, default=1000, help="reset seed (fixes wind, plant and initial state)")
-    fly.add_argument("--episode-s", type=float, default=None, help="episode length override [s]")
-    fly.add_argument("--ctrl-dt", type=float, default=None, help="control period override [s]")
-    fly.add_argument("--out", default="runs/fly", help="output folder")
+    _add_scenario(fly)
+    fly.add_argument("--controllers", nargs="+", default=["st-pid-ismc"], help="registry ids ('all' for every one)")
+    fly.add_argument("--seed", type=_nonneg_int, default=1000,
+                     help="reset seed (fixes wind, plant and initial state)")
+    _add_env_overrides(fly)
+    _add_out(fly, "runs/fly")
     fly.set_defaults(func=_fly)
+
     sc = sub.add_parser("scenarios", help="list scenario ids")
     sc.set_defaults(func=_scenarios)
-    b = sub.add_parser("bench", help="throughput benchmark")
-    b.add_argument("--seconds", type=float, default=3.0)
-    b.set_defaults(func=_bench)
-    from agents import evaluate, report, sweep, train  # light imports: numpy only until a command runs
 
-    # Each of these modules owns its options (add_arguments) and its entry point (main).
-    for name, module, text in (
-        ("eval", evaluate, "paired evaluation of policies on the evaluation seeds"),
-        ("report", report, "figures and report of an evaluation folder, or --book tables"),
-        ("sweep", sweep, "robustness sweep over wind, turbulence and mass/inertia"),
-        ("train", train, "train an SB3 agent (optionally residual on a controller) and evaluate it"),
-    ):
-        p = sub.add_parser(name, help=text)
-        module.add_arguments(p)
-        p.set_defaults(func=module.main)
+    b = sub.add_parser("bench", help="throughput benchmark (engine; --training: prior cost and PPO)")
+    b.add_argument("--seconds", type=_positive_float, default=3.0, help="duration of each measurement [s]")
+    b.add_argument("--training", action="store_true",
+                   help="also the prior's batched predict cost and residual-PPO vs Pendulum PPO throughput")
+    b.add_argument("--ppo-steps", type=_positive_int, default=2 * 512 * agents_bench.N_ENVS,
+                   help="with --training: timed PPO env-steps per run")
+    b.add_argument("--quick", action="store_true", help="only N = 1 and 64 for the vector env")
+    b.add_argument("--json", default=None, help="also write the numbers to this JSON file")
+    _add_progress(b)
+    b.set_defaults(func=_bench)
+
+    ev = sub.add_parser("eval", help="paired evaluation of policies on the evaluation seeds")
+    _add_policies(ev)
+    _add_scenario(ev)
+    _add_env_overrides(ev)
+    _add_eval_run(ev, seeds=10)
+    ev.add_argument("--options-json", type=_json_object, default=None,
+                    help="reset options of every episode, as a JSON object")
+    ev.add_argument("--reference", default=None, help="policy of the paired differences (default: the first)")
+    ev.add_argument("--att-ref", choices=["filtered", "raw"], default="filtered",
+                    help="attitude reference of the attitude metrics (docs/conventions.md#metrics)")
+    ev.add_argument("--no-logs", action="store_true", help="do not save the per-episode .npz logs")
+    _add_out(ev, "runs/eval")
+    ev.set_defaults(func=_eval)
+
+    rp = sub.add_parser("report", help="figures and report of an evaluation folder, or --book tables")
+    rp.add_argument("folder", nargs="?", default=None, help="evaluation folder written by `eval`")
+    _add_out(rp, None, "output folder (default: the evaluation folder; runs/book for --book)")
+    rp.add_argument("--book", action="store_true", help="run the book-reproduction tables (3.2, 6.1, 6.2, 8.3)")
+    rp.add_argument("--tables", nargs="+", default=None, help="with --book: which tables (default all)")
+    _add_seeds(rp, 1, "with --book: evaluation seeds per table (a count N, a range A-B or a list A,B,C)")
+    rp.add_argument("--episode-s", type=_positive_float, default=None, help="with --book: shorten runs (tests only)")
+    _add_jobs(rp)
+    _add_backend(rp, BACKENDS, "local", "episode backend")
+    _add_progress(rp)
+    rp.set_defaults(func=_report)
+
+    sw = sub.add_parser("sweep", help="robustness sweep over wind, turbulence and mass/inertia")
+    d = SweepGrid()
+    _add_policies(sw)
+    _add_scenario(sw)
+    _add_env_overrides(sw)
+    _add_eval_run(sw, seeds=5)
+    sw.add_argument("--wind", type=float, nargs="*", default=list(d.wind), help="mean wind speeds [m/s] (>= 0)")
+    sw.add_argument("--turbulence", nargs="*", default=list(d.turbulence), help="turbulence severities")
+    sw.add_argument("--mass", type=float, nargs="*", default=list(d.mass), help="mass/inertia factors (> 0)")
+    sw.add_argument("--base-wind", type=float, default=d.base_wind, help="mean wind of the other axes [m/s]")
+    sw.add_argument("--base-turbulence", default=d.base_turbulence, help="turbulence of the other axes")
+    sw.add_argument("--randomize", action="store_true", help="keep the per-episode plant randomisation on")
+    sw.add_argument("--save-logs", action="store_true", help="also save every episode's .npz")
+    _add_out(sw, "runs/sweep")
+    sw.set_defaults(func=_sweep)
+
+    tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")
+    _add_train_arguments(tr)
+    tr.set_defaults(func=_train)
     return ap
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Run the command line."""
-    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
-    return int(args.func(args))
+def main(argv: list[str] | None = None, prog: str | None = None) -> int:
+    """Run the command line; a mistake in it exits with code 2 after one line on stderr.
+
+    Raises:
+        SystemExit: Code 2 on a command-line mistake (argparse's or one found by the checks of a command).
+    """
+    parser = build_parser(prog)
+    args = parser.parse_args(sys.argv[1:] if argv is None else argv)
+    try:
+        return int(args.func(args))
+    except UserError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None

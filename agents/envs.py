@@ -24,7 +24,7 @@ statistics, and the QuavWind reward is already of order 1 per step. PPO may turn
 Seeds: ``make_vec_env(seed=s, n_envs=n)`` gives sub-env ``i`` the reset seed ``s + i`` on its first reset (SB3's
 ``VecEnv.seed``, applied by the vector env's ``reset(seed=s)``) and seeds the action space with ``s``; later
 resets continue each sub-env's own generator. ``s .. s + n - 1`` must lie in
-:data:`agents.evaluate.TRAIN_SEED_RANGE` (:func:`agents.evaluate.check_train_seed`), so no training episode
+:data:`agents.seeds.TRAIN_SEED_RANGE` (:func:`agents.seeds.check_train_seed`), so no training episode
 starts from an evaluation seed.
 """
 
@@ -36,7 +36,8 @@ from typing import Any
 
 import gymnasium as gym
 
-from agents.evaluate import check_train_seed
+from agents.residual import ResidualWrapper
+from agents.seeds import check_train_seed
 
 #: The environment every agent trains on.
 ENV_ID = "QuavWind-v0"
@@ -53,7 +54,7 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
     Args:
         env_id: Gymnasium id (``"QuavWind-v0"``).
         rank: Index of the env in its vec env (action-space seed ``seed + rank``, Monitor file ``<rank>``).
-        seed: Base training seed (from :data:`agents.evaluate.TRAIN_SEED_RANGE`).
+        seed: Base training seed (from :data:`agents.seeds.TRAIN_SEED_RANGE`).
         prior: Registry id of the controller a residual agent corrects; None trains from scratch.
         residual_scale: Largest change of each normalised action entry the residual can make.
         env_kwargs: ``gym.make`` keywords (``scenario``, ``episode_s``, ...).
@@ -73,8 +74,6 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
 
         env = gym.make(env_id, **kwargs)
         if prior is not None:
-            from agents.residual import ResidualWrapper
-
             env = ResidualWrapper(env, prior, scale=residual_scale, level="wrench", observe_prior=observe_prior,
                                   prior_config=prior_config)
         filename = None
@@ -115,6 +114,7 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
         A ``VecMonitor`` (around ``VecResidual`` with a prior, around ``GymnasiumVecEnv``), or a
         ``VecNormalize`` around it; the first reset uses the seeds.
     """
+    # agents.vec subclasses SB3's VecEnv, so importing it imports SB3 and torch: only when envs are built.
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from agents.vec import GymnasiumVecEnv, VecResidual, batched_env

@@ -1,9 +1,10 @@
-"""Paired evaluation of policies on a fixed list of seeds: episodes, per-episode CSV, statistics, logs.
+"""Paired evaluation of policies on a fixed list of seeds: what to fly, episodes in batches, backends, outputs.
 
-Every policy (a registry controller through :class:`~agents.policies.ControllerPolicy`, a saved SB3 model, or
-any object with SB3's ``predict``) flies the same episodes: one per evaluation seed, where the seed fixes the
-wind realisation, the sampled plant and the initial state (``env.reset(seed=...)``). Differences between two
-policies are therefore paired by seed, and their bootstrap resamples the seeds jointly.
+Every policy (a registry controller through :class:`~agents.policies.ControllerPolicy`, a saved SB3 model, a
+training run folder, or any object with SB3's ``predict``) flies the same episodes: one per evaluation seed,
+where the seed fixes the wind realisation, the sampled plant and the initial state (``env.reset(seed=...)``).
+Differences between two policies are therefore paired by seed, and their bootstrap resamples the seeds jointly
+(:mod:`agents.stats`). The seeds come from :mod:`agents.seeds`; the files are written with :mod:`agents.runio`.
 
 Batches
 -------
@@ -12,75 +13,73 @@ batched engine (:func:`agents.rollout.rollout_batch`: one vector env, one ``pred
 for the whole batch). Sub-env i of a batch flies exactly the episode of a single env reset with its seed, so
 the rows, logs and tables are those of flying the seeds one by one (bit for bit for the book controllers). A
 backend runs batches, not episodes; how the seeds are cut into batches depends on ``batch_size`` only, never on
-``jobs``. A batch that raises (a policy that refuses a batch of observations, or an episode whose policy fails)
-is flown again one episode at a time, so a failing episode is reported on its own row as before.
+``jobs`` or the backend. A batch that raises (a policy that refuses a batch of observations, or an episode
+whose policy fails) is flown again one episode at a time, so a failing episode is reported on its own row.
 
 A batch runs single-threaded (:func:`single_threaded`): the engine's compiled step on one numba thread and the
 BLAS of numpy and scipy on one thread. The batch is the parallelism; more cores are used by ``jobs`` worker
-processes and by the background thread that compresses the logs. (Several threads per process only wait for
-each other when the cores are shared: a Dryden discretisation at reset then takes milliseconds instead of
-tens of microseconds.) The numbers do not depend on it.
+processes or Ray tasks, and by the background thread that compresses the logs. (Several threads per process
+only wait for each other when the cores are shared: a Dryden discretisation at reset then takes milliseconds
+instead of tens of microseconds.) The numbers do not depend on it.
 
-Seeds
------
-:data:`EVAL_SEEDS` is the block 10 000..10 999; :data:`TRAIN_SEED_RANGE` (0..9 999) is where training seeds
-must come from (:func:`check_train_seed`), so no evaluation episode was ever seen in training. SB3's
-``make_vec_env(seed=s, n_envs=n)`` uses the seeds s..s+n-1; pass ``n_envs`` to the check.
-
-Statistics
-----------
-Per policy and metric over the episodes: the mean, the IQM (interquartile mean, the mean of the middle half:
-``scipy.stats.trim_mean(x, 0.25)``, as rliable), the standard deviation, and 95 % percentile-bootstrap confidence
-intervals of the mean and of the IQM (``n_boot`` = 2000 resamples of the seeds, from ``boot_seed``; no
-stratification). Paired differences ``policy - reference`` are taken seed by seed and bootstrapped the same way.
-Every vector of n values is resampled with the same (n_boot, n) index matrix drawn from ``boot_seed``, so the
-tables do not depend on the order of the policies. NaN values (an episode that raised) are left out and
-counted; metrics of a crashed episode cover the part that was flown (its crash is in ``crashed``).
+Backends
+--------
+``serial`` (this process), ``process`` (``jobs`` spawned worker processes), ``ray`` (one Ray task per batch, on
+a local Ray or the cluster at ``ray_address`` / ``RAY_ADDRESS``; ``pip install -e '.[distributed]'``); ``local``
+is serial for ``jobs = 1`` and processes otherwise. Every backend gives the same rows.
 
 Outputs (folder ``out``)
 ------------------------
 * ``episodes.csv``: one row per policy x seed: policy, seed, every :data:`quav_gym.metrics.SUMMARY_KEYS`
   entry, return, steps, termination, truncated, error (floats written with ``repr``, so exact).
-* ``summary.md`` (tables) and ``summary.csv`` (every metric's statistics and paired differences).
+* ``summary.md`` (tables), ``summary.csv`` (every metric's statistics and paired differences), ``benchmark.md``.
 * ``episodes/<policy>/seed<seed>.npz``: the episode logs; :func:`recompute` rebuilds ``episodes.csv`` from them.
 * ``config.json``: everything needed to rerun the evaluation.
 
-``python -m agents.evaluate`` / ``quav eval`` / ``python train.py eval`` run it from the command line.
+``python train.py eval`` / ``quav eval`` / ``python -m agents eval`` run it from the command line (:mod:`agents.cli`).
 """
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import copy
-import csv
 import dataclasses
 import difflib
 import io
 import json
 import math
+import os
 import pathlib
-import re
 import sys
 import time
-import zipfile
 from collections import deque
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Future
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-import numpy as np
-import numpy.typing as npt
+import gymnasium as gym
+import yaml
 
+import baselines
+import quav_gym  # noqa: F401  (registers QuavWind-v0, also in a fresh worker process)
+from agents.policies import SB3_ALGOS, PolicySpec, build_policy, check_model_file
+from agents.residual import ResidualPolicy
+from agents.rollout import has_attitude_ref, rollout, rollout_batch
+from agents.runio import (
+    fmt,
+    json_default,
+    load_log,
+    log_path,
+    nan_last,
+    progress_enabled,
+    save_log,
+    versions,
+    write_csv,
+)
+from agents.seeds import resolve_seeds
+from agents.stats import summary_stats
 from quav_gym.metrics import SUMMARY_KEYS
-
-#: First evaluation seed; the evaluation block is EVAL_SEED_START .. EVAL_SEED_START + 999.
-EVAL_SEED_START = 10_000
-#: The evaluation seeds, in the order they are used (``seeds=n`` takes the first n).
-EVAL_SEEDS: tuple[int, ...] = tuple(range(EVAL_SEED_START, EVAL_SEED_START + 1000))
-#: Seeds training code may use (environment resets and vec-env seeds); disjoint from :data:`EVAL_SEEDS`.
-TRAIN_SEED_RANGE = range(0, EVAL_SEED_START)
 
 #: Columns of ``episodes.csv`` besides the policy, the seed and any condition columns.
 RESULT_KEYS: tuple[str, ...] = (*SUMMARY_KEYS, "return", "steps", "termination", "truncated", "error")
@@ -98,94 +97,60 @@ TABLE_METRICS: dict[str, str] = {
     "return": "-",
 }
 
-#: SB3 algorithms that ``algo:path`` policy strings may name (lowercase -> class name).
-SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C", "ddpg": "DDPG", "dqn": "DQN"}
-
 #: Largest number of episodes of one policy flown together (one vector env of that many sub-envs).
 BATCH_SIZE = 128
-
-#: VecNormalize statistics looked for beside a saved model when none is given.
-VECNORMALIZE_NAMES = ("vecnormalize.pkl", "vec_normalize.pkl")
-
-
-# ------------------------------------------------------------------------------------------------ seeds
-
-
-def eval_seeds(n: int | None = None, offset: int = 0) -> list[int]:
-    """The first ``n`` evaluation seeds after ``offset`` (all 1000 when ``n`` is None)."""
-    if offset < 0 or (n is not None and n < 1):
-        raise ValueError(f"need n >= 1 and offset >= 0, got n={n}, offset={offset}")
-    stop = len(EVAL_SEEDS) if n is None else offset + n
-    if stop > len(EVAL_SEEDS):
-        raise ValueError(f"only {len(EVAL_SEEDS)} evaluation seeds exist; asked for {n} after offset {offset}")
-    return list(EVAL_SEEDS[offset:stop])
-
-
-def check_train_seed(seed: int, n_envs: int = 1) -> int:
-    """Raise ``ValueError`` unless the seeds ``seed .. seed + n_envs - 1`` all lie in :data:`TRAIN_SEED_RANGE`.
-
-    Training code calls this on its ``--seed`` so that no training episode shares a seed with the evaluation.
-
-    Returns:
-        ``seed``, for chaining.
-    """
-    last = seed + n_envs - 1
-    if seed not in TRAIN_SEED_RANGE or last not in TRAIN_SEED_RANGE:
-        raise ValueError(f"training seeds {seed}..{last} must lie in {TRAIN_SEED_RANGE.start}.."
-                         f"{TRAIN_SEED_RANGE.stop - 1}; {EVAL_SEED_START}.. is reserved for evaluation")
-    return seed
-
-
-def resolve_seeds(seeds: int | Sequence[int] | None, allow_train_seeds: bool = False) -> list[int]:
-    """An explicit seed list from a count (the first n of :data:`EVAL_SEEDS`) or a list (validated)."""
-    if seeds is None:
-        return eval_seeds(10)
-    if isinstance(seeds, (int, np.integer)):
-        return eval_seeds(int(seeds))
-    out = [int(s) for s in seeds]
-    if not out:
-        raise ValueError("the seed list is empty")
-    if len(set(out)) != len(out):
-        raise ValueError(f"the seed list has duplicates: {out}")
-    bad = [s for s in out if s in TRAIN_SEED_RANGE]
-    if bad and not allow_train_seeds:
-        raise ValueError(f"seeds {bad} lie in the training range {TRAIN_SEED_RANGE}; evaluate on EVAL_SEEDS "
-                         "(or pass allow_train_seeds=True)")
-    return out
+#: Backend names of :func:`make_backend`.
+BACKENDS = ("local", "serial", "process", "ray")
+#: Attitude references of the attitude metrics (docs/conventions.md#attitude-reference-of-the-metrics).
+ATT_REF_KEYS = ("euler_ref", "euler_ref_raw")
 
 
 # --------------------------------------------------------------------------------------------- policies
 
 
-@dataclass(frozen=True)
-class PolicySpec:
-    """What to evaluate, as plain data so it can be sent to another process.
+def agent_spec(name: str, model_path: str | pathlib.Path, algo: str, prior: str | None = None,
+               residual_scale: float = 0.2, observe_prior: bool = True,
+               prior_config: Mapping[str, Any] | None = None, env_kwargs: Mapping[str, Any] | None = None,
+               vecnormalize: str | pathlib.Path | None = None) -> PolicySpec:
+    """The evaluable spec of a trained agent: its saved model, wrapped by ResidualPolicy when it has a prior.
 
-    Attributes:
-        name: Label in every table and file name (unique within an evaluation).
-        kind: ``"controller"`` (registry id), ``"sb3"`` (path of a saved model) or ``"object"`` (``target``
-            has ``predict``; deep-copied per batch of episodes, so it must be picklable for ``jobs > 1``; it
-            should accept a batch of observations (n, obs_dim) with ``episode_start`` (n,) and keep its rows
-            independent, as SB3 policies do; one that only takes a single observation is flown one episode
-            at a time).
-        target: Registry id, model path, or the object.
-        algo: SB3 algorithm (``"ppo"``, ``"sac"``, ``"td3"``...) of a saved model; None: read from the file.
-        config: Constructor options of a controller (e.g. ``{"gains": "book"}``).
-        vecnormalize: Path of the VecNormalize statistics of a saved model; None: looked for beside it.
+    Args:
+        name: Label in the evaluation tables (``sac+st-smc``).
+        model_path: The saved ``model.zip``.
+        algo: The SB3 algorithm of the model.
+        prior: Registry id of the residual's prior; None for an agent trained from scratch.
+        residual_scale: The residual scale used in training.
+        observe_prior: As in training.
+        prior_config: As in training.
+        env_kwargs: ``gym.make`` keywords of the evaluation, scenario included (the prior's nominal plant).
+        vecnormalize: The run's VecNormalize statistics, or None.
     """
+    vn = str(vecnormalize) if vecnormalize is not None else None
+    if prior is None:
+        return PolicySpec(name=name, kind="sb3", target=str(model_path), algo=algo, vecnormalize=vn)
+    policy = ResidualPolicy(model_path, prior, residual_scale, dict(env_kwargs or {}), algo, observe_prior,
+                            dict(prior_config or {}) or None, vn, name)
+    return PolicySpec(name=name, kind="object", target=policy, algo=algo,
+                      config={"prior": prior, "residual_scale": residual_scale})
 
-    name: str
-    kind: str
-    target: Any
-    algo: str | None = None
-    config: Mapping[str, Any] = field(default_factory=dict)
-    vecnormalize: str | None = None
 
-    def describe(self) -> dict[str, Any]:
-        """JSON-friendly description (objects by type name)."""
-        target = self.target if self.kind != "object" else type(self.target).__name__
-        return {"name": self.name, "kind": self.kind, "target": str(target), "algo": self.algo,
-                "config": dict(self.config), "vecnormalize": self.vecnormalize}
+def load_agent(run_dir: str | pathlib.Path) -> PolicySpec:
+    """The evaluable agent of a training run folder (reads its ``config.yml``); pass it to :func:`evaluate`.
+
+    Raises:
+        FileNotFoundError: The folder has no ``config.yml`` or no ``model.zip``.
+    """
+    root = pathlib.Path(run_dir)
+    if not (root / "config.yml").is_file():
+        raise FileNotFoundError(f"{root} is not a training run folder (no config.yml)")
+    config = yaml.safe_load((root / "config.yml").read_text())
+    a = config["args"]
+    prior = a.get("prior")
+    name = f"{a['algo']}+{prior}" if prior else str(a["algo"])
+    vn = root / "vecnormalize.pkl"
+    return agent_spec(name, check_model_file(root / "model.zip"), a["algo"], prior, a["residual_scale"],
+                      a["observe_prior"], a.get("prior_config") or {}, config["env_kwargs"],
+                      vn if vn.exists() else None)
 
 
 def parse_policy(text: str) -> PolicySpec:
@@ -193,27 +158,37 @@ def parse_policy(text: str) -> PolicySpec:
 
     Forms: ``<registry id>`` (e.g. ``st-smc``); ``<algo>:<path>`` (e.g. ``sac:runs/sac/model.zip``); a path to a
     saved SB3 ``.zip`` (algorithm read from the file); a run folder of ``python train.py train`` (it has a
-    ``config.yml``; residual agents are rebuilt with their prior by :func:`agents.train.load_agent`); any of these
-    prefixed by ``<label>=`` to name it.
-    """
-    import baselines
+    ``config.yml``; residual agents are rebuilt with their prior by :func:`load_agent`); any of these prefixed by
+    ``<label>=`` to name it. A model path must exist (checked here, before any episode flies).
 
+    Raises:
+        TypeError: ``text`` is not a string.
+        FileNotFoundError: A model path with nothing there.
+        ValueError: None of the forms (with the closest registry ids), an empty label, or a file that is not a
+            saved model.
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"a policy is written as a string, got {text!r}")
     label, sep, body = text.partition("=")
     if not sep:
         label, body = "", text
+    elif not label:
+        raise ValueError(f"empty label in policy {text!r}: write 'label=<policy>'")
     algo, sep, path = body.partition(":")
     if sep and algo.lower() in SB3_ALGOS:
+        check_model_file(path)
         return PolicySpec(name=label or _stem_name(algo.lower(), path), kind="sb3", target=path, algo=algo.lower())
     if body in baselines.REGISTRY:
         return PolicySpec(name=label or body, kind="controller", target=body)
     p = pathlib.Path(body)
     if p.is_dir() and (p / "config.yml").exists():
-        from agents.train import load_agent
-
         spec = load_agent(p)
         return dataclasses.replace(spec, name=label or spec.name)
     if p.suffix == ".zip" or p.exists():
+        check_model_file(p)
         return PolicySpec(name=label or _stem_name(None, body), kind="sb3", target=body)
+    if sep:
+        raise ValueError(f"unknown algorithm {algo!r} in policy {text!r}; known: {', '.join(sorted(SB3_ALGOS))}")
     close = difflib.get_close_matches(body, list(baselines.REGISTRY), n=3)
     hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
     raise ValueError(f"unknown policy {text!r}: not a registry id, not '<algo>:<path>' with algo in "
@@ -238,94 +213,13 @@ def as_spec(policy: str | PolicySpec | Any) -> PolicySpec:
                     "with predict()")
 
 
-def infer_sb3_algo(path: str | pathlib.Path) -> str:
-    """The algorithm of a saved SB3 model, read from its zip's ``data`` (policy class module and fields).
-
-    SAC, TD3 (also DDPG, a TD3 subclass) and DQN have their own policy modules; PPO and A2C share the
-    actor-critic policy and are told apart by PPO's ``clip_range``.
-    """
-    with zipfile.ZipFile(path) as zf:
-        data = json.loads(zf.read("data").decode())
-    policy_class = data.get("policy_class", {})
-    module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
-    for algo in ("sac", "td3", "dqn", "ppo", "a2c"):
-        if f".{algo}." in f".{module}.":
-            return algo
-    if module.endswith("common.policies"):
-        return "ppo" if "clip_range" in data else "a2c"
-    raise ValueError(f"cannot tell the algorithm of {path} (policy module {module!r}); write it as 'sac:{path}'")
-
-
-class SB3Policy:
-    """A loaded SB3 model with its (optional) VecNormalize observation statistics, behind ``predict``."""
-
-    def __init__(self, model: Any, obs_normalizer: Any = None, name: str = "") -> None:
-        self.model = model
-        self.obs_normalizer = obs_normalizer
-        self.name = name
-
-    def predict(self, observation: npt.ArrayLike, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, Any]:
-        """SB3 ``predict``, on normalised observations when statistics were loaded."""
-        obs = np.asarray(observation, dtype=np.float32)
-        if self.obs_normalizer is not None:
-            obs = np.asarray(self.obs_normalizer.normalize_obs(obs), dtype=np.float32)
-        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
-
-
-#: Models loaded in this process (path, algo, stats) -> SB3Policy; predict is stateless for MLP policies.
-_MODEL_CACHE: dict[tuple[str, int, int, str, str | None], SB3Policy] = {}
-
-
-def load_sb3(path: str | pathlib.Path, algo: str | None = None, vecnormalize: str | None = None,
-             name: str = "") -> SB3Policy:
-    """Load a saved SB3 model (importing stable_baselines3 only now) and its VecNormalize statistics.
-
-    Args:
-        path: The model's ``.zip``.
-        algo: ``"ppo"``, ``"sac"``, ``"td3"``...; None reads it from the file.
-        vecnormalize: Path of pickled VecNormalize statistics; None looks for ``vecnormalize.pkl`` (or
-            ``vec_normalize.pkl``) beside the model and uses none if absent.
-        name: Label of the policy.
-    """
-    import pickle
-
-    import stable_baselines3
-
-    p = pathlib.Path(path)
-    algo = (algo or infer_sb3_algo(p)).lower()
-    if algo not in SB3_ALGOS:
-        raise ValueError(f"unknown SB3 algorithm {algo!r}; known: {sorted(SB3_ALGOS)}")
-    if vecnormalize is None:
-        found = [p.parent / n for n in VECNORMALIZE_NAMES if (p.parent / n).exists()]
-        vecnormalize = str(found[0]) if found else None
-    # The file's identity is part of the key, so a model re-saved at the same path is loaded again, not served stale.
-    st = p.stat()
-    key = (str(p.resolve()), st.st_mtime_ns, st.st_size, algo, vecnormalize)
-    if key not in _MODEL_CACHE:
-        model = getattr(stable_baselines3, SB3_ALGOS[algo]).load(str(p), device="cpu")
-        normalizer = None
-        if vecnormalize is not None:
-            with open(vecnormalize, "rb") as fh:
-                normalizer = pickle.load(fh)  # a VecNormalize without its venv: normalize_obs still works
-            normalizer.training = False
-        _MODEL_CACHE[key] = SB3Policy(model, normalizer, name)
-    return _MODEL_CACHE[key]
-
-
-def build_policy(spec: PolicySpec, env: Any) -> Any:
-    """The object whose ``predict`` flies a batch of episodes of ``spec`` in ``env`` (fresh for controllers)."""
-    if spec.kind == "controller":
-        from agents.policies import ControllerPolicy
-
-        return ControllerPolicy(spec.target, env, **dict(spec.config))
-    if spec.kind == "sb3":
-        return load_sb3(spec.target, spec.algo, spec.vecnormalize, spec.name)
-    if spec.kind == "object":
-        # A copy per batch, so an object with internal state flies every batch from the same start and a run in
-        # processes (which pickles it) equals the in-process run.
-        return copy.deepcopy(spec.target)
-    raise ValueError(f"unknown policy kind {spec.kind!r}")
+def check_specs(specs: Sequence[PolicySpec]) -> None:
+    """Raise before anything flies if a spec names an unknown controller or a missing or unreadable model."""
+    for s in specs:
+        if s.kind == "controller" and s.target not in baselines.REGISTRY:
+            baselines.make(s.target)  # ValueError naming the known ids and the closest ones
+        elif s.kind == "sb3":
+            check_model_file(s.target)
 
 
 # ---------------------------------------------------------------------------------------------- episodes
@@ -477,11 +371,6 @@ def run_batch(batch: BatchTask) -> list[EpisodeResult]:
 
 
 def _run_batch(batch: BatchTask) -> list[EpisodeResult]:
-    import gymnasium as gym
-
-    import quav_gym  # noqa: F401  (registers QuavWind-v0)
-    from agents.rollout import has_attitude_ref, rollout_batch
-
     t0 = time.perf_counter()
     first = batch.tasks[0]
     if len(batch.tasks) == 1:
@@ -509,11 +398,6 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
     reported in the row's ``error`` and ``termination`` with NaN metrics and ``crashed = 1``; it does not stop
     the evaluation.
     """
-    import gymnasium as gym
-
-    import quav_gym  # noqa: F401  (registers QuavWind-v0)
-    from agents.rollout import has_attitude_ref, rollout
-
     t0 = time.perf_counter()
     env = gym.make("QuavWind-v0", **dict(task.env_kwargs))
     notes: list[str] = []
@@ -591,9 +475,17 @@ class ProcessBackend:
 
 
 class RayBackend:
-    """Ray tasks (``ray.init()`` on a local Ray unless one is running or ``address`` is given).
+    """Ray tasks, one per batch of episodes, on the Ray that is running, the cluster at ``address``, or a new one.
 
-    Ray is optional and imported only here; without it this raises an ImportError saying how to install it.
+    If this process has not called ``ray.init`` yet, :meth:`run` connects to ``address`` (or ``RAY_ADDRESS``, which
+    Ray reads itself) or, with neither, starts a local Ray with ``num_cpus`` CPUs and no dashboard; that Ray is
+    left running for later calls and stops with the process. Every node must have the project installed
+    (``pip install -e '.[distributed]'``): a task imports :mod:`agents.evaluate` there. Ray is optional and
+    imported only here; without it this raises an ImportError saying how to install it.
+
+    Args:
+        address: ``HOST:6379`` of a running cluster (``ray start --head``), ``"auto"``, or None.
+        num_cpus: CPUs of a new local Ray (None: all of this machine's).
     """
 
     def __init__(self, address: str | None = None, num_cpus: int | None = None) -> None:
@@ -604,13 +496,14 @@ class RayBackend:
         """One remote task per task (a batch of episodes); yield results as ``ray.wait`` returns them."""
         ray = import_ray()
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {}
-            if self.address is not None:
-                kwargs["address"] = self.address
-            if self.num_cpus is not None:
-                kwargs["num_cpus"] = self.num_cpus
-            ray.init(**kwargs)
-        remote = ray.remote(fn)
+            if self.address is not None or os.environ.get("RAY_ADDRESS"):
+                ray.init(address=self.address, log_to_driver=False)
+            else:
+                # A batch is single-threaded already (single_threaded); one BLAS/OpenMP thread per worker keeps
+                # the workers from oversubscribing the cores they share.
+                ray.init(num_cpus=self.num_cpus, include_dashboard=False, log_to_driver=False,
+                         runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+        remote = ray.remote(num_cpus=1)(fn)
         pending = {remote.remote(t): i for i, t in enumerate(tasks)}
         while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
@@ -623,7 +516,7 @@ def import_ray() -> Any:
     try:
         import ray
     except ImportError as exc:
-        raise ImportError("--backend ray needs Ray, which is not installed: pip install 'ray[default]' "
+        raise ImportError("--backend ray needs Ray, which is not installed: pip install -e '.[distributed]' "
                           "(or use the default in-process run / --jobs N)") from exc
     return ray
 
@@ -664,7 +557,7 @@ def run_tasks(tasks: Sequence[EpisodeTask], backend: Backend, progress: bool = T
 
     batches = plan_batches(tasks, batch_size)
     rows: list[dict[str, Any] | None] = [None] * len(tasks)
-    with tqdm(total=len(tasks), desc=desc, disable=not progress, file=sys.stderr) as bar:
+    with tqdm(total=len(tasks), desc=desc, disable=not progress_enabled(progress), file=sys.stderr) as bar:
         for b, results in backend.run(run_batch, batches):
             for pos, res in zip(batches[b].positions, results, strict=True):
                 if on_result is not None:
@@ -680,245 +573,7 @@ def run_tasks(tasks: Sequence[EpisodeTask], backend: Backend, progress: bool = T
     return [r for r in rows if r is not None]
 
 
-# ---------------------------------------------------------------------------------------------- statistics
-
-
-def iqm(x: npt.ArrayLike, axis: int = -1) -> float | np.ndarray:
-    """Interquartile mean: mean of the values left after cutting ``floor(n / 4)`` from each end.
-
-    Equals ``scipy.stats.trim_mean(x, 0.25)`` (the IQM of Agarwal et al. 2021, rliable); for n < 4 nothing is
-    cut and it is the mean.
-    """
-    a = np.sort(np.asarray(x, dtype=np.float64), axis=axis)
-    n = a.shape[axis]
-    if n == 0:
-        raise ValueError("iqm of an empty sample")
-    cut = n // 4
-    kept = np.take(a, np.arange(cut, n - cut), axis=axis)
-    out = np.mean(kept, axis=axis)
-    return float(out) if np.ndim(out) == 0 else out
-
-
-def bootstrap_indices(n: int, n_boot: int = 2000, seed: int = 0) -> np.ndarray:
-    """The (n_boot, n) resampling index matrix of a sample of size n, drawn from ``default_rng(seed)``."""
-    if n < 1 or n_boot < 1:
-        raise ValueError(f"need n >= 1 and n_boot >= 1, got n={n}, n_boot={n_boot}")
-    return np.random.default_rng(seed).integers(0, n, size=(n_boot, n))
-
-
-def _stat_fn(stat: str | Callable[..., Any]) -> Callable[..., Any]:
-    if callable(stat):
-        return stat
-    if stat == "mean":
-        return lambda a, axis=-1: np.mean(a, axis=axis)
-    if stat == "iqm":
-        return iqm
-    raise ValueError(f"stat must be 'mean', 'iqm' or a callable, got {stat!r}")
-
-
-def bootstrap_ci(x: npt.ArrayLike, stat: str | Callable[..., Any] = "mean", n_boot: int = 2000,
-                 confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:
-    """Percentile-bootstrap confidence interval of a statistic of a 1-D sample.
-
-    Args:
-        x: The sample (n,), e.g. one metric over the evaluation seeds.
-        stat: ``"mean"``, ``"iqm"`` or ``f(array, axis=-1)``.
-        n_boot: Number of resamples (with replacement, size n each).
-        confidence: Coverage of the interval (0.95: the 2.5 % and 97.5 % quantiles of the resampled statistic).
-        seed: Seed of the resampling (:func:`bootstrap_indices`).
-
-    Returns:
-        (low, high).
-    """
-    a = np.asarray(x, dtype=np.float64).ravel()
-    if not 0.0 < confidence < 1.0:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
-    idx = bootstrap_indices(a.size, n_boot, seed)
-    with np.errstate(invalid="ignore"):
-        dist = np.asarray(_stat_fn(stat)(a[idx], axis=1), dtype=np.float64)
-        alpha = (1.0 - confidence) / 2.0
-        lo, hi = np.quantile(dist, [alpha, 1.0 - alpha])
-    return float(lo), float(hi)
-
-
-def describe(x: npt.ArrayLike, n_boot: int = 2000, seed: int = 0, confidence: float = 0.95) -> dict[str, float]:
-    """mean, IQM, std and their bootstrap CIs of a sample; NaN entries are left out (``n`` counts the rest)."""
-    a = np.asarray(x, dtype=np.float64).ravel()
-    a = a[~np.isnan(a)]
-    out = {"n": float(a.size)}
-    if a.size == 0:
-        out.update(dict.fromkeys(("mean", "mean_lo", "mean_hi", "iqm", "iqm_lo", "iqm_hi", "std"), math.nan))
-        return out
-    out["mean"] = float(np.mean(a))
-    out["mean_lo"], out["mean_hi"] = bootstrap_ci(a, "mean", n_boot, confidence, seed)
-    out["iqm"] = float(iqm(a))
-    out["iqm_lo"], out["iqm_hi"] = bootstrap_ci(a, "iqm", n_boot, confidence, seed)
-    with np.errstate(invalid="ignore"):  # an infinite settling time makes the spread NaN, not a warning
-        out["std"] = float(np.std(a, ddof=1)) if a.size > 1 else 0.0
-    return out
-
-
-def paired_difference(x: npt.ArrayLike, ref: npt.ArrayLike, n_boot: int = 2000, seed: int = 0,
-                      confidence: float = 0.95) -> dict[str, float]:
-    """Seed-by-seed difference ``x - ref`` (same seed order): mean and bootstrap CI, IQM, wins.
-
-    Seeds where either value is NaN are left out. ``wins`` counts seeds with ``x < ref`` (lower is better for
-    error metrics), ``n`` the seeds compared.
-    """
-    a, b = np.asarray(x, dtype=np.float64).ravel(), np.asarray(ref, dtype=np.float64).ravel()
-    if a.shape != b.shape:
-        raise ValueError(f"paired samples need the same length, got {a.size} and {b.size}")
-    ok = ~(np.isnan(a) | np.isnan(b))
-    with np.errstate(invalid="ignore"):
-        d = a[ok] - b[ok]
-    out = {"n": float(d.size), "wins": float(np.count_nonzero(a[ok] < b[ok]))}
-    if d.size == 0:
-        out.update(dict.fromkeys(("diff_mean", "diff_lo", "diff_hi", "diff_iqm"), math.nan))
-        return out
-    with np.errstate(invalid="ignore"):  # inf - inf (e.g. two never-settled runs) is NaN, reported as such
-        out["diff_mean"] = float(np.mean(d))
-        out["diff_lo"], out["diff_hi"] = bootstrap_ci(d, "mean", n_boot, confidence, seed)
-        out["diff_iqm"] = float(iqm(d))
-    return out
-
-
-def summary_stats(rows: Sequence[Mapping[str, Any]], metrics: Iterable[str], reference: str | None = None,
-                  n_boot: int = 2000, seed: int = 0) -> list[dict[str, Any]]:
-    """Statistics of every (policy, metric) of per-episode rows, with paired differences against ``reference``.
-
-    Returns:
-        One dict per policy and metric: policy, metric, n, mean, mean_lo, mean_hi, iqm, iqm_lo, iqm_hi, std and,
-        for non-reference policies, diff_mean, diff_lo, diff_hi, diff_iqm, wins, n_paired.
-    """
-    by_policy: dict[str, dict[int, Mapping[str, Any]]] = {}
-    for r in rows:
-        by_policy.setdefault(str(r["policy"]), {})[int(r["seed"])] = r
-    if reference is not None and reference not in by_policy:
-        raise ValueError(f"reference policy {reference!r} is not among {sorted(by_policy)}")
-    out: list[dict[str, Any]] = []
-    for name, per_seed in by_policy.items():
-        seeds = sorted(per_seed)
-        for metric in metrics:
-            x = np.array([_as_float(per_seed[s].get(metric)) for s in seeds])
-            entry: dict[str, Any] = {"policy": name, "metric": metric, **describe(x, n_boot, seed)}
-            if reference is not None and name != reference:
-                ref_rows = by_policy[reference]
-                common = [s for s in seeds if s in ref_rows]
-                xr = np.array([_as_float(ref_rows[s].get(metric)) for s in common])
-                xp = np.array([_as_float(per_seed[s].get(metric)) for s in common])
-                d = paired_difference(xp, xr, n_boot, seed)
-                entry.update({k: v for k, v in d.items() if k != "n"}, n_paired=d["n"])
-            out.append(entry)
-    return out
-
-
-def _as_float(v: Any) -> float:
-    if v is None or v == "":
-        return math.nan
-    if isinstance(v, str) and v in ("True", "False"):
-        return 1.0 if v == "True" else 0.0
-    return float(v)
-
-
 # ------------------------------------------------------------------------------------------------- files
-
-
-def safe_name(name: str) -> str:
-    """A file-name-safe version of a policy label."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_") or "policy"
-
-
-def format_value(v: Any) -> str:
-    """CSV text of one value: floats with ``repr`` (exact round trip), bools as True/False."""
-    if isinstance(v, (bool, np.bool_)):
-        return str(bool(v))
-    if isinstance(v, (float, np.floating)):
-        return repr(float(v))
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    return str(v)
-
-
-def write_csv(path: str | pathlib.Path, rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None
-              ) -> pathlib.Path:
-    """Write rows (dicts) as CSV with :func:`format_value`; columns default to the first row's keys."""
-    p = pathlib.Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    cols = list(columns) if columns is not None else (list(rows[0]) if rows else [])
-    with open(p, "w", newline="") as fh:
-        w = csv.writer(fh)
-        w.writerow(cols)
-        for r in rows:
-            w.writerow([format_value(r.get(c, "")) for c in cols])
-    return p
-
-
-def read_csv(path: str | pathlib.Path) -> list[dict[str, str]]:
-    """The rows of a CSV file as dicts of strings."""
-    with open(path, newline="") as fh:
-        return list(csv.DictReader(fh))
-
-
-def log_path(folder: str | pathlib.Path, policy: str, seed: int, labels: Mapping[str, Any] | None = None
-             ) -> pathlib.Path:
-    """Where the log of one episode lives: ``episodes/<policy>/[<labels>_]seed<seed>.npz``."""
-    tag = "_".join(f"{k}-{safe_name(format_value(v))}" for k, v in (labels or {}).items())
-    return pathlib.Path(folder) / "episodes" / safe_name(policy) / f"{tag + '_' if tag else ''}seed{seed}.npz"
-
-
-#: Deflate level of the saved logs (1: fastest; any level gives the same arrays back).
-LOG_COMPRESSLEVEL = 1
-
-
-def save_log(path: str | pathlib.Path, log: Mapping[str, Any] | None, meta: Mapping[str, Any]) -> pathlib.Path:
-    """Save an episode log (its arrays plus termination, truncated, steps, return, params) and ``meta`` (JSON).
-
-    The file is what ``np.savez_compressed`` writes (a zip of ``.npy`` members, deflated), at deflate level
-    :data:`LOG_COMPRESSLEVEL`.
-    """
-    p = pathlib.Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    payload: dict[str, Any] = {"meta_json": np.array(json.dumps(dict(meta), default=_json_default))}
-    if log is not None:
-        payload.update({k: v for k, v in log.items() if isinstance(v, np.ndarray)})
-        payload["termination"] = np.array(str(log["termination"]))
-        payload["truncated"] = np.array(bool(log["truncated"]))
-        payload["steps"] = np.array(int(log["steps"]))
-        payload["return"] = np.array(float(log["return"]))
-        payload["params_json"] = np.array(json.dumps(log.get("params", {}), default=_json_default))
-    with zipfile.ZipFile(p, mode="w", compression=zipfile.ZIP_DEFLATED, compresslevel=LOG_COMPRESSLEVEL) as zf:
-        for key, value in payload.items():
-            with zf.open(f"{key}.npy", "w", force_zip64=True) as fh:
-                np.lib.format.write_array(fh, np.asanyarray(value), allow_pickle=False)
-    return p
-
-
-def load_log(path: str | pathlib.Path) -> tuple[dict[str, Any] | None, dict[str, Any]]:
-    """(log, meta) of a file written by :func:`save_log`; log is None for an episode that raised."""
-    with np.load(path, allow_pickle=False) as z:
-        meta = json.loads(str(z["meta_json"]))
-        if "t" not in z.files:
-            return None, meta
-        log: dict[str, Any] = {k: z[k] for k in z.files if k not in ("meta_json", "params_json", "termination",
-                                                                       "truncated", "steps", "return")}
-        log["termination"] = str(z["termination"])
-        log["truncated"] = bool(z["truncated"])
-        log["steps"] = int(z["steps"])
-        log["return"] = float(z["return"])
-        log["params"] = json.loads(str(z["params_json"]))
-    return log, meta
-
-
-def _json_default(o: Any) -> Any:
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer, np.bool_)):
-        return o.item()
-    if isinstance(o, (tuple, set)):
-        return list(o)
-    if dataclasses.is_dataclass(o) and not isinstance(o, type):
-        return dataclasses.asdict(o)
-    return str(o)
 
 
 def recompute(folder: str | pathlib.Path, write: bool = False) -> list[dict[str, Any]]:
@@ -985,40 +640,132 @@ class Evaluation:
         raise KeyError((policy, metric))
 
 
-def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "default",
-             seeds: int | Sequence[int] | None = 10, env_kwargs: Mapping[str, Any] | None = None,
-             options: Mapping[str, Any] | None = None, reference: str | None = None,
-             out: str | pathlib.Path | None = None, jobs: int = 1, backend: str | Backend | None = None,
-             ray_address: str | None = None, n_boot: int = 2000, boot_seed: int = 0,
-             att_ref_key: str = "euler_ref", save_logs: bool = True, progress: bool = True,
-             allow_train_seeds: bool = False, title: str | None = None, batch_size: int = BATCH_SIZE) -> Evaluation:
-    """Evaluate policies on the same seeds of one scenario; write the CSV, tables and logs to ``out``.
+def _is_int(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
-    Args:
-        policies: Registry ids, ``"<algo>:<path>"`` strings, :class:`PolicySpec` or objects with ``predict``.
-        scenario: Scenario id (``"default"`` is the default task).
-        seeds: A count n (the first n of :data:`EVAL_SEEDS`) or an explicit list.
-        env_kwargs: Further ``gym.make`` keywords (e.g. ``{"episode_s": 5.0}``).
-        options: ``reset(options=...)`` of every episode.
-        reference: Policy the paired differences are taken against (default: the first).
-        out: Output folder; None writes nothing.
-        jobs: Worker processes (1: in this process). Results do not depend on it.
-        backend: None/"local" (serial or processes by ``jobs``), "process", "serial", "ray", or a Backend.
-        ray_address: Address of a running Ray cluster (backend "ray"; None starts a local one).
-        n_boot: Bootstrap resamples.
-        boot_seed: Seed of the bootstrap.
-        att_ref_key: Attitude reference of the attitude metrics: ``"euler_ref"`` (filtered, default) or
-            ``"euler_ref_raw"`` (docs/conventions.md#attitude-reference-of-the-metrics).
-        save_logs: Write one ``.npz`` per episode (needed by :func:`recompute` and the report's figures).
-        progress: Show a tqdm progress bar.
-        allow_train_seeds: Accept seeds from :data:`TRAIN_SEED_RANGE`.
-        title: First line of ``summary.md``.
+
+@dataclass(frozen=True)
+class EvalConfig:
+    """How to evaluate: the condition, the seeds, how to run the episodes and what to write.
+
+    Checked when built (``ValueError`` / ``TypeError`` naming the field and what it accepts), so a bad value
+    fails before anything flies. ``dataclasses.replace(config, seeds=5)`` derives a variant.
+
+    Attributes:
+        scenario: Scenario id (``"default"`` is the default task; see ``quav scenarios``).
+        seeds: A count n (the first n of :data:`agents.seeds.EVAL_SEEDS`) or an explicit list.
+        env_kwargs: Further ``gym.make`` keywords (e.g. ``{"episode_s": 5.0}``); not the scenario.
+        options: ``reset(options=...)`` of every episode (per-episode overrides), or None.
+        reference: Policy the paired differences are taken against (None: the first).
+        jobs: Worker processes of the ``local``/``process`` backends, CPUs of a local Ray (1: in this process).
+            Results do not depend on it.
+        backend: ``"local"`` (serial or processes by ``jobs``), ``"serial"``, ``"process"``, ``"ray"``, or an
+            object with ``run(fn, tasks)`` (:class:`Backend`).
+        ray_address: Address of a running Ray cluster for backend ``"ray"`` (None: ``RAY_ADDRESS`` or a new
+            local Ray).
         batch_size: Largest number of episodes of one policy flown together (module docstring); the results do
             not depend on it for the book controllers.
+        n_boot: Bootstrap resamples.
+        boot_seed: Seed of the bootstrap.
+        att_ref_key: Attitude reference of the attitude metrics: ``"euler_ref"`` (filtered) or
+            ``"euler_ref_raw"`` (docs/conventions.md#attitude-reference-of-the-metrics).
+        out: Output folder; None writes nothing.
+        save_logs: Write one ``.npz`` per episode (needed by :func:`recompute` and the report's figures).
+        progress: Show a progress bar (only on a terminal, and never with ``CI=true``).
+        allow_train_seeds: Accept seeds from :data:`agents.seeds.TRAIN_SEED_RANGE`.
+        title: First line of ``summary.md`` (None: "Evaluation on `<scenario>`").
+    """
+
+    scenario: str = "default"
+    seeds: int | Sequence[int] | None = 10
+    env_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    options: Mapping[str, Any] | None = None
+    reference: str | None = None
+    jobs: int = 1
+    backend: str | Backend = "local"
+    ray_address: str | None = None
+    batch_size: int = BATCH_SIZE
+    n_boot: int = 2000
+    boot_seed: int = 0
+    att_ref_key: str = "euler_ref"
+    out: str | pathlib.Path | None = None
+    save_logs: bool = True
+    progress: bool = True
+    allow_train_seeds: bool = False
+    title: str | None = None
+
+    def __post_init__(self) -> None:
+        from quav_gym import scenarios
+
+        if not isinstance(self.scenario, str):
+            raise TypeError(f"scenario must be a string id, got {self.scenario!r}")
+        scenarios.get(self.scenario)  # ValueError naming the known ids and the closest ones
+        if not isinstance(self.env_kwargs, Mapping):
+            raise TypeError(f"env_kwargs must be a mapping of gym.make keywords, got {self.env_kwargs!r}")
+        if "scenario" in self.env_kwargs:
+            raise ValueError("give the scenario as EvalConfig.scenario, not inside env_kwargs")
+        if self.options is not None and not isinstance(self.options, Mapping):
+            raise TypeError(f"options must be a mapping of reset options or None, got {self.options!r}")
+        if self.reference is not None and not isinstance(self.reference, str):
+            raise TypeError(f"reference must be a policy name or None, got {self.reference!r}")
+        for name in ("jobs", "batch_size", "n_boot"):
+            v = getattr(self, name)
+            if not _is_int(v) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+        if not _is_int(self.boot_seed) or self.boot_seed < 0:
+            raise ValueError(f"boot_seed must be an integer >= 0, got {self.boot_seed!r}")
+        if isinstance(self.backend, str):
+            if self.backend not in BACKENDS:
+                close = difflib.get_close_matches(self.backend, BACKENDS, n=1)
+                hint = f" Did you mean {close[0]!r}?" if close else ""
+                raise ValueError(f"unknown backend {self.backend!r}; known: {', '.join(BACKENDS)}.{hint}")
+        elif not callable(getattr(self.backend, "run", None)):
+            raise TypeError(f"backend must be one of {', '.join(BACKENDS)} or an object with run(fn, tasks), "
+                            f"got {self.backend!r}")
+        if self.ray_address is not None and not isinstance(self.ray_address, str):
+            raise TypeError(f"ray_address must be a string like 'HOST:6379' or None, got {self.ray_address!r}")
+        if self.att_ref_key not in ATT_REF_KEYS:
+            raise ValueError(f"att_ref_key must be one of {', '.join(ATT_REF_KEYS)}, got {self.att_ref_key!r}")
+        if self.out is not None and not isinstance(self.out, (str, os.PathLike)):
+            raise TypeError(f"out must be a folder path or None, got {self.out!r}")
+        for name in ("save_logs", "progress", "allow_train_seeds"):
+            if not isinstance(getattr(self, name), bool):
+                raise TypeError(f"{name} must be True or False, got {getattr(self, name)!r}")
+        self.seed_list()  # the seeds' own checks (count, duplicates, training range)
+
+    def seed_list(self) -> list[int]:
+        """The evaluation seeds as an explicit list."""
+        return resolve_seeds(self.seeds, self.allow_train_seeds)
+
+    def out_dir(self) -> pathlib.Path | None:
+        """The output folder, or None."""
+        return pathlib.Path(self.out) if self.out is not None else None
+
+    def make_backend(self) -> Backend:
+        """The backend that runs the batches."""
+        return make_backend(self.backend, self.jobs, self.ray_address)
+
+
+def evaluate(policies: Sequence[str | PolicySpec | Any], config: EvalConfig | None = None) -> Evaluation:
+    """Evaluate policies on the same seeds of one scenario; write the CSV, tables and logs to ``config.out``.
+
+    Args:
+        policies: Registry ids, ``"<algo>:<path>"`` strings, run folders, :class:`PolicySpec` or objects with
+            ``predict``.
+        config: How to evaluate (:class:`EvalConfig`; None: its defaults).
 
     Returns:
         An :class:`Evaluation`.
+
+    Raises:
+        ValueError, TypeError, FileNotFoundError: A bad policy (unknown id, missing or unreadable model), a
+            repeated name or an unknown reference, before any episode flies.
     """
+    cfg = EvalConfig() if config is None else config
+    if not isinstance(cfg, EvalConfig):
+        raise TypeError(f"config must be an EvalConfig, got {type(cfg).__name__}")
+    if isinstance(policies, (str, PolicySpec)) or not isinstance(policies, Sequence):
+        raise TypeError(f"policies must be a list (of ids, '<algo>:<path>', specs or objects), got {policies!r}")
     t0 = time.perf_counter()
     specs = [as_spec(p) for p in policies]
     names = [s.name for s in specs]
@@ -1027,29 +774,31 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
         raise ValueError(f"policy names must be unique, repeated: {dup} (name them with 'label=...')")
-    seed_list = resolve_seeds(seeds, allow_train_seeds)
-    ref = names[0] if reference is None else reference
+    check_specs(specs)
+    seed_list = cfg.seed_list()
+    ref = names[0] if cfg.reference is None else cfg.reference
     if ref not in names:
         raise ValueError(f"reference {ref!r} is not among the policies {names}")
-    kwargs = {"scenario": scenario, **dict(env_kwargs or {})}
-    tasks = [EpisodeTask(index=i * len(seed_list) + j, policy=spec, seed=s, env_kwargs=kwargs,
-                         options=dict(options) if options is not None else None, att_ref_key=att_ref_key,
-                         keep_log=save_logs and out is not None)
+    kwargs = {"scenario": cfg.scenario, **dict(cfg.env_kwargs)}
+    options = dict(cfg.options) if cfg.options is not None else None
+    out_dir = cfg.out_dir()
+    tasks = [EpisodeTask(index=i * len(seed_list) + j, policy=spec, seed=s, env_kwargs=kwargs, options=options,
+                         att_ref_key=cfg.att_ref_key, keep_log=cfg.save_logs and out_dir is not None)
              for i, spec in enumerate(specs) for j, s in enumerate(seed_list)]
-    out_dir = pathlib.Path(out) if out is not None else None
-    on_result = log_writer(out_dir, tasks) if (out_dir is not None and save_logs) else None
+    on_result = log_writer(out_dir, tasks) if (out_dir is not None and cfg.save_logs) else None
     notes: dict[str, set[str]] = {}
     try:
-        rows = run_tasks(tasks, make_backend(backend, jobs, ray_address), progress, desc=f"eval {scenario}",
-                         on_result=on_result, notes=notes, batch_size=batch_size)
+        rows = run_tasks(tasks, cfg.make_backend(), cfg.progress, desc=f"eval {cfg.scenario}", on_result=on_result,
+                         notes=notes, batch_size=cfg.batch_size)
     finally:
         if on_result is not None:
             on_result.close()
     metric_keys = [*SUMMARY_KEYS, "return"]
-    stats = summary_stats(rows, metric_keys, ref, n_boot, boot_seed)
-    head = title or f"Evaluation on `{scenario}`"
+    stats = summary_stats(rows, metric_keys, ref, cfg.n_boot, cfg.boot_seed)
+    head = cfg.title or f"Evaluation on `{cfg.scenario}`"
     no_att = sorted(n for n, v in notes.items() if "no_att_ref" in v)
-    md = summary_markdown(stats, names, ref, seed_list, head, kwargs, options, n_boot, boot_seed, rows, no_att)
+    md = summary_markdown(stats, names, ref, seed_list, head, kwargs, options, cfg.n_boot, cfg.boot_seed, rows,
+                          no_att)
     wall = time.perf_counter() - t0
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -1059,14 +808,14 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], *, scenario: str = "def
         write_csv(out_dir / "summary.csv", stats, stat_cols)
         (out_dir / "summary.md").write_text(md)
         (out_dir / "benchmark.md").write_text(benchmark_markdown(stats, specs, seed_list, kwargs, head))
-        config = {"scenario": scenario, "env_kwargs": kwargs, "options": options, "seeds": seed_list,
-                  "policies": [s.describe() for s in specs], "reference": ref, "n_boot": n_boot,
-                  "boot_seed": boot_seed, "att_ref_key": att_ref_key, "save_logs": save_logs,
-                  "versions": _versions()}
-        (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=_json_default))
-        (out_dir / "timing.json").write_text(json.dumps({"wall_s": wall, "episodes": len(tasks), "jobs": jobs,
-                                                         "backend": str(backend or "local"),
-                                                         "batch_size": batch_size}, indent=2))
+        config = {"scenario": cfg.scenario, "env_kwargs": kwargs, "options": options, "seeds": seed_list,
+                  "policies": [s.describe() for s in specs], "reference": ref, "n_boot": cfg.n_boot,
+                  "boot_seed": cfg.boot_seed, "att_ref_key": cfg.att_ref_key, "save_logs": cfg.save_logs,
+                  "versions": versions()}
+        (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=json_default))
+        (out_dir / "timing.json").write_text(json.dumps({"wall_s": wall, "episodes": len(tasks), "jobs": cfg.jobs,
+                                                         "backend": str(cfg.backend),
+                                                         "batch_size": cfg.batch_size}, indent=2))
         (out_dir / "notes.json").write_text(json.dumps({k: sorted(v) for k, v in notes.items()}, indent=2))
     return Evaluation(rows, stats, names, seed_list, ref, md, out_dir, wall, notes)
 
@@ -1117,26 +866,11 @@ def log_writer(out_dir: pathlib.Path, tasks: Sequence[EpisodeTask]) -> LogWriter
     return LogWriter(out_dir, tasks)
 
 
-def _versions() -> dict[str, str]:
-    import gymnasium
-
-    return {"numpy": np.__version__, "gymnasium": gymnasium.__version__, "python": sys.version.split()[0]}
 
 
 # ------------------------------------------------------------------------------------------------ tables
 
 
-def fmt(v: Any, digits: int = 4) -> str:
-    """A compact number: 4 significant digits, 'nan'/'inf' as such."""
-    try:
-        f = float(v)
-    except (TypeError, ValueError):
-        return str(v)
-    if math.isnan(f):
-        return "nan"
-    if math.isinf(f):
-        return "inf" if f > 0 else "-inf"
-    return f"{f:.{digits}g}"
 
 
 def summary_markdown(stats: Sequence[Mapping[str, Any]], policies: Sequence[str], reference: str | None,
@@ -1154,8 +888,8 @@ def summary_markdown(stats: Sequence[Mapping[str, Any]], policies: Sequence[str]
     w(f"# {title}\n\n")
     seed_txt = f"{seeds[0]}..{seeds[-1]}" if list(seeds) == list(range(seeds[0], seeds[-1] + 1)) else str(list(seeds))
     w(f"{len(policies)} policies x {len(seeds)} seeds ({seed_txt}), the same seeds for every policy (paired). "
-      f"Env: `{json.dumps(dict(env_kwargs), default=_json_default)}`"
-      + (f", reset options `{json.dumps(options, default=_json_default)}`" if options else "") + ". "
+      f"Env: `{json.dumps(dict(env_kwargs), default=json_default)}`"
+      + (f", reset options `{json.dumps(options, default=json_default)}`" if options else "") + ". "
       f"Intervals: 95 % percentile bootstrap over seeds ({n_boot} resamples, seed {boot_seed}); IQM = mean of the "
       "middle 50 %. Metrics of a crashed episode cover the part flown before the crash.\n\n")
     if rows is not None:
@@ -1170,7 +904,7 @@ def summary_markdown(stats: Sequence[Mapping[str, Any]], policies: Sequence[str]
     w("## Overview\n\n")
     w("| policy | RMSE 3-D [m] mean [95 % CI] | RMSE IQM [95 % CI] | max err [m] | att RMSE [rad] | crash rate "
       "[95 % CI] | return | n |\n|---|---|---|---|---|---|---|---|\n")
-    order = sorted(policies, key=lambda p: (idx[(p, "crashed")]["mean"], _nan_last(idx[(p, "rmse_3d")]["mean"])))
+    order = sorted(policies, key=lambda p: (idx[(p, "crashed")]["mean"], nan_last(idx[(p, "rmse_3d")]["mean"])))
     for p in order:
         r, c = idx[(p, "rmse_3d")], idx[(p, "crashed")]
         w(f"| {p} | {fmt(r['mean'])} [{fmt(r['mean_lo'])}, {fmt(r['mean_hi'])}] | {fmt(r['iqm'])} "
@@ -1216,13 +950,13 @@ def benchmark_markdown(stats: Sequence[Mapping[str, Any]], specs: Sequence[Polic
     idx = {(s["policy"], s["metric"]): s for s in stats}
     seed_txt = f"{seeds[0]}..{seeds[-1]}" if list(seeds) == list(range(seeds[0], seeds[-1] + 1)) else str(list(seeds))
     lines = [f"# {title}", "",
-             f"Env `QuavWind-v0` {json.dumps(dict(env_kwargs), default=_json_default)}; evaluation seeds {seed_txt} "
+             f"Env `QuavWind-v0` {json.dumps(dict(env_kwargs), default=json_default)}; evaluation seeds {seed_txt} "
              "(the same for every row). RMSE = 3-D position RMSE [m] over the flown part of each episode; CI = 95 % "
              "bootstrap of the mean.", "",
              "| algo | prior | kind | RMSE mean | std | 95 % CI | IQM | crash rate | return mean | std | episodes "
              "| seeds |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for sp in sorted(specs, key=lambda sp: (idx[(sp.name, "crashed")]["mean"],
-                                            _nan_last(idx[(sp.name, "rmse_3d")]["mean"]))):
+                                            nan_last(idx[(sp.name, "rmse_3d")]["mean"]))):
         r, c, g = idx[(sp.name, "rmse_3d")], idx[(sp.name, "crashed")], idx[(sp.name, "return")]
         algo = sp.name if sp.kind != "sb3" else f"{sp.algo or 'sb3'} ({sp.name})"
         prior = str(dict(sp.config).get("prior", "-"))
@@ -1230,91 +964,3 @@ def benchmark_markdown(stats: Sequence[Mapping[str, Any]], specs: Sequence[Polic
                      f"[{fmt(r['mean_lo'])}, {fmt(r['mean_hi'])}] | {fmt(r['iqm'])} | {fmt(c['mean'], 2)} | "
                      f"{fmt(g['mean'])} | {fmt(g['std'])} | {int(c['n'])} | {len(seeds)} |")
     return "\n".join(lines) + "\n"
-
-
-def _nan_last(v: float) -> float:
-    return math.inf if math.isnan(v) else v
-
-
-# --------------------------------------------------------------------------------------------------- CLI
-
-
-def add_env_arguments(ap: argparse.ArgumentParser) -> None:
-    """Scenario and env-override options shared by ``eval``, ``sweep`` and ``report --book``."""
-    ap.add_argument("--scenario", default="default", help="scenario id (see `quav scenarios`)")
-    ap.add_argument("--episode-s", type=float, default=None, help="episode length override [s]")
-    ap.add_argument("--ctrl-dt", type=float, default=None, help="control period override [s]")
-    ap.add_argument("--preset", choices=["book", "realistic"], default=None, help="plant preset override")
-    ap.add_argument("--env-json", default=None, help="further gym.make keywords as a JSON object")
-
-
-def env_kwargs_from(args: argparse.Namespace) -> dict[str, Any]:
-    """The ``gym.make`` keywords (without the scenario) of parsed :func:`add_env_arguments` options."""
-    kw: dict[str, Any] = json.loads(args.env_json) if getattr(args, "env_json", None) else {}
-    for name in ("episode_s", "ctrl_dt", "preset"):
-        v = getattr(args, name, None)
-        if v is not None:
-            kw[name] = v
-    return kw
-
-
-def add_run_arguments(ap: argparse.ArgumentParser) -> None:
-    """Execution options: seeds, jobs, backend, bootstrap, progress."""
-    ap.add_argument("--seeds", type=int, default=10, help="number of evaluation seeds (the first n of EVAL_SEEDS)")
-    ap.add_argument("--seed-list", type=int, nargs="+", default=None, help="explicit evaluation seeds")
-    ap.add_argument("--jobs", type=int, default=1, help="worker processes (results do not depend on it)")
-    ap.add_argument("--batch-size", type=int, default=BATCH_SIZE,
-                    help="largest number of episodes of one policy flown together on the batched engine")
-    ap.add_argument("--backend", choices=["local", "process", "ray"], default="local",
-                    help="local: in-process (--jobs 1) or processes; ray: Ray tasks (needs ray installed)")
-    ap.add_argument("--ray-address", default=None, help="address of a running Ray cluster (default: local Ray)")
-    ap.add_argument("--n-boot", type=int, default=2000, help="bootstrap resamples")
-    ap.add_argument("--boot-seed", type=int, default=0, help="bootstrap seed")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def policies_from(names: Sequence[str]) -> list[str]:
-    """Expand ``all`` into every registry id."""
-    import baselines
-
-    out: list[str] = []
-    for n in names:
-        out.extend(baselines.names() if n == "all" else [n])
-    return out
-
-
-def add_arguments(ap: argparse.ArgumentParser) -> None:
-    """The options of ``quav eval``."""
-    ap.add_argument("--policies", nargs="+", required=True,
-                    help="registry ids ('all' for every one), '<algo>:<model.zip>', or model paths; "
-                         "'label=...' names one")
-    add_env_arguments(ap)
-    add_run_arguments(ap)
-    ap.add_argument("--options-json", default=None, help="reset options of every episode, as a JSON object")
-    ap.add_argument("--reference", default=None, help="policy of the paired differences (default: the first)")
-    ap.add_argument("--att-ref", choices=["filtered", "raw"], default="filtered",
-                    help="attitude reference of the attitude metrics (docs/conventions.md#metrics)")
-    ap.add_argument("--no-logs", action="store_true", help="do not save the per-episode .npz logs")
-    ap.add_argument("--out", default="runs/eval", help="output folder")
-
-
-def main(args: argparse.Namespace) -> int:
-    """Run ``quav eval`` with parsed arguments."""
-    ev = evaluate(policies_from(args.policies), scenario=args.scenario,
-                  seeds=args.seed_list if args.seed_list else args.seeds, env_kwargs=env_kwargs_from(args),
-                  options=json.loads(args.options_json) if args.options_json else None, reference=args.reference,
-                  out=args.out, jobs=args.jobs, backend=args.backend, ray_address=args.ray_address,
-                  n_boot=args.n_boot, boot_seed=args.boot_seed,
-                  att_ref_key="euler_ref_raw" if args.att_ref == "raw" else "euler_ref",
-                  save_logs=not args.no_logs, progress=not args.no_progress, batch_size=args.batch_size)
-    print(ev.markdown.split("## Per metric")[0])
-    print(f"{len(ev.rows)} episodes in {ev.wall_s:.1f} s; wrote {ev.out}/episodes.csv, summary.md, summary.csv"
-          + (", episodes/*/*.npz" if not args.no_logs else ""))
-    return 0
-
-
-if __name__ == "__main__":
-    # Through the CLI, so that worker processes see the classes of ``agents.evaluate``, not of ``__main__``.
-    from agents.cli import main as _cli_main
-
-    raise SystemExit(_cli_main(["eval", *sys.argv[1:]]))

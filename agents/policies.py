@@ -1,9 +1,21 @@
-"""Controllers as policies: any registry controller acting in ``QuavWind-v0`` through the observation alone."""
+"""What acts in ``QuavWind-v0``: book controllers as policies, saved SB3 models, and their plain-data specs.
+
+* :class:`ControllerPolicy`: any registry controller acting through the observation alone, behind SB3's
+  ``predict`` (batched).
+* :func:`load_sb3` / :class:`SB3Policy`: a saved SB3 model with its VecNormalize statistics (SB3 imported only
+  when a model is loaded).
+* :class:`PolicySpec`: what to evaluate, as plain data that can be sent to another process, and
+  :func:`build_policy`, the object that flies it.
+"""
 
 from __future__ import annotations
 
 import copy
-from collections.abc import Iterator, Sequence
+import json
+import pathlib
+import zipfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import gymnasium as gym
@@ -218,3 +230,176 @@ def _unwrap(env: Any) -> Any:
     if not hasattr(base, "nominal"):
         raise TypeError(f"ControllerPolicy needs a QuavWind environment, got {type(base).__name__}")
     return base
+
+
+# ------------------------------------------------------------------------------------ saved SB3 models
+
+#: SB3 algorithms that ``algo:path`` policy strings may name (lowercase -> class name).
+SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C", "ddpg": "DDPG", "dqn": "DQN"}
+#: VecNormalize statistics looked for beside a saved model when none is given.
+VECNORMALIZE_NAMES = ("vecnormalize.pkl", "vec_normalize.pkl")
+
+
+def check_model_file(path: str | pathlib.Path) -> pathlib.Path:
+    """``path`` as a Path if it is a saved SB3 model (a zip archive with a ``data`` member), else raise.
+
+    Cheap (no SB3 import), so callers check every model before the first episode flies.
+
+    Raises:
+        FileNotFoundError: Nothing at ``path`` (``no model at <path>``).
+        ValueError: A file that is not a saved SB3 model.
+    """
+    p = pathlib.Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"no model at {p}")
+    try:
+        with zipfile.ZipFile(p) as zf:
+            zf.getinfo("data")
+    except (zipfile.BadZipFile, KeyError):
+        raise ValueError(f"{p} is not a saved SB3 model (expected the .zip that model.save() writes)") from None
+    return p
+
+
+def infer_sb3_algo(path: str | pathlib.Path) -> str:
+    """The algorithm of a saved SB3 model, read from its zip's ``data`` (policy class module and fields).
+
+    SAC, TD3 (also DDPG, a TD3 subclass) and DQN have their own policy modules; PPO and A2C share the
+    actor-critic policy and are told apart by PPO's ``clip_range``.
+    """
+    with zipfile.ZipFile(check_model_file(path)) as zf:
+        try:
+            data = json.loads(zf.read("data").decode())
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            raise ValueError(f"{path} is not a saved SB3 model (its 'data' member is not JSON)") from None
+    policy_class = data.get("policy_class", {})
+    module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
+    for algo in ("sac", "td3", "dqn", "ppo", "a2c"):
+        if f".{algo}." in f".{module}.":
+            return algo
+    if module.endswith("common.policies"):
+        return "ppo" if "clip_range" in data else "a2c"
+    raise ValueError(f"cannot tell the algorithm of {path} (policy module {module!r}); write it as 'sac:{path}'")
+
+
+class SB3Policy:
+    """A loaded SB3 model with its (optional) VecNormalize observation statistics, behind ``predict``."""
+
+    def __init__(self, model: Any, obs_normalizer: Any = None, name: str = "") -> None:
+        self.model = model
+        self.obs_normalizer = obs_normalizer
+        self.name = name
+
+    def predict(self, observation: npt.ArrayLike, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[np.ndarray, Any]:
+        """SB3 ``predict``, on normalised observations when statistics were loaded."""
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.obs_normalizer is not None:
+            obs = np.asarray(self.obs_normalizer.normalize_obs(obs), dtype=np.float32)
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+#: Models loaded in this process (path, algo, stats) -> SB3Policy; predict is stateless for MLP policies.
+_MODEL_CACHE: dict[tuple[str, int, int, str, str | None], SB3Policy] = {}
+
+
+def load_sb3(path: str | pathlib.Path, algo: str | None = None, vecnormalize: str | None = None,
+             name: str = "") -> SB3Policy:
+    """Load a saved SB3 model (importing stable_baselines3 only now) and its VecNormalize statistics.
+
+    Args:
+        path: The model's ``.zip``.
+        algo: ``"ppo"``, ``"sac"``, ``"td3"``...; None reads it from the file.
+        vecnormalize: Path of pickled VecNormalize statistics; None looks for ``vecnormalize.pkl`` (or
+            ``vec_normalize.pkl``) beside the model and uses none if absent.
+        name: Label of the policy.
+    """
+    import pickle
+
+    import stable_baselines3
+
+    p = check_model_file(path)
+    algo = (algo or infer_sb3_algo(p)).lower()
+    if algo not in SB3_ALGOS:
+        raise ValueError(f"unknown SB3 algorithm {algo!r}; known: {sorted(SB3_ALGOS)}")
+    if vecnormalize is None:
+        found = [p.parent / n for n in VECNORMALIZE_NAMES if (p.parent / n).exists()]
+        vecnormalize = str(found[0]) if found else None
+    # The file's identity is part of the key, so a model re-saved at the same path is loaded again, not served stale.
+    st = p.stat()
+    key = (str(p.resolve()), st.st_mtime_ns, st.st_size, algo, vecnormalize)
+    if key not in _MODEL_CACHE:
+        model = getattr(stable_baselines3, SB3_ALGOS[algo]).load(str(p), device="cpu")
+        normalizer = None
+        if vecnormalize is not None:
+            with open(vecnormalize, "rb") as fh:
+                normalizer = pickle.load(fh)  # a VecNormalize without its venv: normalize_obs still works
+            normalizer.training = False
+        _MODEL_CACHE[key] = SB3Policy(model, normalizer, name)
+    return _MODEL_CACHE[key]
+
+
+# ------------------------------------------------------------------------------- what to evaluate
+
+
+#: The kinds of :class:`PolicySpec`.
+POLICY_KINDS = ("controller", "sb3", "object")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """What to evaluate, as plain data so it can be sent to another process.
+
+    Attributes:
+        name: Label in every table and file name (unique within an evaluation).
+        kind: ``"controller"`` (registry id), ``"sb3"`` (path of a saved model) or ``"object"`` (``target``
+            has ``predict``; deep-copied per batch of episodes, so it must be picklable for ``jobs > 1``; it
+            should accept a batch of observations (n, obs_dim) with ``episode_start`` (n,) and keep its rows
+            independent, as SB3 policies do; one that only takes a single observation is flown one episode
+            at a time).
+        target: Registry id, model path, or the object.
+        algo: SB3 algorithm (``"ppo"``, ``"sac"``, ``"td3"``...) of a saved model; None: read from the file.
+        config: Constructor options of a controller (e.g. ``{"gains": "book"}``).
+        vecnormalize: Path of the VecNormalize statistics of a saved model; None: looked for beside it.
+    """
+
+    name: str
+    kind: str
+    target: Any
+    algo: str | None = None
+    config: Mapping[str, Any] = field(default_factory=dict)
+    vecnormalize: str | None = None
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"a policy name must be a non-empty string, got {self.name!r}")
+        if self.kind not in POLICY_KINDS:
+            raise ValueError(f"unknown policy kind {self.kind!r}; known: {', '.join(POLICY_KINDS)}")
+        if self.kind == "object" and not hasattr(self.target, "predict"):
+            raise TypeError(f"policy {self.name!r}: an 'object' target needs predict(), got {self.target!r}")
+        if self.kind in ("controller", "sb3") and not isinstance(self.target, (str, pathlib.Path)):
+            raise TypeError(f"policy {self.name!r}: a {self.kind!r} target is a registry id or a path, "
+                            f"got {self.target!r}")
+        if self.algo is not None and self.algo not in SB3_ALGOS:
+            raise ValueError(f"policy {self.name!r}: unknown SB3 algorithm {self.algo!r}; known: "
+                             f"{', '.join(sorted(SB3_ALGOS))}")
+        if not isinstance(self.config, Mapping):
+            raise TypeError(f"policy {self.name!r}: config must be a mapping, got {self.config!r}")
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly description (objects by type name)."""
+        target = self.target if self.kind != "object" else type(self.target).__name__
+        return {"name": self.name, "kind": self.kind, "target": str(target), "algo": self.algo,
+                "config": dict(self.config), "vecnormalize": self.vecnormalize}
+
+
+def build_policy(spec: PolicySpec, env: Any) -> Any:
+    """The object whose ``predict`` flies a batch of episodes of ``spec`` in ``env`` (fresh for controllers)."""
+    if spec.kind == "controller":
+        return ControllerPolicy(spec.target, env, **dict(spec.config))
+    if spec.kind == "sb3":
+        return load_sb3(spec.target, spec.algo, spec.vecnormalize, spec.name)
+    if spec.kind == "object":
+        # A copy per batch, so an object with internal state flies every batch from the same start and a run in
+        # processes (which pickles it) equals the in-process run.
+        return copy.deepcopy(spec.target)
+    raise ValueError(f"unknown policy kind {spec.kind!r}")

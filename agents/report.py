@@ -9,8 +9,13 @@ from typing import Any
 
 import numpy as np
 
+from agents.evaluate import EvalConfig, evaluate
+from agents.policies import PolicySpec
+from agents.runio import fmt, load_log, log_path, read_csv, safe_name
 
-def _plt() -> Any:
+
+def pyplot() -> Any:
+    """matplotlib.pyplot on the Agg backend (imported on first use: no display needed, no import cost before)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -24,7 +29,7 @@ def save_figure(fig: Any, path: str | pathlib.Path) -> pathlib.Path:
     out = pathlib.Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=90)
-    _plt().close(fig)
+    pyplot().close(fig)
     return out
 
 
@@ -34,7 +39,7 @@ def plot_episode(log: Mapping[str, Any], path: str | pathlib.Path, title: str = 
     The log is that of :func:`agents.rollout.rollout`: 3-D path vs reference, per-axis errors, attitude, wrench,
     rotor speeds and wind over time.
     """
-    plt = _plt()
+    plt = pyplot()
     t, pos, ref = log["t"], log["pos"], log["ref_pos"]
     n = int(log.get("steps", len(t) - 1))
     fig = plt.figure(figsize=(13, 9))
@@ -109,8 +114,6 @@ def _fmt(v: float) -> str:
 def _load_eval(folder: str | pathlib.Path) -> tuple[dict[str, Any], list[dict[str, str]]]:
     import json
 
-    from agents.evaluate import read_csv
-
     root = pathlib.Path(folder)
     if not (root / "episodes.csv").exists():
         raise FileNotFoundError(f"{root} is not an evaluation folder (no episodes.csv); run `quav eval` first")
@@ -120,8 +123,6 @@ def _load_eval(folder: str | pathlib.Path) -> tuple[dict[str, Any], list[dict[st
 
 def first_seed_logs(folder: str | pathlib.Path, policies: list[str] | None = None) -> dict[str, dict[str, Any]]:
     """The saved log of the first evaluation seed of every policy (policies without a log are left out)."""
-    from agents.evaluate import load_log, log_path
-
     _, rows = _load_eval(folder)
     names = policies or list(dict.fromkeys(r["policy"] for r in rows))
     out: dict[str, dict[str, Any]] = {}
@@ -140,7 +141,7 @@ def first_seed_logs(folder: str | pathlib.Path, policies: list[str] | None = Non
 
 def plot_comparison(logs: Mapping[str, Mapping[str, Any]], path: str | pathlib.Path, title: str = "") -> pathlib.Path:
     """All policies on one figure (one episode each): 3-D paths vs the reference and the error norm over time."""
-    plt = _plt()
+    plt = pyplot()
     fig = plt.figure(figsize=(13, 5.5))
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     a = fig.add_subplot(1, 2, 2)
@@ -170,7 +171,7 @@ def plot_comparison(logs: Mapping[str, Mapping[str, Any]], path: str | pathlib.P
 def plot_metric_box(rows: Sequence[Mapping[str, Any]], path: str | pathlib.Path, metric: str = "rmse_3d",
                     unit: str = "m", title: str = "") -> pathlib.Path:
     """Box plot of one metric across policies (one point per seed; red x: the episode crashed)."""
-    plt = _plt()
+    plt = pyplot()
     names = list(dict.fromkeys(str(r["policy"]) for r in rows))
     data = {n: [(float(r[metric]), float(r["crashed"]) > 0) for r in rows if r["policy"] == n] for n in names}
     order = sorted(names, key=lambda n: np.nanmedian([v for v, _ in data[n]]) if data[n] else np.inf)
@@ -207,8 +208,6 @@ def report(folder: str | pathlib.Path, out: str | pathlib.Path | None = None) ->
     Returns:
         The path of ``report.md``.
     """
-    from agents.evaluate import safe_name
-
     root = pathlib.Path(folder)
     dest = pathlib.Path(out) if out is not None else root
     config, rows = _load_eval(root)
@@ -382,8 +381,6 @@ def book_report(out: str | pathlib.Path, tables: list[str] | None = None, seeds:
     """
     import json
 
-    from agents.evaluate import PolicySpec, evaluate, load_log, log_path
-
     root = pathlib.Path(out)
     root.mkdir(parents=True, exist_ok=True)
     results: dict[str, dict[str, Any]] = {}
@@ -392,10 +389,9 @@ def book_report(out: str | pathlib.Path, tables: list[str] | None = None, seeds:
         specs = [PolicySpec(name=c, kind="controller", target=c, config=dict(tab.config.get(c, {})))
                  for c in tab.values]
         folder = root / f"table_{key.replace('/', '-')}"
-        ev = evaluate(specs, scenario=tab.scenario, seeds=seeds,
-                      env_kwargs={"episode_s": episode_s} if episode_s is not None else None, out=folder,
-                      jobs=jobs, backend=backend, progress=progress, att_ref_key=tab.att_ref_key,
-                      title=tab.title)
+        ev = evaluate(specs, EvalConfig(
+            scenario=tab.scenario, seeds=seeds, env_kwargs={"episode_s": episode_s} if episode_s is not None else {},
+            out=folder, jobs=jobs, backend=backend, progress=progress, att_ref_key=tab.att_ref_key, title=tab.title))
         per: dict[str, Any] = {}
         for c in tab.values:
             vals: dict[str, list[tuple[float, ...]]] = {"euler_ref": [], "euler_ref_raw": []}
@@ -427,8 +423,6 @@ def book_report(out: str | pathlib.Path, tables: list[str] | None = None, seeds:
 
 def book_markdown(results: Mapping[str, Mapping[str, Any]], episode_s: float | None = None) -> str:
     """The ``book.md`` text of :func:`book_report`'s results."""
-    from agents.evaluate import fmt
-
     names = {"euler_ref": "filtered", "euler_ref_raw": "raw"}
     lines = ["# Book tables: ours next to the book's", ""]
     if episode_s is not None:
@@ -475,34 +469,3 @@ def book_markdown(results: Mapping[str, Mapping[str, Any]], episode_s: float | N
 
 def _nan_inf(v: float) -> float:
     return float("inf") if not np.isfinite(v) else v
-
-
-# ================================================================================================== CLI
-
-
-def add_arguments(ap: Any) -> None:
-    """The options of ``quav report``."""
-    ap.add_argument("folder", nargs="?", default=None, help="evaluation folder written by `quav eval`")
-    ap.add_argument("--out", default=None, help="output folder (default: the evaluation folder; runs/book for --book)")
-    ap.add_argument("--book", action="store_true", help="run the book-reproduction tables (3.2, 6.1, 6.2, 8.3)")
-    ap.add_argument("--tables", nargs="+", default=None, help="with --book: which tables (default all)")
-    ap.add_argument("--seeds", type=int, default=1, help="with --book: evaluation seeds per table")
-    ap.add_argument("--episode-s", type=float, default=None, help="with --book: shorten runs (tests only)")
-    ap.add_argument("--jobs", type=int, default=1, help="worker processes")
-    ap.add_argument("--backend", choices=["local", "process", "ray"], default="local", help="episode backend")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-
-
-def main(args: Any) -> int:
-    """Run ``quav report`` with parsed arguments."""
-    if args.book:
-        path = book_report(args.out or "runs/book", args.tables, args.seeds, args.episode_s, args.jobs,
-                           args.backend, progress=not args.no_progress)
-        print(path.read_text())
-        print(f"wrote {path}")
-        return 0
-    if args.folder is None:
-        raise SystemExit("quav report: give an evaluation folder, or --book")
-    path = report(args.folder, args.out)
-    print(f"wrote {path} and its figures/")
-    return 0

@@ -49,7 +49,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
-from agents.policies import ControllerPolicy
+from agents.policies import ControllerPolicy, load_sb3
 from baselines.base import Controller
 from quav_gym import interface
 from quav_gym.env import OBS_BOUND
@@ -246,7 +246,7 @@ class ResidualPolicy:
     ``clip(prior + scale * residual, -1, 1)``. The prior restarts whenever ``episode_start`` is True (SB3's
     ``evaluate_policy`` and :func:`agents.rollout.rollout` pass it on the first step).
 
-    The model is loaded lazily through :func:`agents.evaluate.load_sb3` (cached per process) and is not part
+    The model is loaded lazily through :func:`agents.policies.load_sb3` (cached per process) and is not part
     of the pickled state, so :func:`agents.evaluate.evaluate`'s per-episode deep copies and worker processes
     are cheap.
 
@@ -291,10 +291,8 @@ class ResidualPolicy:
 
     @property
     def model(self) -> Any:
-        """The loaded :class:`agents.evaluate.SB3Policy` (model and observation statistics)."""
+        """The loaded :class:`agents.policies.SB3Policy` (model and observation statistics)."""
         if self._model is None:
-            from agents.evaluate import load_sb3
-
             self._model = load_sb3(self.model_path, self.algo, self.vecnormalize, self.name)
         return self._model
 

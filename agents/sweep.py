@@ -23,12 +23,11 @@ seed), ``sweep_summary.csv``, ``sweep.md`` and ``sweep.png``.
 
 from __future__ import annotations
 
-import argparse
+import difflib
 import io
 import json
 import math
 import pathlib
-import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -37,6 +36,9 @@ from typing import Any
 import numpy as np
 
 from agents import evaluate as ev
+from agents.report import pyplot, save_figure
+from agents.runio import fmt, json_default, write_csv
+from agents.stats import describe
 
 #: Turbulence severities in increasing order ("none" switches the Dryden model off).
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
@@ -70,6 +72,25 @@ class SweepGrid:
     in_turbulence: tuple[str, ...] = ("moderate",)
     in_mass: tuple[float, float] = (0.7, 1.3)
 
+    def __post_init__(self) -> None:
+        for name in ("wind", "mass"):
+            values = getattr(self, name)
+            if isinstance(values, (str, bytes)) or not isinstance(values, Sequence):
+                raise TypeError(f"{name} must be a list of numbers, got {values!r}")
+            for v in values:
+                if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                    raise ValueError(f"{name} values must be finite numbers, got {v!r}")
+        if any(v < 0 for v in self.wind):
+            raise ValueError(f"wind speeds must be >= 0 m/s, got {list(self.wind)}")
+        if any(v <= 0 for v in self.mass):
+            raise ValueError(f"mass factors must be > 0, got {list(self.mass)}")
+        if not (isinstance(self.base_wind, (int, float)) and math.isfinite(self.base_wind) and self.base_wind >= 0):
+            raise ValueError(f"base wind must be a finite speed >= 0 m/s, got {self.base_wind!r}")
+        for lvl in (*self.turbulence, self.base_turbulence):
+            _check_turbulence(lvl)
+        if not (self.wind or self.turbulence or self.mass):
+            raise ValueError("the sweep grid has no cells: give at least one wind, turbulence or mass value")
+
     def cells(self) -> list[dict[str, Any]]:
         """Every cell: axis, value, reset options and whether it is inside the default task's distribution."""
         out: list[dict[str, Any]] = []
@@ -89,6 +110,15 @@ class SweepGrid:
         return out
 
 
+def _check_turbulence(level: Any) -> None:
+    """ValueError (with the closest name) unless ``level`` is one of :data:`TURBULENCE_LEVELS`."""
+    known = TURBULENCE_LEVELS
+    if not isinstance(level, str) or level not in known:
+        close = difflib.get_close_matches(str(level), known, n=1)
+        hint = f" Did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown turbulence {level!r}; known: {', '.join(known)}.{hint}")
+
+
 #: Axis -> (label, unit) of the tables and plots.
 AXES = {"wind": ("mean wind speed", "m/s"), "turbulence": ("turbulence severity", ""),
         "mass": ("mass and inertia factor", "-")}
@@ -106,37 +136,36 @@ class SweepResult:
     policies: list[str] = field(default_factory=list)
 
 
-def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, *, seeds: int | Sequence[int] | None = 5,
-          scenario: str = "default", env_kwargs: Mapping[str, Any] | None = None,
-          out: str | pathlib.Path | None = None, jobs: int = 1, backend: Any = None, ray_address: str | None = None,
-          n_boot: int = 2000, boot_seed: int = 0, save_logs: bool = False, progress: bool = True,
-          batch_size: int = ev.BATCH_SIZE) -> SweepResult:
+def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, config: ev.EvalConfig | None = None
+          ) -> SweepResult:
     """Fly every policy in every cell of ``grid`` on the same seeds; tabulate RMSE and crash rate.
 
     Args:
         policies: As in :func:`agents.evaluate.evaluate`.
         grid: The axes (default :class:`SweepGrid`).
-        seeds: Count (first n of :data:`~agents.evaluate.EVAL_SEEDS`) or list.
-        scenario: Scenario id.
-        env_kwargs: ``gym.make`` keywords; ``randomize`` defaults to False (nominal plant, see module docstring).
-        out: Output folder (None: nothing written).
-        jobs: Worker processes (results do not depend on it).
-        backend: As in :func:`agents.evaluate.evaluate`.
-        ray_address: Ray cluster address for backend "ray".
-        n_boot: Bootstrap resamples of the RMSE interval.
-        boot_seed: Bootstrap seed.
-        save_logs: Also save every episode's ``.npz`` (large).
-        progress: Show a progress bar.
-        batch_size: Largest number of episodes (one policy, one cell) flown together on the batched engine.
+        config: The seeds, scenario, env keywords, backend, bootstrap and outputs, as for
+            :func:`agents.evaluate.evaluate` (default ``EvalConfig(seeds=5, save_logs=False)``). ``randomize``
+            defaults to False in its env keywords (nominal plant, see module docstring); its ``options`` must be
+            None (each cell sets the reset options) and ``save_logs`` writes every episode's ``.npz`` (large).
     """
     t0 = time.perf_counter()
     g = grid or SweepGrid()
+    cfg = config if config is not None else ev.EvalConfig(seeds=5, save_logs=False)
+    if not isinstance(g, SweepGrid):
+        raise TypeError(f"grid must be a SweepGrid, got {type(g).__name__}")
+    if not isinstance(cfg, ev.EvalConfig):
+        raise TypeError(f"config must be an EvalConfig, got {type(cfg).__name__}")
+    if cfg.options is not None:
+        raise ValueError("a sweep sets the reset options of each cell; leave EvalConfig.options None")
     specs = [ev.as_spec(p) for p in policies]
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise ValueError(f"policy names must be unique: {names}")
-    seed_list = ev.resolve_seeds(seeds)
-    kwargs = {"scenario": scenario, "randomize": False, **dict(env_kwargs or {})}
+    ev.check_specs(specs)
+    seed_list = cfg.seed_list()
+    kwargs = {"scenario": cfg.scenario, "randomize": False, **dict(cfg.env_kwargs)}
+    out_dir = cfg.out_dir()
+    save_logs = cfg.save_logs and out_dir is not None
     cells = g.cells()
     tasks: list[ev.EpisodeTask] = []
     for c in cells:
@@ -144,31 +173,30 @@ def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, *, seeds: int 
             for s in seed_list:
                 tasks.append(ev.EpisodeTask(index=len(tasks), policy=spec, seed=s, env_kwargs=kwargs,
                                             options=c["options"], labels={"axis": c["axis"], "value": c["value"]},
-                                            keep_log=save_logs and out is not None))
-    out_dir = pathlib.Path(out) if out is not None else None
+                                            keep_log=save_logs))
     on_result = ev.log_writer(out_dir, tasks) if (out_dir is not None and save_logs) else None
     try:
-        rows = ev.run_tasks(tasks, ev.make_backend(backend, jobs, ray_address), progress, desc="sweep",
-                            on_result=on_result, batch_size=batch_size)
+        rows = ev.run_tasks(tasks, cfg.make_backend(), cfg.progress, desc="sweep", on_result=on_result,
+                            batch_size=cfg.batch_size)
     finally:
         if on_result is not None:
             on_result.close()
     for r, t in zip(rows, tasks, strict=True):
         r["in_dist"] = next(c["in_dist"] for c in cells if c["axis"] == t.labels["axis"]
                             and c["value"] == t.labels["value"])
-    stats = cell_stats(rows, cells, names, n_boot, boot_seed)
+    stats = cell_stats(rows, cells, names, cfg.n_boot, cfg.boot_seed)
     md = sweep_markdown(stats, cells, names, seed_list, kwargs, g)
     wall = time.perf_counter() - t0
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
-        ev.write_csv(out_dir / "sweep.csv", rows, ["axis", "value", "in_dist", "policy", "seed", *ev.RESULT_KEYS])
-        ev.write_csv(out_dir / "sweep_summary.csv", stats)
+        write_csv(out_dir / "sweep.csv", rows, ["axis", "value", "in_dist", "policy", "seed", *ev.RESULT_KEYS])
+        write_csv(out_dir / "sweep_summary.csv", stats)
         (out_dir / "sweep.md").write_text(md)
         plot_sweep(stats, names, g, out_dir / "sweep.png")
-        config = {"scenario": scenario, "env_kwargs": kwargs, "seeds": seed_list, "grid": g.__dict__,
-                  "policies": [s.describe() for s in specs], "n_boot": n_boot, "boot_seed": boot_seed,
-                  "wall_s": wall, "jobs": jobs}
-        (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=ev._json_default))
+        config = {"scenario": cfg.scenario, "env_kwargs": kwargs, "seeds": seed_list, "grid": g.__dict__,
+                  "policies": [s.describe() for s in specs], "n_boot": cfg.n_boot, "boot_seed": cfg.boot_seed,
+                  "wall_s": wall, "jobs": cfg.jobs}
+        (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=json_default))
     return SweepResult(rows, stats, md, out_dir, wall, names)
 
 
@@ -181,7 +209,7 @@ def cell_stats(rows: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[str, A
             sel = [r for r in rows if r["axis"] == c["axis"] and r["value"] == c["value"] and r["policy"] == p]
             rmse = np.array([float(r["rmse_3d"]) for r in sel])
             crashed = np.array([float(r["crashed"]) for r in sel])
-            d = ev.describe(rmse, n_boot, boot_seed)
+            d = describe(rmse, n_boot, boot_seed)
             ok = rmse[(crashed == 0) & ~np.isnan(rmse)]
             out.append({"axis": c["axis"], "value": c["value"], "in_dist": c["in_dist"], "policy": p,
                         "n": len(sel), "rmse_mean": d["mean"], "rmse_lo": d["mean_lo"], "rmse_hi": d["mean_hi"],
@@ -194,7 +222,6 @@ def cell_stats(rows: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[str, A
 def sweep_markdown(stats: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[str, Any]], policies: Sequence[str],
                    seeds: Sequence[int], env_kwargs: Mapping[str, Any], grid: SweepGrid) -> str:
     """One table per axis: rows = values, one column per policy with 'RMSE mean [CI] / crash %'."""
-    fmt = ev.fmt
     idx = {(s["axis"], s["value"], s["policy"]): s for s in stats}
     buf = io.StringIO()
     w = buf.write
@@ -226,9 +253,7 @@ def sweep_markdown(stats: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[s
 def plot_sweep(stats: Sequence[Mapping[str, Any]], policies: Sequence[str], grid: SweepGrid,
                path: str | pathlib.Path) -> pathlib.Path:
     """RMSE (mean with its CI) and crash rate against each axis, one line per policy; grey band: in distribution."""
-    from agents.report import _plt, save_figure
-
-    plt = _plt()
+    plt = pyplot()
     axes_present = [a for a in AXES if any(s["axis"] == a for s in stats)]
     fig, ax = plt.subplots(2, len(axes_present), figsize=(4.6 * len(axes_present), 7), squeeze=False)
     for j, axis in enumerate(axes_present):
@@ -269,41 +294,7 @@ def plot_sweep(stats: Sequence[Mapping[str, Any]], policies: Sequence[str], grid
 # --------------------------------------------------------------------------------------------------- CLI
 
 
-def add_arguments(ap: argparse.ArgumentParser) -> None:
-    """The options of ``quav sweep``."""
-    d = SweepGrid()
-    ap.add_argument("--policies", nargs="+", required=True, help="as for `quav eval` ('all' = every registry id)")
-    ev.add_env_arguments(ap)
-    ev.add_run_arguments(ap)
-    ap.set_defaults(seeds=5)
-    ap.add_argument("--wind", type=float, nargs="*", default=list(d.wind), help="mean wind speeds [m/s]")
-    ap.add_argument("--turbulence", nargs="*", default=list(d.turbulence), help="turbulence severities")
-    ap.add_argument("--mass", type=float, nargs="*", default=list(d.mass), help="mass/inertia factors")
-    ap.add_argument("--base-wind", type=float, default=d.base_wind, help="mean wind of the other axes [m/s]")
-    ap.add_argument("--base-turbulence", default=d.base_turbulence, help="turbulence of the other axes")
-    ap.add_argument("--randomize", action="store_true", help="keep the per-episode plant randomisation on")
-    ap.add_argument("--save-logs", action="store_true", help="save every episode's .npz")
-    ap.add_argument("--out", default="runs/sweep", help="output folder")
 
 
-def main(args: argparse.Namespace) -> int:
-    """Run ``quav sweep`` with parsed arguments."""
-    grid = SweepGrid(wind=tuple(args.wind), turbulence=tuple(args.turbulence), mass=tuple(args.mass),
-                     base_wind=args.base_wind, base_turbulence=args.base_turbulence)
-    kw = ev.env_kwargs_from(args)
-    if args.randomize:
-        kw["randomize"] = True
-    res = sweep(ev.policies_from(args.policies), grid, seeds=args.seed_list if args.seed_list else args.seeds,
-                scenario=args.scenario, env_kwargs=kw, out=args.out, jobs=args.jobs, backend=args.backend,
-                ray_address=args.ray_address, n_boot=args.n_boot, boot_seed=args.boot_seed,
-                save_logs=args.save_logs, progress=not args.no_progress, batch_size=args.batch_size)
-    print(res.markdown)
-    print(f"{len(res.rows)} episodes in {res.wall_s:.1f} s; wrote {res.out}/sweep.md, sweep.csv, sweep.png")
-    return 0
 
 
-if __name__ == "__main__":
-    # Through the CLI, so that worker processes see the classes of ``agents.sweep``, not of ``__main__``.
-    from agents.cli import main as _cli_main
-
-    raise SystemExit(_cli_main(["sweep", *sys.argv[1:]]))

@@ -1,8 +1,9 @@
 """Train an SB3 agent (from scratch or as a residual on a book controller), save a run folder, evaluate it.
 
 ``python train.py train --algo sac --prior st-smc --timesteps 20000`` (or ``quav train ...``) runs
-:func:`train` with a :class:`TrainArgs`; every option of the command line is a field of that dataclass and its
-help text is the field's docstring.
+:func:`train` with a :class:`TrainArgs`; every option of the command line (:mod:`agents.cli`) is a field of that
+dataclass and its help text is the field's docstring. ``--seeds 0-4`` trains one run per seed
+(:func:`train_seeds`), one after the other or as Ray tasks (``--backend ray``).
 
 Run folder (``--out``, default ``runs/train/<algo>-<prior or scratch>-seed<seed>``)::
 
@@ -14,18 +15,19 @@ Run folder (``--out``, default ``runs/train/<algo>-<prior or scratch>-seed<seed>
     eval/                agents.evaluate output: episodes.csv, summary.md, summary.csv, benchmark.md, logs
     summary.md           headline (agent against its prior or the first baseline) + the evaluation overview
     result.json          the headline numbers
+    tb/                  SB3's TensorBoard logs, with ``--tensorboard``
 
 The evaluation flies the trained agent, its prior and a few baselines on the same
-:data:`~agents.evaluate.EVAL_SEEDS` (disjoint from the training seeds), so "residual minus prior" is a paired
+:data:`~agents.seeds.EVAL_SEEDS` (disjoint from the training seeds), so "residual minus prior" is a paired
 difference with a bootstrap confidence interval. A residual agent is evaluated through
 :class:`agents.residual.ResidualPolicy`, which rebuilds its wrapper's observation around the plain env.
 """
 
 from __future__ import annotations
 
-import argparse
 import ast
 import dataclasses
+import importlib.util
 import inspect
 import itertools
 import json
@@ -33,11 +35,19 @@ import math
 import pathlib
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from agents.algos import ALGOS, check_algo
-from agents.evaluate import check_train_seed
+import yaml
+
+import baselines
+from agents import algos, envs
+from agents.algos import check_algo
+from agents.evaluate import EvalConfig, Evaluation, agent_spec, evaluate, import_ray
+from agents.runio import fmt, plain, progress_enabled, versions
+from agents.seeds import check_train_seed
+from quav_gym import scenarios
 
 #: Baselines evaluated beside every trained agent (and its prior) unless told otherwise.
 DEFAULT_BASELINES: tuple[str, ...] = ("st-smc", "st-pid-ismc")
@@ -72,7 +82,7 @@ class TrainArgs:
     hyperparams_file: str | None = None
     """YAML file to read instead of agents/hyperparams/<algo>.yaml."""
     eval_seeds: int = 5
-    """Evaluation episodes per policy: the first n of agents.evaluate.EVAL_SEEDS (0: no evaluation)."""
+    """Evaluation episodes per policy: the first n of agents.seeds.EVAL_SEEDS (0: no evaluation)."""
     baselines: tuple[str, ...] = DEFAULT_BASELINES
     """Registry controllers evaluated beside the agent and its prior."""
     out: str | None = None
@@ -84,13 +94,12 @@ class TrainArgs:
     verbose: int = 0
     """SB3 verbosity (0 silent, 1 tables)."""
     progress: bool = True
-    """Print a progress line every 10 % of training and an evaluation progress bar."""
+    """Progress bars of training and evaluation (drawn only on a terminal, never with CI=true)."""
+    tensorboard: bool = False
+    """Write SB3's TensorBoard logs under <run folder>/tb/ (view with `tensorboard --logdir <run folder>/tb`)."""
 
     def validate(self) -> TrainArgs:
         """Check every field (ValueError/TypeError with the reason); returns self for chaining."""
-        import baselines
-        from quav_gym import scenarios
-
         self.algo = check_algo(self.algo)
         if self.prior is not None and self.prior not in baselines.REGISTRY:
             baselines.make(self.prior)  # raises ValueError with suggestions
@@ -105,7 +114,7 @@ class TrainArgs:
             raise ValueError(f"total_timesteps must be an integer >= 1, got {self.total_timesteps!r}")
         if self.n_envs is not None and not (isinstance(self.n_envs, int) and self.n_envs >= 1):
             raise ValueError(f"n_envs must be an integer >= 1, got {self.n_envs!r}")
-        if not isinstance(self.seed, int):
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool):
             raise TypeError(f"seed must be an int, got {self.seed!r}")
         check_train_seed(self.seed, self.n_envs or 1)
         scenarios.get(self.scenario)
@@ -116,6 +125,8 @@ class TrainArgs:
             raise ValueError("give the scenario as TrainArgs.scenario, not inside env_kwargs")
         if not (isinstance(self.eval_seeds, int) and 0 <= self.eval_seeds <= 1000):
             raise ValueError(f"eval_seeds must be an integer in 0..1000, got {self.eval_seeds!r}")
+        if self.tensorboard and importlib.util.find_spec("tensorboard") is None:
+            raise ValueError("tensorboard logs need the tensorboard package: pip install -e '.[train]'")
         if not (isinstance(self.eval_jobs, int) and self.eval_jobs >= 1):
             raise ValueError(f"eval_jobs must be an integer >= 1, got {self.eval_jobs!r}")
         self.baselines = tuple(self.baselines)
@@ -166,10 +177,7 @@ def train(args: TrainArgs) -> TrainResult:
     """
     import stable_baselines3
     import torch
-    import yaml
     from stable_baselines3.common.utils import set_random_seed
-
-    from agents import algos, envs
 
     args.validate()
     hp = algos.read_hyperparams(args.algo, envs.ENV_ID, args.hyperparams_file, args.hyperparams)
@@ -188,26 +196,30 @@ def train(args: TrainArgs) -> TrainResult:
     run_dir = args.run_dir()
     run_dir.mkdir(parents=True, exist_ok=True)
     config = {
-        "args": _plain(dataclasses.asdict(args)),
+        "args": plain(dataclasses.asdict(args)),
         "env_id": envs.ENV_ID,
-        "env_kwargs": _plain(env_kwargs),
+        "env_kwargs": plain(env_kwargs),
         "level": "wrench",
         "n_envs": n_envs,
         "total_timesteps": total,
-        "hyperparams": _plain(hp),
+        "hyperparams": plain(hp),
         "hyperparams_file": str(args.hyperparams_file or algos.hyperparams_path(args.algo)),
         "versions": {"python": sys.version.split()[0], "torch": torch.__version__,
-                     "stable_baselines3": stable_baselines3.__version__, **_versions()},
+                     "stable_baselines3": stable_baselines3.__version__, **versions()},
         "command": " ".join(sys.argv),
     }
-    (run_dir / "config.yml").write_text(yaml.safe_dump(_plain(config), sort_keys=False))
+    (run_dir / "config.yml").write_text(yaml.safe_dump(plain(config), sort_keys=False))
 
     venv = envs.make_vec_env(envs.ENV_ID, n_envs, args.seed, args.prior, args.residual_scale, env_kwargs,
                              run_dir / "monitor", normalize, gamma, args.observe_prior, args.prior_config or None)
-    model = algos.make_model(args.algo, venv, hp, args.seed, verbose=args.verbose)
-    callback = _progress_callback(total, args.progress)
+    tb_dir = run_dir / "tb" if args.tensorboard else None
+    model = algos.make_model(args.algo, venv, hp, args.seed, verbose=args.verbose,
+                             tensorboard_log=str(tb_dir) if tb_dir is not None else None)
+    # SB3's own bar (tqdm + rich) on a terminal; in a log file a line every 10 % instead of a redrawn bar.
+    bar = progress_enabled(args.progress) and importlib.util.find_spec("rich") is not None
+    callback = _progress_callback(total, args.progress and not bar)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=total, callback=callback)
+    model.learn(total_timesteps=total, callback=callback, progress_bar=bar, tb_log_name=args.run_name)
     train_s = time.perf_counter() - t0
     model_path = run_dir / "model.zip"
     model.save(model_path)
@@ -237,55 +249,73 @@ def train(args: TrainArgs) -> TrainResult:
     return result
 
 
-def agent_policy(args: TrainArgs, model_path: str | pathlib.Path, env_kwargs: dict[str, Any],
-                 vecnormalize: str | pathlib.Path | None = None) -> Any:
-    """The evaluable trained agent: a PolicySpec of the saved model, wrapped by ResidualPolicy when it has a prior.
+#: Backends of :func:`train_seeds`.
+TRAIN_BACKENDS = ("serial", "ray")
 
-    Args:
-        args: The run's arguments (algo, prior, residual_scale, observe_prior, prior_config).
-        model_path: The saved ``model.zip``.
-        env_kwargs: ``gym.make`` keywords of the evaluation, scenario included.
-        vecnormalize: The run's VecNormalize statistics, or None.
+
+def seed_args(args: TrainArgs, seeds: Sequence[int]) -> list[TrainArgs]:
+    """One :class:`TrainArgs` per seed: ``args`` with that seed, each run in its own folder.
+
+    The folder is the default ``runs/train/<algo>-<prior>-seed<seed>``, or ``<out>/<algo>-<prior>-seed<seed>``
+    when ``args.out`` is set and there are several seeds (one seed keeps ``args.out`` itself, as a single run).
+
+    Raises:
+        ValueError: No seeds, a repeated seed, or a seed outside the training range.
     """
-    from agents.evaluate import PolicySpec
+    seed_list = list(seeds)
+    if not seed_list:
+        raise ValueError("no training seeds given")
+    if len(set(seed_list)) != len(seed_list):
+        raise ValueError(f"the training seeds repeat a seed: {seed_list}")
+    out = []
+    for s in seed_list:
+        a = dataclasses.replace(args, seed=int(s))
+        if args.out is not None and len(seed_list) > 1:
+            a = dataclasses.replace(a, out=str(pathlib.Path(args.out) / a.run_name))
+        out.append(a.validate())
+    return out
 
-    vn = str(vecnormalize) if vecnormalize is not None else None
-    if args.prior is None:
-        return PolicySpec(name=args.agent_name, kind="sb3", target=str(model_path), algo=args.algo, vecnormalize=vn)
-    from agents.residual import ResidualPolicy
 
-    policy = ResidualPolicy(model_path, args.prior, args.residual_scale, env_kwargs, args.algo, args.observe_prior,
-                            args.prior_config or None, vn, args.agent_name)
-    return PolicySpec(name=args.agent_name, kind="object", target=policy, algo=args.algo,
-                      config={"prior": args.prior, "residual_scale": args.residual_scale})
+def train_seeds(args: TrainArgs, seeds: Sequence[int], backend: str = "serial",
+                ray_address: str | None = None) -> list[TrainResult]:
+    """Train one run per seed (:func:`seed_args`), one after the other or as parallel Ray tasks.
 
+    Each run is exactly :func:`train` of its arguments (one torch thread, its own seed), so the two backends give
+    the same models and evaluations. With ``"ray"`` each run is a Ray task of one CPU on the Ray that is running,
+    the cluster at ``ray_address`` (or ``RAY_ADDRESS``), or a new local Ray; every node needs the project
+    installed (``pip install -e '.[distributed]'``) and the run folders are written on the node that trains, so
+    give ``--out`` a shared file system on a cluster.
 
-def load_agent(run_dir: str | pathlib.Path) -> Any:
-    """The evaluable agent of a run folder (reads its ``config.yml``): pass it to :func:`agents.evaluate.evaluate`."""
-    import yaml
-
-    root = pathlib.Path(run_dir)
-    config = yaml.safe_load((root / "config.yml").read_text())
-    a = config["args"]
-    args = TrainArgs(algo=a["algo"], prior=a["prior"], residual_scale=a["residual_scale"],
-                     observe_prior=a["observe_prior"], prior_config=a.get("prior_config") or {}, seed=a["seed"])
-    vn = root / "vecnormalize.pkl"
-    return agent_policy(args, root / "model.zip", config["env_kwargs"], vn if vn.exists() else None)
+    Returns:
+        The results in the order of ``seeds``.
+    """
+    runs = seed_args(args, seeds)
+    if backend == "serial":
+        return [train(a) for a in runs]
+    if backend != "ray":
+        raise ValueError(f"unknown training backend {backend!r}; known: {', '.join(TRAIN_BACKENDS)}")
+    ray = import_ray()
+    if not ray.is_initialized():
+        if ray_address is not None:
+            ray.init(address=ray_address, log_to_driver=False)
+        else:
+            ray.init(include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(num_cpus=1)(train)
+    return list(ray.get([remote.remote(a) for a in runs]))
 
 
 def _evaluate(args: TrainArgs, model_path: pathlib.Path, env_kwargs: dict[str, Any],
-              vecnormalize: pathlib.Path | None) -> tuple[Any, dict[str, Any]]:
-    from agents.evaluate import evaluate
-
-    agent = agent_policy(args, model_path, env_kwargs, vecnormalize)
+              vecnormalize: pathlib.Path | None) -> tuple[Evaluation, dict[str, Any]]:
+    agent = agent_spec(args.agent_name, model_path, args.algo, args.prior, args.residual_scale, args.observe_prior,
+                       args.prior_config, env_kwargs, vecnormalize)
     others = [b for b in ([args.prior] if args.prior else []) + list(args.baselines) if b is not None]
     others = list(dict.fromkeys(others))  # the prior once, even when it is also a baseline
     reference = args.prior if args.prior else (others[0] if others else None)
     scenario_kwargs = {k: v for k, v in env_kwargs.items() if k != "scenario"}
-    ev = evaluate([agent, *others], scenario=args.scenario, seeds=args.eval_seeds, env_kwargs=scenario_kwargs,
-                  reference=reference, out=args.run_dir() / "eval", jobs=args.eval_jobs,
-                  save_logs=args.save_eval_logs, progress=args.progress,
-                  title=f"{args.agent_name} ({args.run_name}) on `{args.scenario}`")
+    ev = evaluate([agent, *others], EvalConfig(
+        scenario=args.scenario, seeds=args.eval_seeds, env_kwargs=scenario_kwargs, reference=reference,
+        out=args.run_dir() / "eval", jobs=args.eval_jobs, save_logs=args.save_eval_logs, progress=args.progress,
+        title=f"{args.agent_name} ({args.run_name}) on `{args.scenario}`"))
     headline: dict[str, Any] = {"agent": args.agent_name, "reference": reference, "seeds": ev.seeds}
     for key, name in (("agent", args.agent_name), ("reference", reference)):
         if name is None:
@@ -304,8 +334,6 @@ def _evaluate(args: TrainArgs, model_path: pathlib.Path, env_kwargs: dict[str, A
 
 
 def _summary_md(args: TrainArgs, result: TrainResult) -> str:
-    from agents.evaluate import fmt
-
     h, t = result.headline, result.timing
     lines = [f"# {args.run_name}", "",
              f"{args.agent_name} trained {int(t['train_steps'])} steps on `{args.scenario}` "
@@ -347,25 +375,8 @@ def _progress_callback(total: int, enabled: bool) -> Any:
     return Progress()
 
 
-def _plain(x: Any) -> Any:
-    """Plain YAML data (tuples -> lists, numbers and strings kept)."""
-    if isinstance(x, dict):
-        return {str(k): _plain(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_plain(v) for v in x]
-    if x is None or isinstance(x, bool):
-        return x
-    for t in (int, float, str):  # also their subclasses (numpy scalars, torch's TorchVersion string)
-        if isinstance(x, t):
-            return t(x)
-    return str(x)
 
 
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import numpy as np
-
-    return {"numpy": np.__version__, "gymnasium": gymnasium.__version__}
 
 
 # ------------------------------------------------------------------------------------------------- CLI
@@ -383,55 +394,7 @@ def field_docs(cls: type = TrainArgs) -> dict[str, str]:
     return docs
 
 
-def add_arguments(ap: argparse.ArgumentParser) -> None:
-    """The options of ``quav train`` (one per :class:`TrainArgs` field; help = the field's docstring)."""
-    d = field_docs()
-    defaults = TrainArgs()
-    ap.add_argument("--algo", default=defaults.algo, choices=sorted(ALGOS), help=d["algo"])
-    ap.add_argument("--prior", default=None, help=d["prior"] + " ('none' also means from scratch)")
-    ap.add_argument("--residual-scale", type=float, default=defaults.residual_scale, help=d["residual_scale"])
-    ap.add_argument("--no-observe-prior", dest="observe_prior", action="store_false", help=d["observe_prior"]
-                    + " (this flag turns it off)")
-    ap.add_argument("--prior-json", default=None, help=d["prior_config"] + " As a JSON object.")
-    ap.add_argument("--timesteps", "--total-timesteps", dest="total_timesteps", type=int, default=None,
-                    help=d["total_timesteps"])
-    ap.add_argument("--n-envs", type=int, default=None, help=d["n_envs"])
-    ap.add_argument("--seed", type=int, default=defaults.seed, help=d["seed"])
-    ap.add_argument("--scenario", default=defaults.scenario, help=d["scenario"])
-    ap.add_argument("--episode-s", type=float, default=None, help="episode length override [s] (an env_kwargs entry)")
-    ap.add_argument("--env-json", default=None, help=d["env_kwargs"] + " As a JSON object.")
-    ap.add_argument("--hyperparams-json", default=None, help=d["hyperparams"] + " As a JSON object.")
-    ap.add_argument("--hyperparams-file", default=None, help=d["hyperparams_file"])
-    ap.add_argument("--eval-seeds", type=int, default=defaults.eval_seeds, help=d["eval_seeds"])
-    ap.add_argument("--baselines", nargs="*", default=list(defaults.baselines), help=d["baselines"])
-    ap.add_argument("--out", default=None, help=d["out"])
-    ap.add_argument("--eval-jobs", type=int, default=defaults.eval_jobs, help=d["eval_jobs"])
-    ap.add_argument("--no-eval-logs", dest="save_eval_logs", action="store_false", help=d["save_eval_logs"])
-    ap.add_argument("--verbose", type=int, default=defaults.verbose, help=d["verbose"])
-    ap.add_argument("--quiet", dest="progress", action="store_false", help="no progress output")
 
 
-def args_from(ns: argparse.Namespace) -> TrainArgs:
-    """A :class:`TrainArgs` from parsed :func:`add_arguments` options."""
-    env_kwargs: dict[str, Any] = json.loads(ns.env_json) if ns.env_json else {}
-    if ns.episode_s is not None:
-        env_kwargs["episode_s"] = ns.episode_s
-    prior = None if ns.prior in (None, "", "none", "None") else ns.prior
-    return TrainArgs(algo=ns.algo, prior=prior, residual_scale=ns.residual_scale, observe_prior=ns.observe_prior,
-                     prior_config=json.loads(ns.prior_json) if ns.prior_json else {},
-                     total_timesteps=ns.total_timesteps, n_envs=ns.n_envs, seed=ns.seed, scenario=ns.scenario,
-                     env_kwargs=env_kwargs, hyperparams=json.loads(ns.hyperparams_json) if ns.hyperparams_json else {},
-                     hyperparams_file=ns.hyperparams_file, eval_seeds=ns.eval_seeds, baselines=tuple(ns.baselines),
-                     out=ns.out, eval_jobs=ns.eval_jobs, save_eval_logs=ns.save_eval_logs, verbose=ns.verbose,
-                     progress=ns.progress)
 
 
-def main(ns: argparse.Namespace) -> int:
-    """Run ``quav train`` with parsed arguments."""
-    res = train(args_from(ns))
-    if res.evaluation is not None:
-        print((res.run_dir / "summary.md").read_text())
-    print(f"wrote {res.run_dir}/: model.zip, config.yml, timing.json, monitor/"
-          + (", vecnormalize.pkl" if (res.run_dir / "vecnormalize.pkl").exists() else "")
-          + (", eval/, summary.md, result.json" if res.evaluation is not None else ""))
-    return 0
