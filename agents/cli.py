@@ -42,7 +42,7 @@ import numpy as np
 import baselines
 from agents import algos, envs
 from agents import bench as agents_bench
-from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, evaluate
+from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, check_specs, evaluate
 from agents.policies import ControllerPolicy
 from agents.report import book_report, book_table_keys, metrics_markdown, plot_episode, report
 from agents.rollout import rollout
@@ -294,6 +294,7 @@ def _specs(names: Sequence[str]) -> list[Any]:
     for text in policies_from(names):
         with _flag("--policies"):
             out.append(as_spec(text))
+            check_specs(out[-1:])
     return out
 
 

@@ -159,13 +159,13 @@ def parse_policy(text: str) -> PolicySpec:
     Forms: ``<registry id>`` (e.g. ``st-smc``); ``<algo>:<path>`` (e.g. ``sac:runs/sac/model.zip``); a path to a
     saved SB3 ``.zip`` (algorithm read from the file); a run folder of ``python train.py train`` (it has a
     ``config.yml``; residual agents are rebuilt with their prior by :func:`load_agent`); any of these prefixed by
-    ``<label>=`` to name it. A model path must exist (checked here, before any episode flies).
+    ``<label>=`` to name it. Only the form is read here; :func:`check_specs` (called by :func:`evaluate` before any
+    episode flies) checks that the model files exist and are saved models.
 
     Raises:
         TypeError: ``text`` is not a string.
-        FileNotFoundError: A model path with nothing there.
-        ValueError: None of the forms (with the closest registry ids), an empty label, or a file that is not a
-            saved model.
+        FileNotFoundError: A run folder without its ``model.zip``.
+        ValueError: None of the forms (with the closest registry ids), an empty label, or an unknown algorithm.
     """
     if not isinstance(text, str):
         raise TypeError(f"a policy is written as a string, got {text!r}")
@@ -176,7 +176,6 @@ def parse_policy(text: str) -> PolicySpec:
         raise ValueError(f"empty label in policy {text!r}: write 'label=<policy>'")
     algo, sep, path = body.partition(":")
     if sep and algo.lower() in SB3_ALGOS:
-        check_model_file(path)
         return PolicySpec(name=label or _stem_name(algo.lower(), path), kind="sb3", target=path, algo=algo.lower())
     if body in baselines.REGISTRY:
         return PolicySpec(name=label or body, kind="controller", target=body)
@@ -185,7 +184,6 @@ def parse_policy(text: str) -> PolicySpec:
         spec = load_agent(p)
         return dataclasses.replace(spec, name=label or spec.name)
     if p.suffix == ".zip" or p.exists():
-        check_model_file(p)
         return PolicySpec(name=label or _stem_name(None, body), kind="sb3", target=body)
     if sep:
         raise ValueError(f"unknown algorithm {algo!r} in policy {text!r}; known: {', '.join(sorted(SB3_ALGOS))}")

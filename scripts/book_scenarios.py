@@ -43,8 +43,8 @@ def main() -> None:
         by_scenario.setdefault(sc, []).append(cid)
     results = {}
     for sc, cids in by_scenario.items():
-        res = ev.evaluate(cids, scenario=sc, seeds=args.seeds, jobs=args.jobs, save_logs=False, progress=False,
-                          n_boot=10)
+        res = ev.evaluate(cids, ev.EvalConfig(scenario=sc, seeds=args.seeds, jobs=args.jobs, save_logs=False,
+                                                progress=False, n_boot=10))
         for cid in cids:
             rows = [r for r in res.rows if r["policy"] == cid]
             results[cid] = (sc, {k: float(np.mean([r[k] for r in rows])) for k in

@@ -30,8 +30,8 @@ def main() -> None:
     names = baselines.names()
     holds: dict[str, dict[float, tuple[bool, float]]] = {n: {} for n in names}
     for dt in CTRL_DTS:
-        res = ev.evaluate(names, seeds=args.seeds, env_kwargs={"ctrl_dt": dt}, jobs=args.jobs, save_logs=False,
-                          progress=False, n_boot=10)
+        res = ev.evaluate(names, ev.EvalConfig(seeds=args.seeds, env_kwargs={"ctrl_dt": dt}, jobs=args.jobs,
+                                                 save_logs=False, progress=False, n_boot=10))
         for n in names:
             rows = [r for r in res.rows if r["policy"] == n]
             ok = all(not r["crashed"] for r in rows)

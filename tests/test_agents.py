@@ -10,8 +10,12 @@ import numpy as np
 import pytest
 
 import quav_gym  # noqa: F401
-from agents import algos, envs, residual
+from agents import algos, cli, envs, residual
 from agents import evaluate as ev
+from agents import policies as pol
+from agents import runio as rio
+from agents import seeds as sd
+from agents import stats as st
 from agents import train as tr
 from agents.policies import ControllerPolicy
 from agents.residual import ResidualPolicy, ResidualWrapper, symlog
@@ -263,22 +267,22 @@ def test_tiny_residual_run_saves_reloads_and_evaluates(tmp_path):
     assert config["args"]["prior"] == "st-smc" and config["hyperparams"]["learning_starts"] == 100
     assert config["env_kwargs"] == {"scenario": "default", "episode_s": 1.0}
     assert res.timing["train_steps"] == 400 and res.timing["train_steps_per_s"] > 0
-    rows = ev.read_csv(run / "eval" / "episodes.csv")
+    rows = rio.read_csv(run / "eval" / "episodes.csv")
     assert sorted({r["policy"] for r in rows}) == ["sac+st-smc", "st-smc"]
-    assert [int(r["seed"]) for r in rows if r["policy"] == "st-smc"] == ev.eval_seeds(2)
+    assert [int(r["seed"]) for r in rows if r["policy"] == "st-smc"] == sd.eval_seeds(2)
     assert res.headline["reference"] == "st-smc"
-    d = ev.paired_difference([float(r["rmse_3d"]) for r in rows if r["policy"] == "sac+st-smc"],
+    d = st.paired_difference([float(r["rmse_3d"]) for r in rows if r["policy"] == "sac+st-smc"],
                              [float(r["rmse_3d"]) for r in rows if r["policy"] == "st-smc"])
     assert res.headline["diff_rmse_3d"] == pytest.approx(d["diff_mean"], abs=1e-12)
 
     # Reload from the folder alone and evaluate again: the same numbers.
-    agent = tr.load_agent(run)
-    again = ev.evaluate([agent], seeds=2, env_kwargs={"episode_s": 1.0}, progress=False, n_boot=100)
+    agent = ev.load_agent(run)
+    again = ev.evaluate([agent], ev.EvalConfig(seeds=2, env_kwargs={"episode_s": 1.0}, progress=False, n_boot=100))
     first = {int(r["seed"]): float(r["rmse_3d"]) for r in rows if r["policy"] == "sac+st-smc"}
     assert {r["seed"]: r["rmse_3d"] for r in again.rows} == first
 
     # ResidualPolicy on the plain env == the model acting in its training wrapper (same VecNormalize stats).
-    model = ev.load_sb3(run / "model.zip", "sac")
+    model = pol.load_sb3(run / "model.zip", "sac")
     w = ResidualWrapper(gym.make("QuavWind-v0", episode_s=1.0), "st-smc", scale=0.2)
     obs, _ = w.reset(seed=10_001)
     applied = []
@@ -306,8 +310,8 @@ def test_cli_trains_ppo_from_scratch_and_the_model_evaluates(tmp_path, capsys):
     assert "paired difference agent - reference" in text and "`st-smc`" in text
     assert (out / "vecnormalize.pkl").exists() and (out / "monitor" / "monitor.csv").exists()
     spec = ev.parse_policy(f"ppo:{out / 'model.zip'}")
-    e = ev.evaluate([spec], seeds=2, env_kwargs={"episode_s": 0.3}, progress=False, n_boot=100)
-    rows = {int(r["seed"]): float(r["rmse_3d"]) for r in ev.read_csv(out / "eval" / "episodes.csv")
+    e = ev.evaluate([spec], ev.EvalConfig(seeds=2, env_kwargs={"episode_s": 0.3}, progress=False, n_boot=100))
+    rows = {int(r["seed"]): float(r["rmse_3d"]) for r in rio.read_csv(out / "eval" / "episodes.csv")
             if r["policy"] == "ppo"}
     assert {r["seed"]: r["rmse_3d"] for r in e.rows} == rows
 
@@ -379,7 +383,7 @@ def test_every_train_arg_has_a_docstring_and_a_cli_option():
 
     ns = build_parser().parse_args(["train", "--algo", "td3", "--prior", "none", "--timesteps", "50",
                                     "--env-json", '{"wind_mean": 2.0}', "--episode-s", "2"])
-    args = tr.args_from(ns)
+    args = cli.train_args(ns)
     assert args.prior is None and args.total_timesteps == 50
     assert args.env_kwargs == {"wind_mean": 2.0, "episode_s": 2.0}
     assert {f.name for f in dataclasses.fields(args)} == set(names)

@@ -12,6 +12,10 @@ import pytest
 import baselines
 import quav_gym  # noqa: F401
 from agents import evaluate as ev
+from agents import policies as pol
+from agents import runio as rio
+from agents import seeds as sd
+from agents import stats as st
 from agents.policies import ControllerPolicy
 from agents.rollout import LOG_KEYS, attitude_refs, has_attitude_ref, rollout, rollout_batch
 from quav_gym import interface, metrics
@@ -27,12 +31,13 @@ def _files(folder):
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     root = tmp_path_factory.mktemp("eval")
-    seeds = ev.eval_seeds(3)
-    a = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "a", progress=False, n_boot=500)
-    b = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "b", progress=False, n_boot=500)
-    c = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "c", progress=False, n_boot=500, jobs=2)
-    d = ev.evaluate(POLICIES, seeds=seeds, env_kwargs=SHORT, out=root / "d", progress=False, n_boot=500,
-                    batch_size=1)
+    seeds = sd.eval_seeds(3)
+    a = ev.evaluate(POLICIES, ev.EvalConfig(seeds=seeds, env_kwargs=SHORT, out=root / "a", progress=False, n_boot=500))
+    b = ev.evaluate(POLICIES, ev.EvalConfig(seeds=seeds, env_kwargs=SHORT, out=root / "b", progress=False, n_boot=500))
+    c = ev.evaluate(POLICIES, ev.EvalConfig(seeds=seeds, env_kwargs=SHORT, out=root / "c", progress=False, n_boot=500,
+                                            jobs=2))
+    d = ev.evaluate(POLICIES, ev.EvalConfig(seeds=seeds, env_kwargs=SHORT, out=root / "d", progress=False, n_boot=500,
+                    batch_size=1))
     return a, b, c, d
 
 
@@ -40,60 +45,60 @@ def runs(tmp_path_factory):
 
 
 def test_eval_seeds_disjoint_from_training_range():
-    assert set(ev.EVAL_SEEDS).isdisjoint(ev.TRAIN_SEED_RANGE)
-    assert ev.EVAL_SEEDS[0] == 10_000 and ev.EVAL_SEEDS[-1] == 10_999
-    assert ev.eval_seeds(3) == [10_000, 10_001, 10_002]
-    assert ev.check_train_seed(0, n_envs=8) == 0
+    assert set(sd.EVAL_SEEDS).isdisjoint(sd.TRAIN_SEED_RANGE)
+    assert sd.EVAL_SEEDS[0] == 10_000 and sd.EVAL_SEEDS[-1] == 10_999
+    assert sd.eval_seeds(3) == [10_000, 10_001, 10_002]
+    assert sd.check_train_seed(0, n_envs=8) == 0
     with pytest.raises(ValueError, match="reserved for evaluation"):
-        ev.check_train_seed(9_995, n_envs=8)  # 9995..10002 overlaps the evaluation block
+        sd.check_train_seed(9_995, n_envs=8)  # 9995..10002 overlaps the evaluation block
     with pytest.raises(ValueError, match="training range"):
-        ev.resolve_seeds([3, 10_000])
-    assert ev.resolve_seeds([3], allow_train_seeds=True) == [3]
+        sd.resolve_seeds([3, 10_000])
+    assert sd.resolve_seeds([3], allow_train_seeds=True) == [3]
     with pytest.raises(ValueError, match="duplicates"):
-        ev.resolve_seeds([10_001, 10_001])
+        sd.resolve_seeds([10_001, 10_001])
 
 
 # -------------------------------------------------------------------------------------- statistics
 
 
 def test_iqm_hand_values():
-    assert ev.iqm(np.arange(1, 9)) == pytest.approx(4.5)  # keeps 3, 4, 5, 6
-    assert ev.iqm([5, 1, 100, 2, 3, 4, -50, 6]) == pytest.approx(3.5)  # sorted: -50 1 | 2 3 4 5 | 6 100
-    assert ev.iqm([1.0, 2.0, 9.0]) == pytest.approx(4.0)  # n < 4: nothing cut
-    assert ev.iqm(np.arange(10)) == pytest.approx(4.5)  # cuts 2 each side: mean of 2..7
+    assert st.iqm(np.arange(1, 9)) == pytest.approx(4.5)  # keeps 3, 4, 5, 6
+    assert st.iqm([5, 1, 100, 2, 3, 4, -50, 6]) == pytest.approx(3.5)  # sorted: -50 1 | 2 3 4 5 | 6 100
+    assert st.iqm([1.0, 2.0, 9.0]) == pytest.approx(4.0)  # n < 4: nothing cut
+    assert st.iqm(np.arange(10)) == pytest.approx(4.5)  # cuts 2 each side: mean of 2..7
     scipy_stats = pytest.importorskip("scipy.stats")
     rng = np.random.default_rng(1)
     for n in (4, 5, 7, 10, 13):
         x = rng.normal(size=n)
-        assert ev.iqm(x) == pytest.approx(scipy_stats.trim_mean(x, 0.25), rel=1e-12)
+        assert st.iqm(x) == pytest.approx(scipy_stats.trim_mean(x, 0.25), rel=1e-12)
 
 
 def test_bootstrap_ci_hand_values():
     # Two points: the resampled mean is 0, 0.5 or 1 with probabilities 1/4, 1/2, 1/4 -> 95 % CI = (0, 1).
-    assert ev.bootstrap_ci([0.0, 1.0], "mean", n_boot=2000, seed=0) == (0.0, 1.0)
-    assert ev.bootstrap_ci([2.5] * 5, "mean") == (2.5, 2.5)
+    assert st.bootstrap_ci([0.0, 1.0], "mean", n_boot=2000, seed=0) == (0.0, 1.0)
+    assert st.bootstrap_ci([2.5] * 5, "mean") == (2.5, 2.5)
     # Same numbers as an explicit loop over the seeded resamples.
     x = np.array([0.3, 1.2, 0.7, 2.9, 0.1, 0.8])
     rng = np.random.default_rng(7)
     idx = rng.integers(0, x.size, size=(300, x.size))
     means = np.array([x[i].mean() for i in idx])
-    assert ev.bootstrap_ci(x, "mean", n_boot=300, seed=7) == pytest.approx(tuple(np.quantile(means, [0.025, 0.975])))
-    iqms = np.array([ev.iqm(x[i]) for i in idx])
-    assert ev.bootstrap_ci(x, "iqm", n_boot=300, seed=7) == pytest.approx(tuple(np.quantile(iqms, [0.025, 0.975])))
-    lo, hi = ev.bootstrap_ci(x, "mean")
+    assert st.bootstrap_ci(x, "mean", n_boot=300, seed=7) == pytest.approx(tuple(np.quantile(means, [0.025, 0.975])))
+    iqms = np.array([st.iqm(x[i]) for i in idx])
+    assert st.bootstrap_ci(x, "iqm", n_boot=300, seed=7) == pytest.approx(tuple(np.quantile(iqms, [0.025, 0.975])))
+    lo, hi = st.bootstrap_ci(x, "mean")
     assert x.min() <= lo < x.mean() < hi <= x.max()
 
 
 def test_paired_difference_and_describe():
     ref = np.array([1.0, 2.0, 3.0, 4.0])
-    d = ev.paired_difference(ref + 0.5, ref)
+    d = st.paired_difference(ref + 0.5, ref)
     assert d["diff_mean"] == pytest.approx(0.5) and (d["diff_lo"], d["diff_hi"]) == pytest.approx((0.5, 0.5))
     assert d["wins"] == 0 and d["n"] == 4
     # Pairing removes the between-seed spread: unpaired CIs overlap, the paired one excludes 0.
     x = ref - np.array([0.1, 0.2, 0.1, 0.2])
-    dp = ev.paired_difference(x, ref)
+    dp = st.paired_difference(x, ref)
     assert dp["wins"] == 4 and dp["diff_hi"] < 0
-    s = ev.describe([1.0, np.nan, 3.0])
+    s = st.describe([1.0, np.nan, 3.0])
     assert s["n"] == 2 and s["mean"] == pytest.approx(2.0) and s["std"] == pytest.approx(math.sqrt(2))
 
 
@@ -104,7 +109,7 @@ def test_same_seed_list_gives_identical_tables_twice(runs):
     a, b, _, _ = runs
     assert _files(a.out) == _files(b.out)
     assert len(a.rows) == len(POLICIES) * 3
-    assert [r["seed"] for r in a.rows] == ev.eval_seeds(3) * len(POLICIES)
+    assert [r["seed"] for r in a.rows] == sd.eval_seeds(3) * len(POLICIES)
     assert set(a.rows[0]) >= {"policy", "seed", *metrics.SUMMARY_KEYS, "return", "termination"}
 
 
@@ -117,8 +122,8 @@ def test_batched_evaluation_equals_one_episode_at_a_time(runs):
     a, _, _, d = runs
     assert _files(a.out) == _files(d.out)
     for f in sorted((d.out / "episodes").rglob("*.npz")):
-        one, _ = ev.load_log(f)
-        batched, _ = ev.load_log(a.out / f.relative_to(d.out))
+        one, _ = rio.load_log(f)
+        batched, _ = rio.load_log(a.out / f.relative_to(d.out))
         assert one is not None and batched is not None
         assert set(one) == set(batched)
         for k, v in one.items():
@@ -161,10 +166,10 @@ def test_log_writer_reraises_a_failed_write(tmp_path):
 def test_recompute_rebuilds_the_csv_from_the_logs(runs):
     a, _, _, _ = runs
     rows = ev.recompute(a.out)
-    csv_rows = ev.read_csv(a.out / "episodes.csv")
+    csv_rows = rio.read_csv(a.out / "episodes.csv")
     assert len(rows) == len(csv_rows)
     for r, c in zip(rows, csv_rows, strict=True):
-        assert {k: ev.format_value(r[k]) for k in c} == c
+        assert {k: rio.format_value(r[k]) for k in c} == c
     assert len(list((a.out / "episodes").rglob("*.npz"))) == len(rows)
 
 
@@ -180,7 +185,7 @@ def test_summary_markdown_has_the_statistics(runs):
     assert "IQM" in md and "95 % CI" in md and "Paired differences against `st-smc`" in md
     s = a.stat("mstftsmc", "rmse_3d")
     x = [r["rmse_3d"] for r in a.rows if r["policy"] == "mstftsmc"]
-    assert s["mean"] == pytest.approx(np.mean(x)) and s["iqm"] == pytest.approx(ev.iqm(x))
+    assert s["mean"] == pytest.approx(np.mean(x)) and s["iqm"] == pytest.approx(st.iqm(x))
     assert s["mean_lo"] <= s["mean"] <= s["mean_hi"]
     xr = [r["rmse_3d"] for r in a.rows if r["policy"] == "st-smc"]
     assert s["diff_mean"] == pytest.approx(np.mean(np.array(x) - np.array(xr)))
@@ -299,8 +304,8 @@ def _direct_log(name, seed, episode_s):
 
 
 def test_controller_policy_equals_direct_drive():
-    seed = ev.eval_seeds(1)[0]
-    res = ev.evaluate(["st-smc"], seeds=[seed], env_kwargs=SHORT, progress=False, n_boot=10)
+    seed = sd.eval_seeds(1)[0]
+    res = ev.evaluate(["st-smc"], ev.EvalConfig(seeds=[seed], env_kwargs=SHORT, progress=False, n_boot=10))
     row = res.rows[0]
     log, total, steps = _direct_log("st-smc", seed, SHORT["episode_s"])
     mine = metrics.summarize(log)
@@ -332,15 +337,15 @@ class NaNPolicy:
 def test_single_observation_policy_is_refused_by_batches_and_flown_one_by_one():
     with pytest.raises(ValueError, match=r"needs \(2, 4\)"):
         rollout_batch(Hover(), [10_000, 10_001], {"episode_s": 0.1})
-    res = ev.evaluate([Hover()], seeds=2, env_kwargs={"episode_s": 0.1}, progress=False, n_boot=10)
+    res = ev.evaluate([Hover()], ev.EvalConfig(seeds=2, env_kwargs={"episode_s": 0.1}, progress=False, n_boot=10))
     env = gym.make("QuavWind-v0", episode_s=0.1)
-    for row, seed in zip(res.rows, ev.eval_seeds(2), strict=True):
+    for row, seed in zip(res.rows, sd.eval_seeds(2), strict=True):
         assert row == ev.episode_row("hover", seed, {}, rollout(env, Hover(), seed=seed))
 
 
 def test_object_policies_and_failures_are_reported(tmp_path):
-    res = ev.evaluate([Hover(), NaNPolicy()], seeds=2, env_kwargs={"episode_s": 0.5}, out=tmp_path,
-                      progress=False, n_boot=50)
+    res = ev.evaluate([Hover(), NaNPolicy()], ev.EvalConfig(seeds=2, env_kwargs={"episode_s": 0.5}, out=tmp_path,
+                      progress=False, n_boot=50))
     hover = [r for r in res.rows if r["policy"] == "hover"]
     assert all(r["steps"] > 0 and r["error"] == "" for r in hover)
     bad = [r for r in res.rows if r["policy"] == "nan"]
@@ -350,23 +355,23 @@ def test_object_policies_and_failures_are_reported(tmp_path):
     assert res.stat("nan", "crashed")["mean"] == 1.0
     # the failure is in the logs too, and recompute reproduces it
     rows = ev.recompute(tmp_path)
-    assert [ev.format_value(r["error"]) for r in rows] == [ev.format_value(r["error"]) for r in res.rows]
+    assert [rio.format_value(r["error"]) for r in rows] == [rio.format_value(r["error"]) for r in res.rows]
 
 
 def test_parse_policy_forms():
-    assert ev.parse_policy("st-smc") == ev.PolicySpec("st-smc", "controller", "st-smc")
+    assert ev.parse_policy("st-smc") == pol.PolicySpec("st-smc", "controller", "st-smc")
     s = ev.parse_policy("best=sac:runs/x/model.zip")
     assert (s.name, s.kind, s.algo, s.target) == ("best", "sb3", "sac", "runs/x/model.zip")
     assert ev.parse_policy("ppo:runs/ppo-1/model.zip").name == "ppo-ppo-1"
     with pytest.raises(ValueError, match="Did you mean"):
         ev.parse_policy("st-smcc")
     with pytest.raises(ValueError, match="unique"):
-        ev.evaluate(["st-smc", "st-smc"], seeds=1, progress=False)
+        ev.evaluate(["st-smc", "st-smc"], ev.EvalConfig(seeds=1, progress=False))
 
 
 def test_controllers_need_no_torch():
-    code = ("import sys\nfrom agents.evaluate import evaluate\n"
-            "evaluate(['st-smc'], seeds=1, env_kwargs={'episode_s': 0.05}, progress=False, n_boot=10)\n"
+    code = ("import sys\nfrom agents.evaluate import EvalConfig, evaluate\n"
+            "evaluate(['st-smc'], EvalConfig(seeds=1, env_kwargs={'episode_s': 0.05}, progress=False, n_boot=10))\n"
             "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules, 'torch imported'\n")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
@@ -380,24 +385,25 @@ def test_saved_sb3_model_is_evaluated(tmp_path):
     path = tmp_path / "run" / "model.zip"
     path.parent.mkdir()
     model.save(path)
-    assert ev.infer_sb3_algo(path) == "ppo"
+    assert pol.infer_sb3_algo(path) == "ppo"
     vn = VecNormalize(DummyVecEnv([lambda: gym.make("QuavWind-v0", episode_s=0.2)]))
     vn.obs_rms.mean[:] = 0.5  # non-trivial statistics, to see that they are applied
     vn.save(str(tmp_path / "run" / "vecnormalize.pkl"))
-    res = ev.evaluate([str(path), "st-smc"], seeds=2, env_kwargs={"episode_s": 0.2}, progress=False, n_boot=10)
+    res = ev.evaluate([str(path), "st-smc"],
+                      ev.EvalConfig(seeds=2, env_kwargs={"episode_s": 0.2}, progress=False, n_boot=10))
     assert [r["policy"] for r in res.rows][:2] == ["run", "run"]
     assert all(r["steps"] > 0 for r in res.rows)
-    pol = ev.load_sb3(path)
-    assert pol.obs_normalizer is not None
+    loaded = pol.load_sb3(path)
+    assert loaded.obs_normalizer is not None
     obs, _ = env.reset(seed=10_000)
-    a_norm, _ = pol.predict(obs)
-    expected, _ = model.predict(pol.obs_normalizer.normalize_obs(obs), deterministic=True)
+    a_norm, _ = loaded.predict(obs)
+    expected, _ = model.predict(loaded.obs_normalizer.normalize_obs(obs), deterministic=True)
     np.testing.assert_allclose(a_norm, expected, rtol=1e-6)
     # Batched: the network runs on the whole batch, equal to one env at a time up to float32 rounding.
-    seeds = ev.eval_seeds(3)
-    batched = rollout_batch(pol, seeds, {"episode_s": 0.2})
+    seeds = sd.eval_seeds(3)
+    batched = rollout_batch(loaded, seeds, {"episode_s": 0.2})
     for s, b in zip(seeds, batched, strict=True):
-        a = rollout(env, pol, seed=s)
+        a = rollout(env, loaded, seed=s)
         assert (a["steps"], a["termination"], a["truncated"]) == (b["steps"], b["termination"], b["truncated"])
         for k in LOG_KEYS:
             np.testing.assert_allclose(a[k], b[k], rtol=1e-5, atol=1e-6, err_msg=k)
@@ -412,7 +418,7 @@ def test_residual_policy_flies_batches(tmp_path):
                     batch_size=32, seed=0, device="cpu")
     model.save(tmp_path / "model.zip")
     agent = ResidualPolicy(tmp_path / "model.zip", "st-smc", 0.2, kw, algo="ppo", name="res")
-    seeds = ev.eval_seeds(3)
+    seeds = sd.eval_seeds(3)
     env = gym.make("QuavWind-v0", **kw)
     batched = rollout_batch(agent, seeds, kw)
     for s, b in zip(seeds, batched, strict=True):
@@ -452,7 +458,10 @@ def _fake_ray():
         def __init__(self, fn, arg):
             self.fn, self.arg = fn, arg
 
-    def remote(fn):
+    def remote(fn=None, **options):
+        if fn is None:  # ray.remote(num_cpus=1)(fn)
+            return remote
+
         class Remote:
             @staticmethod
             def remote(arg):
@@ -475,13 +484,13 @@ def _fake_ray():
 
 def test_backend_dispatch_with_fakes(monkeypatch):
     kw = {"seeds": 2, "env_kwargs": {"episode_s": 0.3}, "progress": False, "n_boot": 50}
-    serial = ev.evaluate(POLICIES, **kw)
+    serial = ev.evaluate(POLICIES, ev.EvalConfig(**kw))
     fake = ReversedBackend()
-    rev = ev.evaluate(POLICIES, backend=fake, **kw)
+    rev = ev.evaluate(POLICIES, ev.EvalConfig(backend=fake, **kw))
     assert fake.calls == 1 and rev.rows == serial.rows and rev.markdown == serial.markdown
     ray = _fake_ray()
     monkeypatch.setitem(sys.modules, "ray", ray)
-    on_ray = ev.evaluate(POLICIES, backend="ray", **kw)
+    on_ray = ev.evaluate(POLICIES, ev.EvalConfig(backend="ray", **kw))
     assert ray.state["init"] and ray.state["submitted"] == 2  # one batch of seeds per policy
     assert on_ray.rows == serial.rows
 
@@ -489,6 +498,6 @@ def test_backend_dispatch_with_fakes(monkeypatch):
 def test_ray_backend_without_ray_says_how_to_install(monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # makes `import ray` raise ImportError
     with pytest.raises(ImportError, match="pip install"):
-        ev.evaluate(["st-smc"], seeds=1, env_kwargs={"episode_s": 0.05}, backend="ray", progress=False)
+        ev.evaluate(["st-smc"], ev.EvalConfig(seeds=1, env_kwargs={"episode_s": 0.05}, backend="ray", progress=False))
     with pytest.raises(ValueError, match="unknown backend"):
         ev.make_backend("dask")

@@ -7,7 +7,7 @@ import pytest
 
 from agents import cli
 from agents import report as rp
-from agents.evaluate import read_csv
+from agents.runio import read_csv
 
 
 @pytest.fixture(scope="module")
@@ -80,7 +80,7 @@ def test_book_mode_on_a_shortened_run(tmp_path):
     data = json.loads((tmp_path / "book.json").read_text())["3.2"]
     ours = data["ours"]["mstftsmc"]
     # recomputed from the saved log: IAE of z over the 50 steps of 1 ms
-    from agents.evaluate import load_log, log_path
+    from agents.runio import load_log, log_path
 
     log, _ = load_log(log_path(tmp_path / "table_3.2", "mstftsmc", 10_000))
     n = log["steps"]

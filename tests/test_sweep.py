@@ -7,7 +7,8 @@ import pytest
 
 from agents import cli
 from agents import sweep as sw
-from agents.evaluate import load_log, read_csv
+from agents.evaluate import EvalConfig
+from agents.runio import load_log, read_csv
 
 GRID = sw.SweepGrid(wind=(0.0, 12.0), turbulence=("none", "severe"), mass=(1.5,))
 
@@ -15,8 +16,8 @@ GRID = sw.SweepGrid(wind=(0.0, 12.0), turbulence=("none", "severe"), mass=(1.5,)
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     out = tmp_path_factory.mktemp("sweep")
-    res = sw.sweep(["st-smc", "b-smc"], GRID, seeds=2, env_kwargs={"episode_s": 1.0}, out=out, progress=False,
-                   n_boot=100, save_logs=True)
+    res = sw.sweep(["st-smc", "b-smc"], GRID, EvalConfig(seeds=2, env_kwargs={"episode_s": 1.0}, out=out,
+                                                                 progress=False, n_boot=100, save_logs=True))
     return res, out
 
 
