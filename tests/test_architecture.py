@@ -66,3 +66,157 @@ def test_env_has_no_var_kwargs():
 
     sig = inspect.signature(QuavWindEnv.__init__)
     assert all(p.kind is not inspect.Parameter.VAR_KEYWORD for p in sig.parameters.values())
+
+
+# ----------------------------------------------------------------------------------- layers inside agents/
+
+#: The modules of agents/, bottom to top (docs/README.md and the module docstrings describe each). A module may
+#: import only modules before it; ``tune`` (Optuna studies) has its slot reserved between evaluate and train.
+AGENTS_LAYERS = [
+    "__init__",
+    "seeds",
+    "stats",
+    "runio",
+    "policies",
+    "residual",
+    "vec",
+    "envs",
+    "algos",
+    "callbacks",
+    "rollout",
+    "evaluate",
+    "tune",
+    "train",
+    "report",
+    "sweep",
+    "bench",
+    "cli",
+    "__main__",
+]
+#: Optional heavy dependencies: the only imports allowed inside a function.
+HEAVY = {"torch", "stable_baselines3", "sb3_contrib", "optuna", "ray", "matplotlib", "rl_zoo3", "tensorboard"}
+#: Entry points that may import agents.cli (nothing inside the library may).
+CLI_ENTRY_POINTS = {"__main__"}
+
+
+def _agents_modules():
+    return {p.stem: p for p in sorted((ROOT / "agents").glob("*.py"))}
+
+
+def _intra_imports(path):
+    """(target module, at module level?, line) of every import of another agents module in ``path``."""
+    tree = ast.parse(path.read_text())
+    top = {id(n) for n in tree.body}
+    for node in top_level_if_bodies(tree):
+        top.add(id(node))
+    for node in ast.walk(tree):
+        targets = []
+        if isinstance(node, ast.Import):
+            targets = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            targets = [f"agents.{a.name}" for a in node.names] if node.module == "agents" else [node.module]
+        elif isinstance(node, ast.ImportFrom) and node.level > 0:
+            raise AssertionError(f"{path}: relative import at line {node.lineno}; write agents.<module>")
+        for t in targets:
+            parts = t.split(".")
+            if parts[0] == "agents" and len(parts) > 1:
+                yield parts[1], id(node) in top, node.lineno
+
+
+def top_level_if_bodies(tree):
+    """Statements of module-level ``if`` blocks (``if TYPE_CHECKING:`` / ``if __name__ == ...``) count as top level."""
+    for n in tree.body:
+        if isinstance(n, ast.If):
+            yield from n.body
+            yield from n.orelse
+
+
+def _module_level_heavy(path):
+    """Whether ``path`` imports a heavy dependency at module level (then importing it is importing that one)."""
+    tree = ast.parse(path.read_text())
+    for node in tree.body:
+        names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+            [node.module] if isinstance(node, ast.ImportFrom) and node.module else []
+        if any(n.split(".")[0] in HEAVY for n in names):
+            return True
+    return False
+
+
+def _heavy_modules():
+    """agents modules that pull in a heavy dependency when imported (directly or through another agents module)."""
+    mods = _agents_modules()
+    heavy = {m for m, p in mods.items() if _module_level_heavy(p)}
+    changed = True
+    while changed:
+        changed = False
+        for m, p in mods.items():
+            if m not in heavy and any(top and t in heavy for t, top, _ in _intra_imports(p)):
+                heavy.add(m)
+                changed = True
+    return heavy
+
+
+def test_every_agents_module_has_a_layer():
+    unknown = sorted(set(_agents_modules()) - set(AGENTS_LAYERS))
+    assert not unknown, f"agents modules missing from AGENTS_LAYERS (add them at their layer): {unknown}"
+    assert len(set(AGENTS_LAYERS)) == len(AGENTS_LAYERS)
+
+
+@pytest.mark.parametrize("name", sorted(_agents_modules()), ids=str)
+def test_agents_imports_point_down(name):
+    path = _agents_modules()[name]
+    rank = {m: i for i, m in enumerate(AGENTS_LAYERS)}
+    for target, _, line in _intra_imports(path):
+        assert target in rank, f"agents/{name}.py:{line} imports agents.{target}, which has no layer"
+        assert rank[target] < rank[name], (f"agents/{name}.py:{line} imports agents.{target}, which is not below it "
+                                           f"in AGENTS_LAYERS")
+
+
+@pytest.mark.parametrize("name", sorted(_agents_modules()), ids=str)
+def test_function_level_imports_only_for_heavy_dependencies(name):
+    """Inside a function: only torch/SB3/ray/... or an agents module that imports one at module level."""
+    path = _agents_modules()[name]
+    heavy = _heavy_modules()
+    for target, top, line in _intra_imports(path):
+        assert top or target in heavy, (f"agents/{name}.py:{line} imports agents.{target} inside a function; "
+                                        "import it at module level (it is below) or restructure")
+
+
+def test_nothing_imports_the_cli():
+    for name, path in _agents_modules().items():
+        if name in CLI_ENTRY_POINTS or name == "cli":
+            continue
+        assert "cli" not in {t for t, _, _ in _intra_imports(path)}, f"agents/{name}.py imports agents.cli"
+    for pkg in ("quav_gym", "baselines"):
+        for path in files(pkg):
+            assert not any(m.startswith("agents") for m in imports(path)), f"{path} imports agents"
+
+
+def test_agents_has_no_import_cycles():
+    """Every intra-agents import (module or function level) as an edge: the graph must be acyclic."""
+    graph = {name: {t for t, _, _ in _intra_imports(p)} for name, p in _agents_modules().items()}
+    state: dict[str, int] = {}
+
+    def visit(node, stack):
+        state[node] = 1
+        for nxt in sorted(graph.get(node, ())):
+            if state.get(nxt) == 1:
+                cycle = [*stack[stack.index(nxt):], nxt] if nxt in stack else [node, nxt]
+                raise AssertionError("import cycle: " + " -> ".join(f"agents.{m}" for m in cycle))
+            if nxt in graph and state.get(nxt) is None:
+                visit(nxt, [*stack, nxt])
+        state[node] = 2
+
+    for name in sorted(graph):
+        if state.get(name) is None:
+            visit(name, [name])
+
+
+def test_the_architecture_test_sees_a_cycle(tmp_path):
+    """The cycle check itself: an upward function-level import is reported (guards against a vacuous test)."""
+    rank = {m: i for i, m in enumerate(AGENTS_LAYERS)}
+    src = tmp_path / "stats.py"
+    src.write_text("def f():\n    from agents.evaluate import evaluate\n    return evaluate\n")
+    found = list(_intra_imports(src))
+    assert found == [("evaluate", False, 2)]
+    assert rank["evaluate"] > rank["stats"]
