@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/pip install -q --upgrade pip
 	# CPU torch first and pinned: a bare `torch` requirement would pull a multi-GB CUDA build.
 	$(BIN)/pip install -q torch==2.13.0
-	$(BIN)/pip install -q -e ".[train,dev]"
+	$(BIN)/pip install -q -e ".[train,dev,distributed]"
 	touch $(STAMP)
 
 venv: $(STAMP)
@@ -31,7 +31,7 @@ test: lint type
 	$(BIN)/python -m pytest -q -m "not slow" --durations=15
 
 bench: $(STAMP)
-	$(BIN)/python -m agents.bench
+	$(BIN)/python train.py bench --training
 
 # numba caches compiled kernels per module (*.nbi/*.nbc) and does not notice a change in a kernel they call from
 # another module: `make clean-numba` after editing a compiled function if results look stale.
