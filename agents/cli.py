@@ -72,8 +72,9 @@ def _flag(name: str) -> Iterator[None]:
     try:
         yield
     except (ValueError, TypeError, FileNotFoundError, KeyError) as exc:
-        text = exc.args[0] if isinstance(exc, KeyError) and exc.args else str(exc)
-        raise UserError(f"{name}: {text}") from exc
+        text = str(exc.args[0]) if isinstance(exc, KeyError) and exc.args else str(exc)
+        own = name.lstrip("-").replace("-", "_") + ": "
+        raise UserError(f"{name}: {text.removeprefix(own)}") from exc
 
 
 #: EvalConfig fields whose option is not ``--<field with dashes>``.
@@ -450,9 +451,9 @@ def _train_seed_list(ns: argparse.Namespace, args: TrainArgs) -> list[int]:
     if ns.seed is not None:
         raise UserError("--seeds: give either --seed or --seeds, not both")
     seeds = list(range(args.seed, args.seed + ns.seeds)) if isinstance(ns.seeds, int) else list(ns.seeds)
-    with _flag("--seeds"):
-        for s in seeds:
-            check_train_seed(s, args.n_envs or 1)
+    with _flag("--seeds"):  # every run's env seeds s .. s + n_envs - 1, reported as one range
+        lo, hi = min(seeds), max(seeds)
+        check_train_seed(lo, hi - lo + (args.n_envs or 1))
     return seeds
 
 

@@ -67,8 +67,9 @@ def resolve_seeds(seeds: int | Sequence[int] | None, allow_train_seeds: bool = F
         raise ValueError(f"the seed list has duplicates: {out}")
     bad = [s for s in out if s in TRAIN_SEED_RANGE]
     if bad and not allow_train_seeds:
-        raise ValueError(f"seeds {bad} lie in the training range {TRAIN_SEED_RANGE}; evaluate on EVAL_SEEDS "
-                         "(or pass allow_train_seeds=True)")
+        train = f"{TRAIN_SEED_RANGE.start}..{TRAIN_SEED_RANGE.stop - 1}"
+        raise ValueError(f"seeds {bad} lie in the training range {train}; "
+                         f"evaluate on EVAL_SEEDS {EVAL_SEEDS[0]}..{EVAL_SEEDS[-1]} (or pass allow_train_seeds=True)")
     return out
 
 
