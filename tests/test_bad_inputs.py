@@ -1,8 +1,14 @@
 """Catalogue of bad inputs: each raises a clear error naming the argument and what is accepted, at the boundary.
 
-The catalogue grows toward every public entry point (make kwargs, reset options, step, vector env, controllers,
-policies; evaluation and CLI cases are still to be added).
+Every public entry point: make kwargs, reset options, step, vector env, controllers, policies, the evaluation
+API (EvalConfig, evaluate, policy specs, saved models, seeds, sweep grids) and the command line (in-process
+through ``agents.cli.main``: exit code 2 and one line on stderr; and in a subprocess: no traceback).
 """
+
+import json
+import subprocess
+import sys
+import zipfile
 
 import gymnasium as gym
 import numpy as np
@@ -10,7 +16,11 @@ import pytest
 
 import baselines
 import quav_gym  # noqa: F401
-from agents.policies import ControllerPolicy
+from agents import cli
+from agents.evaluate import EvalConfig, as_spec, evaluate, load_agent, parse_policy
+from agents.policies import ControllerPolicy, PolicySpec, check_model_file, infer_sb3_algo, load_sb3
+from agents.seeds import check_train_seed, eval_seeds, parse_seed_spec
+from agents.sweep import SweepGrid
 from quav_gym.vector import QuavWindVectorEnv
 
 MAKE = [
@@ -169,3 +179,247 @@ def test_bad_policy_input():
     policy.reset(0)  # before the first predict: nothing to reset, no IndexError
     with pytest.raises(ValueError, match=r"decode_obs expects an observation \(50,\) or a batch \(n, 50\)"):
         policy.predict(np.zeros(3))
+
+
+# ------------------------------------------------------------------------------------------- evaluation
+
+
+EVAL_CONFIG = [
+    ({"scenario": "defualt"}, ValueError, r"unknown scenario 'defualt'. Did you mean 'default'"),
+    ({"scenario": 3}, TypeError, r"scenario must be a string id"),
+    ({"seeds": 0}, ValueError, r"need n >= 1"),
+    ({"seeds": 1001}, ValueError, r"only 1000 evaluation seeds exist"),
+    ({"seeds": []}, ValueError, r"the seed list is empty"),
+    ({"seeds": [10_000, 10_000]}, ValueError, r"the seed list has duplicates"),
+    ({"seeds": [5]}, ValueError, r"seeds \[5\] lie in the training range 0..9999"),
+    ({"seeds": True}, TypeError, r"seeds must be a count or a list of integer seeds"),
+    ({"seeds": "10"}, TypeError, r"seeds must be a count or a list of integer seeds"),
+    ({"seeds": [10_000.5]}, TypeError, r"seeds must be integers, got 10000.5"),
+    ({"env_kwargs": [("episode_s", 1.0)]}, TypeError, r"env_kwargs must be a mapping of gym.make keywords"),
+    ({"env_kwargs": {"scenario": "hover"}}, ValueError, r"give the scenario as EvalConfig.scenario"),
+    ({"options": "wind"}, TypeError, r"options must be a mapping of reset options or None"),
+    ({"reference": 1}, TypeError, r"reference must be a policy name or None"),
+    ({"jobs": 0}, ValueError, r"jobs must be a positive integer, got 0"),
+    ({"jobs": 1.5}, ValueError, r"jobs must be a positive integer, got 1.5"),
+    ({"batch_size": 0}, ValueError, r"batch_size must be a positive integer"),
+    ({"n_boot": -1}, ValueError, r"n_boot must be a positive integer"),
+    ({"boot_seed": -1}, ValueError, r"boot_seed must be an integer >= 0"),
+    ({"backend": "dask"}, ValueError, r"unknown backend 'dask'; known: local, serial, process, ray"),
+    ({"backend": "rey"}, ValueError, r"Did you mean 'ray'"),
+    ({"backend": object()}, TypeError, r"backend must be one of local, serial, process, ray or an object with run"),
+    ({"ray_address": 6379}, TypeError, r"ray_address must be a string like 'HOST:6379'"),
+    ({"att_ref_key": "raw"}, ValueError, r"att_ref_key must be one of euler_ref, euler_ref_raw"),
+    ({"out": 3}, TypeError, r"out must be a folder path or None"),
+    ({"progress": "yes"}, TypeError, r"progress must be True or False"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "error", "match"), EVAL_CONFIG, ids=[str(k) for k, _, _ in EVAL_CONFIG])
+def test_bad_eval_config(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        EvalConfig(**kwargs)
+
+
+def _corrupt_model(tmp_path):
+    path = tmp_path / "model.zip"
+    path.write_text("not a zip")
+    return str(path)
+
+
+def _zip_without_data(tmp_path):
+    path = tmp_path / "model.zip"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("policy.pth", b"")
+    return str(path)
+
+
+def _zip_with_bad_data(tmp_path):
+    path = tmp_path / "model.zip"
+    with zipfile.ZipFile(path, "w") as zf:
+        zf.writestr("data", b"\xff\xfe not json")
+    return str(path)
+
+
+SHORT = EvalConfig(seeds=1, env_kwargs={"episode_s": 0.05}, progress=False, n_boot=10)
+
+EVALUATE = [
+    (lambda tmp: evaluate("st-smc", SHORT), TypeError, r"policies must be a list"),
+    (lambda tmp: evaluate([], SHORT), ValueError, r"no policies to evaluate"),
+    (lambda tmp: evaluate(["st-smc", "st-smc"], SHORT), ValueError, r"policy names must be unique, repeated"),
+    (lambda tmp: evaluate(["st-smc"], EvalConfig(reference="b-smc")), ValueError,
+     r"reference 'b-smc' is not among the policies \['st-smc'\]"),
+    (lambda tmp: evaluate(["st-smc"], {"seeds": 2}), TypeError, r"config must be an EvalConfig, got dict"),
+    (lambda tmp: evaluate([42], SHORT), TypeError, r"cannot evaluate 42: give a registry id"),
+    (lambda tmp: evaluate(["sac:/missing/model.zip"], SHORT), FileNotFoundError, r"no model at /missing/model.zip"),
+    (lambda tmp: evaluate([f"sac:{_corrupt_model(tmp)}"], SHORT), ValueError, r"is not a saved SB3 model"),
+    (lambda tmp: evaluate([PolicySpec("x", "controller", "st-smcc")], SHORT), ValueError,
+     r"unknown controller 'st-smcc'. Did you mean 'st-smc'"),
+]
+
+
+@pytest.mark.parametrize(("call", "error", "match"), EVALUATE, ids=[m for _, _, m in EVALUATE])
+def test_bad_evaluate_call(call, error, match, tmp_path):
+    with pytest.raises(error, match=match):
+        call(tmp_path)
+
+
+SPECS = [
+    (lambda tmp: parse_policy(3), TypeError, r"a policy is written as a string, got 3"),
+    (lambda tmp: parse_policy("=st-smc"), ValueError, r"empty label in policy '=st-smc'"),
+    (lambda tmp: parse_policy("st-smcc"), ValueError, r"unknown policy 'st-smcc'.*Did you mean 'st-smc'"),
+    (lambda tmp: parse_policy("xgb:runs/a"), ValueError, r"unknown algorithm 'xgb' in policy 'xgb:runs/a'"),
+    (lambda tmp: as_spec(3.0), TypeError, r"cannot evaluate 3.0"),
+    (lambda tmp: PolicySpec("", "controller", "st-smc"), ValueError, r"a policy name must be a non-empty string"),
+    (lambda tmp: PolicySpec("a", "model", "x"), ValueError, r"unknown policy kind 'model'; known: controller, sb3"),
+    (lambda tmp: PolicySpec("a", "object", object()), TypeError, r"an 'object' target needs predict\(\)"),
+    (lambda tmp: PolicySpec("a", "sb3", 3), TypeError, r"a 'sb3' target is a registry id or a path, got 3"),
+    (lambda tmp: PolicySpec("a", "sb3", "m.zip", algo="xgb"), ValueError, r"unknown SB3 algorithm 'xgb'"),
+    (lambda tmp: PolicySpec("a", "controller", "st-smc", config=[1]), TypeError, r"config must be a mapping"),
+    (lambda tmp: load_agent(tmp), FileNotFoundError, r"is not a training run folder \(no config.yml\)"),
+]
+
+
+@pytest.mark.parametrize(("call", "error", "match"), SPECS, ids=[m for _, _, m in SPECS])
+def test_bad_policy_spec(call, error, match, tmp_path):
+    with pytest.raises(error, match=match):
+        call(tmp_path)
+
+
+MODELS = [
+    (lambda tmp: load_sb3("/missing/model.zip"), FileNotFoundError, r"no model at /missing/model.zip"),
+    (lambda tmp: load_sb3(_corrupt_model(tmp)), ValueError, r"is not a saved SB3 model \(expected the .zip"),
+    (lambda tmp: load_sb3(_zip_without_data(tmp)), ValueError, r"is not a saved SB3 model"),
+    (lambda tmp: infer_sb3_algo(_zip_with_bad_data(tmp)), ValueError, r"its 'data' member is not JSON"),
+    (lambda tmp: check_model_file(tmp), FileNotFoundError, r"no model at"),
+]
+
+
+@pytest.mark.parametrize(("call", "error", "match"), MODELS, ids=[m for _, _, m in MODELS])
+def test_bad_saved_model(call, error, match, tmp_path):
+    with pytest.raises(error, match=match):
+        call(tmp_path)
+
+
+SEEDS = [
+    (lambda: eval_seeds(0), ValueError, r"need n >= 1 and offset >= 0"),
+    (lambda: eval_seeds(10, offset=995), ValueError,
+     r"only 1000 evaluation seeds exist; asked for 10 after offset 995"),
+    (lambda: check_train_seed(10_000), ValueError, r"training seeds 10000..10000 must lie in 0..9999"),
+    (lambda: check_train_seed(9_998, n_envs=4), ValueError, r"10000.. is reserved for evaluation"),
+    (lambda: check_train_seed(1.5), TypeError, r"a training seed must be an integer, got 1.5"),
+    (lambda: check_train_seed(-1), ValueError, r"training seeds -1..-1 must lie in 0..9999"),
+    (lambda: parse_seed_spec("4-0"), ValueError, r"reversed seed range '4-0': write it low-high, e.g. 0-4"),
+    (lambda: parse_seed_spec("0"), ValueError, r"a seed count must be >= 1, got 0"),
+    (lambda: parse_seed_spec("a-b"), ValueError, r"expected a count N, a range A-B or a list A,B,C of seeds"),
+    (lambda: parse_seed_spec("1,1"), ValueError, r"the seed list '1,1' repeats a seed"),
+]
+
+
+@pytest.mark.parametrize(("call", "error", "match"), SEEDS, ids=[m for _, _, m in SEEDS])
+def test_bad_seeds(call, error, match):
+    with pytest.raises(error, match=match):
+        call()
+
+
+GRIDS = [
+    ({"wind": (-5.0,)}, ValueError, r"wind speeds must be >= 0 m/s, got \[-5.0\]"),
+    ({"wind": "fast"}, TypeError, r"wind must be a list of numbers"),
+    ({"mass": (0.0,)}, ValueError, r"mass factors must be > 0"),
+    ({"turbulence": ("moderat",)}, ValueError, r"unknown turbulence 'moderat'.*Did you mean 'moderate'"),
+    ({"base_wind": float("nan")}, ValueError, r"base wind must be a finite speed >= 0 m/s"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "error", "match"), GRIDS, ids=[str(k) for k, _, _ in GRIDS])
+def test_bad_sweep_grid(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        SweepGrid(**kwargs)
+
+
+# ------------------------------------------------------------------------------------------ command line
+
+EVAL = ["eval", "--policies", "st-smc"]
+TRAIN = ["train", "--algo", "ppo"]
+SWEEP = ["sweep", "--policies", "st-smc"]
+
+CLI = [
+    (["eval", "--policies", "sac:/missing/model.zip"], r"error: --policies: no model at /missing/model.zip"),
+    (["eval", "--policies", "st-smcc"], r"error: --policies: unknown policy 'st-smcc'.*Did you mean 'st-smc'"),
+    ([*SWEEP, "--wind", "-5"], r"error: --wind: wind speeds must be >= 0 m/s, got \[-5.0\]"),
+    ([*SWEEP, "--mass", "0"], r"error: --mass: mass factors must be > 0"),
+    ([*SWEEP, "--turbulence", "moderat"], r"error: --turbulence: unknown turbulence 'moderat'.*'moderate'"),
+    ([*TRAIN, "--prior", "st-smcc"], r"error: --prior: unknown controller 'st-smcc'. Did you mean 'st-smc'"),
+    ([*TRAIN, "--baselines", "nope"], r"error: --baselines: unknown controller 'nope'. Known: ab-abftsmc"),
+    (["fly", "--controllers", "ismcc"], r"error: --controllers: unknown controller 'ismcc'. Did you mean 'ismc'"),
+    ([*TRAIN, "--seeds", "4-0"], r"error: argument --seeds: reversed seed range '4-0': write it low-high"),
+    ([*TRAIN, "--seeds", "10000-10001"], r"error: --seeds: training seeds 10000..10001 must lie in 0..9999"),
+    ([*TRAIN, "--seed", "9999", "--n-envs", "4"], r"error: --seed: training seeds 9999..10002 must lie in"),
+    ([*TRAIN, "--seed", "3", "--seeds", "2"], r"error: --seeds: give either --seed or --seeds, not both"),
+    ([*EVAL, "--seeds", "1-3"], r"error: --seeds: seeds \[1, 2, 3\] lie in the training range 0..9999"),
+    ([*EVAL, "--seeds", "0"], r"error: argument --seeds: a seed count must be >= 1, got 0"),
+    ([*TRAIN, "--timesteps", "0"], r"error: argument --timesteps/--total-timesteps: must be a positive integer"),
+    ([*TRAIN, "--n-envs", "-1"], r"error: argument --n-envs: must be a positive integer, got -1"),
+    ([*TRAIN, "--eval-jobs", "0"], r"error: argument --eval-jobs: must be a positive integer, got 0"),
+    ([*TRAIN, "--residual-scale", "0"], r"error: argument --residual-scale: must be a positive finite number"),
+    ([*EVAL, "--batch-size", "0"], r"error: argument --batch-size: must be a positive integer, got 0"),
+    ([*EVAL, "--jobs", "0"], r"error: argument --jobs: must be a positive integer, got 0"),
+    ([*SWEEP, "--jobs", "two"], r"error: argument --jobs: expected a positive integer, got 'two'"),
+    (["train", "--algo", "ppp"], r"error: argument --algo: invalid choice: 'ppp' \(choose from 'ppo', 'sac', 'td3'\)"),
+    ([*EVAL, "--scenario", "defualt"], r"error: --scenario: unknown scenario 'defualt'. Did you mean 'default'"),
+    ([*TRAIN, "--scenario", "hovr"], r"error: --scenario: unknown scenario 'hovr'. Did you mean 'hover'"),
+    ([*EVAL, "--backend", "dask"], r"error: argument --backend: invalid choice: 'dask' \(choose from 'local'"),
+    ([*TRAIN, "--backend", "process"], r"error: argument --backend: invalid choice: 'process' \(choose from 'serial'"),
+    ([*EVAL, "--ray-address", "head:6379"], r"error: --ray-address: is only used with --backend ray"),
+    ([*EVAL, "--env-json", "[1]"], r"error: argument --env-json: expected a JSON object"),
+    ([*EVAL, "--env-json", '{"episode_s": 0}'], r"error: --env-json / --episode-s / --ctrl-dt / --preset: "
+                                                r".*episode_s must be > 0"),
+    ([*EVAL, "--env-json", '{"scenario": "hover"}'], r"error: --env-json: give the scenario with --scenario"),
+    ([*EVAL, "--options-json", "{bad"], r"error: argument --options-json: not valid JSON"),
+    ([*EVAL, "--reference", "b-smc"], r"error: --reference: 'b-smc' is not among the policies \['st-smc'\]"),
+    ([*TRAIN, "--hyperparams-json", json.dumps({"learning_rat": 1e-3})], r"error: --hyperparams-json / "
+                                                                         r"--hyperparams-file: .*learning_rat"),
+    (["report"], r"error: report: give an evaluation folder, or --book"),
+    (["report", "/nonexistent/eval"], r"error: report: /nonexistent/eval is not an evaluation folder"),
+    (["eval"], r"error: the following arguments are required: --policies"),
+    (["launch"], r"error: argument command: invalid choice: 'launch'"),
+]
+
+
+@pytest.mark.parametrize(("argv", "match"), CLI, ids=[" ".join(a) for a, _ in CLI])
+def test_bad_command_line(argv, match, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # nothing may be written; if it were, it would land here
+    with pytest.raises(SystemExit) as exc:
+        cli.main(argv, prog="train.py")
+    assert exc.value.code == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith("train.py"), err
+    assert __import__("re").search(match, lines[0]), lines[0]
+    assert "Traceback" not in err
+    assert not list(tmp_path.iterdir()), "a rejected command wrote files"
+
+
+def test_missing_model_fails_before_any_episode(monkeypatch, tmp_path, capsys):
+    import agents.evaluate
+
+    def no_episode(*args, **kwargs):
+        raise AssertionError("an episode ran")
+
+    monkeypatch.setattr(agents.evaluate, "run_batch", no_episode)
+    with pytest.raises(SystemExit):
+        cli.main(["eval", "--policies", "st-smc", "sac:/missing/model.zip", "--out", str(tmp_path / "ev")])
+    assert not (tmp_path / "ev").exists()
+
+
+@pytest.mark.parametrize(("argv", "expected"), [
+    (["eval", "--policies", "sac:/missing/model.zip"], "train.py: error: --policies: no model at /missing/model.zip"),
+    (["sweep", "--policies", "st-smc", "--wind", "-5"], "train.py: error: --wind: wind speeds must be >= 0 m/s"),
+])
+def test_command_line_errors_have_no_traceback(argv, expected):
+    root = __import__("pathlib").Path(__file__).resolve().parents[1]
+    proc = subprocess.run([sys.executable, "train.py", *argv], cwd=root, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
+    assert proc.stderr.startswith(expected), proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stdout == ""
