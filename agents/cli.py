@@ -159,9 +159,17 @@ def _add_scenario(p: argparse.ArgumentParser, help_text: str = "scenario id (see
     p.add_argument("--scenario", default="default", help=help_text)
 
 
+def _add_episode_s(p: argparse.ArgumentParser, help_text: str = "episode length override [s]") -> None:
+    p.add_argument("--episode-s", type=_positive_float, default=None, help=help_text)
+
+
+def _add_seed(p: argparse.ArgumentParser, default: int | None, help_text: str) -> None:
+    p.add_argument("--seed", type=_nonneg_int, default=default, help=help_text)
+
+
 def _add_env_overrides(p: argparse.ArgumentParser, env_json_help: str = "further gym.make keywords") -> None:
     """Env keywords on top of the scenario: ``--episode-s``, ``--ctrl-dt``, ``--preset``, ``--env-json``."""
-    p.add_argument("--episode-s", type=_positive_float, default=None, help="episode length override [s]")
+    _add_episode_s(p)
     p.add_argument("--ctrl-dt", type=_positive_float, default=None, help="control period override [s]")
     p.add_argument("--preset", choices=["book", "realistic"], default=None, help="plant preset override")
     p.add_argument("--env-json", type=_json_object, default=None, help=env_json_help + ", as a JSON object")
@@ -490,7 +498,7 @@ def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--timesteps", "--total-timesteps", dest="total_timesteps", type=_positive_int, default=None,
                     help=d["total_timesteps"])
     ap.add_argument("--n-envs", type=_positive_int, default=None, help=d["n_envs"])
-    ap.add_argument("--seed", type=_nonneg_int, default=None, help=d["seed"] + f" Default {defaults.seed}.")
+    _add_seed(ap, None, d["seed"] + f" Default {defaults.seed}.")
     _add_seeds(ap, None, "train one run per seed, each in its own folder: a range A-B, a list A,B,C or a count N "
                "(--seed .. --seed+N-1); training seeds lie in 0..9999")
     _add_backend(ap, TRAIN_BACKENDS, "serial", "how the runs of --seeds are trained: serial (one after the other) "
@@ -521,8 +529,7 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     fly = sub.add_parser("fly", help="fly controllers in a scenario; write metrics, logs and figures")
     _add_scenario(fly)
     fly.add_argument("--controllers", nargs="+", default=["st-pid-ismc"], help="registry ids ('all' for every one)")
-    fly.add_argument("--seed", type=_nonneg_int, default=1000,
-                     help="reset seed (fixes wind, plant and initial state)")
+    _add_seed(fly, 1000, "reset seed (fixes wind, plant and initial state)")
     _add_env_overrides(fly)
     _add_out(fly, "runs/fly")
     fly.set_defaults(func=_fly)
@@ -561,7 +568,7 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     rp.add_argument("--book", action="store_true", help="run the book-reproduction tables (3.2, 6.1, 6.2, 8.3)")
     rp.add_argument("--tables", nargs="+", default=None, help="with --book: which tables (default all)")
     _add_seeds(rp, 1, "with --book: evaluation seeds per table (a count N, a range A-B or a list A,B,C)")
-    rp.add_argument("--episode-s", type=_positive_float, default=None, help="with --book: shorten runs (tests only)")
+    _add_episode_s(rp, "with --book: shorten runs (tests only)")
     _add_jobs(rp)
     _add_backend(rp, BACKENDS, "local", "episode backend")
     _add_progress(rp)
