@@ -412,7 +412,7 @@ def _sweep(args: argparse.Namespace) -> int:
                                     ("--base-wind", "base_wind", args.base_wind),
                                     ("--base-turbulence", "base_turbulence", args.base_turbulence)):
         with _flag(flag):
-            dataclasses.replace(d, **{field_name: value})
+            dataclasses.replace(d, **{field_name: value})  # type: ignore[arg-type]
     grid = SweepGrid(wind=tuple(args.wind), turbulence=tuple(args.turbulence), mass=tuple(args.mass),
                      base_wind=args.base_wind, base_turbulence=args.base_turbulence)
     specs = _specs(args.policies)

@@ -806,11 +806,11 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], config: EvalConfig | No
         write_csv(out_dir / "summary.csv", stats, stat_cols)
         (out_dir / "summary.md").write_text(md)
         (out_dir / "benchmark.md").write_text(benchmark_markdown(stats, specs, seed_list, kwargs, head))
-        config = {"scenario": cfg.scenario, "env_kwargs": kwargs, "options": options, "seeds": seed_list,
+        record = {"scenario": cfg.scenario, "env_kwargs": kwargs, "options": options, "seeds": seed_list,
                   "policies": [s.describe() for s in specs], "reference": ref, "n_boot": cfg.n_boot,
                   "boot_seed": cfg.boot_seed, "att_ref_key": cfg.att_ref_key, "save_logs": cfg.save_logs,
                   "versions": versions()}
-        (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=json_default))
+        (out_dir / "config.json").write_text(json.dumps(record, indent=2, default=json_default))
         (out_dir / "timing.json").write_text(json.dumps({"wall_s": wall, "episodes": len(tasks), "jobs": cfg.jobs,
                                                          "backend": str(cfg.backend),
                                                          "batch_size": cfg.batch_size}, indent=2))

@@ -193,10 +193,10 @@ def sweep(policies: Sequence[Any], grid: SweepGrid | None = None, config: ev.Eva
         write_csv(out_dir / "sweep_summary.csv", stats)
         (out_dir / "sweep.md").write_text(md)
         plot_sweep(stats, names, g, out_dir / "sweep.png")
-        config = {"scenario": cfg.scenario, "env_kwargs": kwargs, "seeds": seed_list, "grid": g.__dict__,
+        record = {"scenario": cfg.scenario, "env_kwargs": kwargs, "seeds": seed_list, "grid": g.__dict__,
                   "policies": [s.describe() for s in specs], "n_boot": cfg.n_boot, "boot_seed": cfg.boot_seed,
                   "wall_s": wall, "jobs": cfg.jobs}
-        (out_dir / "config.json").write_text(json.dumps(config, indent=2, default=json_default))
+        (out_dir / "config.json").write_text(json.dumps(record, indent=2, default=json_default))
     return SweepResult(rows, stats, md, out_dir, wall, names)
 
 
