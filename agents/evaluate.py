@@ -610,7 +610,7 @@ class Evaluation:
 
     Attributes:
         rows: Per-episode rows (policy-major, then seed order).
-        stats: :func:`summary_stats` of every metric.
+        stats: :func:`agents.stats.summary_stats` of every metric.
         policies: Policy names in the order given.
         seeds: The evaluation seeds.
         reference: The policy differences are taken against.
