@@ -2,6 +2,22 @@ r"""Agents: controllers as policies, residual composition, SB3 training, paired 
 
 This is the only package that imports torch or Stable-Baselines3 (and only in the modules that train).
 
+Modules, in layers from the bottom; each imports only modules listed before it (tests/test_architecture.py)::
+
+    seeds        evaluation / training seed ranges and their checks (stdlib)
+    stats        IQM, bootstrap CIs, paired differences (numpy)
+    runio        run files: CSV, episode logs (.npz), JSON/YAML-safe values, formatting, versions, progress
+    policies     ControllerPolicy (batched), saved SB3 models, PolicySpec and build_policy
+    residual     residual composition, wrapper and policy
+    vec          SB3 VecEnv adapter over the batched engine (imports SB3)
+    envs, algos, callbacks   training env stack, YAML hyperparameters and algorithm factory, rl-zoo3 callback
+    rollout      episode logs of one or many episodes
+    evaluate     what to fly (policy strings, run folders), episode batches, backends (serial, processes, Ray)
+    tune         reserved: Optuna studies
+    train        TrainArgs, training runs, multi-seed fan-out (serial or Ray)
+    report, sweep, bench     tables, figures, robustness sweep, throughput
+    cli          every argparse definition (``train.py``, ``quav``, ``python -m agents``); nothing imports it
+
 Importing it registers ``QuavWindResidual-v0`` (:func:`agents.residual.make_residual_env`: a residual on a book
 controller, keywords ``prior``, ``level``, ``scale``, ``observe_prior``, ``prior_config`` and every keyword of
 ``QuavWind-v0``, which it also registers by importing :mod:`quav_gym`). With rl-zoo3::

@@ -70,8 +70,9 @@ def test_env_has_no_var_kwargs():
 
 # ----------------------------------------------------------------------------------- layers inside agents/
 
-#: The modules of agents/, bottom to top (docs/README.md and the module docstrings describe each). A module may
-#: import only modules before it; ``tune`` (Optuna studies) has its slot reserved between evaluate and train.
+#: The modules of agents/, bottom to top (agents/__init__.py lists them; each docstring says what it holds). A
+#: module may import only modules before it; ``tune`` (Optuna studies) has its slot reserved between evaluate and
+#: train.
 AGENTS_LAYERS = [
     "__init__",
     "seeds",
