@@ -16,7 +16,7 @@ Modules, in layers from the bottom; each imports only modules listed before it (
     tune         reserved: Optuna studies
     train        TrainArgs, training runs, multi-seed fan-out (serial or Ray)
     report, sweep, bench     tables, figures, robustness sweep, throughput
-    cli          every argparse definition (``train.py``, ``quav``, ``python -m agents``); nothing imports it
+    cli          every command-line option (``train.py``, ``quav``, ``python -m agents``); nothing imports it
 
 Importing it registers ``QuavWindResidual-v0`` (:func:`agents.residual.make_residual_env`: a residual on a book
 controller, keywords ``prior``, ``level``, ``scale``, ``observe_prior``, ``prior_config`` and every keyword of
