@@ -492,15 +492,7 @@ class RayBackend:
 
     def run(self, fn: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
         """One remote task per task (a batch of episodes); yield results as ``ray.wait`` returns them."""
-        ray = import_ray()
-        if not ray.is_initialized():
-            if self.address is not None or os.environ.get("RAY_ADDRESS"):
-                ray.init(address=self.address, log_to_driver=False)
-            else:
-                # A batch is single-threaded already (single_threaded); one BLAS/OpenMP thread per worker keeps
-                # the workers from oversubscribing the cores they share.
-                ray.init(num_cpus=self.num_cpus, include_dashboard=False, log_to_driver=False,
-                         runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
+        ray = init_ray(self.address, self.num_cpus)
         remote = ray.remote(num_cpus=1)(fn)
         pending = {remote.remote(t): i for i, t in enumerate(tasks)}
         while pending:
@@ -516,6 +508,24 @@ def import_ray() -> Any:
     except ImportError as exc:
         raise ImportError("--backend ray needs Ray, which is not installed: pip install -e '.[distributed]' "
                           "(or use the default in-process run / --jobs N)") from exc
+    return ray
+
+
+def init_ray(address: str | None = None, num_cpus: int | None = None) -> Any:
+    """The ``ray`` module, connected to the Ray in use, to ``address`` / ``RAY_ADDRESS``, or to a new local Ray.
+
+    A new local Ray gets ``num_cpus`` CPUs (None: all), no dashboard and one BLAS/OpenMP thread per worker.
+
+    Used by the evaluation backend and by the multi-seed training (:func:`agents.train.train_seeds`).
+    """
+    ray = import_ray()
+    if not ray.is_initialized():
+        if address is not None or os.environ.get("RAY_ADDRESS"):
+            ray.init(address=address, log_to_driver=False)  # a cluster's resources are its own
+        else:
+            # Each task runs single-threaded already; one thread per worker keeps them from oversubscribing cores.
+            ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": {"OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}})
     return ray
 
 

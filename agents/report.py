@@ -391,7 +391,8 @@ def book_report(out: str | pathlib.Path, tables: list[str] | None = None, seeds:
         folder = root / f"table_{key.replace('/', '-')}"
         ev = evaluate(specs, EvalConfig(
             scenario=tab.scenario, seeds=seeds, env_kwargs={"episode_s": episode_s} if episode_s is not None else {},
-            out=folder, jobs=jobs, backend=backend, progress=progress, att_ref_key=tab.att_ref_key, title=tab.title))
+            out=folder, jobs=jobs, backend=backend if backend is not None else "local", progress=progress,
+            att_ref_key=tab.att_ref_key, title=tab.title))
         per: dict[str, Any] = {}
         for c in tab.values:
             vals: dict[str, list[tuple[float, ...]]] = {"euler_ref": [], "euler_ref_raw": []}

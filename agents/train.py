@@ -44,7 +44,7 @@ import yaml
 import baselines
 from agents import algos, envs
 from agents.algos import check_algo
-from agents.evaluate import EvalConfig, Evaluation, agent_spec, evaluate, import_ray
+from agents.evaluate import EvalConfig, Evaluation, agent_spec, evaluate, init_ray
 from agents.runio import fmt, plain, progress_enabled, versions
 from agents.seeds import check_train_seed
 from quav_gym import scenarios
@@ -294,12 +294,7 @@ def train_seeds(args: TrainArgs, seeds: Sequence[int], backend: str = "serial",
         return [train(a) for a in runs]
     if backend != "ray":
         raise ValueError(f"unknown training backend {backend!r}; known: {', '.join(TRAIN_BACKENDS)}")
-    ray = import_ray()
-    if not ray.is_initialized():
-        if ray_address is not None:
-            ray.init(address=ray_address, log_to_driver=False)
-        else:
-            ray.init(include_dashboard=False, log_to_driver=False)
+    ray = init_ray(ray_address)
     remote = ray.remote(num_cpus=1)(train)
     return list(ray.get([remote.remote(a) for a in runs]))
 
