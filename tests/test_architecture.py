@@ -193,31 +193,43 @@ def test_nothing_imports_the_cli():
             assert not any(m.startswith("agents") for m in imports(path)), f"{path} imports agents"
 
 
-def test_agents_has_no_import_cycles():
-    """Every intra-agents import (module or function level) as an edge: the graph must be acyclic."""
-    graph = {name: {t for t, _, _ in _intra_imports(p)} for name, p in _agents_modules().items()}
+def _find_cycle(graph):
+    """One import cycle of ``graph`` (module -> imported modules) as a list of modules, or None."""
     state: dict[str, int] = {}
 
     def visit(node, stack):
         state[node] = 1
         for nxt in sorted(graph.get(node, ())):
             if state.get(nxt) == 1:
-                cycle = [*stack[stack.index(nxt):], nxt] if nxt in stack else [node, nxt]
-                raise AssertionError("import cycle: " + " -> ".join(f"agents.{m}" for m in cycle))
+                return [*stack[stack.index(nxt):], nxt]
             if nxt in graph and state.get(nxt) is None:
-                visit(nxt, [*stack, nxt])
+                found = visit(nxt, [*stack, nxt])
+                if found:
+                    return found
         state[node] = 2
+        return None
 
     for name in sorted(graph):
         if state.get(name) is None:
-            visit(name, [name])
+            found = visit(name, [name])
+            if found:
+                return found
+    return None
 
 
-def test_the_architecture_test_sees_a_cycle(tmp_path):
-    """The cycle check itself: an upward function-level import is reported (guards against a vacuous test)."""
-    rank = {m: i for i, m in enumerate(AGENTS_LAYERS)}
-    src = tmp_path / "stats.py"
-    src.write_text("def f():\n    from agents.evaluate import evaluate\n    return evaluate\n")
-    found = list(_intra_imports(src))
-    assert found == [("evaluate", False, 2)]
-    assert rank["evaluate"] > rank["stats"]
+def _import_graph(paths):
+    return {p.stem: {t for t, _, _ in _intra_imports(p)} for p in paths}
+
+
+def test_agents_has_no_import_cycles():
+    """Every intra-agents import (module or function level) as an edge: the graph must be acyclic."""
+    cycle = _find_cycle(_import_graph(_agents_modules().values()))
+    assert cycle is None, "import cycle: " + " -> ".join(f"agents.{m}" for m in cycle)
+
+
+def test_the_checks_see_a_function_level_cycle(tmp_path):
+    """The checks themselves on two modules that import each other, one of them inside a function."""
+    (tmp_path / "stats.py").write_text("def f():\n    from agents.evaluate import evaluate\n    return evaluate\n")
+    (tmp_path / "evaluate.py").write_text("from agents import stats\n")
+    assert list(_intra_imports(tmp_path / "stats.py")) == [("evaluate", False, 2)]
+    assert _find_cycle(_import_graph(sorted(tmp_path.glob("*.py")))) == ["evaluate", "stats", "evaluate"]
