@@ -33,7 +33,7 @@ MAKE = [
     ({"wind_dir": float("inf")}, ValueError, r"wind_dir must be finite"),
     ({"turbulence": "moderat"}, ValueError, r"Did you mean 'moderate'"),
     ({"turbulence": -1.0}, ValueError, r"turbulence \(W20\) must be >= 0"),
-    ({"turbulence": True}, ValueError, r"turbulence must be a severity name or W20"),
+    ({"turbulence": True}, ValueError, r"turbulence must be one of 'mil', 'light', 'moderate', 'severe', 'none'"),
     ({"gusts": [{"t": 1}]}, ValueError, r"gusts must be a list of dicts with t_start, duration, amplitude"),
     ({"gusts": "big"}, ValueError, r"gusts must be a list of dicts"),
     ({"randomize": "no"}, ValueError, r"randomize must be True or False"),
@@ -145,7 +145,8 @@ CONTROLLERS = [
     (lambda: baselines.make(None), TypeError, r"controller id must be a string \(one of ab-abftsmc"),
     (lambda: baselines.make(42), TypeError, r"controller id must be a string"),
     (lambda: baselines.make("st-smcc"), ValueError, r"unknown controller 'st-smcc'. Did you mean 'st-smc'"),
-    (lambda: baselines.make("st-smc", gains="tuned"), ValueError, r"gains must be 'book' or 'realistic'"),
+    # "tuned" is a gain set now (baselines.make loads it; its missing-file errors are in tests/test_tune.py).
+    (lambda: baselines.make("st-smc", gains="tunned"), ValueError, r"gains must be 'book' or 'realistic'"),
     (lambda: baselines.make("st-smc")(0.0, None, None), RuntimeError, r"call reset\(params, dt\) before"),
 ]
 
