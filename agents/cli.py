@@ -11,6 +11,7 @@ Subcommands:
 * ``report``: figures and report of an evaluation folder, or ``--book``: the book-reproduction tables
   (:mod:`agents.report`).
 * ``sweep``: robustness sweep over wind, turbulence and mass/inertia (:mod:`agents.sweep`).
+* ``tune``: an Optuna study of a controller's gains on training seeds (:mod:`agents.tune`).
 * ``train``: train an SB3 agent from scratch or as a residual on a controller, save a run folder and evaluate
   it against its prior and baselines (:mod:`agents.train`); ``--seeds 0-4`` trains one run per seed, serially
   or as Ray tasks.
@@ -40,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 
 import baselines
-from agents import algos, envs
+from agents import algos, envs, tune
 from agents import bench as agents_bench
 from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, check_specs, evaluate
 from agents.policies import ControllerPolicy
@@ -77,9 +78,10 @@ def _flag(name: str) -> Iterator[None]:
         raise UserError(f"{name}: {text.removeprefix(own)}") from exc
 
 
-#: EvalConfig fields whose option is not ``--<field with dashes>``.
+#: EvalConfig / TuneConfig fields whose option is not ``--<field with dashes>``.
 _FIELD_FLAGS = {"env_kwargs": "--env-json", "options": "--options-json", "att_ref_key": "--att-ref",
-                "seeds": "--seeds", "out": "--out"}
+                "n_trials": "--trials", "n_jobs": "--jobs", "study_name": "--study", "run_dir": "--out",
+                "pruning": "--no-pruning"}
 
 
 @contextlib.contextmanager
@@ -89,9 +91,9 @@ def _config_flag() -> Iterator[None]:
         yield
     except (ValueError, TypeError, FileNotFoundError, KeyError) as exc:
         text = str(exc)
-        first = text.split(" ", 1)[0]
+        first = text.split(" ", 1)[0].rstrip(":")
         name = _FIELD_FLAGS.get(first, "--" + first.replace("_", "-") if first.isidentifier() else "options")
-        raise UserError(f"{name}: {text}") from exc
+        raise UserError(f"{name}: {text.removeprefix(first + ': ')}") from exc
 
 
 class _Parser(argparse.ArgumentParser):
@@ -425,6 +427,38 @@ def _sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _tune(args: argparse.Namespace) -> int:
+    scenario = _check_scenario(args.scenario)
+    if args.controller != "all":
+        _check_controllers("--controller", [args.controller])
+    env_kwargs = {"scenario": scenario, **_env_kwargs(args)}
+    with _flag("--env-json / --episode-s / --ctrl-dt / --preset"):
+        gym.make("QuavWind-v0", **env_kwargs).close()
+    if args.seeds is None:
+        seed_text = None
+    elif isinstance(args.seeds, int):
+        seed_text = f"0-{args.seeds - 1}"
+    else:
+        seed_text = ",".join(str(s) for s in args.seeds)
+    with _flag("--seeds"):
+        seeds = tune.parse_seeds(seed_text) if seed_text is not None else tune.DEFAULT_SEEDS
+    fields = {"controller": "st-smc" if args.controller == "all" else args.controller, "trials": args.trials,
+              "seeds": seeds, "env_kwargs": env_kwargs, "out": args.out, "storage": args.storage,
+              "study": args.study, "sampler_seed": args.sampler_seed, "timeout": args.timeout,
+              "chatter_weight": args.chatter_weight, "crash_penalty": args.crash_penalty, "jobs": args.jobs,
+              "no_pruning": args.no_pruning, "max_steps": args.max_steps}
+    with _config_flag():
+        tune.check_config(tune.TuneConfig(
+            controller=fields["controller"], n_trials=args.trials, seeds=seeds, env_kwargs=env_kwargs,
+            run_dir=args.out, storage=args.storage, study_name=args.study, sampler_seed=args.sampler_seed,
+            timeout=args.timeout, chatter_weight=args.chatter_weight, crash_penalty=args.crash_penalty,
+            n_jobs=args.jobs, pruning=not args.no_pruning, max_steps=args.max_steps))
+        if args.storage is not None:
+            tune.open_storage(args.storage)  # a URL that is not a database, or one that cannot be opened
+    return tune.main_from_args({**fields, "controller": args.controller, "seeds": seed_text, "env": env_kwargs,
+                                "write": args.write, "tuned_dir": args.tuned_dir})
+
+
 def train_args(ns: argparse.Namespace) -> TrainArgs:
     """A :class:`TrainArgs` from parsed ``train`` options, every option checked (UserError naming it)."""
     scenario = _check_scenario(ns.scenario)
@@ -589,6 +623,31 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     sw.add_argument("--save-logs", action="store_true", help="also save every episode's .npz")
     _add_out(sw, "runs/sweep")
     sw.set_defaults(func=_sweep)
+
+    tu = sub.add_parser("tune", help="Optuna study of a controller's gains on training seeds (resumable storage)")
+    tu.add_argument("--controller", required=True, help="registry id of the controller to tune, or 'all'")
+    tu.add_argument("--trials", type=_positive_int, default=200, help="trials the study should hold in total")
+    _add_seeds(tu, None, "training seeds of every trial: a range A-B, a list A,B,C or a count N (0..N-1); "
+               "default 0-31")
+    _add_scenario(tu)
+    _add_env_overrides(tu)
+    tu.add_argument("--storage", default=None,
+                    help="Optuna RDB URL (default sqlite:///<out>/tune.db; postgresql://... to share a study)")
+    tu.add_argument("--study", default=None, help="study name (default tune-<id>)")
+    _add_jobs(tu, help_text="worker processes sharing the study")
+    tu.add_argument("--timeout", type=_positive_float, default=None, help="wall-time budget of each worker [s]")
+    tu.add_argument("--sampler-seed", type=_nonneg_int, default=0, help="seed of the TPE sampler")
+    tune_defaults = {fd.name: fd.default for fd in dataclasses.fields(tune.TuneConfig)}
+    tu.add_argument("--chatter-weight", type=float, default=tune_defaults["chatter_weight"],
+                    help="weight of the torque TV [m per N m/s]")
+    tu.add_argument("--crash-penalty", type=float, default=tune_defaults["crash_penalty"],
+                    help="weight of the crash rate [m]")
+    tu.add_argument("--no-pruning", action="store_true", help="no median pruning at 25/50/75 %% of the horizon")
+    tu.add_argument("--max-steps", type=_positive_int, default=None, help="cap on the episode length [steps]")
+    tu.add_argument("--write", action="store_true", help="write the best gains to baselines/tuned/<id>.json")
+    tu.add_argument("--tuned-dir", default=None, help="folder of the tuned files (default baselines/tuned)")
+    _add_out(tu, None, "run folder (default runs/tune/<id>)")
+    tu.set_defaults(func=_tune)
 
     tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")
     _add_train_arguments(tr)

@@ -23,7 +23,6 @@ seed), ``sweep_summary.csv``, ``sweep.md`` and ``sweep.png``.
 
 from __future__ import annotations
 
-import difflib
 import io
 import json
 import math
@@ -39,6 +38,7 @@ from agents import evaluate as ev
 from agents.report import pyplot, save_figure
 from agents.runio import fmt, json_default, write_csv
 from agents.stats import describe
+from quav_gym.wind import turbulence_setting
 
 #: Turbulence severities in increasing order ("none" switches the Dryden model off).
 TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
@@ -111,12 +111,8 @@ class SweepGrid:
 
 
 def _check_turbulence(level: Any) -> None:
-    """ValueError (with the closest name) unless ``level`` is one of :data:`TURBULENCE_LEVELS`."""
-    known = TURBULENCE_LEVELS
-    if not isinstance(level, str) or level not in known:
-        close = difflib.get_close_matches(str(level), known, n=1)
-        hint = f" Did you mean {close[0]!r}?" if close else ""
-        raise ValueError(f"unknown turbulence {level!r}; known: {', '.join(known)}.{hint}")
+    """ValueError (naming the accepted settings and the closest ones) unless the env accepts ``level``."""
+    turbulence_setting(level)  # the env's own reading of a turbulence setting
 
 
 #: Axis -> (label, unit) of the tables and plots.

@@ -71,7 +71,7 @@ def test_env_has_no_var_kwargs():
 # ----------------------------------------------------------------------------------- layers inside agents/
 
 #: The modules of agents/, bottom to top (agents/__init__.py lists them; each docstring says what it holds). A
-#: module may import only modules before it; ``tune`` (Optuna studies) has its slot reserved between evaluate and
+#: module may import only modules before it; ``tune`` (Optuna studies of controller gains) sits between evaluate and
 #: train.
 AGENTS_LAYERS = [
     "__init__",
@@ -81,6 +81,9 @@ AGENTS_LAYERS = [
     "policies",
     "residual",
     "vec",
+    "history",
+    "asymmetric",
+    "checkpoint",
     "envs",
     "algos",
     "callbacks",

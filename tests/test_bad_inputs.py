@@ -326,7 +326,7 @@ GRIDS = [
     ({"wind": (-5.0,)}, ValueError, r"wind speeds must be >= 0 m/s, got \[-5.0\]"),
     ({"wind": "fast"}, TypeError, r"wind must be a list of numbers"),
     ({"mass": (0.0,)}, ValueError, r"mass factors must be > 0"),
-    ({"turbulence": ("moderat",)}, ValueError, r"unknown turbulence 'moderat'.*Did you mean 'moderate'"),
+    ({"turbulence": ("moderat",)}, ValueError, r"turbulence: unknown setting 'moderat'. Did you mean 'moderate'"),
     ({"base_wind": float("nan")}, ValueError, r"base wind must be a finite speed >= 0 m/s"),
 ]
 
@@ -348,7 +348,7 @@ CLI = [
     (["eval", "--policies", "st-smcc"], r"error: --policies: unknown policy 'st-smcc'.*Did you mean 'st-smc'"),
     ([*SWEEP, "--wind", "-5"], r"error: --wind: wind speeds must be >= 0 m/s, got \[-5.0\]"),
     ([*SWEEP, "--mass", "0"], r"error: --mass: mass factors must be > 0"),
-    ([*SWEEP, "--turbulence", "moderat"], r"error: --turbulence: unknown turbulence 'moderat'.*'moderate'"),
+    ([*SWEEP, "--turbulence", "moderat"], r"error: --turbulence: unknown setting 'moderat'. Did you mean 'moderate'"),
     ([*TRAIN, "--prior", "st-smcc"], r"error: --prior: unknown controller 'st-smcc'. Did you mean 'st-smc'"),
     ([*TRAIN, "--baselines", "nope"], r"error: --baselines: unknown controller 'nope'. Known: ab-abftsmc"),
     (["fly", "--controllers", "ismcc"], r"error: --controllers: unknown controller 'ismcc'. Did you mean 'ismc'"),
@@ -381,6 +381,10 @@ CLI = [
                                                                          r"--hyperparams-file: .*learning_rat"),
     (["report"], r"error: report: give an evaluation folder, or --book"),
     (["report", "/nonexistent/eval"], r"error: report: /nonexistent/eval is not an evaluation folder"),
+    (["tune", "--controller", "fll"], r"error: --controller: unknown controller 'fll'. Did you mean 'fl'"),
+    (["tune", "--controller", "fl", "--seeds", "10000-10001"], r"error: --seeds: 10000 is an evaluation seed"),
+    (["tune", "--controller", "fl", "--storage", "nope"], r"error: --storage: 'nope' is not a database URL"),
+    (["tune", "--controller", "fl", "--crash-penalty", "-1"], r"error: --crash-penalty: must be a finite number"),
     (["eval"], r"error: the following arguments are required: --policies"),
     (["launch"], r"error: argument command: invalid choice: 'launch'"),
 ]

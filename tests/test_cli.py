@@ -34,8 +34,14 @@ def test_every_option_is_defined_once():
 def test_argparse_lives_in_cli_only(path):
     if path.name == "cli.py":
         return
-    src = path.read_text()
-    assert "argparse" not in src and "add_argument" not in src, f"{path.name} defines command-line options"
+    tree = ast.parse(path.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
+            assert "argparse" not in names, f"{path.name}:{node.lineno} imports argparse"
+        if isinstance(node, ast.Attribute):
+            assert node.attr not in ("add_argument", "add_parser", "parse_args"), \
+                f"{path.name}:{node.lineno} defines command-line options"
 
 
 def test_shared_options_reach_every_subcommand():
@@ -72,6 +78,15 @@ def test_python_m_agents_is_the_cli():
     proc = subprocess.run([sys.executable, "-m", "agents", "scenarios"], cwd=ROOT, capture_output=True, text=True,
                           timeout=120, check=True)
     assert "default" in proc.stdout and "hover" in proc.stdout
+
+
+def test_tune_command_runs_a_study(tmp_path, capsys):
+    pytest.importorskip("optuna")
+    out = tmp_path / "tune"
+    assert cli.main(["tune", "--controller", "fl", "--trials", "2", "--seeds", "0-1", "--max-steps", "20",
+                     "--out", str(out)]) == 0
+    assert "fl: 2 trials, best" in capsys.readouterr().out
+    assert (out / "tune.db").exists()
 
 
 def test_train_tensorboard_writes_under_the_run_folder(tmp_path, capsys):
