@@ -45,7 +45,9 @@ from typing import Any
 from agents.envs import normalize_options
 
 #: Algorithms this factory builds (lowercase name -> SB3 class name).
-ALGOS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3"}
+ALGOS: dict[str, str] = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", "crossq": "CrossQ"}
+#: Algorithms of sb3-contrib rather than stable_baselines3 (the ``[train]`` extra installs both).
+CONTRIB_ALGOS = ("tqc", "crossq")
 #: Folder of the YAML files ``<algo>.yaml``.
 HYPERPARAMS_DIR = pathlib.Path(__file__).resolve().parent / "hyperparams"
 #: Activation names a YAML file may use (name -> attribute of ``torch.nn``).
@@ -53,7 +55,8 @@ ACTIVATIONS: dict[str, str] = {"tanh": "Tanh", "relu": "ReLU", "elu": "ELU", "le
                                "gelu": "GELU", "silu": "SiLU"}
 #: ``policy_kwargs`` entries a YAML file may set (all plain data once activation_fn is mapped).
 POLICY_KWARGS = {"net_arch", "activation_fn", "log_std_init", "ortho_init", "squash_output", "use_expln",
-                 "full_std", "n_critics", "share_features_extractor", "normalize_images", "clip_mean"}
+                 "full_std", "n_critics", "share_features_extractor", "normalize_images", "clip_mean",
+                 "n_quantiles"}
 #: Keys of a YAML entry that configure the run rather than the SB3 constructor (rl-zoo3 reads them the same way).
 RUN_KEYS = {"n_timesteps", "n_envs", "normalize", "callback", "env_kwargs", "noise_type", "noise_std"}
 #: The one ``callback`` the project's training understands (the dotted path rl-zoo3 imports).
@@ -258,11 +261,21 @@ class _Linear:
         return self.x * progress_remaining
 
 
-def _constructor_keys(algo: str) -> set[str]:
-    """Keyword names of the SB3 class's ``__init__`` (imports stable_baselines3)."""
+def algo_class(algo: str) -> Any:
+    """The SB3 (or sb3-contrib) class of ``algo`` (imports the library only now)."""
+    name = check_algo(algo)
+    if name in CONTRIB_ALGOS:
+        import sb3_contrib
+
+        return getattr(sb3_contrib, ALGOS[name])
     import stable_baselines3
 
-    cls = getattr(stable_baselines3, ALGOS[algo])
+    return getattr(stable_baselines3, ALGOS[name])
+
+
+def _constructor_keys(algo: str) -> set[str]:
+    """Keyword names of the algorithm class's ``__init__`` (imports SB3 / sb3-contrib)."""
+    cls = algo_class(algo)
     return {p for p in inspect.signature(cls.__init__).parameters if p not in ("self", "args", "kwargs")}
 
 
@@ -295,7 +308,7 @@ def model_kwargs(algo: str, hp: Mapping[str, Any], n_actions: int = 4) -> dict[s
 
 
 def make_model(algo: str, env: Any, hp: Mapping[str, Any], seed: int, verbose: int = 0,
-               tensorboard_log: str | None = None) -> Any:
+               tensorboard_log: str | None = None, asymmetric: bool = False) -> Any:
     """Build the SB3 model of ``algo`` on ``env`` (a VecEnv) with hyperparameters ``hp``, on the CPU.
 
     Args:
@@ -305,15 +318,20 @@ def make_model(algo: str, env: Any, hp: Mapping[str, Any], seed: int, verbose: i
         seed: Seed of the model (torch, its action-space sampling, the env's first reset).
         verbose: SB3 verbosity.
         tensorboard_log: SB3 tensorboard folder (needs tensorboard installed), or None.
+        asymmetric: Use :func:`agents.asymmetric.asymmetric_policy` (the critic also sees the privileged entries
+            that :class:`agents.asymmetric.VecPrivileged` appends; the actor has them masked) instead of the YAML's
+            ``policy``; its ``policy_kwargs`` still apply.
 
     Returns:
         The untrained model.
     """
-    import stable_baselines3
-
     validate_hyperparams(algo, hp)
-    cls = getattr(stable_baselines3, ALGOS[check_algo(algo)])
+    cls = algo_class(algo)
     kw = model_kwargs(algo, hp, int(env.action_space.shape[0]))
+    if asymmetric:
+        from agents.asymmetric import asymmetric_policy
+
+        kw["policy"] = asymmetric_policy(algo)
     model = cls(env=env, seed=seed, device="cpu", verbose=verbose, tensorboard_log=tensorboard_log, **kw)
     if zero_action_init(hp):  # what agents.callbacks.ZeroActionInit does under rl-zoo3, applied at build time
         zero_action_layer(model)
@@ -321,7 +339,7 @@ def make_model(algo: str, env: Any, hp: Mapping[str, Any], seed: int, verbose: i
 
 
 def zero_action_layer(model: Any) -> None:
-    """Zero the weights and bias of the layer that outputs the (mean) action of a PPO, SAC or TD3 policy.
+    """Zero the weights and bias of the layer that outputs the (mean) action of a PPO, SAC, TD3, TQC or CrossQ policy.
 
     The initial deterministic action is then exactly 0 for every observation: the prior itself for a residual
     agent (the usual initialisation of residual RL, e.g. Silver et al. 2018), hover thrust for an agent from
@@ -339,8 +357,9 @@ def zero_action_layer(model: Any) -> None:
         layers = [policy.action_net]
     elif hasattr(policy, "actor_target"):  # TD3: mu = Sequential(..., Linear, Tanh)
         layers = [m for m in policy.actor.mu if isinstance(m, torch.nn.Linear)][-1:]
-    else:  # SAC
-        layers = [policy.actor.mu]
+    else:  # SAC, TQC, CrossQ: actor.mu is the mean's Linear (a Sequential(Linear, Hardtanh) with gSDE)
+        mu = policy.actor.mu
+        layers = [m for m in mu.modules() if isinstance(m, torch.nn.Linear)][-1:]
     with torch.no_grad():
         for layer in layers:
             layer.weight.zero_()

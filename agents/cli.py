@@ -41,16 +41,26 @@ import gymnasium as gym
 import numpy as np
 
 import baselines
-from agents import algos, envs, tune
+from agents import algos, checkpoint, envs, tune
 from agents import bench as agents_bench
 from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, check_specs, evaluate
 from agents.policies import ControllerPolicy
 from agents.report import book_report, book_table_keys, metrics_markdown, plot_episode, report
+from agents.residual import LEVELS
 from agents.rollout import rollout
-from agents.runio import progress_enabled
+from agents.runio import plain, progress_enabled
 from agents.seeds import check_train_seed, parse_seed_spec, resolve_seeds
 from agents.sweep import SweepGrid, sweep
-from agents.train import TRAIN_BACKENDS, TrainArgs, field_docs, train_seeds
+from agents.train import (
+    RESUME_FREE,
+    SIGNAL_EXIT_CODES,
+    TRAIN_BACKENDS,
+    TrainArgs,
+    field_docs,
+    read_run_config,
+    resume_args,
+    train_seeds,
+)
 from quav_gym import bench as env_bench
 from quav_gym import metrics, scenarios
 
@@ -459,8 +469,54 @@ def _tune(args: argparse.Namespace) -> int:
                                 "write": args.write, "tuned_dir": args.tuned_dir})
 
 
+#: ``train`` options (argparse dest) and the TrainArgs field each sets, where the names differ.
+_TRAIN_DEST_FIELDS = {"hyperparams_json": "hyperparams", "prior_json": "prior_config"}
+#: ``train`` options whose flag is not ``--<dest with dashes>``.
+_TRAIN_DEST_FLAGS = {"total_timesteps": "--timesteps", "observe_prior": "--no-observe-prior",
+                     "save_eval_logs": "--no-eval-logs", "progress": "--no-progress"}
+#: ``train`` options that set gym.make keywords (TrainArgs.env_kwargs).
+_ENV_DESTS = ("env_json", "episode_s", "ctrl_dt", "preset")
+#: ``train`` options that have no TrainArgs field (how runs are fanned out).
+_FANOUT_DESTS = ("seeds", "backend", "ray_address")
+
+
+def _resume_args(ns: argparse.Namespace) -> TrainArgs:
+    """The TrainArgs of ``--resume RUN``: the saved run's, with the options given checked against them.
+
+    An option left at its default is not "given"; one given with a value the saved config does not have is a
+    UserError naming it (only output options such as ``--quiet`` or ``--eval-jobs`` may differ).
+    """
+    run = ns.resume
+    with _flag("--resume"):
+        saved = read_run_config(run)["args"]
+        checkpoint.read_checkpoint(run)
+    defaults = vars(build_parser().parse_args(["train"]))
+    free: dict[str, Any] = {}
+    for dest, value in vars(ns).items():
+        if dest in ("func", "command", "resume") or value == defaults.get(dest):
+            continue
+        flag = _TRAIN_DEST_FLAGS.get(dest, "--" + dest.replace("_", "-"))
+        if dest in _FANOUT_DESTS:
+            raise UserError(f"{flag}: cannot be combined with --resume (a resume continues one run)")
+        if dest in _ENV_DESTS:
+            field, value = "env_kwargs", _env_kwargs(ns)
+        else:
+            field = _TRAIN_DEST_FIELDS.get(dest, dest)
+        if dest == "prior" and value in ("", "none", "None"):
+            value = None
+        if field in RESUME_FREE:
+            free[field] = value
+        elif plain(value) != plain(saved.get(field)):
+            raise UserError(f"{flag}: {value!r} conflicts with the resumed run's {field} = {saved.get(field)!r} "
+                            f"({pathlib.Path(run) / 'config.yml'}); drop {flag} to continue the run as configured")
+    with _flag("--resume"):
+        return resume_args(run, **free)
+
+
 def train_args(ns: argparse.Namespace) -> TrainArgs:
     """A :class:`TrainArgs` from parsed ``train`` options, every option checked (UserError naming it)."""
+    if ns.resume is not None:
+        return _resume_args(ns)
     scenario = _check_scenario(ns.scenario)
     prior = None if ns.prior in (None, "", "none", "None") else ns.prior
     if prior is not None:
@@ -476,12 +532,28 @@ def train_args(ns: argparse.Namespace) -> TrainArgs:
         algos.read_hyperparams(ns.algo, envs.ENV_ID, ns.hyperparams_file, ns.hyperparams_json or {})
     if ns.eval_seeds > 1000:
         raise UserError(f"--eval-seeds: at most 1000 evaluation seeds exist, got {ns.eval_seeds}")
-    args = TrainArgs(algo=ns.algo, prior=prior, residual_scale=ns.residual_scale, observe_prior=ns.observe_prior,
+    if ns.level != "wrench" and prior is None:
+        raise UserError(f"--level: {ns.level} needs --prior (a residual on a controller); from scratch the agent "
+                        "acts on the wrench")
+    with _flag("--level"):
+        TrainArgs(prior=prior, level=ns.level).validate()  # a prior without the acceleration hook: baselines' error
+    if ns.history is not None:
+        with _flag("--history"):
+            TrainArgs(history=ns.history).validate()
+    if ns.asymmetric:
+        with _flag("--asymmetric"):
+            TrainArgs(algo=ns.algo, asymmetric=True).validate()
+    if ns.save_replay_buffer:
+        with _flag("--save-replay-buffer"):
+            TrainArgs(algo=ns.algo, save_replay_buffer=True).validate()
+    args = TrainArgs(algo=ns.algo, prior=prior, level=ns.level, residual_scale=ns.residual_scale,
+                     history=ns.history, asymmetric=ns.asymmetric, observe_prior=ns.observe_prior,
                      prior_config=ns.prior_json or {}, total_timesteps=ns.total_timesteps, n_envs=ns.n_envs,
                      seed=seed, scenario=scenario, env_kwargs=env_kwargs, hyperparams=ns.hyperparams_json or {},
                      hyperparams_file=ns.hyperparams_file, eval_seeds=ns.eval_seeds, baselines=baseline_ids,
                      out=ns.out, eval_jobs=ns.eval_jobs, save_eval_logs=ns.save_eval_logs, verbose=ns.verbose,
-                     progress=ns.progress, tensorboard=ns.tensorboard)
+                     progress=ns.progress, tensorboard=ns.tensorboard, checkpoint_every=ns.checkpoint_every,
+                     save_replay_buffer=ns.save_replay_buffer, snapshot_every=ns.snapshot_every or None)
     with _flag("train"):
         return args.validate()
 
@@ -505,11 +577,16 @@ def _train(ns: argparse.Namespace) -> int:
     if ns.ray_address is not None and ns.backend != "ray":
         raise UserError(f"--ray-address: is only used with --backend ray (got --backend {ns.backend})")
     results = train_seeds(args, seeds, ns.backend, ns.ray_address)
+    stopped = [r.stopped_by for r in results if r.stopped_by]
+    if stopped:  # train() wrote the checkpoint and printed how to resume; no evaluation, no traceback
+        return SIGNAL_EXIT_CODES.get(stopped[0], 1)
     for res in results:
         if res.evaluation is not None:
             print((res.run_dir / "summary.md").read_text())
         print(f"wrote {res.run_dir}/: model.zip, config.yml, timing.json, monitor/"
               + (", vecnormalize.pkl" if (res.run_dir / "vecnormalize.pkl").exists() else "")
+              + (", checkpoints/" if (res.run_dir / "checkpoints").is_dir() else "")
+              + (", snapshots/" if (res.run_dir / "snapshots").is_dir() else "")
               + (", tb/" if args.tensorboard else "")
               + (", eval/, summary.md, result.json" if res.evaluation is not None else ""))
     return 0
@@ -524,8 +601,18 @@ def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
     defaults = TrainArgs()
     ap.add_argument("--algo", default=defaults.algo, choices=sorted(algos.ALGOS), help=d["algo"])
     ap.add_argument("--prior", default=None, help=d["prior"] + " ('none' also means from scratch)")
+    ap.add_argument("--level", default=defaults.level, choices=list(LEVELS), help=d["level"])
     ap.add_argument("--residual-scale", type=_positive_float, default=defaults.residual_scale,
                     help=d["residual_scale"])
+    ap.add_argument("--history", type=int, default=defaults.history, metavar="K", help=d["history"])
+    ap.add_argument("--asymmetric", action="store_true", help=d["asymmetric"])
+    ap.add_argument("--checkpoint-every", type=_nonneg_int, default=defaults.checkpoint_every, metavar="STEPS",
+                    help=d["checkpoint_every"] + f" Default {defaults.checkpoint_every}.")
+    ap.add_argument("--save-replay-buffer", action="store_true", help=d["save_replay_buffer"])
+    ap.add_argument("--snapshot-every", type=_nonneg_int, default=defaults.snapshot_every, metavar="STEPS",
+                    help=d["snapshot_every"])
+    ap.add_argument("--resume", default=None, metavar="RUN", help=d["resume"] + " Other options may be left out; "
+                    "one that conflicts with the saved config is an error.")
     ap.add_argument("--no-observe-prior", dest="observe_prior", action="store_false", help=d["observe_prior"]
                     + " (this flag turns it off)")
     ap.add_argument("--prior-json", type=_json_object, default=None, help=d["prior_config"] + " As a JSON object.")
@@ -668,3 +755,6 @@ def main(argv: list[str] | None = None, prog: str | None = None) -> int:
     except UserError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
+    except KeyboardInterrupt:  # Ctrl-C outside a training's learn() (which stops cleanly on its own)
+        print(f"{parser.prog}: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None

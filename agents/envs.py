@@ -4,7 +4,9 @@ Training stack of :func:`make_vec_env`, innermost first (:mod:`agents.vec`)::
 
     agents.vec.batched_env(env_id, n_envs, env_kwargs)  # one gymnasium VectorEnv, autoreset SAME_STEP
     GymnasiumVecEnv                                     # SB3 VecEnv API (dones, infos, terminal_observation)
-    VecResidual(prior, scale)                           # only with a prior: action = residual, obs augmented
+    VecResidual(prior, scale, level)                    # only with a prior: action = residual, obs augmented
+    VecHistory(k)                                       # only with history=k: last k observations and actions
+    VecPrivileged                                       # only with asymmetric: true wind and plant for the critic
     VecMonitor(<monitor_dir>/monitor.csv)               # episode return, length, time, termination -> CSV
     VecNormalize(norm_obs=True, ...)                    # optional: running mean/std of the observation
 
@@ -88,10 +90,11 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
 
 
 def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: str | None = None,
-                 residual_scale: float = 0.2, env_kwargs: Mapping[str, Any] | None = None,
+                 residual_scale: float | None = None, env_kwargs: Mapping[str, Any] | None = None,
                  monitor_dir: str | pathlib.Path | None = None, normalize: bool | Mapping[str, Any] = False,
                  gamma: float = 0.99, observe_prior: bool = True,
-                 prior_config: Mapping[str, Any] | None = None, vector: str = "auto") -> Any:
+                 prior_config: Mapping[str, Any] | None = None, vector: str = "auto", level: str = "wrench",
+                 history: int | None = None, asymmetric: bool = False) -> Any:
     """``n_envs`` training envs as one batched vector env behind SB3's VecEnv API, seeded from ``seed``.
 
     Args:
@@ -99,7 +102,8 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
         n_envs: Number of sub-envs of the vector env.
         seed: Base training seed; ``seed .. seed + n_envs - 1`` must lie in TRAIN_SEED_RANGE (ValueError).
         prior: Registry id of the residual's prior; None trains from scratch.
-        residual_scale: Residual scale (see :class:`agents.vec.VecResidual`).
+        residual_scale: Residual scale (see :class:`agents.vec.VecResidual`); None: the level's default
+            (:data:`agents.residual.DEFAULT_SCALES`: 0.2 normalised units for wrench, 2 m/s^2 for acceleration).
         env_kwargs: ``gym.make`` keywords of every sub-env.
         monitor_dir: Folder of the VecMonitor CSV (``<monitor_dir>/monitor.csv``, all sub-envs); None keeps the
             episode statistics in memory only.
@@ -109,10 +113,15 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
         observe_prior: Append the prior's action, internal state and clock to the observation.
         prior_config: Constructor options of the prior (e.g. ``{"gains": "book"}``).
         vector: Vector backend of :func:`agents.vec.batched_env`: ``"auto"``, ``"engine"`` or ``"sync"``.
+        level: Residual level, ``"wrench"`` or ``"acceleration"`` (docs/controllers.md#residual-levels); only
+            with a prior.
+        history: History length k of :class:`agents.history.VecHistory`; None: no history.
+        asymmetric: Append :class:`agents.asymmetric.VecPrivileged`'s entries for an asymmetric critic (the
+            stack must be the batched engine: ``vector="sync"`` raises TypeError).
 
     Returns:
-        A ``VecMonitor`` (around ``VecResidual`` with a prior, around ``GymnasiumVecEnv``), or a
-        ``VecNormalize`` around it; the first reset uses the seeds.
+        A ``VecMonitor`` (around ``VecPrivileged``, ``VecHistory``, ``VecResidual``, ``GymnasiumVecEnv``, each
+        when asked), or a ``VecNormalize`` around it; the first reset uses the seeds.
     """
     # agents.vec subclasses SB3's VecEnv, so importing it imports SB3 and torch: only when envs are built.
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
@@ -122,15 +131,26 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
     check_train_seed(seed, n_envs)
+    if prior is None and level != "wrench":
+        raise ValueError(f"level={level!r} needs a prior (a residual on a controller); from scratch the agent "
+                         "acts on the wrench")
     kwargs = dict(env_kwargs or {})
     venv: Any = GymnasiumVecEnv(batched_env(env_id, n_envs, kwargs, backend=vector), info_keys=MONITOR_KEYWORDS)
     if prior is not None:
         single = gym.make(env_id, **kwargs)  # the prior reads the nominal parameters, ctrl_dt, scenario from it
         try:
-            venv = VecResidual(venv, prior, single, scale=residual_scale, level="wrench",
+            venv = VecResidual(venv, prior, single, scale=residual_scale, level=level,
                                observe_prior=observe_prior, prior_config=prior_config)
         finally:
             single.close()
+    if history is not None:  # the history stacks what the agent sees, so it wraps the residual's observation
+        from agents.history import VecHistory
+
+        venv = VecHistory(venv, history)
+    if asymmetric:  # last before the statistics, so the actor's mask hides the trailing entries only
+        from agents.asymmetric import VecPrivileged
+
+        venv = VecPrivileged(venv)
     filename = None
     if monitor_dir is not None:
         pathlib.Path(monitor_dir).mkdir(parents=True, exist_ok=True)

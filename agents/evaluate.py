@@ -63,8 +63,8 @@ import yaml
 
 import baselines
 import quav_gym  # noqa: F401  (registers QuavWind-v0, also in a fresh worker process)
-from agents.policies import SB3_ALGOS, PolicySpec, build_policy, check_model_file
-from agents.residual import ResidualPolicy
+from agents.policies import SB3_ALGOS, PolicySpec, build_policy, check_model_file, load_sb3
+from agents.residual import ACTION_DIMS, ResidualPolicy
 from agents.rollout import has_attitude_ref, rollout, rollout_batch
 from agents.runio import (
     fmt,
@@ -79,6 +79,7 @@ from agents.runio import (
 )
 from agents.seeds import resolve_seeds
 from agents.stats import summary_stats
+from quav_gym import interface
 from quav_gym.metrics import SUMMARY_KEYS
 
 #: Columns of ``episodes.csv`` besides the policy, the seed and any condition columns.
@@ -108,49 +109,162 @@ ATT_REF_KEYS = ("euler_ref", "euler_ref_raw")
 # --------------------------------------------------------------------------------------------- policies
 
 
+@dataclass(frozen=True)
+class AgentView:
+    """What a trained model saw beyond its features, rebuilt in front of it for evaluation (picklable).
+
+    Training stacks the features (the env's observation, augmented by the residual's prior) with
+    :class:`agents.history.VecHistory` and then appends the privileged entries with
+    :class:`agents.asymmetric.VecPrivileged`, before VecNormalize. Called on the loaded model (an
+    :class:`agents.policies.SB3Policy`, which applies the VecNormalize statistics), it returns the same order:
+    features -> :class:`~agents.history.HistoryPolicy` stack -> :class:`~agents.asymmetric.PadPrivileged` zeros ->
+    statistics -> model. Every call builds a fresh history, so each policy object has its own.
+
+    Attributes:
+        obs_dim: Length of one feature vector (before stacking).
+        act_dim: Length of the model's action (the residual's at its level).
+        history: History length k, or None.
+        asymmetric: Whether the model has an asymmetric critic (its actor masks the padded entries).
+    """
+
+    obs_dim: int
+    act_dim: int
+    history: int | None = None
+    asymmetric: bool = False
+
+    @property
+    def active(self) -> bool:
+        """Whether the view changes anything."""
+        return self.history is not None or self.asymmetric
+
+    def __call__(self, inner: Any) -> Any:
+        """``inner`` behind the privileged pad and then the history (see the class docstring)."""
+        if self.asymmetric:
+            from agents.asymmetric import PadPrivileged  # imports SB3 and sb3-contrib
+
+            inner = PadPrivileged(inner)
+        if self.history is not None:
+            from agents.history import HistoryPolicy  # imports SB3
+
+            inner = HistoryPolicy(inner, self.obs_dim, self.act_dim, self.history)
+        return inner
+
+
+class SB3Agent:
+    """A saved SB3 model trained from scratch behind an :class:`AgentView` (history and/or asymmetric runs).
+
+    The model is loaded lazily (through :func:`agents.policies.load_sb3`'s cache) and not pickled, like
+    :class:`agents.residual.ResidualPolicy`; the view's history state belongs to this object.
+
+    Args:
+        model_path: The model's ``.zip``.
+        algo: Its algorithm.
+        vecnormalize: VecNormalize statistics, or None.
+        view: What the model saw beyond the env's observation.
+        name: Label in evaluation tables.
+    """
+
+    def __init__(self, model_path: str | pathlib.Path, algo: str | None, vecnormalize: str | None,
+                 view: AgentView, name: str = "") -> None:
+        self.model_path, self.algo, self.vecnormalize, self.view, self.name = (str(model_path), algo, vecnormalize,
+                                                                               view, name)
+        self._model: Any = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_model"] = None
+        return state
+
+    @property
+    def model(self) -> Any:
+        """The loaded model behind the view."""
+        if self._model is None:
+            self._model = self.view(load_sb3(self.model_path, self.algo, self.vecnormalize, self.name))
+        return self._model
+
+    def reset(self) -> None:
+        """Restart the view's history (by rebuilding it)."""
+        self._model = None
+
+    def predict(self, observation: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:
+        """SB3 ``predict`` of the env's observation(s), through the view."""
+        return self.model.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
 def agent_spec(name: str, model_path: str | pathlib.Path, algo: str, prior: str | None = None,
-               residual_scale: float = 0.2, observe_prior: bool = True,
+               residual_scale: float | None = None, observe_prior: bool = True,
                prior_config: Mapping[str, Any] | None = None, env_kwargs: Mapping[str, Any] | None = None,
-               vecnormalize: str | pathlib.Path | None = None) -> PolicySpec:
+               vecnormalize: str | pathlib.Path | None = None, level: str = "wrench", history: int | None = None,
+               asymmetric: bool = False) -> PolicySpec:
     """The evaluable spec of a trained agent: its saved model, wrapped by ResidualPolicy when it has a prior.
+
+    A run with a history or an asymmetric critic gets its :class:`AgentView` in front of the model (after the
+    residual's features, before the VecNormalize statistics), so it sees what it saw in training.
 
     Args:
         name: Label in the evaluation tables (``sac+st-smc``).
         model_path: The saved ``model.zip``.
-        algo: The SB3 algorithm of the model.
+        algo: The algorithm of the model.
         prior: Registry id of the residual's prior; None for an agent trained from scratch.
-        residual_scale: The residual scale used in training.
+        residual_scale: The residual scale used in training (None: the level's default).
         observe_prior: As in training.
         prior_config: As in training.
         env_kwargs: ``gym.make`` keywords of the evaluation, scenario included (the prior's nominal plant).
         vecnormalize: The run's VecNormalize statistics, or None.
+        level: The residual level used in training.
+        history: The history length used in training, or None.
+        asymmetric: Whether the model was trained with an asymmetric critic.
     """
     vn = str(vecnormalize) if vecnormalize is not None else None
     if prior is None:
-        return PolicySpec(name=name, kind="sb3", target=str(model_path), algo=algo, vecnormalize=vn)
+        view = AgentView(interface.OBS_DIM, ACTION_DIMS["wrench"], history, bool(asymmetric))  # the env's wrench
+        if not view.active:
+            return PolicySpec(name=name, kind="sb3", target=str(model_path), algo=algo, vecnormalize=vn)
+        agent = SB3Agent(model_path, algo, vn, view, name)
+        return PolicySpec(name=name, kind="object", target=agent, algo=algo,
+                          config={"history": history, "asymmetric": bool(asymmetric)})
     policy = ResidualPolicy(model_path, prior, residual_scale, dict(env_kwargs or {}), algo, observe_prior,
-                            dict(prior_config or {}) or None, vn, name)
+                            dict(prior_config or {}) or None, vn, name, level=level)
+    view = AgentView(policy.feature_dim, policy.action_dim, history, bool(asymmetric))
+    if view.active:
+        policy.model_view = view
     return PolicySpec(name=name, kind="object", target=policy, algo=algo,
-                      config={"prior": prior, "residual_scale": residual_scale})
+                      config={"prior": prior, "residual_scale": policy.scale, "level": level, "history": history,
+                              "asymmetric": bool(asymmetric)})
 
 
 def load_agent(run_dir: str | pathlib.Path) -> PolicySpec:
     """The evaluable agent of a training run folder (reads its ``config.yml``); pass it to :func:`evaluate`.
 
+    Level, residual scale, history and asymmetric critic come from the saved arguments (older runs without
+    them: wrench, 0.2, none, False).
+
     Raises:
-        FileNotFoundError: The folder has no ``config.yml`` or no ``model.zip``.
+        FileNotFoundError: The folder has no ``config.yml`` or no ``model.zip``, or no ``vecnormalize.pkl`` although
+            its config normalises (one line naming the missing file).
     """
     root = pathlib.Path(run_dir)
     if not (root / "config.yml").is_file():
-        raise FileNotFoundError(f"{root} is not a training run folder (no config.yml)")
+        raise FileNotFoundError(f"{root} is not a training run folder: {root / 'config.yml'} is missing")
     config = yaml.safe_load((root / "config.yml").read_text())
+    if not isinstance(config, dict) or not isinstance(config.get("args"), dict):
+        raise ValueError(f"{root / 'config.yml'} has no 'args' mapping: not written by python train.py train")
     a = config["args"]
+    model = root / "model.zip"
+    if not model.is_file():
+        hint = " (the run was stopped: resume it with python train.py train --resume " \
+               f"{root})" if (root / "checkpoints").is_dir() else ""
+        raise FileNotFoundError(f"{root} has no trained model: {model} is missing{hint}")
     prior = a.get("prior")
     name = f"{a['algo']}+{prior}" if prior else str(a["algo"])
     vn = root / "vecnormalize.pkl"
-    return agent_spec(name, check_model_file(root / "model.zip"), a["algo"], prior, a["residual_scale"],
-                      a["observe_prior"], a.get("prior_config") or {}, config["env_kwargs"],
-                      vn if vn.exists() else None)
+    if (config.get("hyperparams") or {}).get("normalize") and not vn.is_file():
+        raise FileNotFoundError(f"{root} normalised its observations in training but {vn} is missing")
+    return agent_spec(name, check_model_file(model), a["algo"], prior, a.get("residual_scale"),
+                      a.get("observe_prior", True), a.get("prior_config") or {}, config["env_kwargs"],
+                      vn if vn.exists() else None, level=a.get("level", "wrench"), history=a.get("history"),
+                      asymmetric=bool(a.get("asymmetric", False)))
 
 
 def parse_policy(text: str) -> PolicySpec:
@@ -180,7 +294,7 @@ def parse_policy(text: str) -> PolicySpec:
     if body in baselines.REGISTRY:
         return PolicySpec(name=label or body, kind="controller", target=body)
     p = pathlib.Path(body)
-    if p.is_dir() and (p / "config.yml").exists():
+    if p.is_dir() and ((p / "config.yml").exists() or (p / "model.zip").exists() or (p / "checkpoints").is_dir()):
         spec = load_agent(p)
         return dataclasses.replace(spec, name=label or spec.name)
     if p.suffix == ".zip" or p.exists():

@@ -235,7 +235,10 @@ def _unwrap(env: Any) -> Any:
 # ------------------------------------------------------------------------------------ saved SB3 models
 
 #: SB3 algorithms that ``algo:path`` policy strings may name (lowercase -> class name).
-SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C", "ddpg": "DDPG", "dqn": "DQN"}
+SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C", "ddpg": "DDPG", "dqn": "DQN", "tqc": "TQC",
+             "crossq": "CrossQ"}
+#: Those of :data:`SB3_ALGOS` that sb3-contrib provides.
+SB3_CONTRIB_ALGOS = ("tqc", "crossq")
 #: VecNormalize statistics looked for beside a saved model when none is given.
 VECNORMALIZE_NAMES = ("vecnormalize.pkl", "vec_normalize.pkl")
 
@@ -273,7 +276,7 @@ def infer_sb3_algo(path: str | pathlib.Path) -> str:
             raise ValueError(f"{path} is not a saved SB3 model (its 'data' member is not JSON)") from None
     policy_class = data.get("policy_class", {})
     module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
-    for algo in ("sac", "td3", "dqn", "ppo", "a2c"):
+    for algo in ("sac", "td3", "dqn", "ppo", "a2c", "tqc", "crossq"):
         if f".{algo}." in f".{module}.":
             return algo
     if module.endswith("common.policies"):
@@ -315,8 +318,6 @@ def load_sb3(path: str | pathlib.Path, algo: str | None = None, vecnormalize: st
     """
     import pickle
 
-    import stable_baselines3
-
     p = check_model_file(path)
     algo = (algo or infer_sb3_algo(p)).lower()
     if algo not in SB3_ALGOS:
@@ -328,7 +329,15 @@ def load_sb3(path: str | pathlib.Path, algo: str | None = None, vecnormalize: st
     st = p.stat()
     key = (str(p.resolve()), st.st_mtime_ns, st.st_size, algo, vecnormalize)
     if key not in _MODEL_CACHE:
-        model = getattr(stable_baselines3, SB3_ALGOS[algo]).load(str(p), device="cpu")
+        if algo in SB3_CONTRIB_ALGOS:
+            import sb3_contrib
+
+            cls = getattr(sb3_contrib, SB3_ALGOS[algo])
+        else:
+            import stable_baselines3
+
+            cls = getattr(stable_baselines3, SB3_ALGOS[algo])
+        model = cls.load(str(p), device="cpu")
         normalizer = None
         if vecnormalize is not None:
             with open(vecnormalize, "rb") as fh:

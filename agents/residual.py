@@ -355,12 +355,16 @@ class ResidualPolicy:
         vecnormalize: VecNormalize statistics; None looks for ``vecnormalize.pkl`` beside the model.
         name: Label in evaluation tables.
         level: The residual level used in training, ``"wrench"`` or ``"acceleration"``.
+        model_view: Picklable callable wrapping the loaded model (an object with ``predict`` on the normalised
+            features) in what the model saw beyond the features in training, e.g. a history stack and the zero
+            privileged pad (:class:`agents.evaluate.AgentView`); called once per load, so its state is this
+            policy's own. None: the features go to the model as they are.
     """
 
     def __init__(self, model_path: str | pathlib.Path, prior: str | Controller, scale: float | None,
                  env_kwargs: Mapping[str, Any] | None = None, algo: str | None = None, observe_prior: bool = True,
                  prior_config: Mapping[str, Any] | None = None, vecnormalize: str | None = None,
-                 name: str = "", level: str = "wrench") -> None:
+                 name: str = "", level: str = "wrench", model_view: Any = None) -> None:
         import quav_gym  # noqa: F401  (registers QuavWind-v0)
 
         self.model_path = str(model_path)
@@ -375,6 +379,7 @@ class ResidualPolicy:
         finally:
             env.close()
         self.level = level
+        self.model_view = model_view
         self.prior_name = self._prior.name
         self.name = name or f"{algo or 'sb3'}+{self.prior_name}"
         self._model: Any = None
@@ -387,10 +392,22 @@ class ResidualPolicy:
 
     @property
     def model(self) -> Any:
-        """The loaded :class:`agents.policies.SB3Policy` (model and observation statistics)."""
+        """The loaded :class:`agents.policies.SB3Policy` (model and observation statistics), behind ``model_view``."""
         if self._model is None:
-            self._model = load_sb3(self.model_path, self.algo, self.vecnormalize, self.name)
+            loaded = load_sb3(self.model_path, self.algo, self.vecnormalize, self.name)
+            view = getattr(self, "model_view", None)
+            self._model = view(loaded) if view is not None else loaded
         return self._model
+
+    @property
+    def feature_dim(self) -> int:
+        """Length of the augmented observation the model gets (before any ``model_view``)."""
+        return interface.OBS_DIM + self._prior.extra_dim
+
+    @property
+    def action_dim(self) -> int:
+        """Length of the model's residual action at this level."""
+        return ACTION_DIMS[getattr(self, "level", "wrench")]
 
     @property
     def diagnostics(self) -> Sequence[dict[str, Any]]:
@@ -398,9 +415,11 @@ class ResidualPolicy:
         return self._prior.policy.diagnostics
 
     def reset(self) -> None:
-        """Restart the prior of every row and their clocks."""
+        """Restart the prior of every row and their clocks (and a stateful ``model_view``, by reloading it)."""
         self._prior.policy.reset()
         self._clock = None
+        if getattr(self, "model_view", None) is not None:
+            self._model = None
 
     def _clocks(self, n: int) -> npt.NDArray[np.int64]:
         """Control steps since each of the n rows restarted (zeros for a new batch size)."""
@@ -445,7 +464,8 @@ class ResidualPolicy:
                 raise RuntimeError(f"{self.prior_name}: internal_state() changed size from {self._prior.n_internal} "
                                    f"to {internal.shape[1]}")
             feats = prior_features(batch, prior_action, internal, clock * prior.ctrl_dt)
-        residual, _ = self.model.predict(feats, deterministic=deterministic)
+        # episode_start reaches a stateful model_view (a history restarts its rows); an MLP model ignores it.
+        residual, _ = self.model.predict(feats, episode_start=start, deterministic=deterministic)
         if acc:
             delta = self.scale * np.clip(np.asarray(residual, dtype=np.float64).reshape(n, 3), -1.0, 1.0)
             apply_acceleration_residual(prior.batch_controller, delta)

@@ -42,15 +42,20 @@ from typing import Any
 import yaml
 
 import baselines
-from agents import algos, envs
+from agents import algos, checkpoint, envs
 from agents.algos import check_algo
 from agents.evaluate import EvalConfig, Evaluation, agent_spec, evaluate, init_ray
+from agents.residual import DEFAULT_SCALES, LEVELS, check_prior_level
 from agents.runio import fmt, plain, progress_enabled, versions
 from agents.seeds import check_train_seed
 from quav_gym import scenarios
 
 #: Baselines evaluated beside every trained agent (and its prior) unless told otherwise.
 DEFAULT_BASELINES: tuple[str, ...] = ("st-smc", "st-pid-ismc")
+#: On-policy algorithms (no replay buffer to checkpoint).
+ON_POLICY = ("ppo",)
+#: Exit codes of a run stopped by a signal (128 + the signal number, what a shell reports).
+SIGNAL_EXIT_CODES = {"SIGINT": 130, "SIGTERM": 143}
 
 
 @dataclass
@@ -58,11 +63,22 @@ class TrainArgs:
     """Everything a training run depends on (the command line maps one option to each field)."""
 
     algo: str = "sac"
-    """SB3 algorithm: ppo, sac or td3 (hyperparameters from agents/hyperparams/<algo>.yaml)."""
+    """Algorithm: ppo, sac, td3 (SB3) or tqc, crossq (sb3-contrib); hyperparameters from
+    agents/hyperparams/<algo>.yaml."""
     prior: str | None = None
     """Registry id of the controller the agent corrects (residual RL); None trains from scratch."""
-    residual_scale: float = 0.2
-    """Largest change of each normalised action entry the residual can make (applied: clip(prior + scale a))."""
+    level: str = "wrench"
+    """Residual level: wrench (added to the prior's normalised action) or acceleration (added to its virtual
+    acceleration; needs a prior that supports it, docs/controllers.md#residual-levels)."""
+    residual_scale: float | None = None
+    """Largest residual per entry: normalised action units at the wrench level, m/s^2 at the acceleration level;
+    None: the level's default (agents.residual.DEFAULT_SCALES: 0.2 and 2.0 m/s^2)."""
+    history: int | None = None
+    """History length k: the agent sees its last k observations and actions (docs/tasks.md#what-the-agent-sees);
+    None: the current observation only."""
+    asymmetric: bool = False
+    """Asymmetric actor-critic: the critic also sees the true wind and plant parameters, the actor does not
+    (ppo, sac, td3, tqc, crossq; docs/tasks.md#what-the-agent-sees)."""
     observe_prior: bool = True
     """Append the prior's action, symlog internal state and clock to the agent's observation."""
     prior_config: dict[str, Any] = field(default_factory=dict)
@@ -97,6 +113,16 @@ class TrainArgs:
     """Progress bars of training and evaluation (drawn only on a terminal, never with CI=true)."""
     tensorboard: bool = False
     """Write SB3's TensorBoard logs under <run folder>/tb/ (view with `tensorboard --logdir <run folder>/tb`)."""
+    checkpoint_every: int = 100_000
+    """Env steps (all sub-envs) between checkpoints in <run folder>/checkpoints/; 0: none periodic (a caught
+    SIGINT/SIGTERM still writes one)."""
+    save_replay_buffer: bool = False
+    """Also checkpoint the replay buffer (off-policy algorithms only; it can be large), so a resumed run continues
+    with it instead of an empty one."""
+    snapshot_every: int | None = None
+    """Env steps between model snapshots in <run folder>/snapshots/<steps>/ (for learning curves); None or 0: none."""
+    resume: str | None = None
+    """Run folder to resume from its checkpoint: same config, continued to the same total step count."""
 
     def validate(self) -> TrainArgs:
         """Check every field (ValueError/TypeError with the reason); returns self for chaining."""
@@ -106,9 +132,44 @@ class TrainArgs:
         for name in self.baselines:
             if name not in baselines.REGISTRY:
                 baselines.make(name)
-        if not (isinstance(self.residual_scale, (int, float)) and math.isfinite(self.residual_scale)
-                and self.residual_scale > 0):
-            raise ValueError(f"residual_scale must be a positive number, got {self.residual_scale!r}")
+        if self.level not in LEVELS:
+            raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {self.level!r}")
+        if self.level != "wrench":
+            if self.prior is None:
+                raise ValueError(f"level {self.level!r} needs a prior (--prior): from scratch the agent acts on the "
+                                 "wrench")
+            check_prior_level(baselines.REGISTRY[self.prior], self.level)  # names the level and the controller
+        if self.residual_scale is not None and not (
+                isinstance(self.residual_scale, (int, float)) and not isinstance(self.residual_scale, bool)
+                and math.isfinite(self.residual_scale) and self.residual_scale > 0):
+            raise ValueError(f"residual_scale must be a positive number (or None: the level's default), "
+                             f"got {self.residual_scale!r}")
+        if self.history is not None:
+            from agents.history import check_history  # imports SB3: only when a history is asked for
+
+            self.history = check_history(self.history)
+        if not isinstance(self.asymmetric, bool):
+            raise TypeError(f"asymmetric must be a bool, got {self.asymmetric!r}")
+        if self.asymmetric:
+            from agents.asymmetric import check_asymmetric  # imports SB3 and sb3-contrib
+
+            check_asymmetric(self.algo)
+        for name in ("checkpoint_every", "snapshot_every"):
+            v = getattr(self, name)
+            if v is None and name == "snapshot_every":
+                continue
+            if isinstance(v, bool) or not (isinstance(v, int) and v >= 0):
+                raise ValueError(f"{name} must be an integer number of env steps >= 0 (0: off), got {v!r}")
+        if not isinstance(self.save_replay_buffer, bool):
+            raise TypeError(f"save_replay_buffer must be a bool, got {self.save_replay_buffer!r}")
+        if self.save_replay_buffer and self.algo in ON_POLICY:
+            raise ValueError(f"save_replay_buffer: {self.algo} is on-policy and has no replay buffer "
+                             f"(off-policy: {', '.join(a for a in algos.ALGOS if a not in ON_POLICY)})")
+        if self.resume is not None:
+            if not isinstance(self.resume, str) or not self.resume:
+                raise TypeError(f"resume must be a run folder path, got {self.resume!r}")
+            if self.out is not None and pathlib.Path(self.out) != pathlib.Path(self.resume):
+                raise ValueError(f"resume: the run continues in its own folder {self.resume}, not --out {self.out}")
         if self.total_timesteps is not None and not (isinstance(self.total_timesteps, int)
                                                      and self.total_timesteps >= 1):
             raise ValueError(f"total_timesteps must be an integer >= 1, got {self.total_timesteps!r}")
@@ -143,8 +204,15 @@ class TrainArgs:
         return f"{self.algo}+{self.prior}" if self.prior else self.algo
 
     def run_dir(self) -> pathlib.Path:
-        """The run folder."""
+        """The run folder (the resumed one with ``resume``)."""
+        if self.resume:
+            return pathlib.Path(self.resume)
         return pathlib.Path(self.out) if self.out else pathlib.Path("runs") / "train" / self.run_name
+
+    @property
+    def scale(self) -> float:
+        """The residual scale in use: ``residual_scale``, or the level's default."""
+        return float(self.residual_scale) if self.residual_scale is not None else DEFAULT_SCALES[self.level]
 
 
 @dataclass
@@ -158,6 +226,8 @@ class TrainResult:
         timing: Wall times [s] and training steps/s (as in ``timing.json``).
         evaluation: The :class:`agents.evaluate.Evaluation`, or None with ``eval_seeds = 0``.
         headline: Agent against its reference (prior, else the first baseline): RMSE means and paired difference.
+        stopped_by: ``"SIGINT"`` / ``"SIGTERM"`` when a signal stopped training (checkpoint written, no model.zip
+            of this run's end, no evaluation); None for a finished run.
     """
 
     run_dir: pathlib.Path
@@ -166,61 +236,117 @@ class TrainResult:
     timing: dict[str, float]
     evaluation: Any = None
     headline: dict[str, Any] = field(default_factory=dict)
+    stopped_by: str | None = None
 
 
-def train(args: TrainArgs) -> TrainResult:
+def train(args: TrainArgs, callbacks: Sequence[Any] = ()) -> TrainResult:
     """Train, save the run folder, and evaluate the agent beside its prior and baselines (module docstring).
 
     One torch thread, one seed: ``set_random_seed(seed)`` (Python, NumPy's legacy global generator that SB3
     itself uses, torch) before anything is built, then SB3 seeds the model, its action space and the envs'
     first resets from the same integer.
+
+    With ``args.resume`` the run folder's ``config.yml`` is the configuration (left unchanged), the model, its
+    normalisation statistics (and replay buffer) come from its checkpoint (:func:`agents.checkpoint.load_checkpoint`)
+    on a freshly built env stack, and ``learn`` continues to the saved total step count. A resumed run does not
+    replay the random streams of an uninterrupted one (the envs restart from their seeds; an on-policy rollout in
+    progress at the signal is lost), so it is a continuation, not a bit-exact copy.
+
+    SIGINT/SIGTERM during ``learn`` (:class:`agents.checkpoint.StopOnSignal`) end it at the next step; then the
+    final checkpoint is written, one line says how to resume, evaluation is skipped and the result has
+    ``stopped_by`` set (the command line exits with :data:`SIGNAL_EXIT_CODES`).
+
+    Args:
+        args: The run's arguments (validated here).
+        callbacks: Further SB3 callbacks of ``learn`` (e.g. a test's), after the project's own.
     """
     import stable_baselines3
     import torch
+    from stable_baselines3.common.callbacks import CallbackList
     from stable_baselines3.common.utils import set_random_seed
 
     args.validate()
-    hp = algos.read_hyperparams(args.algo, envs.ENV_ID, args.hyperparams_file, args.hyperparams)
-    if hp.get("env_kwargs"):
-        raise ValueError(f"the {envs.ENV_ID} entry sets env_kwargs {hp['env_kwargs']!r}: that key is read by rl-zoo3 "
-                         "only; give env options as TrainArgs.env_kwargs (--env-json) and the prior as --prior")
-    n_envs = int(args.n_envs or hp.get("n_envs", 1))
-    check_train_seed(args.seed, n_envs)
-    total = int(args.total_timesteps or hp.get("n_timesteps", 100_000))
-    env_kwargs = {"scenario": args.scenario, **args.env_kwargs}
+    run_dir = args.run_dir()
+    if args.resume:
+        config = read_run_config(run_dir)
+        checkpoint.read_checkpoint(run_dir)  # FileNotFoundError naming what is missing, before anything is built
+        hp, n_envs, total = config["hyperparams"], int(config["n_envs"]), int(config["total_timesteps"])
+        env_kwargs = dict(config["env_kwargs"])
+    else:
+        hp = algos.read_hyperparams(args.algo, envs.ENV_ID, args.hyperparams_file, args.hyperparams)
+        if hp.get("env_kwargs"):
+            raise ValueError(f"the {envs.ENV_ID} entry sets env_kwargs {hp['env_kwargs']!r}: that key is read by "
+                             "rl-zoo3 only; give env options as TrainArgs.env_kwargs (--env-json) and the prior as "
+                             "--prior")
+        n_envs = int(args.n_envs or hp.get("n_envs", 1))
+        check_train_seed(args.seed, n_envs)
+        total = int(args.total_timesteps or hp.get("n_timesteps", 100_000))
+        env_kwargs = {"scenario": args.scenario, **args.env_kwargs}
     normalize = hp.get("normalize", False)
     gamma = float(hp.get("gamma", 0.99))
 
     torch.set_num_threads(1)
     set_random_seed(args.seed)
-    run_dir = args.run_dir()
     run_dir.mkdir(parents=True, exist_ok=True)
-    config = {
-        "args": plain(dataclasses.asdict(args)),
-        "env_id": envs.ENV_ID,
-        "env_kwargs": plain(env_kwargs),
-        "level": "wrench",
-        "n_envs": n_envs,
-        "total_timesteps": total,
-        "hyperparams": plain(hp),
-        "hyperparams_file": str(args.hyperparams_file or algos.hyperparams_path(args.algo)),
-        "versions": {"python": sys.version.split()[0], "torch": torch.__version__,
-                     "stable_baselines3": stable_baselines3.__version__, **versions()},
-        "command": " ".join(sys.argv),
-    }
-    (run_dir / "config.yml").write_text(yaml.safe_dump(plain(config), sort_keys=False))
+    if not args.resume:
+        config = {
+            "args": plain(dataclasses.asdict(args)),
+            "env_id": envs.ENV_ID,
+            "env_kwargs": plain(env_kwargs),
+            "level": args.level,
+            "residual_scale": args.scale if args.prior else None,
+            "history": args.history,
+            "asymmetric": args.asymmetric,
+            "n_envs": n_envs,
+            "total_timesteps": total,
+            "hyperparams": plain(hp),
+            "hyperparams_file": str(args.hyperparams_file or algos.hyperparams_path(args.algo)),
+            "versions": {"python": sys.version.split()[0], "torch": torch.__version__,
+                         "stable_baselines3": stable_baselines3.__version__, **versions()},
+            "command": " ".join(sys.argv),
+        }
+        (run_dir / "config.yml").write_text(yaml.safe_dump(plain(config), sort_keys=False))
 
-    venv = envs.make_vec_env(envs.ENV_ID, n_envs, args.seed, args.prior, args.residual_scale, env_kwargs,
-                             run_dir / "monitor", normalize, gamma, args.observe_prior, args.prior_config or None)
+    venv = envs.make_vec_env(envs.ENV_ID, n_envs, args.seed, args.prior, args.scale, env_kwargs,
+                             run_dir / "monitor", normalize, gamma, args.observe_prior, args.prior_config or None,
+                             level=args.level, history=args.history, asymmetric=args.asymmetric)
     tb_dir = run_dir / "tb" if args.tensorboard else None
-    model = algos.make_model(args.algo, venv, hp, args.seed, verbose=args.verbose,
-                             tensorboard_log=str(tb_dir) if tb_dir is not None else None)
+    if args.resume:
+        model = checkpoint.load_checkpoint(run_dir, algos.algo_class(args.algo), venv)
+        if tb_dir is not None:
+            model.tensorboard_log = str(tb_dir)
+    else:
+        model = algos.make_model(args.algo, venv, hp, args.seed, verbose=args.verbose,
+                                 tensorboard_log=str(tb_dir) if tb_dir is not None else None,
+                                 asymmetric=args.asymmetric)
+    start_steps = int(model.num_timesteps)
     # SB3's own bar (tqdm + rich) on a terminal; in a log file a line every 10 % instead of a redrawn bar.
     bar = progress_enabled(args.progress) and importlib.util.find_spec("rich") is not None
-    callback = _progress_callback(total, args.progress and not bar)
+    stop = checkpoint.StopOnSignal()
+    chain = [_progress_callback(total, args.progress and not bar),
+             checkpoint.checkpoint_callback(run_dir, args.checkpoint_every, stop, args.save_replay_buffer)]
+    if args.snapshot_every:
+        chain.append(checkpoint.snapshot_callback(run_dir, args.snapshot_every))
+    chain.extend(callbacks)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=total, callback=callback, progress_bar=bar, tb_log_name=args.run_name)
+    with stop:
+        if total > start_steps:
+            # SB3 adds num_timesteps to the budget when it does not reset the count: the run ends at `total`.
+            model.learn(total_timesteps=total - start_steps, callback=CallbackList(chain), progress_bar=bar,
+                        tb_log_name=args.run_name, reset_num_timesteps=not args.resume)
+        if stop.requested:  # still inside the handlers: a second signal while saving raises KeyboardInterrupt
+            checkpoint.save_checkpoint(model, run_dir, args.save_replay_buffer, reason=f"signal {stop.requested}")
     train_s = time.perf_counter() - t0
+    if stop.requested:
+        venv.close()
+        print(f"stopped by {stop.requested} at {model.num_timesteps}/{total} steps; checkpoint in "
+              f"{checkpoint.checkpoint_dir(run_dir)}; resume with: python train.py train --resume {run_dir}",
+              flush=True)
+        return TrainResult(run_dir, run_dir / "model.zip", config,
+                           {"train_s": train_s, "train_steps": float(model.num_timesteps)},
+                           stopped_by=stop.requested)
+    if args.checkpoint_every:
+        checkpoint.save_checkpoint(model, run_dir, args.save_replay_buffer, reason="final")
     model_path = run_dir / "model.zip"
     model.save(model_path)
     vecnorm_path = run_dir / "vecnormalize.pkl"
@@ -229,10 +355,11 @@ def train(args: TrainArgs) -> TrainResult:
     elif vecnorm_path.exists():
         vecnorm_path.unlink()  # a stale file from an earlier run in the same folder would be loaded by evaluation
     venv.close()
+    steps = model.num_timesteps - start_steps
     timing: dict[str, float] = {"train_s": train_s, "train_steps": float(model.num_timesteps),
-                                "train_steps_per_s": model.num_timesteps / train_s if train_s > 0 else math.nan}
+                                "train_steps_per_s": steps / train_s if train_s > 0 else math.nan}
     if args.progress:
-        print(f"trained {model.num_timesteps} steps in {train_s:.1f} s ({timing['train_steps_per_s']:.0f} steps/s); "
+        print(f"trained {steps} steps in {train_s:.1f} s ({timing['train_steps_per_s']:.0f} steps/s); "
               f"saved {model_path}", flush=True)
 
     result = TrainResult(run_dir, model_path, config, timing)
@@ -247,6 +374,55 @@ def train(args: TrainArgs) -> TrainResult:
         (run_dir / "result.json").write_text(json.dumps(result.headline, indent=2))
         (run_dir / "summary.md").write_text(_summary_md(args, result))
     return result
+
+
+#: Fields of :class:`TrainArgs` that may differ from the saved config on ``--resume`` (they change neither the
+#: model nor the evaluation's numbers).
+RESUME_FREE = ("resume", "out", "progress", "verbose", "eval_jobs", "save_eval_logs", "tensorboard")
+
+
+def read_run_config(run_dir: str | pathlib.Path) -> dict[str, Any]:
+    """The ``config.yml`` of a run folder.
+
+    Raises:
+        FileNotFoundError: The folder or its ``config.yml`` is missing (naming the file).
+    """
+    path = pathlib.Path(run_dir) / "config.yml"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} is missing: {pathlib.Path(run_dir)} is not a training run folder")
+    config: dict[str, Any] = yaml.safe_load(path.read_text())
+    if not isinstance(config, dict) or not isinstance(config.get("args"), dict):
+        raise ValueError(f"{path} has no 'args' mapping: not written by python train.py train")
+    return config
+
+
+def resume_args(run_dir: str | pathlib.Path, **given: Any) -> TrainArgs:
+    """The :class:`TrainArgs` of the run in ``run_dir`` (its ``config.yml``), to continue it with :func:`train`.
+
+    Args:
+        run_dir: The run folder.
+        **given: Fields the caller sets explicitly (e.g. from command-line flags); those of :data:`RESUME_FREE`
+            replace the saved ones, any other must equal the saved value.
+
+    Raises:
+        FileNotFoundError: No ``config.yml``.
+        ValueError: A given field conflicts with the saved configuration (naming the field), or an unknown field.
+    """
+    saved = read_run_config(run_dir)["args"]
+    names = {f.name for f in dataclasses.fields(TrainArgs)}
+    fields = {k: v for k, v in saved.items() if k in names}
+    for k, v in given.items():
+        if k not in names:
+            raise ValueError(f"resume: unknown TrainArgs field {k!r}")
+        if k in RESUME_FREE:
+            fields[k] = v
+        elif plain(v) != plain(fields.get(k)):
+            raise ValueError(f"resume: {k} = {v!r} conflicts with the saved run's {fields.get(k)!r} "
+                             f"({pathlib.Path(run_dir) / 'config.yml'}); drop it to continue the run as configured")
+    fields["resume"] = str(run_dir)
+    fields["out"] = None
+    fields["baselines"] = tuple(fields.get("baselines") or ())
+    return TrainArgs(**fields).validate()
 
 
 #: Backends of :func:`train_seeds`.
@@ -291,7 +467,12 @@ def train_seeds(args: TrainArgs, seeds: Sequence[int], backend: str = "serial",
     """
     runs = seed_args(args, seeds)
     if backend == "serial":
-        return [train(a) for a in runs]
+        results = []
+        for a in runs:
+            results.append(train(a))
+            if results[-1].stopped_by:  # a signal stops the whole fan-out, not only the run it reached
+                break
+        return results
     if backend != "ray":
         raise ValueError(f"unknown training backend {backend!r}; known: {', '.join(TRAIN_BACKENDS)}")
     ray = init_ray(ray_address)
@@ -301,8 +482,9 @@ def train_seeds(args: TrainArgs, seeds: Sequence[int], backend: str = "serial",
 
 def _evaluate(args: TrainArgs, model_path: pathlib.Path, env_kwargs: dict[str, Any],
               vecnormalize: pathlib.Path | None) -> tuple[Evaluation, dict[str, Any]]:
-    agent = agent_spec(args.agent_name, model_path, args.algo, args.prior, args.residual_scale, args.observe_prior,
-                       args.prior_config, env_kwargs, vecnormalize)
+    agent = agent_spec(args.agent_name, model_path, args.algo, args.prior, args.scale, args.observe_prior,
+                       args.prior_config, env_kwargs, vecnormalize, level=args.level, history=args.history,
+                       asymmetric=args.asymmetric)
     others = [b for b in ([args.prior] if args.prior else []) + list(args.baselines) if b is not None]
     others = list(dict.fromkeys(others))  # the prior once, even when it is also a baseline
     reference = args.prior if args.prior else (others[0] if others else None)
