@@ -148,7 +148,6 @@ def test_project_reads_zoo_noise_callback_and_refuses_what_it_cannot_apply():
 @pytest.mark.parametrize("algo", sorted(algos.ALGOS))
 def test_zoo_callback_gives_the_model_the_project_builds(algo):
     """ZeroActionInit (what rl-zoo3 runs) and make_model (what `quav train` runs) give the same parameters."""
-    import stable_baselines3
     import torch
 
     from agents.callbacks import ZeroActionInit
@@ -156,7 +155,7 @@ def test_zoo_callback_gives_the_model_the_project_builds(algo):
     hp = algos.read_hyperparams(algo, overrides={} if algo == "ppo" else {"buffer_size": 1000})
     venv = envs.make_vec_env(n_envs=1, seed=0, prior="st-smc", env_kwargs=SHORT, normalize=hp["normalize"])
     project = algos.make_model(algo, venv, hp, seed=5)
-    cls = getattr(stable_baselines3, algos.ALGOS[algo])
+    cls = algos.algo_class(algo)
     zoo = cls(env=venv, seed=5, device="cpu", **algos.model_kwargs(algo, hp))
     before = {k: v.clone() for k, v in zoo.policy.state_dict().items()}
     cb = ZeroActionInit(verbose=0)
