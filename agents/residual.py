@@ -464,8 +464,10 @@ class ResidualPolicy:
                 raise RuntimeError(f"{self.prior_name}: internal_state() changed size from {self._prior.n_internal} "
                                    f"to {internal.shape[1]}")
             feats = prior_features(batch, prior_action, internal, clock * prior.ctrl_dt)
-        # episode_start reaches a stateful model_view (a history restarts its rows); an MLP model ignores it.
-        residual, _ = self.model.predict(feats, episode_start=start, deterministic=deterministic)
+        if getattr(self, "model_view", None) is not None:  # a stateful view: a history restarts its rows
+            residual, _ = self.model.predict(feats, episode_start=start, deterministic=deterministic)
+        else:
+            residual, _ = self.model.predict(feats, deterministic=deterministic)
         if acc:
             delta = self.scale * np.clip(np.asarray(residual, dtype=np.float64).reshape(n, 3), -1.0, 1.0)
             apply_acceleration_residual(prior.batch_controller, delta)

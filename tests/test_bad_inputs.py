@@ -276,7 +276,7 @@ SPECS = [
     (lambda tmp: PolicySpec("a", "sb3", 3), TypeError, r"a 'sb3' target is a registry id or a path, got 3"),
     (lambda tmp: PolicySpec("a", "sb3", "m.zip", algo="xgb"), ValueError, r"unknown SB3 algorithm 'xgb'"),
     (lambda tmp: PolicySpec("a", "controller", "st-smc", config=[1]), TypeError, r"config must be a mapping"),
-    (lambda tmp: load_agent(tmp), FileNotFoundError, r"is not a training run folder \(no config.yml\)"),
+    (lambda tmp: load_agent(tmp), FileNotFoundError, r"is not a training run folder: .*config.yml is missing"),
 ]
 
 
@@ -365,7 +365,8 @@ CLI = [
     ([*EVAL, "--batch-size", "0"], r"error: argument --batch-size: must be a positive integer, got 0"),
     ([*EVAL, "--jobs", "0"], r"error: argument --jobs: must be a positive integer, got 0"),
     ([*SWEEP, "--jobs", "two"], r"error: argument --jobs: expected a positive integer, got 'two'"),
-    (["train", "--algo", "ppp"], r"error: argument --algo: invalid choice: 'ppp' \(choose from 'ppo', 'sac', 'td3'\)"),
+    (["train", "--algo", "ppp"], r"error: argument --algo: invalid choice: 'ppp' "
+                                 r"\(choose from 'crossq', 'ppo', 'sac', 'td3', 'tqc'\)"),
     ([*EVAL, "--scenario", "defualt"], r"error: --scenario: unknown scenario 'defualt'. Did you mean 'default'"),
     ([*TRAIN, "--scenario", "hovr"], r"error: --scenario: unknown scenario 'hovr'. Did you mean 'hover'"),
     ([*EVAL, "--backend", "dask"], r"error: argument --backend: invalid choice: 'dask' \(choose from 'local'"),
@@ -385,6 +386,21 @@ CLI = [
     (["tune", "--controller", "fl", "--seeds", "10000-10001"], r"error: --seeds: 10000 is an evaluation seed"),
     (["tune", "--controller", "fl", "--storage", "nope"], r"error: --storage: 'nope' is not a database URL"),
     (["tune", "--controller", "fl", "--crash-penalty", "-1"], r"error: --crash-penalty: must be a finite number"),
+    ([*TRAIN, "--level", "torque"], r"error: argument --level: invalid choice: 'torque' \(choose from 'wrench', "
+                                    r"'acceleration'\)"),
+    ([*TRAIN, "--level", "acceleration"], r"error: --level: acceleration needs --prior"),
+    ([*TRAIN, "--level", "acceleration", "--prior", "gtvsmc"],
+     r"error: --level: residual level 'acceleration' is not supported by controller 'gtvsmc'"),
+    ([*TRAIN, "--level", "acceleration", "--prior", "ragtvsmc"],
+     r"error: --level: residual level 'acceleration' is not supported by controller 'ragtvsmc'"),
+    ([*TRAIN, "--history", "0"], r"error: --history: history must be an integer number of control steps in 1\.\.64, "
+                                 r"got 0"),
+    ([*TRAIN, "--history", "two"], r"error: argument --history: invalid int value: 'two'"),
+    ([*TRAIN, "--checkpoint-every", "-5"], r"error: argument --checkpoint-every: must be an integer >= 0, got -5"),
+    ([*TRAIN, "--snapshot-every", "x"], r"error: argument --snapshot-every: expected an integer >= 0, got 'x'"),
+    ([*TRAIN, "--save-replay-buffer"], r"error: --save-replay-buffer: ppo is on-policy and has no replay buffer"),
+    ([*TRAIN, "--resume", "/nonexistent/run"], r"error: --resume: /nonexistent/run/config.yml is missing"),
+    ([*EVAL[:2], "/nonexistent/run/"], r"error: --policies: unknown policy '/nonexistent/run/'"),
     (["eval"], r"error: the following arguments are required: --policies"),
     (["launch"], r"error: argument command: invalid choice: 'launch'"),
 ]
@@ -428,3 +444,129 @@ def test_command_line_errors_have_no_traceback(argv, expected):
     assert proc.stderr.strip().splitlines() == [proc.stderr.strip()]
     assert proc.stderr.startswith(expected), proc.stderr
     assert "Traceback" not in proc.stderr and proc.stdout == ""
+
+
+# ----------------------------------------------------------------------- training plumbing (API and run folders)
+
+TRAIN_ARGS = [
+    ({"level": "torque"}, ValueError, r"level must be one of wrench, acceleration, got 'torque'"),
+    ({"level": "acceleration"}, ValueError, r"level 'acceleration' needs a prior"),
+    ({"level": "acceleration", "prior": "gtvsmc"}, ValueError,
+     r"residual level 'acceleration' is not supported by controller 'gtvsmc'"),
+    ({"history": 0}, ValueError, r"history must be an integer number of control steps in 1\.\.64, got 0"),
+    ({"history": 2.5}, ValueError, r"history must be an integer .* got 2\.5"),
+    ({"history": True}, ValueError, r"history must be an integer"),
+    ({"asymmetric": "yes"}, TypeError, r"asymmetric must be a bool, got 'yes'"),
+    ({"residual_scale": 0.0}, ValueError, r"residual_scale must be a positive number \(or None"),
+    ({"checkpoint_every": -1}, ValueError, r"checkpoint_every must be an integer number of env steps >= 0"),
+    ({"snapshot_every": 1.5}, ValueError, r"snapshot_every must be an integer number of env steps >= 0"),
+    ({"save_replay_buffer": True, "algo": "ppo"}, ValueError, r"save_replay_buffer: ppo is on-policy"),
+    ({"save_replay_buffer": "no", "algo": "sac"}, TypeError, r"save_replay_buffer must be a bool"),
+    ({"resume": "runs/x", "out": "runs/y"}, ValueError, r"resume: the run continues in its own folder runs/x"),
+    ({"algo": "tqcc"}, ValueError, r"unknown algorithm 'tqcc'. Did you mean 'tqc'"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "error", "match"), TRAIN_ARGS, ids=[str(k) for k, _, _ in TRAIN_ARGS])
+def test_bad_train_args(kwargs, error, match):
+    from agents.train import TrainArgs
+
+    with pytest.raises(error, match=match):
+        TrainArgs(**kwargs).validate()
+
+
+def test_bad_asymmetric_algorithm():
+    from agents.asymmetric import check_asymmetric
+
+    with pytest.raises(ValueError, match=r"asymmetric critic: algorithm 'recurrentppo' cannot use one"):
+        check_asymmetric("recurrentppo")
+
+
+def _fake_run(tmp_path, normalize=True, model=True, checkpoint=False):
+    """A run folder with a config.yml (and optionally a model, checkpoint) without training anything."""
+    import dataclasses
+
+    import yaml
+
+    from agents.train import TrainArgs
+
+    run = tmp_path / "run"
+    run.mkdir()
+    config = {"args": dataclasses.asdict(TrainArgs(algo="ppo", baselines=())), "env_kwargs": {"scenario": "default"},
+              "hyperparams": {"normalize": normalize}}
+    config["args"]["baselines"] = []
+    (run / "config.yml").write_text(yaml.safe_dump(config))
+    if model:
+        with zipfile.ZipFile(run / "model.zip", "w") as zf:
+            zf.writestr("data", "{}")
+    if checkpoint:
+        (run / "checkpoints").mkdir()
+        (run / "checkpoints" / "checkpoint.json").write_text(json.dumps({"num_timesteps": 8, "files": []}))
+    return run
+
+
+def test_run_folder_missing_files_fail_clearly(tmp_path):
+    run = _fake_run(tmp_path)
+    with pytest.raises(FileNotFoundError, match=r"normalised its observations in training but .*vecnormalize.pkl "
+                                                r"is missing"):
+        load_agent(run)
+    (run / "model.zip").unlink()
+    with pytest.raises(FileNotFoundError, match=r"has no trained model: .*model.zip is missing"):
+        parse_policy(str(run))
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    with zipfile.ZipFile(bare / "model.zip", "w") as zf:
+        zf.writestr("data", "{}")
+    with pytest.raises(FileNotFoundError, match=r"is not a training run folder: .*bare/config.yml is missing"):
+        parse_policy(str(bare))
+
+
+@pytest.mark.parametrize(("make", "extra", "match"), [
+    (lambda tmp: _fake_run(tmp), [], r"--policies: .*normalised its observations in training but "
+                                     r".*vecnormalize.pkl is missing"),
+    (lambda tmp: _fake_run(tmp, model=False), [], r"--policies: .* has no trained model: .*model.zip is missing"),
+    (lambda tmp: (_fake_run(tmp) / "config.yml").unlink() or tmp / "run", [],
+     r"--policies: .*is not a training run folder: .*config.yml is missing"),
+], ids=["no-vecnormalize", "no-model", "no-config"])
+def test_eval_of_a_broken_run_folder_is_one_line(make, extra, match, tmp_path, capsys, monkeypatch):
+    import agents.evaluate
+
+    run = make(tmp_path)
+    monkeypatch.setattr(agents.evaluate, "run_batch", lambda *a, **k: pytest.fail("an episode ran"))
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["eval", "--policies", str(run), *extra, "--out", str(tmp_path / "ev")], prog="train.py")
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and __import__("re").search(match, err[0]), err
+    assert not (tmp_path / "ev").exists()
+
+
+@pytest.mark.parametrize(("extra", "match"), [
+    (["--algo", "td3"], r"error: --algo: 'td3' conflicts with the resumed run's algo = 'ppo'"),
+    (["--history", "3"], r"error: --history: 3 conflicts with the resumed run's history = None"),
+    (["--episode-s", "2"], r"error: --episode-s: \{'episode_s': 2.0\} conflicts with the resumed run's env_kwargs"),
+    (["--seeds", "2"], r"error: --seeds: cannot be combined with --resume"),
+    ([], r"error: --resume: .* has no checkpoint \(.*checkpoint.json is missing\)"),
+], ids=["algo", "history", "env", "seeds", "no-checkpoint"])
+def test_bad_resume_command_line(extra, match, tmp_path, capsys):
+    run = _fake_run(tmp_path, checkpoint=bool(extra))
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["train", "--resume", str(run), *extra], prog="train.py")
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and __import__("re").search(match, err[0]), err
+
+
+def test_bad_resume_api(tmp_path):
+    from agents.train import resume_args, train
+
+    run = _fake_run(tmp_path, checkpoint=True)
+    with pytest.raises(ValueError, match=r"resume: n_envs = 2 conflicts with the saved run's None"):
+        resume_args(run, n_envs=2)
+    with pytest.raises(ValueError, match=r"resume: unknown TrainArgs field 'n_env'"):
+        resume_args(run, n_env=2)
+    with pytest.raises(FileNotFoundError, match=r"config.yml is missing"):
+        resume_args(tmp_path / "nothing")
+    (run / "checkpoints" / "checkpoint.json").unlink()
+    with pytest.raises(FileNotFoundError, match=r"has no checkpoint"):
+        train(resume_args(run))
