@@ -1,4 +1,4 @@
-"""PPO / SAC / TD3 from plain YAML hyperparameters in rl-zoo3's format (read without its ``eval``).
+"""PPO / SAC / TD3 (SB3) and TQC / CrossQ (sb3-contrib) from plain YAML hyperparameters in rl-zoo3's format.
 
 ``agents/hyperparams/<algo>.yaml`` maps an env id to the algorithm's keywords, using only keys rl-zoo3
 understands, so the same file trains with ``python -m rl_zoo3.train --algo <algo> --env QuavWind-v0
@@ -27,7 +27,10 @@ name one of :data:`ACTIVATIONS`. ``callback`` may only name :data:`ZERO_ACTION_I
 ``noise_std``, or the older ``action_noise: {type: ..., sigma: ...}``; ``train_freq`` may be a list
 ``[1, episode]``; ``env_kwargs`` is rl-zoo3's and is refused by :func:`agents.train.train` (give them as
 ``TrainArgs.env_kwargs``); every other key must be a keyword of the algorithm's constructor (a typo raises with
-a suggestion). torch and SB3 are imported only when a model is built.
+a suggestion). torch and SB3 are imported only when a model is built. TQC and CrossQ come from sb3-contrib
+(:func:`algo_class`); CrossQ has no target networks (no ``tau``) and BatchRenorm in its networks, left at
+sb3-contrib's defaults. ``make_model(..., asymmetric=True)`` swaps the YAML's ``policy`` for the
+asymmetric actor-critic policy of :mod:`agents.asymmetric` (docs/tasks.md#what-the-agent-sees).
 
 Defaults are small and chosen for a 2-core CPU machine with one torch thread (see the YAML comments).
 """
@@ -85,7 +88,7 @@ def read_hyperparams(algo: str, env_id: str = "QuavWind-v0", path: str | pathlib
     """The hyperparameters of ``algo`` for ``env_id``: the YAML entry, then ``overrides`` on top, validated.
 
     Args:
-        algo: ``"ppo"``, ``"sac"`` or ``"td3"``.
+        algo: A key of :data:`ALGOS` (``"ppo"``, ``"sac"``, ``"td3"``, ``"tqc"``, ``"crossq"``).
         env_id: Top-level key of the YAML file.
         path: YAML file; None reads ``agents/hyperparams/<algo>.yaml``.
         overrides: Entries replacing the file's (``policy_kwargs`` is merged key by key).
@@ -312,7 +315,7 @@ def make_model(algo: str, env: Any, hp: Mapping[str, Any], seed: int, verbose: i
     """Build the SB3 model of ``algo`` on ``env`` (a VecEnv) with hyperparameters ``hp``, on the CPU.
 
     Args:
-        algo: ``"ppo"``, ``"sac"`` or ``"td3"``.
+        algo: A key of :data:`ALGOS` (``"ppo"``, ``"sac"``, ``"td3"``, ``"tqc"``, ``"crossq"``).
         env: The training VecEnv (:func:`agents.envs.make_vec_env`).
         hp: Validated hyperparameters (:func:`read_hyperparams`); run keys are ignored here.
         seed: Seed of the model (torch, its action-space sampling, the env's first reset).

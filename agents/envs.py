@@ -48,9 +48,9 @@ MONITOR_KEYWORDS = ("termination",)
 
 
 def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | None = None,
-             residual_scale: float = 0.2, env_kwargs: Mapping[str, Any] | None = None,
+             residual_scale: float | None = None, env_kwargs: Mapping[str, Any] | None = None,
              monitor_dir: str | pathlib.Path | None = None, observe_prior: bool = True,
-             prior_config: Mapping[str, Any] | None = None) -> Callable[[], gym.Env]:
+             prior_config: Mapping[str, Any] | None = None, level: str = "wrench") -> Callable[[], gym.Env]:
     """A thunk building training env number ``rank``, with every wrapper in this one function.
 
     Args:
@@ -58,11 +58,12 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
         rank: Index of the env in its vec env (action-space seed ``seed + rank``, Monitor file ``<rank>``).
         seed: Base training seed (from :data:`agents.seeds.TRAIN_SEED_RANGE`).
         prior: Registry id of the controller a residual agent corrects; None trains from scratch.
-        residual_scale: Largest change of each normalised action entry the residual can make.
+        residual_scale: Largest residual per entry (None: the level's default, agents.residual.DEFAULT_SCALES).
         env_kwargs: ``gym.make`` keywords (``scenario``, ``episode_s``, ...).
         monitor_dir: Folder of the Monitor CSV files (``<rank>.monitor.csv``); None keeps them in memory only.
         observe_prior: Append the prior's action, internal state and clock to the observation.
         prior_config: Constructor options of the prior (e.g. ``{"gains": "book"}``).
+        level: Residual level, ``"wrench"`` or ``"acceleration"`` (docs/controllers.md#residual-levels).
 
     Returns:
         A function of no arguments returning the wrapped env (what SB3's ``DummyVecEnv`` takes).
@@ -76,7 +77,7 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
 
         env = gym.make(env_id, **kwargs)
         if prior is not None:
-            env = ResidualWrapper(env, prior, scale=residual_scale, level="wrench", observe_prior=observe_prior,
+            env = ResidualWrapper(env, prior, scale=residual_scale, level=level, observe_prior=observe_prior,
                                   prior_config=prior_config)
         filename = None
         if monitor_dir is not None:

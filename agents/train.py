@@ -7,15 +7,33 @@ dataclass and its help text is the field's docstring. ``--seeds 0-4`` trains one
 
 Run folder (``--out``, default ``runs/train/<algo>-<prior or scratch>-seed<seed>``)::
 
-    model.zip            the trained SB3 model
+    model.zip            the trained SB3 model (written when training ends, not after a signal)
     vecnormalize.pkl     observation statistics (when the config normalises; evaluation loads them)
-    config.yml           resolved configuration: these arguments, the hyperparameters as used, versions
-    monitor/monitor.csv  training episodes of all sub-envs (return r, length l, wall time t, termination)
+    config.yml           resolved configuration: these arguments (level, history, asymmetric included), the
+                         hyperparameters as used, the residual scale in use, versions; never rewritten by --resume
+    monitor/monitor.csv  training episodes of all sub-envs (return r, length l, wall time t, termination);
+                         a resumed run first renames the earlier part to monitor/monitor.until-<steps>.csv
+    checkpoints/         the latest checkpoint (agents.checkpoint): model.zip, vecnormalize.pkl, optionally
+                         replay_buffer.pkl, checkpoint.json; every --checkpoint-every steps, on SIGINT/SIGTERM
+                         and at the end (unless --checkpoint-every 0)
+    snapshots/<steps>/   model.zip (+ vecnormalize.pkl) every --snapshot-every steps, for learning curves
     timing.json          wall times and steps/s of training and evaluation
     eval/                agents.evaluate output: episodes.csv, summary.md, summary.csv, benchmark.md, logs
     summary.md           headline (agent against its prior or the first baseline) + the evaluation overview
     result.json          the headline numbers
     tb/                  SB3's TensorBoard logs, with ``--tensorboard``
+
+What the agent sees and does: ``--level wrench|acceleration`` (docs/controllers.md#residual-levels; the scale
+defaults to the level's, :data:`agents.residual.DEFAULT_SCALES`), ``--history K`` and ``--asymmetric``
+(docs/tasks.md#what-the-agent-sees). The training stack is :func:`agents.envs.make_vec_env`'s; evaluation
+rebuilds the same observation in front of the model (:func:`agents.evaluate.agent_spec`).
+
+Stopping and resuming: SIGINT/SIGTERM during training end ``learn`` at the next step
+(:class:`agents.checkpoint.StopOnSignal`), write the checkpoint, print how to resume and skip the evaluation (the
+command line exits with 130 / 143). ``python train.py train --resume RUN`` reads ``RUN/config.yml``, rebuilds the
+env stack and the model from the checkpoint and continues to the same total step count; an option given with it
+that contradicts the saved config is an error naming the option. With PPO the rollout in progress at the signal is
+dropped (its steps still count), so a resumed run is a continuation, not a bit-exact replay.
 
 The evaluation flies the trained agent, its prior and a few baselines on the same
 :data:`~agents.seeds.EVAL_SEEDS` (disjoint from the training seeds), so "residual minus prior" is a paired
@@ -269,7 +287,10 @@ def train(args: TrainArgs, callbacks: Sequence[Any] = ()) -> TrainResult:
     run_dir = args.run_dir()
     if args.resume:
         config = read_run_config(run_dir)
-        checkpoint.read_checkpoint(run_dir)  # FileNotFoundError naming what is missing, before anything is built
+        index = checkpoint.read_checkpoint(run_dir)  # FileNotFoundError naming what is missing, before any build
+        monitor_csv = run_dir / "monitor" / "monitor.csv"
+        if monitor_csv.is_file():  # VecMonitor rewrites its file: keep the episodes before the checkpoint
+            monitor_csv.rename(monitor_csv.with_name(f"monitor.until-{int(index['num_timesteps'])}.csv"))
         hp, n_envs, total = config["hyperparams"], int(config["n_envs"]), int(config["total_timesteps"])
         env_kwargs = dict(config["env_kwargs"])
     else:
