@@ -398,8 +398,9 @@ def train(args: TrainArgs, callbacks: Sequence[Any] = ()) -> TrainResult:
 
 
 #: Fields of :class:`TrainArgs` that may differ from the saved config on ``--resume`` (they change neither the
-#: model nor the evaluation's numbers).
-RESUME_FREE = ("resume", "out", "progress", "verbose", "eval_jobs", "save_eval_logs", "tensorboard")
+#: model nor the evaluation's numbers: output, and how often the run is saved).
+RESUME_FREE = ("resume", "progress", "verbose", "eval_jobs", "save_eval_logs", "tensorboard", "checkpoint_every",
+               "snapshot_every", "save_replay_buffer")
 
 
 def read_run_config(run_dir: str | pathlib.Path) -> dict[str, Any]:
@@ -441,7 +442,7 @@ def resume_args(run_dir: str | pathlib.Path, **given: Any) -> TrainArgs:
             raise ValueError(f"resume: {k} = {v!r} conflicts with the saved run's {fields.get(k)!r} "
                              f"({pathlib.Path(run_dir) / 'config.yml'}); drop it to continue the run as configured")
     fields["resume"] = str(run_dir)
-    fields["out"] = None
+    fields["out"] = None  # the run continues where it is (its folder may have moved since)
     fields["baselines"] = tuple(fields.get("baselines") or ())
     return TrainArgs(**fields).validate()
 
