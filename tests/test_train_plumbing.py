@@ -220,3 +220,21 @@ def test_sigterm_through_the_cli_checkpoints_and_exits_143(tmp_path):
     assert "Traceback" not in stderr and "--resume" in stdout
     index = checkpoint.read_checkpoint(out)
     assert index["reason"] == "signal SIGTERM" and 0 < index["num_timesteps"] < 1_000_000
+
+
+def test_off_policy_resume_restores_the_replay_buffer(tmp_path):
+    """TQC with history and an asymmetric critic: the checkpoint carries the buffer; the resumed run ends at 200."""
+    hp = {**TINY_OFF, "policy_kwargs": {"net_arch": [16]}}
+    args = _tiny(tmp_path, algo="tqc", prior=None, level="wrench", history=2, asymmetric=True, n_envs=1,
+                 total_timesteps=200, hyperparams=hp, checkpoint_every=100, save_replay_buffer=True)
+    res = tr.train(args, callbacks=[_KillAt(120)])
+    assert res.stopped_by == "SIGINT"
+    index = checkpoint.read_checkpoint(res.run_dir)
+    assert "replay_buffer.pkl" in index["files"] and index["num_timesteps"] == 121
+    done = tr.train(tr.resume_args(res.run_dir))
+    assert done.stopped_by is None and done.timing["train_steps"] == 200
+    from sb3_contrib import TQC
+
+    model = TQC.load(res.run_dir / "model.zip", device="cpu")
+    assert model.num_timesteps == 200 and type(model.policy).__name__ == "AsymmetricTQCPolicy"
+    assert ev.load_agent(res.run_dir).target.view.history == 2
