@@ -179,8 +179,9 @@ def _add_env_overrides(p: argparse.ArgumentParser, env_json_help: str = "further
 
 def _add_policies(p: argparse.ArgumentParser) -> None:
     p.add_argument("--policies", nargs="+", required=True,
-                   help="registry ids ('all' for every one), '<algo>:<model.zip>', model paths or training run "
-                        "folders; 'label=...' names one")
+                   help="registry ids ('all' for every one; '<id>@book', '@realistic' or '@tuned' picks a gain set, "
+                        "'all@tuned' every id with it), '<algo>:<model.zip>', model paths or training run folders; "
+                        "'label=...' names one")
 
 
 def _add_seeds(p: argparse.ArgumentParser, default: int | None, help_text: str) -> None:
@@ -257,10 +258,18 @@ def _check_controllers(flag: str, ids: Sequence[str]) -> list[str]:
 
 
 def policies_from(names: Sequence[str]) -> list[str]:
-    """Expand ``all`` into every registry id."""
+    """Expand ``all`` into every registry id and ``all@<set>`` into every ``<id>@<set>``.
+
+    The set after ``@`` is checked by :func:`agents.evaluate.parse_policy`, once per expanded id.
+    """
     out: list[str] = []
     for n in names:
-        out.extend(baselines.names() if n == "all" else [n])
+        if n == "all":
+            out.extend(baselines.names())
+        elif n.startswith("all@"):
+            out.extend(f"{cid}@{n[4:]}" for cid in baselines.names())
+        else:
+            out.append(n)
     return out
 
 

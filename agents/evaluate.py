@@ -31,7 +31,7 @@ is serial for ``jobs = 1`` and processes otherwise. Every backend gives the same
 Outputs (folder ``out``)
 ------------------------
 * ``episodes.csv``: one row per policy x seed: policy, seed, every :data:`quav_gym.metrics.SUMMARY_KEYS`
-  entry, return, steps, termination, truncated, error (floats written with ``repr``, so exact).
+  entry, return, steps, termination, truncated, error, gains (floats written with ``repr``, so exact).
 * ``summary.md`` (tables), ``summary.csv`` (every metric's statistics and paired differences), ``benchmark.md``.
 * ``episodes/<policy>/seed<seed>.npz``: the episode logs; :func:`recompute` rebuilds ``episodes.csv`` from them.
 * ``config.json``: everything needed to rerun the evaluation.
@@ -63,7 +63,7 @@ import yaml
 
 import baselines
 import quav_gym  # noqa: F401  (registers QuavWind-v0, also in a fresh worker process)
-from agents.policies import SB3_ALGOS, PolicySpec, build_policy, check_model_file
+from agents.policies import GAIN_SETS, SB3_ALGOS, PolicySpec, build_policy, check_model_file, policy_gains
 from agents.residual import ResidualPolicy
 from agents.rollout import has_attitude_ref, rollout, rollout_batch
 from agents.runio import (
@@ -82,7 +82,9 @@ from agents.stats import summary_stats
 from quav_gym.metrics import SUMMARY_KEYS
 
 #: Columns of ``episodes.csv`` besides the policy, the seed and any condition columns.
-RESULT_KEYS: tuple[str, ...] = (*SUMMARY_KEYS, "return", "steps", "termination", "truncated", "error")
+#: ``gains`` is the gain set the controller actually flew with (:attr:`agents.policies.ControllerPolicy.gains`; a
+#: residual agent's prior's), "" for a learned model.
+RESULT_KEYS: tuple[str, ...] = (*SUMMARY_KEYS, "return", "steps", "termination", "truncated", "error", "gains")
 
 #: Metrics of the Markdown tables, with their units.
 TABLE_METRICS: dict[str, str] = {
@@ -156,7 +158,10 @@ def load_agent(run_dir: str | pathlib.Path) -> PolicySpec:
 def parse_policy(text: str) -> PolicySpec:
     """A policy from its command-line form.
 
-    Forms: ``<registry id>`` (e.g. ``st-smc``); ``<algo>:<path>`` (e.g. ``sac:runs/sac/model.zip``); a path to a
+    Forms: ``<registry id>`` (e.g. ``st-smc``, gain set chosen by
+    :func:`agents.policies.default_gains`); ``<registry id>@<gain set>`` with a set of
+    :data:`agents.policies.GAIN_SETS` (``st-smc@book``, ``st-smc@realistic``, ``st-smc@tuned``; label: the whole
+    text); ``<algo>:<path>`` (e.g. ``sac:runs/sac/model.zip``); a path to a
     saved SB3 ``.zip`` (algorithm read from the file); a run folder of ``python train.py train`` (it has a
     ``config.yml``; residual agents are rebuilt with their prior by :func:`load_agent`); any of these prefixed by
     ``<label>=`` to name it. Only the form is read here; :func:`check_specs` (called by :func:`evaluate` before any
@@ -165,7 +170,8 @@ def parse_policy(text: str) -> PolicySpec:
     Raises:
         TypeError: ``text`` is not a string.
         FileNotFoundError: A run folder without its ``model.zip``.
-        ValueError: None of the forms (with the closest registry ids), an empty label, or an unknown algorithm.
+        ValueError: None of the forms (with the closest registry ids), an empty label, an unknown algorithm, or
+            an unknown gain set after ``@`` (naming the accepted sets).
     """
     if not isinstance(text, str):
         raise TypeError(f"a policy is written as a string, got {text!r}")
@@ -179,6 +185,14 @@ def parse_policy(text: str) -> PolicySpec:
         return PolicySpec(name=label or _stem_name(algo.lower(), path), kind="sb3", target=path, algo=algo.lower())
     if body in baselines.REGISTRY:
         return PolicySpec(name=label or body, kind="controller", target=body)
+    cid, at, gain_set = body.rpartition("@")
+    if at and cid in baselines.REGISTRY:
+        if gain_set not in GAIN_SETS:
+            close = difflib.get_close_matches(gain_set, GAIN_SETS, n=1)
+            hint = f" Did you mean {close[0]!r}?" if close else ""
+            raise ValueError(f"unknown gain set {gain_set!r} in policy {text!r}; accepted: "
+                             f"{', '.join(GAIN_SETS)}.{hint}")
+        return PolicySpec(name=label or body, kind="controller", target=cid, config={"gains": gain_set})
     p = pathlib.Path(body)
     if p.is_dir() and (p / "config.yml").exists():
         spec = load_agent(p)
@@ -187,10 +201,10 @@ def parse_policy(text: str) -> PolicySpec:
         return PolicySpec(name=label or _stem_name(None, body), kind="sb3", target=body)
     if sep:
         raise ValueError(f"unknown algorithm {algo!r} in policy {text!r}; known: {', '.join(sorted(SB3_ALGOS))}")
-    close = difflib.get_close_matches(body, list(baselines.REGISTRY), n=3)
+    close = difflib.get_close_matches(cid if at else body, list(baselines.REGISTRY), n=3)
     hint = f" Did you mean {', '.join(repr(c) for c in close)}?" if close else ""
-    raise ValueError(f"unknown policy {text!r}: not a registry id, not '<algo>:<path>' with algo in "
-                     f"{sorted(SB3_ALGOS)}, not an existing file.{hint}")
+    raise ValueError(f"unknown policy {text!r}: not a registry id (optionally '<id>@<gain set>'), not "
+                     f"'<algo>:<path>' with algo in {sorted(SB3_ALGOS)}, not an existing file.{hint}")
 
 
 def _stem_name(algo: str | None, path: str) -> str:
@@ -212,10 +226,20 @@ def as_spec(policy: str | PolicySpec | Any) -> PolicySpec:
 
 
 def check_specs(specs: Sequence[PolicySpec]) -> None:
-    """Raise before anything flies if a spec names an unknown controller or a missing or unreadable model."""
+    """Raise before anything flies if a spec is bad.
+
+    Bad: an unknown controller or gain set, tuned gains that do not exist or do not load, a missing or
+    unreadable model.
+    """
     for s in specs:
-        if s.kind == "controller" and s.target not in baselines.REGISTRY:
-            baselines.make(s.target)  # ValueError naming the known ids and the closest ones
+        if s.kind == "controller":
+            if s.target not in baselines.REGISTRY:
+                baselines.make(s.target)  # ValueError naming the known ids and the closest ones
+            gain_set = dict(s.config).get("gains")
+            if gain_set is not None and gain_set not in GAIN_SETS:
+                raise ValueError(f"policy {s.name!r}: unknown gain set {gain_set!r}; accepted: {', '.join(GAIN_SETS)}")
+            if gain_set == "tuned":
+                baselines.gains.load_tuned(s.target)  # missing file or mismatched names, not a row of errors later
         elif s.kind == "sb3":
             check_model_file(s.target)
 
@@ -378,15 +402,31 @@ def _run_batch(batch: BatchTask) -> list[EpisodeResult]:
         policy = build_policy(first.policy, env)
         options = copy.deepcopy(dict(first.options)) if first.options is not None else None
         logs = rollout_batch(policy, batch.seeds, first.env_kwargs, options=options, batch_size=len(batch.tasks))
-        notes = ("no_att_ref",) if first.policy.kind == "controller" and not has_attitude_ref(policy) else ()
+        notes = _policy_notes(first.policy, policy)
     except Exception:  # who failed, and why, is told by flying the episodes one at a time
         return [run_episode(t) for t in batch.tasks]
     finally:
         env.close()
     wall = (time.perf_counter() - t0) / len(batch.tasks)
-    return [EpisodeResult(t.index, episode_row(t.policy.name, t.seed, t.labels, log, t.att_ref_key),
+    gains = policy_gains(policy)
+    return [EpisodeResult(t.index, episode_row(t.policy.name, t.seed, t.labels, log, t.att_ref_key, gains=gains),
                           log if t.keep_log else None, wall, notes)
             for t, log in zip(batch.tasks, logs, strict=True)]
+
+
+def _policy_notes(spec: PolicySpec, policy: Any) -> tuple[str, ...]:
+    """Notes of a built policy: ``no_att_ref`` and ``gains_fallback``.
+
+    ``no_att_ref``: a controller without an attitude reference; ``gains_fallback``: no tuned file, so the
+    default gain set fell back to realistic.
+    """
+    notes = []
+    if spec.kind == "controller" and not has_attitude_ref(policy):
+        # rollout then logs (0, 0, psi_d) as the attitude reference: say so rather than score against it.
+        notes.append("no_att_ref")
+    if getattr(policy, "gains_fallback", ""):
+        notes.append("gains_fallback")
+    return tuple(notes)
 
 
 def run_episode(task: EpisodeTask) -> EpisodeResult:
@@ -398,38 +438,41 @@ def run_episode(task: EpisodeTask) -> EpisodeResult:
     """
     t0 = time.perf_counter()
     env = gym.make("QuavWind-v0", **dict(task.env_kwargs))
-    notes: list[str] = []
+    notes: tuple[str, ...] = ()
+    gains = ""
     try:
         policy = build_policy(task.policy, env)
+        gains = policy_gains(policy)
         options = copy.deepcopy(dict(task.options)) if task.options is not None else None
         log: dict[str, Any] | None = rollout(env, policy, seed=task.seed, options=options)
         error = ""
-        if task.policy.kind == "controller" and not has_attitude_ref(policy):
-            # rollout then logs (0, 0, psi_d) as the attitude reference: say so rather than score against it.
-            notes.append("no_att_ref")
+        notes = _policy_notes(task.policy, policy)
     except Exception as exc:  # the instrument reports a failing policy instead of stopping
         log, error = None, f"{type(exc).__name__}: {exc}"
     finally:
         env.close()
-    row = episode_row(task.policy.name, task.seed, task.labels, log, task.att_ref_key, error)
-    return EpisodeResult(task.index, row, log if task.keep_log else None, time.perf_counter() - t0, tuple(notes))
+    row = episode_row(task.policy.name, task.seed, task.labels, log, task.att_ref_key, error, gains)
+    return EpisodeResult(task.index, row, log if task.keep_log else None, time.perf_counter() - t0, notes)
 
 
 def episode_row(policy: str, seed: int, labels: Mapping[str, Any], log: Mapping[str, Any] | None,
-                att_ref_key: str = "euler_ref", error: str = "") -> dict[str, Any]:
-    """The CSV row of one episode: policy, seed, labels, summarize keys, return, steps, termination, truncated."""
+                att_ref_key: str = "euler_ref", error: str = "", gains: str = "") -> dict[str, Any]:
+    """The CSV row of one episode: policy, seed, labels, summarize keys, return, steps, termination, truncated.
+
+    Then ``error`` and the gain set flown (``gains``, "" for a learned model).
+    """
     from quav_gym import metrics
 
     row: dict[str, Any] = {"policy": policy, "seed": int(seed), **dict(labels)}
     if log is None:
         row.update(dict.fromkeys(SUMMARY_KEYS, math.nan))
         row.update({"crashed": 1.0, "return": math.nan, "steps": 0, "termination": "error", "truncated": False,
-                    "error": error})
+                    "error": error, "gains": gains})
         return row
     m = metrics.summarize(log, att_ref_key=att_ref_key)
     row.update(m)
     row.update({"return": float(log["return"]), "steps": int(log["steps"]), "termination": str(log["termination"]),
-                "truncated": bool(log["truncated"]), "error": error})
+                "truncated": bool(log["truncated"]), "error": error, "gains": gains})
     return row
 
 
@@ -602,7 +645,7 @@ def recompute(folder: str | pathlib.Path, write: bool = False) -> list[dict[str,
     for f in files:
         log, meta = load_log(f)
         row = episode_row(meta["policy"], int(meta["seed"]), meta.get("labels", {}), log,
-                          meta.get("att_ref_key", "euler_ref"), meta.get("error", ""))
+                          meta.get("att_ref_key", "euler_ref"), meta.get("error", ""), meta.get("gains", ""))
         entries.append((int(meta["index"]), row))
     rows = [r for _, r in sorted(entries, key=lambda e: e[0])]
     if write:
@@ -805,8 +848,10 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], config: EvalConfig | No
     stats = summary_stats(rows, metric_keys, ref, cfg.n_boot, cfg.boot_seed)
     head = cfg.title or f"Evaluation on `{cfg.scenario}`"
     no_att = sorted(n for n, v in notes.items() if "no_att_ref" in v)
+    gains = gain_sets(rows)
+    fallback = sorted(n for n, v in notes.items() if "gains_fallback" in v)
     md = summary_markdown(stats, names, ref, seed_list, head, kwargs, options, cfg.n_boot, cfg.boot_seed, rows,
-                          no_att)
+                          no_att, gains, fallback)
     wall = time.perf_counter() - t0
     if out_dir is not None:
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -815,9 +860,9 @@ def evaluate(policies: Sequence[str | PolicySpec | Any], config: EvalConfig | No
                      "diff_mean", "diff_lo", "diff_hi", "diff_iqm", "wins", "n_paired"]
         write_csv(out_dir / "summary.csv", stats, stat_cols)
         (out_dir / "summary.md").write_text(md)
-        (out_dir / "benchmark.md").write_text(benchmark_markdown(stats, specs, seed_list, kwargs, head))
+        (out_dir / "benchmark.md").write_text(benchmark_markdown(stats, specs, seed_list, kwargs, head, gains))
         record = {"scenario": cfg.scenario, "env_kwargs": kwargs, "options": options, "seeds": seed_list,
-                  "policies": [s.describe() for s in specs], "reference": ref, "n_boot": cfg.n_boot,
+                  "policies": [s.describe() for s in specs], "gains": gains, "reference": ref, "n_boot": cfg.n_boot,
                   "boot_seed": cfg.boot_seed, "att_ref_key": cfg.att_ref_key, "save_logs": cfg.save_logs,
                   "versions": versions()}
         (out_dir / "config.json").write_text(json.dumps(record, indent=2, default=json_default))
@@ -853,7 +898,7 @@ class LogWriter:
         task = self.tasks[res.index]
         meta = {"index": task.index, "policy": task.policy.name, "seed": task.seed, "labels": dict(task.labels),
                 "env_kwargs": dict(task.env_kwargs), "options": task.options, "att_ref_key": task.att_ref_key,
-                "error": res.row.get("error", "")}
+                "error": res.row.get("error", ""), "gains": res.row.get("gains", "")}
         path = log_path(self.out_dir, task.policy.name, task.seed, task.labels)
         self._pending.append(self._pool.submit(save_log, path, res.log, meta))
         res.log = None
@@ -881,14 +926,29 @@ def log_writer(out_dir: pathlib.Path, tasks: Sequence[EpisodeTask]) -> LogWriter
 
 
 
+def gain_sets(rows: Sequence[Mapping[str, Any]]) -> dict[str, str]:
+    """Policy -> the gain set its episodes flew (the ``gains`` column), "-" for none (a learned model).
+
+    Sets that differ between a policy's episodes are joined with "+" (e.g. ``realistic+tuned``: a tuned file
+    appeared while the evaluation ran), so a mixed run is visible rather than averaged silently.
+    """
+    found: dict[str, set[str]] = {}
+    for r in rows:
+        found.setdefault(str(r["policy"]), set()).update({str(r.get("gains") or "")} - {""})
+    return {p: "+".join(sorted(v)) or "-" for p, v in found.items()}
+
+
 def summary_markdown(stats: Sequence[Mapping[str, Any]], policies: Sequence[str], reference: str | None,
                      seeds: Sequence[int], title: str, env_kwargs: Mapping[str, Any],
                      options: Mapping[str, Any] | None, n_boot: int, boot_seed: int,
-                     rows: Sequence[Mapping[str, Any]] | None = None, no_att_ref: Sequence[str] = ()) -> str:
+                     rows: Sequence[Mapping[str, Any]] | None = None, no_att_ref: Sequence[str] = (),
+                     gains: Mapping[str, str] | None = None, gains_fallback: Sequence[str] = ()) -> str:
     """The ``summary.md`` of an evaluation: overview, paired differences and one table per metric.
 
     ``no_att_ref`` lists controllers that expose no attitude reference in their ``diagnostics``; their attitude
-    metrics are against (0, 0, psi_d) and flagged as such.
+    metrics are against (0, 0, psi_d) and flagged as such. ``gains`` (policy -> gain set, :func:`gain_sets`)
+    adds a column to the overview; ``gains_fallback`` lists controllers whose default gain set fell back to
+    ``realistic`` for want of a tuned file, said in bold above the tables.
     """
     idx = {(s["policy"], s["metric"]): s for s in stats}
     buf = io.StringIO()
@@ -909,13 +969,17 @@ def summary_markdown(stats: Sequence[Mapping[str, Any]], policies: Sequence[str]
         w(f"**Attitude metrics not comparable** for {', '.join(no_att_ref)}: these controllers expose no "
           "`att_ref` in their `diagnostics`, so the log's attitude reference is (0, 0, psi_d), not their "
           "commanded roll/pitch.\n\n")
+    if gains_fallback:
+        w(f"**No tuned gains** for {', '.join(gains_fallback)}: flown with the `realistic` set instead "
+          "(docs/controllers.md#tuning); the `gains` column says which set each policy flew.\n\n")
+    g = dict(gains or {})
     w("## Overview\n\n")
-    w("| policy | RMSE 3-D [m] mean [95 % CI] | RMSE IQM [95 % CI] | max err [m] | att RMSE [rad] | crash rate "
-      "[95 % CI] | return | n |\n|---|---|---|---|---|---|---|---|\n")
+    w("| policy | gains | RMSE 3-D [m] mean [95 % CI] | RMSE IQM [95 % CI] | max err [m] | att RMSE [rad] | "
+      "crash rate [95 % CI] | return | n |\n|---|---|---|---|---|---|---|---|---|\n")
     order = sorted(policies, key=lambda p: (idx[(p, "crashed")]["mean"], nan_last(idx[(p, "rmse_3d")]["mean"])))
     for p in order:
         r, c = idx[(p, "rmse_3d")], idx[(p, "crashed")]
-        w(f"| {p} | {fmt(r['mean'])} [{fmt(r['mean_lo'])}, {fmt(r['mean_hi'])}] | {fmt(r['iqm'])} "
+        w(f"| {p} | {g.get(p, '-')} | {fmt(r['mean'])} [{fmt(r['mean_lo'])}, {fmt(r['mean_hi'])}] | {fmt(r['iqm'])} "
           f"[{fmt(r['iqm_lo'])}, {fmt(r['iqm_hi'])}] | {fmt(idx[(p, 'max_err_3d')]['mean'])} | "
           f"{fmt(idx[(p, 'att_rmse')]['mean'])} | {fmt(c['mean'], 2)} [{fmt(c['mean_lo'], 2)}, "
           f"{fmt(c['mean_hi'], 2)}] | {fmt(idx[(p, 'return')]['mean'])} | {int(r['n'])} |\n")
@@ -949,26 +1013,30 @@ def summary_markdown(stats: Sequence[Mapping[str, Any]], policies: Sequence[str]
 
 
 def benchmark_markdown(stats: Sequence[Mapping[str, Any]], specs: Sequence[PolicySpec], seeds: Sequence[int],
-                       env_kwargs: Mapping[str, Any], title: str = "Benchmark") -> str:
-    """The committed-results table (rl-zoo ``benchmark.md`` style): algo, prior, scores, episodes, seeds.
+                       env_kwargs: Mapping[str, Any], title: str = "Benchmark",
+                       gains: Mapping[str, str] | None = None) -> str:
+    """The committed-results table (rl-zoo ``benchmark.md`` style): algo, prior, gains, scores, episodes, seeds.
 
     ``algo`` is the controller id or the SB3 algorithm; ``prior`` the controller a residual agent builds on when
-    its spec's config names one (``config["prior"]``), "-" otherwise.
+    its spec's config names one (``config["prior"]``), "-" otherwise; ``gains`` the gain set flown (policy ->
+    set, :func:`gain_sets`; "-" when not given or for a learned model).
     """
+    flown = dict(gains or {})
     idx = {(s["policy"], s["metric"]): s for s in stats}
     seed_txt = f"{seeds[0]}..{seeds[-1]}" if list(seeds) == list(range(seeds[0], seeds[-1] + 1)) else str(list(seeds))
     lines = [f"# {title}", "",
              f"Env `QuavWind-v0` {json.dumps(dict(env_kwargs), default=json_default)}; evaluation seeds {seed_txt} "
              "(the same for every row). RMSE = 3-D position RMSE [m] over the flown part of each episode; CI = 95 % "
              "bootstrap of the mean.", "",
-             "| algo | prior | kind | RMSE mean | std | 95 % CI | IQM | crash rate | return mean | std | episodes "
-             "| seeds |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| algo | prior | gains | kind | RMSE mean | std | 95 % CI | IQM | crash rate | return mean | std "
+             "| episodes | seeds |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for sp in sorted(specs, key=lambda sp: (idx[(sp.name, "crashed")]["mean"],
                                             nan_last(idx[(sp.name, "rmse_3d")]["mean"]))):
         r, c, g = idx[(sp.name, "rmse_3d")], idx[(sp.name, "crashed")], idx[(sp.name, "return")]
         algo = sp.name if sp.kind != "sb3" else f"{sp.algo or 'sb3'} ({sp.name})"
         prior = str(dict(sp.config).get("prior", "-"))
-        lines.append(f"| {algo} | {prior} | {sp.kind} | {fmt(r['mean'])} | {fmt(r['std'])} | "
-                     f"[{fmt(r['mean_lo'])}, {fmt(r['mean_hi'])}] | {fmt(r['iqm'])} | {fmt(c['mean'], 2)} | "
+        lines.append(f"| {algo} | {prior} | {flown.get(sp.name, '-')} | {sp.kind} | {fmt(r['mean'])} | "
+                     f"{fmt(r['std'])} | [{fmt(r['mean_lo'])}, {fmt(r['mean_hi'])}] | {fmt(r['iqm'])} | "
+                     f"{fmt(c['mean'], 2)} | "
                      f"{fmt(g['mean'])} | {fmt(g['std'])} | {int(c['n'])} | {len(seeds)} |")
     return "\n".join(lines) + "\n"

@@ -23,6 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 import baselines
+from baselines import gains as gainsets
 from baselines.base import Controller, internal_states
 from quav_gym import interface
 from quav_gym.motors import allocate_many, ideal_rotor_speeds_batch
@@ -44,10 +45,16 @@ class ControllerPolicy:
         env: The environment (any wrapper of a QuavWindEnv, or a VecEnv whose first env is one); only its
             nominal parameters, ``ctrl_dt``, preset and action mode are read.
         **config: Constructor options when ``controller`` is an id, on top of the scenario's
-            ``controller_config`` for that id. ``gains`` defaults to ``"realistic"`` when the env runs the
-            realistic preset (docs/controllers.md#common-7).
+            ``controller_config`` for that id. Without ``gains`` (here or in the scenario's options) the gain
+            set is :func:`default_gains`: the book's on the book preset, ``"tuned"`` on the realistic preset
+            when the id has a tuned file (docs/controllers.md#tuning), else ``"realistic"``
+            (docs/controllers.md#common-7). ``gains="book"``, ``"realistic"`` or ``"tuned"`` picks one.
 
     Attributes:
+        gains: The gain set the controller was built with (``"book"``, ``"realistic"`` or ``"tuned"``), as its
+            ``config`` records it; evaluations write it beside every episode.
+        gains_fallback: Why the default fell back to ``"realistic"`` (the tuned file that is missing), or ""
+            when no fallback happened.
         diagnostics: Per-row view of the controller's last diagnostics: ``diagnostics[i]`` is a dict of env
             i's values (``len`` is the batch size).
     """
@@ -57,11 +64,13 @@ class ControllerPolicy:
         self.nominal: QuadParams = base.nominal
         self.ctrl_dt = float(base.dt)
         self.action_mode = base.action_mode
+        self.gains_fallback = ""
         if isinstance(controller, str):
             # The scenario's per-controller options (the book's gain set for that chapter), then the caller's.
             config = {**base.controller_config.get(controller, {}), **config}
-            if not self.nominal.ideal_actuators:
-                config.setdefault("gains", "realistic")
+            if "gains" not in config and not self.nominal.ideal_actuators:
+                # On the book preset nothing is added: the constructor's default is the book's set.
+                config["gains"], self.gains_fallback = _default_gains(controller, False)
             self._proto: Controller = baselines.make(controller, **config)
             self.name = controller
         else:
@@ -72,6 +81,8 @@ class ControllerPolicy:
                 raise TypeError("config keywords are only accepted with a controller id")
             self._proto = controller
             self.name = getattr(controller, "name", type(controller).__name__)
+        # What was built, not what was asked: the Ch. 3 cascade leaves the book's set out of its config.
+        self.gains: str = str((getattr(self._proto, "config", None) or {}).get("gains") or "book")
         self._ctrl: Controller | None = None
         self.n = 0
         self._steps = np.zeros(0, dtype=np.int64)
@@ -164,6 +175,43 @@ class ControllerPolicy:
                 self._steps[starts] = 0
         actions = self._act(batch)
         return (actions[0] if single else actions), state
+
+
+#: Gain sets a controller can be built with (docs/controllers.md#tuning); ``id@set`` policy strings name one.
+GAIN_SETS = ("book", "realistic", "tuned")
+
+
+def default_gains(controller: str, env: Any) -> str:
+    """The gain set :class:`ControllerPolicy` gives registry id ``controller`` in ``env`` when none is asked for.
+
+    The book's gains on the book preset (ideal actuators: the book's own plant); on the realistic preset the
+    tuned gains when ``baselines/tuned/<id>.json`` (or ``$QUAV_TUNED_DIR``) has them, else ``"realistic"``.
+    A scenario's ``controller_config`` that names a set wins over this (the policy reads it first).
+
+    Args:
+        controller: Registry id.
+        env: Any env :class:`ControllerPolicy` accepts.
+    """
+    return _default_gains(controller, _unwrap(env).nominal.ideal_actuators)[0]
+
+
+def _default_gains(controller: str, ideal_actuators: bool) -> tuple[str, str]:
+    """(gain set, reason of a fallback or "") of :func:`default_gains`."""
+    if ideal_actuators:
+        return "book", ""
+    path = gainsets.tuned_path(controller)
+    # Only a missing file falls back: a file that exists but does not load is an error baselines.make reports.
+    if path.is_file():
+        return "tuned", ""
+    return "realistic", f"no tuned gains for {controller} ({path} does not exist)"
+
+
+def policy_gains(policy: Any) -> str:
+    """The gain set of a built policy: a ControllerPolicy's, a residual's prior's, or "" for a learned model."""
+    if isinstance(policy, ControllerPolicy):
+        return policy.gains
+    prior = getattr(getattr(policy, "_prior", None), "policy", None)  # ResidualPolicy -> _Prior -> ControllerPolicy
+    return prior.gains if isinstance(prior, ControllerPolicy) else ""
 
 
 class _RowDiagnostics(Sequence[dict[str, Any]]):
