@@ -277,6 +277,13 @@ SPECS = [
     (lambda tmp: PolicySpec("a", "sb3", "m.zip", algo="xgb"), ValueError, r"unknown SB3 algorithm 'xgb'"),
     (lambda tmp: PolicySpec("a", "controller", "st-smc", config=[1]), TypeError, r"config must be a mapping"),
     (lambda tmp: load_agent(tmp), FileNotFoundError, r"is not a training run folder \(no config.yml\)"),
+    # id@set: the gain set after "@" must be one of book, realistic, tuned (docs/controllers.md#tuning)
+    (lambda tmp: parse_policy("st-smc@tunned"), ValueError,
+     r"unknown gain set 'tunned' in policy 'st-smc@tunned'; accepted: book, realistic, tuned. Did you mean 'tuned'"),
+    (lambda tmp: parse_policy("st-smc@"), ValueError, r"unknown gain set '' in policy 'st-smc@'; accepted: book"),
+    (lambda tmp: parse_policy("st-smcc@book"), ValueError, r"unknown policy 'st-smcc@book'.*Did you mean 'st-smc'"),
+    (lambda tmp: evaluate([PolicySpec("x", "controller", "st-smc", config={"gains": "tunned"})], SHORT), ValueError,
+     r"policy 'x': unknown gain set 'tunned'; accepted: book, realistic, tuned"),
 ]
 
 
@@ -385,6 +392,9 @@ CLI = [
     (["tune", "--controller", "fl", "--seeds", "10000-10001"], r"error: --seeds: 10000 is an evaluation seed"),
     (["tune", "--controller", "fl", "--storage", "nope"], r"error: --storage: 'nope' is not a database URL"),
     (["tune", "--controller", "fl", "--crash-penalty", "-1"], r"error: --crash-penalty: must be a finite number"),
+    ([*EVAL[:2], "all@bok"], r"error: --policies: unknown gain set 'bok' in policy 'ab-abftsmc@bok'; accepted: "
+                             r"book, realistic, tuned. Did you mean 'book'"),
+    ([*EVAL[:2], "st-smc@tunned"], r"error: --policies: unknown gain set 'tunned'"),
     (["eval"], r"error: the following arguments are required: --policies"),
     (["launch"], r"error: argument command: invalid choice: 'launch'"),
 ]
@@ -403,6 +413,22 @@ def test_bad_command_line(argv, match, capsys, tmp_path, monkeypatch):
     assert __import__("re").search(match, lines[0]), lines[0]
     assert "Traceback" not in err
     assert not list(tmp_path.iterdir()), "a rejected command wrote files"
+
+
+def test_missing_tuned_gains_fail_before_any_episode(monkeypatch, tmp_path, capsys):
+    import agents.evaluate
+
+    def no_episode(*args, **kwargs):
+        raise AssertionError("an episode ran")
+
+    monkeypatch.setattr(agents.evaluate, "run_batch", no_episode)
+    monkeypatch.setenv("QUAV_TUNED_DIR", str(tmp_path))  # an empty folder: no id has tuned gains
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["eval", "--policies", "all@tuned", "--out", str(tmp_path / "ev")], prog="train.py")
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("train.py: error: --policies: ab-abftsmc: no tuned gains"), err
+    assert not (tmp_path / "ev").exists()
 
 
 def test_missing_model_fails_before_any_episode(monkeypatch, tmp_path, capsys):

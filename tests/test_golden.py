@@ -14,6 +14,11 @@ import pytest
 from quav_gym.reward import LEGACY_WEIGHTS
 from tests.helpers import fly
 
+#: The gain set the values were measured with, pinned: ControllerPolicy's default on the realistic preset is the
+#: tuned set when its file exists (docs/controllers.md#tuning), and committing a tuned file must not move the
+#: env's golden values.
+GAINS = {"gains": "realistic"}
+
 # controller: (return over 2 s, x position at 2 s [m], return under LEGACY_WEIGHTS), seed 10000, measured with
 # numpy 2.4 / numba 0.68. Re-measured twice before the v0 release (env card Version History): the default
 # turbulence became "mil" (calmer gusts: x at 2 s and both returns changed) and the default reward became the
@@ -27,7 +32,7 @@ GOLDEN = {
 
 @pytest.mark.parametrize("name", sorted(GOLDEN))
 def test_golden_default_task(name):
-    log = fly(name, "default", seed=10000, episode_s=2.0)
+    log = fly(name, "default", seed=10000, episode_s=2.0, controller_kwargs=GAINS)
     ret, x_end, _ = GOLDEN[name]
     assert log["return"] == pytest.approx(ret, rel=1e-6)
     assert float(log["pos"][-1][0]) == pytest.approx(x_end, rel=1e-6)
@@ -35,5 +40,5 @@ def test_golden_default_task(name):
 
 @pytest.mark.parametrize("name", sorted(GOLDEN))
 def test_golden_default_task_legacy_reward(name):
-    log = fly(name, "default", seed=10000, episode_s=2.0, reward_weights=LEGACY_WEIGHTS)
+    log = fly(name, "default", seed=10000, episode_s=2.0, reward_weights=LEGACY_WEIGHTS, controller_kwargs=GAINS)
     assert log["return"] == pytest.approx(GOLDEN[name][2], rel=1e-6)
