@@ -207,6 +207,7 @@ def _assert_same_log(a, b):
             assert type(a[k]) is type(b[k]) and a[k] == b[k], k
 
 
+# The step counts are those of the realistic set, pinned (the default may be the tuned set once its file exists).
 @pytest.mark.parametrize(("episode_s", "expected"), [
     (2.0, [(166, "position_error", False), (193, "position_error", False), (200, "", True)]),
     # 10 001 terminates in the very last step: TimeLimit reports it truncated too, and so does the batch.
@@ -216,19 +217,23 @@ def test_rollout_batch_equals_rollout_per_seed(episode_s, expected):
     seeds = [10_001, 10_002, 10_003]
     kw = {"episode_s": episode_s}
     env = gym.make("QuavWind-v0", **kw)
-    single = [rollout(env, ControllerPolicy("st-smc", env), seed=s, options=GALE) for s in seeds]
-    batched = rollout_batch(ControllerPolicy("st-smc", env), seeds, kw, options=GALE)
+
+    def policy():
+        return ControllerPolicy("st-smc", env, gains="realistic")
+
+    single = [rollout(env, policy(), seed=s, options=GALE) for s in seeds]
+    batched = rollout_batch(policy(), seeds, kw, options=GALE)
     assert [(lg["steps"], lg["termination"], lg["truncated"]) for lg in single] == expected
     for a, b in zip(single, batched, strict=True):
         _assert_same_log(a, b)
         assert len(a["t"]) == a["steps"] + 1 and not a["action"][-1].any() and a["euler_ref"][-1, :2].tolist() == [0, 0]
     if episode_s == 2.0:  # batches of two (one of them alone) and a step cap give the same episodes too
-        for a, b in zip(single, rollout_batch(ControllerPolicy("st-smc", env), seeds, kw, options=GALE,
+        for a, b in zip(single, rollout_batch(policy(), seeds, kw, options=GALE,
                                               batch_size=2), strict=True):
             _assert_same_log(a, b)
-        capped = rollout_batch(ControllerPolicy("st-smc", env), seeds, kw, options=GALE, max_steps=170)
+        capped = rollout_batch(policy(), seeds, kw, options=GALE, max_steps=170)
         for s, b in zip(seeds, capped, strict=True):
-            _assert_same_log(rollout(env, ControllerPolicy("st-smc", env), seed=s, options=GALE, max_steps=170), b)
+            _assert_same_log(rollout(env, policy(), seed=s, options=GALE, max_steps=170), b)
         assert [b["steps"] for b in capped] == [166, 170, 170]
     env.close()
 
@@ -305,7 +310,8 @@ def _direct_log(name, seed, episode_s):
 
 def test_controller_policy_equals_direct_drive():
     seed = sd.eval_seeds(1)[0]
-    res = ev.evaluate(["st-smc"], ev.EvalConfig(seeds=[seed], env_kwargs=SHORT, progress=False, n_boot=10))
+    # The direct drive builds the realistic set, so the policy names it (the default may be the tuned set).
+    res = ev.evaluate(["st-smc@realistic"], ev.EvalConfig(seeds=[seed], env_kwargs=SHORT, progress=False, n_boot=10))
     row = res.rows[0]
     log, total, steps = _direct_log("st-smc", seed, SHORT["episode_s"])
     mine = metrics.summarize(log)

@@ -58,8 +58,8 @@ def test_acceleration_residual_applies_to_one_call_and_is_checked():
     assert ctrl._take_acceleration_residual() is None  # consumed by the call
 
 
-def fly_wrapper(prior, level, action, seed=10_003, steps=None, **kw):
-    w = ResidualWrapper(gym.make("QuavWind-v0", **kw), prior, level=level)
+def fly_wrapper(prior, level, action, seed=10_003, steps=None, prior_config=None, **kw):
+    w = ResidualWrapper(gym.make("QuavWind-v0", **kw), prior, level=level, prior_config=prior_config)
     obs, info = w.reset(seed=seed)
     out = {"pos": [info["ref_pos"] + info["pos_error"]], "action": [], "obs": [obs], "prior": [info["prior_action"]]}
     while True:
@@ -84,7 +84,9 @@ def test_zero_residual_through_the_wrapper_is_the_prior_at_both_levels(prior):
 
 
 def test_acceleration_residual_moves_the_vehicle_the_expected_way():
-    kw = {**CALM, "scenario": "hover", "episode_s": 1.0}
+    # The thresholds depend on the prior's stiffness: pinned to the realistic set they were measured with (the
+    # default on this preset is the tuned set once its file exists, docs/controllers.md#tuning).
+    kw = {**CALM, "scenario": "hover", "episode_s": 1.0, "prior_config": {"gains": "realistic"}}
     base = fly_wrapper("st-smc", "acceleration", np.zeros(3, np.float32), seed=0, **kw)
     up = fly_wrapper("st-smc", "acceleration", np.array([0.0, 0.0, 1.0], np.float32), seed=0, **kw)
     east = fly_wrapper("st-smc", "acceleration", np.array([1.0, 0.0, 0.0], np.float32), seed=0, **kw)
