@@ -1,0 +1,284 @@
+"""The residual-agent experiment: train each configuration on 5 seeds, score it on 100 paired evaluation seeds.
+
+    python scripts/agents_experiment.py train [--configs NAME ...] [--seeds 0-4] [--timesteps N]
+    python scripts/agents_experiment.py report [--eval-seeds 100] [--curve-seeds 20]
+
+``train`` trains every (configuration, seed) into ``runs/agents/<config>/seed<k>/`` (no evaluation; snapshots for
+the learning curves). ``report`` then
+
+* picks, per configuration, the seed whose agent is best on 50 *training* seeds 9000..9049 (never flown in
+  training: the training envs are reset with seeds 0..n_envs-1 + seed and continue from their own generators)
+  and ships that run under ``results/agents/<config>/`` (model.zip, vecnormalize.pkl, config.yml, summary.md);
+* evaluates the 5 agents of every configuration, their prior and the best tuned baseline on the evaluation seeds
+  10000..10099 (paired); the configuration's score on a seed is the mean over its 5 agents (the protocol:
+  averaged over training seeds, not the best seed), compared seed by seed with the prior and the best baseline
+  (mean, IQM, 95 % bootstrap CIs, probability of improvement);
+* evaluates each run's snapshots on the first 20 evaluation seeds for the learning curves;
+* writes ``results/agents.md`` and ``results/agents/learning_curves.png``.
+
+The prior and the best baseline are chosen on training seeds only: the controller with the lowest tuning
+objective (its tuned file's provenance, seeds 0..31). Nothing is selected on evaluation seeds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import pathlib
+import shutil
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+RUNS = ROOT / "runs" / "agents"
+RESULTS = ROOT / "results"
+VALIDATION_SEEDS = list(range(9000, 9050))
+
+#: PPO on the batched engine: 256 sub-envs, 256 x 32 = 8,192 samples per update. Many sub-envs per call amortise
+#: the per-call cost of the prior, the policy network and the engine (results/bench.md).
+N_ENVS = 256
+PPO_ENGINE = {"n_steps": 32, "batch_size": 1024, "n_epochs": 5, "learning_rate": 3.0e-4,
+              "policy_kwargs": {"net_arch": {"pi": [64, 64], "vf": [64, 64]}, "log_std_init": -1.0}}
+
+#: name -> (TrainArgs keywords, description). ``prior`` is filled in with the best tuned controller.
+CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
+    "ppo-wrench": ({"algo": "ppo", "level": "wrench"}, "PPO residual, wrench level"),
+    "ppo-acc": ({"algo": "ppo", "level": "acceleration", "residual_scale": 1.0},
+                "PPO residual, acceleration level"),
+    "ppo-acc-h4": ({"algo": "ppo", "level": "acceleration", "residual_scale": 1.0, "history": 4},
+                   "PPO residual, acceleration level, history 4"),
+    "ppo-acc-h4-asym": ({"algo": "ppo", "level": "acceleration", "residual_scale": 1.0, "history": 4,
+                         "asymmetric": True},
+                        "PPO residual, acceleration level, history 4, asymmetric critic"),
+    "ppo-scratch": ({"algo": "ppo", "prior": None}, "PPO from scratch (no prior)"),
+}
+
+
+def best_tuned() -> tuple[str, dict[str, Any]]:
+    """The controller with the lowest tuning objective on the training seeds, and its provenance."""
+    best: tuple[float, str, dict[str, Any]] | None = None
+    for path in sorted((ROOT / "baselines" / "tuned").glob("*.json")):
+        prov = json.loads(path.read_text())["provenance"]
+        if best is None or prov["best_value"] < best[0]:
+            best = (float(prov["best_value"]), path.stem, prov)
+    if best is None:
+        raise SystemExit("no tuned gain sets in baselines/tuned/: run `python train.py tune --controller all` first")
+    return best[1], best[2]
+
+
+def train_args(name: str, seed: int, timesteps: int) -> Any:
+    """The TrainArgs of one (configuration, seed)."""
+    from agents.train import TrainArgs
+
+    kw, _ = CONFIGS[name]
+    prior = kw.get("prior", best_tuned()[0]) if "prior" in kw else best_tuned()[0]
+    extra = {k: v for k, v in kw.items() if k != "prior"}
+    # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
+    prior_config = {"gains": "tuned"} if prior else {}
+    return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, n_envs=N_ENVS, seed=seed,
+                     eval_seeds=0,
+                     hyperparams=dict(PPO_ENGINE), out=str(RUNS / name / f"seed{seed}"), progress=False,
+                     snapshot_every=max(timesteps // 8, 1), checkpoint_every=0, **extra)
+
+
+def cmd_train(ns: argparse.Namespace) -> None:
+    """Train every (configuration, seed) of ``ns``."""
+    from agents.train import train
+
+    for name in ns.configs:
+        for seed in ns.seeds:
+            t0 = time.perf_counter()
+            res = train(train_args(name, seed, ns.timesteps))
+            print(f"{name} seed {seed}: {res.timing['train_steps']:.0f} steps in {time.perf_counter() - t0:.0f} s "
+                  f"({res.timing['train_steps_per_s']:.0f} steps/s)", flush=True)
+
+
+def _rows_by(ev: Any, policy: str, key: str) -> np.ndarray:
+    rows = sorted((r for r in ev.rows if r["policy"] == policy), key=lambda r: r["seed"])
+    return np.array([float(r[key]) for r in rows])
+
+
+def _tv(ev: Any, policy: str) -> np.ndarray:
+    return sum(_rows_by(ev, policy, f"tv_u{i}") for i in (2, 3, 4))  # type: ignore[return-value]
+
+
+def cmd_report(ns: argparse.Namespace) -> None:
+    """Select, evaluate, ship and write results/agents.md (module docstring)."""
+    from agents.checkpoint import snapshots
+    from agents.evaluate import EvalConfig, evaluate, load_agent
+    from agents.stats import describe, paired_difference
+
+    prior_id, prov = best_tuned()
+    seeds_eval = ns.eval_seeds
+    lines: list[str] = []
+    table: list[dict[str, Any]] = []
+    curves: dict[str, dict[int, list[float]]] = {}
+    for name in ns.configs:
+        runs = sorted((RUNS / name).glob("seed*"), key=lambda p: int(p.name[4:]))
+        runs = [r for r in runs if (r / "model.zip").exists()]
+        if not runs:
+            print(f"{name}: no trained runs, skipped")
+            continue
+        specs = [dataclasses.replace(load_agent(r), name=f"{name}/{r.name}") for r in runs]
+        # Selection of the shipped seed on training seeds (validation), never on evaluation seeds.
+        val = evaluate(specs, EvalConfig(seeds=VALIDATION_SEEDS, allow_train_seeds=True, jobs=ns.jobs,
+                                         save_logs=False, progress=False))
+        val_rmse = {s.name: float(np.mean(_rows_by(val, s.name, "rmse_3d"))) for s in specs}
+        chosen = min(val_rmse, key=lambda k: val_rmse[k])
+        ev = evaluate([*specs, prior_id], EvalConfig(seeds=seeds_eval, jobs=ns.jobs, save_logs=False,
+                                                     progress=False, reference=prior_id,
+                                                     out=str(RUNS / name / "eval")))
+        agents_rmse = np.mean([_rows_by(ev, s.name, "rmse_3d") for s in specs], axis=0)
+        agents_crash = np.mean([_rows_by(ev, s.name, "crashed") for s in specs], axis=0)
+        agents_tv = np.mean([_tv(ev, s.name) for s in specs], axis=0)
+        agents_sat = np.mean([_rows_by(ev, s.name, "sat_frac") for s in specs], axis=0)
+        p_rmse = _rows_by(ev, prior_id, "rmse_3d")
+        d = describe(agents_rmse)
+        diff = paired_difference(agents_rmse, p_rmse)
+        per_seed_means = [float(np.mean(_rows_by(ev, s.name, "rmse_3d"))) for s in specs]
+        p_improve = float(np.mean([np.mean(_rows_by(ev, s.name, "rmse_3d") < p_rmse) for s in specs]))
+        table.append({"config": name, "desc": CONFIGS[name][1], "n_agents": len(specs), "rmse": d,
+                      "crash": float(np.mean(agents_crash)), "tv": float(np.mean(agents_tv)),
+                      "sat": float(np.mean(agents_sat)), "diff": diff,
+                      "rel": diff["diff_mean"] / float(np.mean(p_rmse)), "p_improve": p_improve,
+                      "per_seed": per_seed_means, "chosen": chosen, "val": val_rmse,
+                      "prior_rmse": describe(p_rmse), "prior_crash": float(np.mean(_rows_by(ev, prior_id, "crashed"))),
+                      "prior_tv": float(np.mean(_tv(ev, prior_id))),
+                      "prior_sat": float(np.mean(_rows_by(ev, prior_id, "sat_frac"))),
+                      "steps": json.loads((runs[0] / "timing.json").read_text()).get("train_steps"),
+                      "train_s": [json.loads((r / "timing.json").read_text())["train_s"] for r in runs]})
+        ship(runs[[s.name for s in specs].index(chosen)], name, table[-1])
+        # Learning curves: every snapshot of every seed on the first curve seeds (reporting only).
+        curve: dict[int, list[float]] = {}
+        for run in runs:
+            snaps = snapshots(run)
+            snap_specs = []
+            for steps, folder in snaps:
+                # A snapshot folder plus its run's config.yml is a run folder load_agent understands.
+                shutil.copy2(run / "config.yml", folder / "config.yml")
+                snap_specs.append(dataclasses.replace(load_agent(folder), name=f"{run.name}@{steps}"))
+            if snap_specs:
+                cev = evaluate(snap_specs, EvalConfig(seeds=ns.curve_seeds, jobs=ns.jobs, save_logs=False,
+                                                      progress=False))
+                for (steps, _), sp in zip(snaps, snap_specs, strict=True):
+                    curve.setdefault(steps, []).append(float(np.mean(_rows_by(cev, sp.name, "rmse_3d"))))
+        curves[name] = curve
+    pev = evaluate([prior_id], EvalConfig(seeds=ns.curve_seeds, jobs=1, save_logs=False, progress=False))
+    prior_curve = float(np.mean(_rows_by(pev, prior_id, "rmse_3d")))
+    plot_curves(curves, prior_id, prior_curve)
+    write_markdown(table, prior_id, prov, seeds_eval, lines)
+
+
+def ship(run: pathlib.Path, name: str, row: dict[str, Any]) -> None:
+    """Copy the chosen run's model, statistics and config under results/agents/<name>/ with a summary."""
+    dest = RESULTS / "agents" / name
+    if dest.exists():
+        shutil.rmtree(dest)
+    dest.mkdir(parents=True)
+    for f in ("model.zip", "vecnormalize.pkl", "config.yml"):
+        if (run / f).exists():
+            shutil.copy2(run / f, dest / f)
+    d = row["rmse"]
+    (dest / "summary.md").write_text(
+        f"# {name}: {row['desc']}\n\nShipped run: `{run.relative_to(ROOT)}` (seed {run.name[4:]}), chosen as the best "
+        f"of {row['n_agents']} training seeds on the validation seeds 9000..9049 (training range; mean RMSE "
+        f"{row['val'][row['chosen']]:.4f} m).\n\nThe configuration (mean of its {row['n_agents']} agents) on the "
+        f"evaluation seeds: RMSE {d['mean']:.4f} m [{d['mean_lo']:.4f}, {d['mean_hi']:.4f}]; see "
+        f"results/agents.md.\n\n`python train.py eval --policies results/agents/{name}` flies it.\n")
+
+
+def plot_curves(curves: dict[str, dict[int, list[float]]], prior_id: str, prior_rmse: float) -> None:
+    """Mean and 95 % bootstrap band over seeds of the snapshot RMSE against env steps."""
+    from agents.report import pyplot
+    from agents.stats import bootstrap_ci
+
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, curve in curves.items():
+        if not curve:
+            continue
+        steps = sorted(curve)
+        mean = [float(np.mean(curve[s])) for s in steps]
+        lo_hi = [bootstrap_ci(np.array(curve[s]), "mean") if len(curve[s]) > 1 else (mean[i], mean[i])
+                 for i, s in enumerate(steps)]
+        ax.plot(steps, mean, marker="o", label=name)
+        ax.fill_between(steps, [a for a, _ in lo_hi], [b for _, b in lo_hi], alpha=0.2)
+    ax.axhline(prior_rmse, color="k", ls="--", label=f"prior / best tuned baseline ({prior_id})")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("evaluation RMSE 3-D [m] (first 20 evaluation seeds)")
+    ax.set_yscale("log")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    (RESULTS / "agents").mkdir(parents=True, exist_ok=True)
+    fig.tight_layout()
+    fig.savefig(RESULTS / "agents" / "learning_curves.png", dpi=120)
+    plt.close(fig)
+
+
+def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, Any], n_eval: int,
+                   extra: list[str]) -> None:
+    """results/agents.md: the ablation table and the paired comparisons."""
+    if not table:
+        return
+    p = table[0]
+    out = ["# Residual agents against the best tuned SMC", "",
+           f"Command: `python scripts/agents_experiment.py train` then `python scripts/agents_experiment.py report` "
+           f"(2-core AMD EPYC, one torch thread, {time.strftime('%Y-%m-%d')}).", "",
+           f"Prior and best tuned baseline: `{prior_id}` with `gains=\"tuned\"` (lowest tuning objective on the "
+           f"training seeds: {prov['best_value']:.4f}, study `{prov.get('study')}`). Every configuration: 5 "
+           f"training seeds, scored on {n_eval} paired evaluation seeds 10000..{10000 + n_eval - 1} of the default "
+           "task; the configuration's RMSE on a seed is the mean over its 5 agents. Differences are agent - prior "
+           "(negative = better), 95 % bootstrap CIs.", "",
+           f"Prior `{prior_id}`: RMSE {p['prior_rmse']['mean']:.4f} m [{p['prior_rmse']['mean_lo']:.4f}, "
+           f"{p['prior_rmse']['mean_hi']:.4f}], IQM {p['prior_rmse']['iqm']:.4f} m, crash rate "
+           f"{p['prior_crash']:.3f}, torque TV {p['prior_tv']:.2f} N m/s, saturation {p['prior_sat']:.3f}.", "",
+           "| configuration | steps/seed | RMSE mean [95 % CI] | IQM | agent - prior [95 % CI] | relative | "
+           "P(improve) | crash | torque TV [N m/s] | sat | per-seed means | train s/seed |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in table:
+        d, df = r["rmse"], r["diff"]
+        out.append(f"| {r['desc']} (`{r['config']}`) | {r['steps']:.0f} | {d['mean']:.4f} [{d['mean_lo']:.4f}, "
+                   f"{d['mean_hi']:.4f}] | {d['iqm']:.4f} | {df['diff_mean']:+.4f} [{df['diff_lo']:+.4f}, "
+                   f"{df['diff_hi']:+.4f}] | {100 * r['rel']:+.1f} % | {r['p_improve']:.2f} | {r['crash']:.3f} | "
+                   f"{r['tv']:.2f} | {r['sat']:.3f} | {', '.join(f'{x:.3f}' for x in r['per_seed'])} | "
+                   f"{np.mean(r['train_s']):.0f} |")
+    out += ["", "Learning curves: `results/agents/learning_curves.png` (mean and 95 % CI over the 5 seeds of each "
+            "configuration's snapshots on the first 20 evaluation seeds; the dashed line is the prior).", "",
+            "Shipped agents (`results/agents/<configuration>/`, the best seed on the validation seeds "
+            "9000..9049): " + ", ".join(f"`{r['config']}` ({r['chosen'].split('/')[-1]})" for r in table) + ".",
+            *extra]
+    (RESULTS / "agents.md").write_text("\n".join(out) + "\n")
+
+
+def main() -> None:
+    """Command line (module docstring)."""
+    from agents.seeds import parse_seed_spec
+
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    t = sub.add_parser("train")
+    t.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    t.add_argument("--seeds", default="0-4")
+    t.add_argument("--timesteps", type=int, default=500_000)
+    r = sub.add_parser("report")
+    r.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    r.add_argument("--eval-seeds", type=int, default=100)
+    r.add_argument("--curve-seeds", type=int, default=20)
+    r.add_argument("--jobs", type=int, default=1)
+    ns = ap.parse_args()
+    if ns.cmd == "train":
+        seeds = parse_seed_spec(ns.seeds)
+        ns.seeds = list(range(seeds)) if isinstance(seeds, int) else seeds
+        cmd_train(ns)
+    else:
+        cmd_report(ns)
+
+
+if __name__ == "__main__":
+    main()
