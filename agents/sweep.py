@@ -7,12 +7,13 @@ state). Per-episode overrides go through ``env.reset(options={"wind_mean": ..., 
 (:func:`agents.evaluate.run_tasks`), with the same rows as flying them one by one.
 
 Base condition: the default task (helix, 20 s) with the mean wind fixed at ``base_wind`` (4.5 m/s, the middle of
-the task's 3-6 m/s), ``base_turbulence`` ("moderate", the task's) and the **nominal plant**: the per-episode
+the task's 3-6 m/s), ``base_turbulence`` ("mil", the task's: MIL-F-8785C intensities of the episode's own mean
+wind, docs/tasks.md#default-task-wind-statistics) and the **nominal plant**: the per-episode
 +-30 % randomisation is switched off (``randomize=False``) so that a plant factor is exactly the perturbation
 flown. Axes (defaults):
 
 * ``wind``: mean wind speed 0, 2, 4, 6, 8, 10, 12 m/s (in distribution: 3-6 m/s);
-* ``turbulence``: none, light, moderate, severe (in distribution: moderate);
+* ``turbulence``: none, mil, light, moderate, severe (in distribution: mil);
 * ``mass``: mass and the three inertias multiplied by 0.6, 0.8, 1.0, 1.2, 1.4, 1.5 (in distribution: the task's
   +-30 %, i.e. 0.7-1.3).
 
@@ -40,8 +41,9 @@ from agents.runio import fmt, json_default, write_csv
 from agents.stats import describe
 from quav_gym.wind import turbulence_setting
 
-#: Turbulence severities in increasing order ("none" switches the Dryden model off).
-TURBULENCE_LEVELS = ("none", "light", "moderate", "severe")
+#: Turbulence settings in increasing order at the base wind ("none" switches the Dryden model off; "mil" at 4.5 m/s
+#: is W20 = 4.5 m/s, below "light"'s 7.72 m/s).
+TURBULENCE_LEVELS = ("none", "mil", "light", "moderate", "severe")
 #: Plant fields a "mass" factor multiplies.
 MASS_FIELDS = ("m", "ixx", "iyy", "izz")
 
@@ -66,10 +68,10 @@ class SweepGrid:
     turbulence: tuple[str, ...] = TURBULENCE_LEVELS
     mass: tuple[float, ...] = (0.6, 0.8, 1.0, 1.2, 1.4, 1.5)
     base_wind: float = 4.5
-    base_turbulence: str = "moderate"
+    base_turbulence: str = "mil"
     fields: tuple[str, ...] = MASS_FIELDS
     in_wind: tuple[float, float] = (3.0, 6.0)
-    in_turbulence: tuple[str, ...] = ("moderate",)
+    in_turbulence: tuple[str, ...] = ("mil",)
     in_mass: tuple[float, float] = (0.7, 1.3)
 
     def __post_init__(self) -> None:
@@ -226,7 +228,8 @@ def sweep_markdown(stats: Sequence[Mapping[str, Any]], cells: Sequence[Mapping[s
       f"seeds everywhere. Env `{json.dumps(dict(env_kwargs))}`; base condition: mean wind {grid.base_wind} m/s, "
       f"{grid.base_turbulence} turbulence, nominal plant (randomisation off). Each cell: RMSE 3-D [m] mean "
       "[95 % bootstrap CI] / crash rate. `ood` = outside the default task's distribution (wind 3-6 m/s, "
-      "moderate turbulence, +-30 % plant). RMSE of a crashed episode covers the part flown.\n\n")
+      f"{', '.join(grid.in_turbulence)} turbulence, +-30 % plant). RMSE of a crashed episode covers the part "
+      "flown.\n\n")
     for axis, (label, unit) in AXES.items():
         vals = [c["value"] for c in cells if c["axis"] == axis]
         if not vals:

@@ -40,11 +40,8 @@ RUNS = ROOT / "runs" / "agents"
 RESULTS = ROOT / "results"
 VALIDATION_SEEDS = list(range(9000, 9050))
 
-#: PPO on the batched engine: 256 sub-envs, 256 x 32 = 8,192 samples per update. Many sub-envs per call amortise
-#: the per-call cost of the prior, the policy network and the engine (results/bench.md).
-N_ENVS = 256
-PPO_ENGINE = {"n_steps": 32, "batch_size": 1024, "n_epochs": 5, "learning_rate": 3.0e-4,
-              "policy_kwargs": {"net_arch": {"pi": [64, 64], "vf": [64, 64]}, "log_std_init": -1.0}}
+#: PPO sized for the engine (256 sub-envs, 8,192 samples per update): the same file `make run` trains with.
+HYPERPARAMS = ROOT / "agents" / "hyperparams" / "ppo-engine.yaml"
 
 #: name -> (TrainArgs keywords, description). ``prior`` is filled in with the best tuned controller.
 CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
@@ -81,9 +78,8 @@ def train_args(name: str, seed: int, timesteps: int) -> Any:
     extra = {k: v for k, v in kw.items() if k != "prior"}
     # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
     prior_config = {"gains": "tuned"} if prior else {}
-    return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, n_envs=N_ENVS, seed=seed,
-                     eval_seeds=0,
-                     hyperparams=dict(PPO_ENGINE), out=str(RUNS / name / f"seed{seed}"), progress=False,
+    return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, seed=seed, eval_seeds=0,
+                     hyperparams_file=str(HYPERPARAMS), out=str(RUNS / name / f"seed{seed}"), progress=False,
                      snapshot_every=max(timesteps // 8, 1), checkpoint_every=0, **extra)
 
 

@@ -24,7 +24,9 @@ def tiny(tmp_path_factory):
 def test_cells_cover_the_axes_and_flag_out_of_distribution():
     cells = sw.SweepGrid().cells()
     assert [c["value"] for c in cells if c["axis"] == "wind"] == [0.0, 2.0, 4.0, 6.0, 8.0, 10.0, 12.0]
-    assert [c["value"] for c in cells if c["axis"] == "turbulence"] == ["none", "light", "moderate", "severe"]
+    assert [c["value"] for c in cells if c["axis"] == "turbulence"] == ["none", "mil", "light", "moderate", "severe"]
+    turb = {c["value"]: c["in_dist"] for c in cells if c["axis"] == "turbulence"}
+    assert turb == {"none": False, "mil": True, "light": False, "moderate": False, "severe": False}
     mass = {c["value"]: c for c in cells if c["axis"] == "mass"}
     assert mass[1.5]["options"]["plant_factors"] == {"m": 1.5, "ixx": 1.5, "iyy": 1.5, "izz": 1.5}
     assert not mass[1.5]["in_dist"] and mass[1.2]["in_dist"] and not mass[0.6]["in_dist"]

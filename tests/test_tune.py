@@ -132,8 +132,19 @@ def test_tuned_needs_provenance(tmp_path):
         G.load_tuned("fl", tmp_path)
 
 
-def test_no_tuned_files_are_shipped_yet():
-    assert not list((Path(G.__file__).parent / "tuned").glob("*.json"))
+def test_every_controller_ships_a_valid_tuned_set_with_provenance():
+    """The committed tuned sets (docs/controllers.md#tuning): one per id, loadable, tuned on training seeds."""
+    import baselines
+
+    shipped = Path(G.__file__).parent / "tuned"
+    assert sorted(p.stem for p in shipped.glob("*.json")) == sorted(baselines.names())
+    for cid in baselines.names():
+        t = G.load_tuned(cid, shipped)  # raises on missing/extra gain names or missing provenance
+        prov = json.loads((shipped / f"{cid}.json").read_text())["provenance"]
+        lo, _, hi = str(prov["seeds"]).partition("-")
+        assert 0 <= int(lo) <= int(hi or lo) <= 9999, f"{cid} was tuned on evaluation seeds {prov['seeds']}"
+        assert prov["trials"] >= 1 and prov["study"] == f"tune-{cid}"
+        assert t is not None
 
 
 # ------------------------------------------------------------------------------------------ agents.tune
