@@ -16,10 +16,17 @@ $(STAMP): pyproject.toml
 
 venv: $(STAMP)
 
-# Main job: train a residual SAC agent on the ST-SMC prior (small budget, a few minutes here) and score it against
-# its prior and the baselines on paired evaluation seeds -> runs/train/sac-st-smc-seed0/summary.md
+# Main job (under 10 min on 2 cores): train a short residual PPO run on the engine (acceleration level on the best
+# tuned controller, nlimc), then score it, the best shipped agent, its prior and the next best tuned baseline on 20
+# paired evaluation seeds -> runs/main/eval/summary.md (results/agents.md has the full 5-seed, 100-seed study).
+MAIN_PRIOR := nlimc
+MAIN_SHIPPED := results/agents/ppo-acc-h4
 run: $(STAMP)
-	$(BIN)/python train.py train --algo sac --prior st-smc --timesteps 20000
+	$(BIN)/python train.py train --algo ppo --prior $(MAIN_PRIOR) --prior-json '{"gains": "tuned"}' \
+		--level acceleration --residual-scale 1.0 --hyperparams-file agents/hyperparams/ppo-engine.yaml \
+		--timesteps 1000000 --eval-seeds 0 --out runs/main/ppo-$(MAIN_PRIOR)
+	$(BIN)/python train.py eval --policies agent=runs/main/ppo-$(MAIN_PRIOR) shipped=$(MAIN_SHIPPED) \
+		$(MAIN_PRIOR)@tuned fo-st-pid-smc@tuned --reference $(MAIN_PRIOR)@tuned --seeds 20 --out runs/main/eval
 
 lint: $(STAMP)
 	$(BIN)/ruff check quav_gym baselines agents tests scripts train.py

@@ -54,6 +54,13 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                          "asymmetric": True},
                         "PPO residual, acceleration level, history 4, asymmetric critic"),
     "ppo-scratch": ({"algo": "ppo", "prior": None}, "PPO from scratch (no prior)"),
+    # Reward variant: the default proximity term exp(-|e| / 0.5 m) is nearly flat at the tuned prior's 2 cm
+    # (0.96 against 0.98 per step for 2 cm against 1 cm), so a linear tracking term (-2 |e| per step) is added to
+    # give the residual a gradient there; smaller exploration (std 0.2 m/s^2) and twice the steps.
+    "ppo-acc-h4-track": ({"algo": "ppo", "level": "acceleration", "residual_scale": 1.0, "history": 4,
+                          "env_kwargs": {"reward_weights": {"tracking": 2.0}},
+                          "hyperparams": {"policy_kwargs": {"log_std_init": -1.6}}, "timesteps_factor": 2},
+                         "PPO residual, acceleration level, history 4, reward + linear tracking, 2x steps"),
 }
 
 
@@ -75,7 +82,8 @@ def train_args(name: str, seed: int, timesteps: int) -> Any:
 
     kw, _ = CONFIGS[name]
     prior = kw.get("prior", best_tuned()[0]) if "prior" in kw else best_tuned()[0]
-    extra = {k: v for k, v in kw.items() if k != "prior"}
+    extra = {k: v for k, v in kw.items() if k not in ("prior", "timesteps_factor")}
+    timesteps *= int(kw.get("timesteps_factor", 1))
     # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
     prior_config = {"gains": "tuned"} if prior else {}
     return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, seed=seed, eval_seeds=0,

@@ -162,7 +162,7 @@ def test_fo_st_pid_smc_freezes_position_integrators_while_the_inversion_is_limit
     assert c.att.ist[0, 2] != 0.0  # the yaw channel was not frozen (loop arrays are (n, 3), here n = 1)
 
 
-def test_realistic_gain_sets_meet_the_errata_discrete_rules():
+def test_realistic_gain_sets_meet_the_documented_discrete_rules():
     dt = 0.01
     # docs/controllers.md#fo-st-pid-smc-5: FO-ST-PID-SMC (eps1/k2) 1.6 dt / xi_att < 1; AFONFTSMC xi_att >= 0.6 kappa1
     # dt.
