@@ -17,7 +17,7 @@ rates (ctrl_dt = 10 ms, sim_dt = 1 ms: 10 RK4 sub-steps per control step):
   steps it).
 
 Training throughput (SB3 PPO with a residual prior on the engine next to SB3 PPO on Pendulum-v1, and the cost
-of the prior) needs ``agents`` and SB3, which ``quav_gym`` never imports: ``python -m agents.bench`` runs this
+of the prior) needs ``agents`` and SB3, which ``quav_gym`` never imports: ``python train.py bench --training`` runs this
 benchmark and those measurements together. Nothing here is a test: speed depends on the machine and its load.
 """
 

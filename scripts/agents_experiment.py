@@ -269,7 +269,7 @@ def main() -> None:
     t = sub.add_parser("train")
     t.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
     t.add_argument("--seeds", default="0-4")
-    t.add_argument("--timesteps", type=int, default=500_000)
+    t.add_argument("--timesteps", type=int, default=1_000_000)
     r = sub.add_parser("report")
     r.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
     r.add_argument("--eval-seeds", type=int, default=100)
