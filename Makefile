@@ -20,7 +20,7 @@ venv: $(STAMP)
 # tuned controller, nlimc), then score it, the best shipped agent, its prior and the next best tuned baseline on 20
 # paired evaluation seeds -> runs/main/eval/summary.md (results/agents.md has the full 5-seed, 100-seed study).
 MAIN_PRIOR := nlimc
-MAIN_SHIPPED := results/agents/ppo-acc-h4
+MAIN_SHIPPED := results/agents/ppo-acc
 run: $(STAMP)
 	$(BIN)/python train.py train --algo ppo --prior $(MAIN_PRIOR) --prior-json '{"gains": "tuned"}' \
 		--level acceleration --residual-scale 1.0 --hyperparams-file agents/hyperparams/ppo-engine.yaml \

@@ -465,13 +465,13 @@ def _tune(args: argparse.Namespace) -> int:
               "seeds": seeds, "env_kwargs": env_kwargs, "out": args.out, "storage": args.storage,
               "study": args.study, "sampler_seed": args.sampler_seed, "timeout": args.timeout,
               "chatter_weight": args.chatter_weight, "crash_penalty": args.crash_penalty, "jobs": args.jobs,
-              "no_pruning": args.no_pruning, "max_steps": args.max_steps}
+              "no_pruning": args.no_pruning, "max_steps": args.max_steps, "warm_start": args.warm_start}
     with _config_flag():
         tune.check_config(tune.TuneConfig(
             controller=fields["controller"], n_trials=args.trials, seeds=seeds, env_kwargs=env_kwargs,
             run_dir=args.out, storage=args.storage, study_name=args.study, sampler_seed=args.sampler_seed,
             timeout=args.timeout, chatter_weight=args.chatter_weight, crash_penalty=args.crash_penalty,
-            n_jobs=args.jobs, pruning=not args.no_pruning, max_steps=args.max_steps))
+            n_jobs=args.jobs, pruning=not args.no_pruning, max_steps=args.max_steps, warm_start=args.warm_start))
         if args.storage is not None:
             tune.open_storage(args.storage)  # a URL that is not a database, or one that cannot be opened
     return tune.main_from_args({**fields, "controller": args.controller, "seeds": seed_text, "env": env_kwargs,
@@ -740,6 +740,8 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
                     help="weight of the crash rate [m]")
     tu.add_argument("--no-pruning", action="store_true", help="no median pruning at 25/50/75 %% of the horizon")
     tu.add_argument("--max-steps", type=_positive_int, default=None, help="cap on the episode length [steps]")
+    tu.add_argument("--warm-start", action="store_true",
+                    help="also start from the committed tuned gains (refine them, e.g. on more seeds)")
     tu.add_argument("--write", action="store_true", help="write the best gains to baselines/tuned/<id>.json")
     tu.add_argument("--tuned-dir", default=None, help="folder of the tuned files (default baselines/tuned)")
     _add_out(tu, None, "run folder (default runs/tune/<id>)")

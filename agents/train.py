@@ -62,7 +62,7 @@ import yaml
 import baselines
 from agents import algos, checkpoint, envs
 from agents.algos import check_algo
-from agents.evaluate import EvalConfig, Evaluation, agent_spec, evaluate, init_ray
+from agents.evaluate import EvalConfig, Evaluation, agent_spec, evaluate, init_ray, single_threaded
 from agents.residual import DEFAULT_SCALES, LEVELS, check_prior_level
 from agents.runio import fmt, plain, progress_enabled, versions
 from agents.seeds import check_train_seed
@@ -498,8 +498,19 @@ def train_seeds(args: TrainArgs, seeds: Sequence[int], backend: str = "serial",
     if backend != "ray":
         raise ValueError(f"unknown training backend {backend!r}; known: {', '.join(TRAIN_BACKENDS)}")
     ray = init_ray(ray_address)
-    remote = ray.remote(num_cpus=1)(train)
+    remote = ray.remote(num_cpus=1)(_train_one_thread)
     return list(ray.get([remote.remote(a) for a in runs]))
+
+
+def _train_one_thread(args: TrainArgs) -> TrainResult:
+    """:func:`train` with the engine on one numba thread (a Ray task holds one CPU).
+
+    Several processes with numba's default of one thread per core oversubscribe the machine (about 8x slower,
+    measured with five processes on two cores). The results do not depend on the thread count (each vehicle is
+    computed alone).
+    """
+    with single_threaded():
+        return train(args)
 
 
 def _evaluate(args: TrainArgs, model_path: pathlib.Path, env_kwargs: dict[str, Any],

@@ -32,6 +32,7 @@ PostgreSQL URL for many machines, docs/controllers.md#tuning).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import difflib
 import json
@@ -51,6 +52,7 @@ import numpy.typing as npt
 
 import baselines
 import quav_gym  # noqa: F401  (registers QuavWind-v0)
+from agents.evaluate import single_threaded
 from agents.policies import ControllerPolicy
 from agents.rollout import rollout_batch
 from baselines import gains as gainsets
@@ -88,6 +90,9 @@ class TuneConfig:
             keep (``"book"`` or ``"realistic"``; None: ``"realistic"`` when the task runs the realistic
             preset, as :class:`~agents.policies.ControllerPolicy` chooses, else ``"book"``).
         max_steps: Cap on the episode length in control steps (None: the task's horizon; for quick looks).
+        warm_start: Also start from the controller's committed tuned gains (:func:`baselines.gains.load_tuned`),
+            enqueued after the base set: a refinement on other seeds (more of them, say) then never ends worse
+            on its own objective than the set it refines. Recorded in the provenance.
     """
 
     controller: str
@@ -105,6 +110,7 @@ class TuneConfig:
     pruning: bool = True
     base: str | None = None
     max_steps: int | None = None
+    warm_start: bool = False
 
     def resolved_run_dir(self) -> Path:
         """The run folder, ``runs/tune/<id>`` unless set."""
@@ -171,6 +177,13 @@ def check_config(config: TuneConfig) -> TuneConfig:
         raise ValueError(f"base: must be 'book', 'realistic' or None, got {config.base!r}")
     if config.max_steps is not None and (isinstance(config.max_steps, bool) or int(config.max_steps) < 1):
         raise ValueError(f"max_steps: must be a positive integer or None, got {config.max_steps!r}")
+    if not isinstance(config.warm_start, bool):
+        raise ValueError(f"warm_start: must be True or False, got {config.warm_start!r}")
+    if config.warm_start:
+        try:
+            gainsets.load_tuned(config.controller)
+        except ValueError as exc:
+            raise ValueError(f"warm_start: {exc}") from None
     return dataclasses.replace(config, seeds=seeds, env_kwargs=dict(config.env_kwargs))
 
 
@@ -368,8 +381,15 @@ def create_study(config: TuneConfig, worker: int = 0) -> Any:
             "base": base, "chatter_weight": config.chatter_weight, "crash_penalty": config.crash_penalty,
             "max_steps": config.max_steps, "pruning": config.pruning, "sampler_seed": config.sampler_seed,
             "objective": objective_text(config)})
+        warm = gainsets.load_tuned(config.controller) if config.warm_start else None
+        if warm is not None:
+            study.set_user_attr("warm_start", {"path": Path(warm.path).name, "study": warm.provenance.get("study"),
+                                               "seeds": warm.provenance.get("seeds"),
+                                               "best_value": warm.provenance.get("best_value")})
         if not study.trials:
             study.enqueue_trial(gainsets.set_values(config.controller, base))
+            if warm is not None:
+                study.enqueue_trial(dict(warm.gains))
     else:
         saved = study.user_attrs["config"]
         if saved.get("controller") != config.controller or list(saved.get("seeds", [])) != list(config.seeds):
@@ -401,9 +421,14 @@ def _run_worker(config: TuneConfig, worker: int) -> None:
     if remaining <= 0:
         return
     done = (optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED)
-    # MaxTrialsCallback stops every worker once the shared study is full (a worker may overshoot by one trial).
-    study.optimize(_objective(config, worker), n_trials=remaining, timeout=config.timeout,
-                   callbacks=[optuna.study.MaxTrialsCallback(config.n_trials, states=done)], gc_after_trial=False)
+    # Spawned workers (worker > 0) share the cores with each other: each runs the engine on one numba thread, as
+    # numba's default of one thread per core in every process oversubscribes the machine (a parallel step then
+    # waits for its slowest thread to be scheduled).
+    with single_threaded() if worker > 0 else contextlib.nullcontext():
+        # MaxTrialsCallback stops every worker once the shared study is full (a worker may overshoot by one trial).
+        study.optimize(_objective(config, worker), n_trials=remaining, timeout=config.timeout,
+                       callbacks=[optuna.study.MaxTrialsCallback(config.n_trials, states=done)],
+                       gc_after_trial=False)
 
 
 def tune(config: TuneConfig) -> Any:
@@ -513,6 +538,7 @@ def write_tuned(study: Any, path: str | os.PathLike[str] | None = None, command:
             "objective": cfg["objective"],
             "sampler": f"TPESampler(seed={cfg['sampler_seed']})",
             "pruner": "MedianPruner(n_startup_trials=5) at 25/50/75 % of the horizon" if cfg["pruning"] else "none",
+            "warm_start": study.user_attrs.get("warm_start"),
             "optuna": optuna.__version__,
             "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "command": command if command is not None else " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
@@ -554,7 +580,8 @@ def main_from_args(args: Any) -> int:
         args: A namespace (or mapping) with ``controller`` (an id or ``"all"``), ``trials``, ``seeds``
             (``"A-B"``), and optionally ``storage``, ``study``, ``jobs``, ``timeout``, ``out`` (run folder),
             ``write`` (bool: write the tuned file), ``tuned_dir``, ``sampler_seed``, ``chatter_weight``,
-            ``crash_penalty``, ``no_pruning``, ``max_steps``, ``env`` (a mapping of ``QuavWind-v0`` keywords).
+            ``crash_penalty``, ``no_pruning``, ``max_steps``, ``warm_start`` (bool), ``env`` (a mapping of
+            ``QuavWind-v0`` keywords).
 
     Returns:
         The process exit code (0).
@@ -575,6 +602,7 @@ def main_from_args(args: Any) -> int:
         n_jobs=int(a.get("jobs") or 1),
         pruning=not a.get("no_pruning", False),
         max_steps=a.get("max_steps"),
+        warm_start=bool(a.get("warm_start", False)),
     )
     command = " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
     studies = tune_all("all", config) if a["controller"] == "all" else {config.controller: tune(config)}

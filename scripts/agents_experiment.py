@@ -13,7 +13,8 @@ the learning curves). ``report`` then
   10000..10099 (paired); the configuration's score on a seed is the mean over its 5 agents (the protocol:
   averaged over training seeds, not the best seed), compared seed by seed with the prior and the best baseline
   (mean, IQM, 95 % bootstrap CIs, probability of improvement);
-* evaluates each run's snapshots on the first 20 evaluation seeds for the learning curves;
+* evaluates every other snapshot of each run (a quarter of training apart) on the first 20 evaluation seeds for
+  the learning curves;
 * writes ``results/agents.md`` and ``results/agents/learning_curves.png``.
 
 The prior and the best baseline are chosen on training seeds only: the controller with the lowest tuning
@@ -161,7 +162,9 @@ def cmd_report(ns: argparse.Namespace) -> None:
         # Learning curves: every snapshot of every seed on the first curve seeds (reporting only).
         curve: dict[int, list[float]] = {}
         for run in runs:
-            snaps = snapshots(run)
+            # Every other snapshot (4 points per run): each snapshot is one batched rollout whose cost is per step,
+            # not per seed, so the points, not the seeds, set the report's wall time.
+            snaps = snapshots(run)[1::2]
             snap_specs = []
             for steps, folder in snaps:
                 # A snapshot folder plus its run's config.yml is a run folder load_agent understands.
@@ -234,9 +237,10 @@ def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, A
     out = ["# Residual agents against the best tuned SMC", "",
            f"Command: `python scripts/agents_experiment.py train` then `python scripts/agents_experiment.py report` "
            f"(2-core AMD EPYC, one torch thread, {time.strftime('%Y-%m-%d')}).", "",
-           f"Prior and best tuned baseline: `{prior_id}` with `gains=\"tuned\"` (lowest tuning objective on the "
-           f"training seeds: {prov['best_value']:.4f}, study `{prov.get('study')}`). Every configuration: 5 "
-           f"training seeds, scored on {n_eval} paired evaluation seeds 10000..{10000 + n_eval - 1} of the default "
+           f"Prior and best tuned baseline (the same controller): `{prior_id}` with `gains=\"tuned\"` (lowest "
+           f"tuning objective on the training seeds: {prov['best_value']:.4f}, study `{prov.get('study')}`). "
+           f"Every configuration: 5 training seeds, scored on {n_eval} paired evaluation seeds "
+           f"10000..{10000 + n_eval - 1} of the default "
            "task; the configuration's RMSE on a seed is the mean over its 5 agents. Differences are agent - prior "
            "(negative = better), 95 % bootstrap CIs.", "",
            f"Prior `{prior_id}`: RMSE {p['prior_rmse']['mean']:.4f} m [{p['prior_rmse']['mean_lo']:.4f}, "
@@ -251,8 +255,12 @@ def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, A
                    f"{d['mean_hi']:.4f}] | {d['iqm']:.4f} | {df['diff_mean']:+.4f} [{df['diff_lo']:+.4f}, "
                    f"{df['diff_hi']:+.4f}] | {100 * r['rel']:+.1f} % | {r['p_improve']:.2f} | {r['crash']:.3f} | "
                    f"{r['tv']:.2f} | {r['sat']:.3f} | {', '.join(f'{x:.3f}' for x in r['per_seed'])} | "
-                   f"{np.mean(r['train_s']):.0f} |")
-    out += ["", "Learning curves: `results/agents/learning_curves.png` (mean and 95 % CI over the 5 seeds of each "
+                   f"{np.median(r['train_s']):.0f} |")
+    out += ["", "Training wall time (`train s/seed`, median over the seeds): two runs shared the 2 cores, at times "
+            "with a tuning study or the test suite beside them, so it is an upper bound; seed 0 of `ppo-wrench` and "
+            "`ppo-acc` (about 920 s) ran with numba on two threads in each of five processes, which oversubscribes "
+            "the machine (README, Speed).",
+            "", "Learning curves: `results/agents/learning_curves.png` (mean and 95 % CI over the 5 seeds of each "
             "configuration's snapshots on the first 20 evaluation seeds; the dashed line is the prior).", "",
             "Shipped agents (`results/agents/<configuration>/`, the best seed on the validation seeds "
             "9000..9049): " + ", ".join(f"`{r['config']}` ({r['chosen'].split('/')[-1]})" for r in table) + ".",

@@ -52,6 +52,20 @@ def rho(ret: np.ndarray, rmse: np.ndarray, mask: np.ndarray) -> float:
     return float(spearmanr(ret[mask], -rmse[mask]).statistic)
 
 
+def reading(new_all: float, old_all: float) -> str:
+    """The paragraph under the table: what the two rewards' correlations say."""
+    which = f"the {'new' if new_all > old_all else 'old'} reward ranks them slightly better"
+    return (f"Reading: both rewards rank the episodes as the RMSE does (target >= 0.9); over all episodes {which} "
+            f"({new_all:.3f} against {old_all:.3f}). The old one, 1 - ||e|| minus shaping, is close to a linear "
+            "function of the error, so it tracks an L2 statistic such as the mean RMSE per policy closely; but its "
+            "step reward turns negative beyond 1 m of error, where a crash (-100) is cheaper than flying on. The new "
+            "proximity term exp(-||e|| / 0.5 m) is bounded in [0, 1], so a step flown is never worth less than "
+            "ending the episode, and it is twice as steep near the reference (-2 per m of error at zero error, "
+            "against -1), so it weighs precision more: 0.90 per step at 0.05 m and 0.55 at 0.3 m, against 0.95 and "
+            "0.70. Being robust to a few bad seeds, it ranks the per-policy means less like the mean RMSE, which "
+            "those seeds dominate.")
+
+
 def main() -> None:
     """Fly every controller under both rewards and write the table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -110,14 +124,8 @@ def main() -> None:
                  f"{rho(np.array([means[n]['new'] for n in names]), ctrl_rmse, every):.4f} | "
                  f"{rho(np.array([means[n]['old'] for n in names]), ctrl_rmse, every):.4f} |")
     lines += ["", f"Crashed episodes: {int(crashed.sum())} of {len(rows)}.", "",
-              "Reading: both rewards rank the episodes as the RMSE does (target >= 0.9). The old one, 1 - ||e|| minus "
-              "shaping, is close to a linear function of the error, hence its slightly higher rank correlation with "
-              "an L2 statistic; but its step reward turns negative beyond 1 m of error, where a crash (-100) is "
-              "cheaper than flying on. The new proximity term exp(-||e|| / 0.5 m) is bounded in [0, 1], so a step "
-              "flown is never worth less than ending the episode, and it is twice as steep near the reference (-2 "
-              "per m of error at zero error, against -1), so it weighs precision more: 0.90 per step at 0.05 m and "
-              "0.55 at 0.3 m, against 0.95 and 0.70. Being robust to a few bad seeds, it ranks the per-controller "
-              "means less like the mean RMSE, which those seeds dominate.", "",
+              reading(rho(ret["new"], rmse, subsets["all episodes"]), rho(ret["old"], rmse, subsets["all episodes"])),
+              "",
               "Per policy (means over the seeds), by RMSE:", "",
               "| policy | RMSE [m] | crash rate | return new | return old |", "|---|---|---|---|---|"]
     for n in sorted(names, key=lambda n: means[n]["rmse"]):

@@ -324,7 +324,13 @@ def test_fo_bsmc_hovers_at_2ms():
 @pytest.mark.xfail(strict=True, reason="the untuned fo-bsmc gains oscillate at 10 ms on the realistic "
                    "plant (position velocity gain ~34 1/s against the lagged attitude loop); no realistic set")
 def test_fo_bsmc_hovers_at_10ms():
-    log = hover_offset_log("fo-bsmc", seconds=20.0, ctrl_dt=0.01)
+    log = hover_offset_log("fo-bsmc", seconds=20.0, ctrl_dt=0.01, controller_kwargs={"gains": "book"})
+    assert log["termination"] == "" and log["pos_err"][-1] < 0.05
+
+
+def test_fo_bsmc_tuned_hovers_at_10ms():
+    """The tuned set (ControllerPolicy's default on the realistic preset) removes the 10 ms oscillation."""
+    log = hover_offset_log("fo-bsmc", seconds=20.0, ctrl_dt=0.01, controller_kwargs={"gains": "tuned"})
     assert log["termination"] == "" and log["pos_err"][-1] < 0.05
 
 

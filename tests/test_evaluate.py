@@ -431,7 +431,9 @@ def test_residual_policy_flies_batches(tmp_path):
         a = rollout(env, agent, seed=s)
         assert a["steps"] == b["steps"] == 30
         for k in LOG_KEYS:
-            np.testing.assert_allclose(a[k], b[k], rtol=1e-5, atol=1e-6, err_msg=k)
+            # torch's float32 MLP is not bit-identical between a batch of 3 and a batch of 1 (BLAS blocking); the
+            # tuned st-smc prior's higher gains carry that to ~1e-5 relative in the rotor speeds by step 30.
+            np.testing.assert_allclose(a[k], b[k], rtol=1e-4, atol=1e-5, err_msg=k)
         assert np.array_equal(a["euler_ref"][:-1, :2] != 0, np.ones((30, 2), bool))  # the prior's reference
     # Row i of a batch is env i: a batch of one equals the single observation, and episode_start restarts a row.
     obs = np.stack([env.reset(seed=s)[0] for s in seeds])

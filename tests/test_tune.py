@@ -143,7 +143,9 @@ def test_every_controller_ships_a_valid_tuned_set_with_provenance():
         prov = json.loads((shipped / f"{cid}.json").read_text())["provenance"]
         lo, _, hi = str(prov["seeds"]).partition("-")
         assert 0 <= int(lo) <= int(hi or lo) <= 9999, f"{cid} was tuned on evaluation seeds {prov['seeds']}"
-        assert prov["trials"] >= 1 and prov["study"] == f"tune-{cid}"
+        assert prov["trials"] >= 1 and prov["study"].startswith(f"tune-{cid}")  # tune-<id>, or a refinement
+        if prov.get("warm_start"):  # refined from an earlier study, itself on training seeds
+            assert prov["warm_start"]["study"] == f"tune-{cid}"
         assert t is not None
 
 
@@ -206,6 +208,21 @@ def test_tune_resumes_and_writes_tuned_file(tmp_path, monkeypatch):
     assert G.gain_values(ctrl) == pytest.approx(study.best_params)
     with pytest.raises(ValueError, match=r"study_name: .*other seeds"):
         T.tune(T.TuneConfig("st-smc", n_trials=5, run_dir=str(tmp_path / "run"), seeds=(5, 6), max_steps=120))
+
+
+def test_warm_start_refines_the_committed_tuned_set(tmp_path, monkeypatch):
+    cfg = T.TuneConfig("st-smc", n_trials=2, run_dir=str(tmp_path / "run"), pruning=False, warm_start=True, **QUICK)
+    study = T.tune(cfg)
+    # Trial 0 is the base set, trial 1 the committed tuned set; the provenance names what was refined.
+    assert study.trials[0].params == G.set_values("st-smc", "realistic")
+    assert study.trials[1].params == pytest.approx(G.load_tuned("st-smc").gains)
+    data = json.loads(T.write_tuned(study, tmp_path / "tuned", command="x").read_text())
+    assert data["provenance"]["warm_start"]["study"] == G.load_tuned("st-smc").provenance["study"]
+    monkeypatch.setenv(G.TUNED_DIR_ENV, str(tmp_path / "empty"))
+    with pytest.raises(ValueError, match=r"warm_start: st-smc: no tuned gains"):
+        T.check_config(cfg)
+    with pytest.raises(ValueError, match=r"warm_start: must be True or False"):
+        T.check_config(T.TuneConfig("st-smc", warm_start="yes"))  # type: ignore[arg-type]
 
 
 def test_pruning_reports_rungs(tmp_path):
