@@ -55,6 +55,10 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                          "asymmetric": True},
                         "PPO residual, acceleration level, history 4, asymmetric critic"),
     "ppo-scratch": ({"algo": "ppo", "prior": None}, "PPO from scratch (no prior)"),
+    # The configuration that is best on the validation seeds (ppo-acc) on a weaker prior: tuned ST-SMC (a
+    # sliding-mode law of the book, 0.069 m on the benchmark against NLIMC's 0.024 m) leaves more to learn.
+    "ppo-acc-stsmc": ({"algo": "ppo", "level": "acceleration", "residual_scale": 1.0, "prior": "st-smc"},
+                      "PPO residual on tuned ST-SMC, acceleration level"),
     # Reward variant: the default proximity term exp(-|e| / 0.5 m) is nearly flat at the tuned prior's 2 cm
     # (0.96 against 0.98 per step for 2 cm against 1 cm), so a linear tracking term (-2 |e| per step) is added to
     # give the residual a gradient there; smaller exploration (std 0.2 m/s^2) and twice the steps.
@@ -136,26 +140,30 @@ def cmd_report(ns: argparse.Namespace) -> None:
                                          save_logs=False, progress=False))
         val_rmse = {s.name: float(np.mean(_rows_by(val, s.name, "rmse_3d"))) for s in specs}
         chosen = min(val_rmse, key=lambda k: val_rmse[k])
-        ev = evaluate([*specs, prior_id], EvalConfig(seeds=seeds_eval, jobs=ns.jobs, save_logs=False,
-                                                     progress=False, reference=prior_id,
-                                                     out=str(RUNS / name / "eval")))
+        # The configuration's own prior (the best baseline for a from-scratch agent) and the best tuned baseline.
+        own = train_args(name, 0, 1).prior or prior_id
+        ev = evaluate([*specs, *dict.fromkeys([own, prior_id])],
+                      EvalConfig(seeds=seeds_eval, jobs=ns.jobs, save_logs=False, progress=False, reference=own,
+                                 out=str(RUNS / name / "eval")))
         agents_rmse = np.mean([_rows_by(ev, s.name, "rmse_3d") for s in specs], axis=0)
         agents_crash = np.mean([_rows_by(ev, s.name, "crashed") for s in specs], axis=0)
         agents_tv = np.mean([_tv(ev, s.name) for s in specs], axis=0)
         agents_sat = np.mean([_rows_by(ev, s.name, "sat_frac") for s in specs], axis=0)
-        p_rmse = _rows_by(ev, prior_id, "rmse_3d")
+        p_rmse = _rows_by(ev, own, "rmse_3d")
         d = describe(agents_rmse)
         diff = paired_difference(agents_rmse, p_rmse)
+        diff_best = paired_difference(agents_rmse, _rows_by(ev, prior_id, "rmse_3d"))
         per_seed_means = [float(np.mean(_rows_by(ev, s.name, "rmse_3d"))) for s in specs]
         p_improve = float(np.mean([np.mean(_rows_by(ev, s.name, "rmse_3d") < p_rmse) for s in specs]))
         table.append({"config": name, "desc": CONFIGS[name][1], "n_agents": len(specs), "rmse": d,
                       "crash": float(np.mean(agents_crash)), "tv": float(np.mean(agents_tv)),
-                      "sat": float(np.mean(agents_sat)), "diff": diff,
+                      "sat": float(np.mean(agents_sat)), "diff": diff, "diff_best": diff_best, "prior": own,
+                      "report": ns.out,
                       "rel": diff["diff_mean"] / float(np.mean(p_rmse)), "p_improve": p_improve,
                       "per_seed": per_seed_means, "chosen": chosen, "val": val_rmse,
-                      "prior_rmse": describe(p_rmse), "prior_crash": float(np.mean(_rows_by(ev, prior_id, "crashed"))),
-                      "prior_tv": float(np.mean(_tv(ev, prior_id))),
-                      "prior_sat": float(np.mean(_rows_by(ev, prior_id, "sat_frac"))),
+                      "prior_rmse": describe(p_rmse), "prior_crash": float(np.mean(_rows_by(ev, own, "crashed"))),
+                      "prior_tv": float(np.mean(_tv(ev, own))),
+                      "prior_sat": float(np.mean(_rows_by(ev, own, "sat_frac"))),
                       "steps": json.loads((runs[0] / "timing.json").read_text()).get("train_steps"),
                       "train_s": [json.loads((r / "timing.json").read_text())["train_s"] for r in runs]})
         ship(runs[[s.name for s in specs].index(chosen)], name, table[-1])
@@ -176,10 +184,11 @@ def cmd_report(ns: argparse.Namespace) -> None:
                 for (steps, _), sp in zip(snaps, snap_specs, strict=True):
                     curve.setdefault(steps, []).append(float(np.mean(_rows_by(cev, sp.name, "rmse_3d"))))
         curves[name] = curve
-    pev = evaluate([prior_id], EvalConfig(seeds=ns.curve_seeds, jobs=1, save_logs=False, progress=False))
-    prior_curve = float(np.mean(_rows_by(pev, prior_id, "rmse_3d")))
-    plot_curves(curves, prior_id, prior_curve)
-    write_markdown(table, prior_id, prov, seeds_eval, lines)
+    priors = list(dict.fromkeys([prior_id, *(r["prior"] for r in table)]))
+    pev = evaluate(priors, EvalConfig(seeds=ns.curve_seeds, jobs=1, save_logs=False, progress=False))
+    prior_curves = {p: float(np.mean(_rows_by(pev, p, "rmse_3d"))) for p in priors}
+    plot_curves(curves, prior_id, prior_curves, RESULTS / ns.curves)
+    write_markdown(table, prior_id, prov, seeds_eval, lines, RESULTS / ns.out, ns.curves)
 
 
 def ship(run: pathlib.Path, name: str, row: dict[str, Any]) -> None:
@@ -197,10 +206,12 @@ def ship(run: pathlib.Path, name: str, row: dict[str, Any]) -> None:
         f"of {row['n_agents']} training seeds on the validation seeds 9000..9049 (training range; mean RMSE "
         f"{row['val'][row['chosen']]:.4f} m).\n\nThe configuration (mean of its {row['n_agents']} agents) on the "
         f"evaluation seeds: RMSE {d['mean']:.4f} m [{d['mean_lo']:.4f}, {d['mean_hi']:.4f}]; see "
-        f"results/agents.md.\n\n`python train.py eval --policies results/agents/{name}` flies it.\n")
+        f"results/{row.get('report', 'agents.md')}.\n\n"
+        f"`python train.py eval --policies results/agents/{name}` flies it.\n")
 
 
-def plot_curves(curves: dict[str, dict[int, list[float]]], prior_id: str, prior_rmse: float) -> None:
+def plot_curves(curves: dict[str, dict[int, list[float]]], prior_id: str, prior_rmse: dict[str, float],
+                path: pathlib.Path) -> None:
     """Mean and 95 % bootstrap band over seeds of the snapshot RMSE against env steps."""
     from agents.report import pyplot
     from agents.stats import bootstrap_ci
@@ -216,56 +227,64 @@ def plot_curves(curves: dict[str, dict[int, list[float]]], prior_id: str, prior_
                  for i, s in enumerate(steps)]
         ax.plot(steps, mean, marker="o", label=name)
         ax.fill_between(steps, [a for a, _ in lo_hi], [b for _, b in lo_hi], alpha=0.2)
-    ax.axhline(prior_rmse, color="k", ls="--", label=f"prior / best tuned baseline ({prior_id})")
+    for k, (pid, value) in enumerate(prior_rmse.items()):
+        label = f"best tuned baseline ({pid}; the prior of the others)" if pid == prior_id else f"prior {pid}"
+        ax.axhline(value, color="k", ls=("--", ":", "-.")[k % 3], label=label)
     ax.set_xlabel("env steps")
     ax.set_ylabel("evaluation RMSE 3-D [m] (first 20 evaluation seeds)")
     ax.set_yscale("log")
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
-    (RESULTS / "agents").mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.tight_layout()
-    fig.savefig(RESULTS / "agents" / "learning_curves.png", dpi=120)
+    fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
 def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, Any], n_eval: int,
-                   extra: list[str]) -> None:
-    """results/agents.md: the ablation table and the paired comparisons."""
+                   extra: list[str], path: pathlib.Path, curves: str) -> None:
+    """results/agents.md (or ``path``): the ablation table and the paired comparisons."""
     if not table:
         return
-    p = table[0]
+    cmd = " ".join(["python scripts/agents_experiment.py", *sys.argv[1:]])
     out = ["# Residual agents against the best tuned SMC", "",
-           f"Command: `python scripts/agents_experiment.py train` then `python scripts/agents_experiment.py report` "
+           f"Command: `python scripts/agents_experiment.py train` then `{cmd}` "
            f"(2-core AMD EPYC, one torch thread, {time.strftime('%Y-%m-%d')}).", "",
-           f"Prior and best tuned baseline (the same controller): `{prior_id}` with `gains=\"tuned\"` (lowest "
-           f"tuning objective on the training seeds: {prov['best_value']:.4f}, study `{prov.get('study')}`). "
-           f"Every configuration: 5 training seeds, scored on {n_eval} paired evaluation seeds "
-           f"10000..{10000 + n_eval - 1} of the default "
-           "task; the configuration's RMSE on a seed is the mean over its 5 agents. Differences are agent - prior "
-           "(negative = better), 95 % bootstrap CIs.", "",
-           f"Prior `{prior_id}`: RMSE {p['prior_rmse']['mean']:.4f} m [{p['prior_rmse']['mean_lo']:.4f}, "
-           f"{p['prior_rmse']['mean_hi']:.4f}], IQM {p['prior_rmse']['iqm']:.4f} m, crash rate "
-           f"{p['prior_crash']:.3f}, torque TV {p['prior_tv']:.2f} N m/s, saturation {p['prior_sat']:.3f}.", "",
-           "| configuration | steps/seed | RMSE mean [95 % CI] | IQM | agent - prior [95 % CI] | relative | "
-           "P(improve) | crash | torque TV [N m/s] | sat | per-seed means | train s/seed |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           f"Best tuned baseline: `{prior_id}` with `gains=\"tuned\"` (lowest tuning objective on the training "
+           f"seeds: {prov['best_value']:.4f}, study `{prov.get('study')}`), the prior of every configuration that "
+           f"names no other. Every configuration: 5 training seeds, scored on {n_eval} paired evaluation seeds "
+           f"10000..{10000 + n_eval - 1} of the default task; the configuration's RMSE on a seed is the mean over "
+           "its 5 agents. Differences are agent - prior and agent - best baseline (negative = better), 95 % "
+           "bootstrap CIs.", ""]
+    seen: set[str] = set()
     for r in table:
-        d, df = r["rmse"], r["diff"]
-        out.append(f"| {r['desc']} (`{r['config']}`) | {r['steps']:.0f} | {d['mean']:.4f} [{d['mean_lo']:.4f}, "
-                   f"{d['mean_hi']:.4f}] | {d['iqm']:.4f} | {df['diff_mean']:+.4f} [{df['diff_lo']:+.4f}, "
-                   f"{df['diff_hi']:+.4f}] | {100 * r['rel']:+.1f} % | {r['p_improve']:.2f} | {r['crash']:.3f} | "
+        if r["prior"] in seen:
+            continue
+        seen.add(r["prior"])
+        pr = r["prior_rmse"]
+        out.append(f"Prior `{r['prior']}` (tuned): RMSE {pr['mean']:.4f} m [{pr['mean_lo']:.4f}, {pr['mean_hi']:.4f}], "
+                   f"IQM {pr['iqm']:.4f} m, crash rate {r['prior_crash']:.3f}, torque TV {r['prior_tv']:.2f} N m/s, "
+                   f"saturation {r['prior_sat']:.3f}.")
+    out += ["", "| configuration | prior | steps/seed | RMSE mean [95 % CI] | IQM | agent - prior [95 % CI] | "
+            "relative | agent - best baseline [95 % CI] | P(improve) | crash | torque TV [N m/s] | sat | "
+            "per-seed means | train s/seed |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in table:
+        d, df, db = r["rmse"], r["diff"], r["diff_best"]
+        out.append(f"| {r['desc']} (`{r['config']}`) | {r['prior']} | {r['steps']:.0f} | {d['mean']:.4f} "
+                   f"[{d['mean_lo']:.4f}, {d['mean_hi']:.4f}] | {d['iqm']:.4f} | {df['diff_mean']:+.4f} "
+                   f"[{df['diff_lo']:+.4f}, {df['diff_hi']:+.4f}] | {100 * r['rel']:+.1f} % | {db['diff_mean']:+.4f} "
+                   f"[{db['diff_lo']:+.4f}, {db['diff_hi']:+.4f}] | {r['p_improve']:.2f} | {r['crash']:.3f} | "
                    f"{r['tv']:.2f} | {r['sat']:.3f} | {', '.join(f'{x:.3f}' for x in r['per_seed'])} | "
                    f"{np.median(r['train_s']):.0f} |")
-    out += ["", "Training wall time (`train s/seed`, median over the seeds): two runs shared the 2 cores, at times "
-            "with a tuning study or the test suite beside them, so it is an upper bound; seed 0 of `ppo-wrench` and "
-            "`ppo-acc` (about 920 s) ran with numba on two threads in each of five processes, which oversubscribes "
-            "the machine (README, Speed).",
-            "", "Learning curves: `results/agents/learning_curves.png` (mean and 95 % CI over the 5 seeds of each "
-            "configuration's snapshots on the first 20 evaluation seeds; the dashed line is the prior).", "",
+    out += ["", "Training wall time (`train s/seed`, median over the seeds): two or three processes shared the 2 "
+            "cores, so it is an upper bound.",
+            "", f"Learning curves: `results/{curves}` (mean and 95 % CI over the 5 seeds of each configuration's "
+            "snapshots on the first 20 evaluation seeds; the horizontal lines are the priors).", "",
             "Shipped agents (`results/agents/<configuration>/`, the best seed on the validation seeds "
             "9000..9049): " + ", ".join(f"`{r['config']}` ({r['chosen'].split('/')[-1]})" for r in table) + ".",
             *extra]
-    (RESULTS / "agents.md").write_text("\n".join(out) + "\n")
+    path.write_text("\n".join(out) + "\n")
 
 
 def main() -> None:
@@ -283,6 +302,8 @@ def main() -> None:
     r.add_argument("--eval-seeds", type=int, default=100)
     r.add_argument("--curve-seeds", type=int, default=20)
     r.add_argument("--jobs", type=int, default=1)
+    r.add_argument("--out", default="agents.md", help="Markdown file under results/")
+    r.add_argument("--curves", default="agents/learning_curves.png", help="figure under results/")
     ns = ap.parse_args()
     if ns.cmd == "train":
         seeds = parse_seed_spec(ns.seeds)

@@ -306,14 +306,29 @@ def test_reset_restores_identical_runs(cid, scenario):
     ("nlimc", 10.0, 0.02),
 ])
 def test_hover_from_an_offset_on_the_full_model_at_10ms(cid, seconds, final_err):
-    # Realistic preset (rotor limits, motor lag, k_t = 0.25), calm air, nominal plant, ctrl_dt = 10 ms; the
-    # policy picks gains="realistic" (only fo-st-pid-smc and afonftsmc have a distinct set).
-    log = hover_offset_log(cid, seconds=seconds, ctrl_dt=0.01)
+    # Realistic preset (rotor limits, motor lag, k_t = 0.25), calm air, nominal plant, ctrl_dt = 10 ms, with
+    # gains="realistic" (only fo-st-pid-smc and afonftsmc have a distinct set), which these bounds were measured
+    # with; ControllerPolicy's default there is now the tuned set (next test).
+    log = hover_offset_log(cid, seconds=seconds, ctrl_dt=0.01, controller_kwargs={"gains": "realistic"})
     assert log["termination"] == ""
     assert np.all(np.isfinite(log["wrench"]))
     assert log["pos_err"][0] == pytest.approx(0.5)
     assert log["pos_err"][-1] < final_err
     assert np.abs(log["euler"][-1]).max() < 0.05
+
+
+@pytest.mark.parametrize(("cid", "seconds", "final_err"), [
+    ("fo-st-pid-smc", 10.0, 0.02),
+    ("fogsmc", 10.0, 0.05),
+    pytest.param("afonftsmc", 30.0, 0.05, marks=pytest.mark.xfail(
+        strict=True, reason="the tuned afonftsmc set (tuned on the helix, which starts on the reference) diverges "
+        "from a 0.5 m / 0.2 rad offset in calm air: position_error (docs/controllers.md#tuning)")),
+    ("nlimc", 10.0, 0.02),
+])
+def test_tuned_sets_hover_from_an_offset_at_10ms(cid, seconds, final_err):
+    log = hover_offset_log(cid, seconds=seconds, ctrl_dt=0.01, controller_kwargs={"gains": "tuned"})
+    assert log["termination"] == ""
+    assert log["pos_err"][-1] < final_err
 
 
 def test_fo_bsmc_hovers_at_2ms():
