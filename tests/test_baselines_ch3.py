@@ -427,6 +427,7 @@ BOOK_PAIRS = [("ch3-s1", "ismc"), ("ch3-s1", "st-pid-ismc"), ("ch3-s2", "ismc"),
               ("ch3-s3", "mstftsmc"), ("ch3-s3", "st-smc"), ("ch3-s3", "nsmc")]
 
 
+@pytest.mark.slow  # a book reproduction of 25-47 s: run with -m slow (the default suite stays < 15 min)
 @pytest.mark.parametrize(("scen", "key"), BOOK_PAIRS)
 def test_book_scenario_tracking(scen, key):
     """Book run (S1 shortened): no divergence, finite, and bounds from the reference measurements.

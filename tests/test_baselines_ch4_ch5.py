@@ -332,6 +332,7 @@ def test_ch4_ch5_scenarios_as_specified():
 
 
 # ---------------------------------------------------------------------------------------------- B-ITSMC
+@pytest.mark.slow  # a book reproduction of 25-47 s: run with -m slow (the default suite stays < 15 min)
 def test_bitsmc_s43_persistent_steps():
     log = run("b-itsmc", "ch4-s1")
     assert log["termination"] == "" and np.all(np.isfinite(log["u"]))
@@ -350,6 +351,7 @@ def test_bitsmc_s43_persistent_steps():
     np.testing.assert_allclose(tv[1:] * 80.0, [335, 333, 658], rtol=0.2)  # reference totals over the run
 
 
+@pytest.mark.slow  # a book reproduction of 25-47 s: run with -m slow (the default suite stays < 15 min)
 def test_bitsmc_s43_pulses_return_to_zero():
     log = run("b-itsmc", "ch4-s1-pulse")
     np.testing.assert_allclose(rmse(log), [0.066, 0.074, 0.038], rtol=REL)
@@ -377,6 +379,7 @@ def test_c4_itsmc_rejects_constant_attitude_disturbance():
 
 
 # ---------------------------------------------------------------------------------------------- AGNSMC
+@pytest.mark.slow  # a book reproduction of 25-47 s: run with -m slow (the default suite stays < 15 min)
 def test_agnsmc_s45():
     log = run("agnsmc", "ch4-s2")
     assert log["termination"] == "" and np.all(np.isfinite(log["u"]))
@@ -393,6 +396,7 @@ def test_agnsmc_s45():
 
 
 # ---------------------------------------------------------------------------------------------- AB-ABFTSMC
+@pytest.mark.slow  # a book reproduction of 25-47 s: run with -m slow (the default suite stays < 15 min)
 def test_ababftsmc_s51():
     log = run("ab-abftsmc", "ch5-s1")
     assert log["termination"] == "" and np.all(np.isfinite(log["u"]))
@@ -407,6 +411,7 @@ def test_ababftsmc_s51():
     assert np.abs(seg[at(log, 12.5) - at(log, 10.0):]).max() < 0.006
 
 
+@pytest.mark.slow  # a book reproduction of 25-47 s: run with -m slow (the default suite stays < 15 min)
 @pytest.mark.parametrize(("scenario", "sign"), [("ch5-s2-plus", -1.0), ("ch5-s2-minus", 1.0)])
 def test_ababftsmc_s52_mass_error_leaves_slowly_decaying_z_offset(scenario, sign):
     log = run("ab-abftsmc", scenario)

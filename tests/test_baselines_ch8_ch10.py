@@ -381,6 +381,7 @@ def test_t12_fo_st_pid_smc_ch8_s2_iae_against_table_8_3():
     assert book[2] / 2 < iae[2] < 2 * book[2], iae
 
 
+@pytest.mark.slow  # a book reproduction of 25-47 s: run with -m slow (the default suite stays < 15 min)
 def test_t13_fogsmc_ch9_s2_first_30s():
     # Reference for t > 10 s: RMSE x 0.0035, y 0.004, z 0.036 m, angles <= 4e-4 rad (accept +-35 %).
     log = fly("fogsmc", "ch9-s2", episode_s=30.0)
