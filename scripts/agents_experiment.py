@@ -86,7 +86,7 @@ def train_args(name: str, seed: int, timesteps: int) -> Any:
     from agents.train import TrainArgs
 
     kw, _ = CONFIGS[name]
-    prior = kw.get("prior", best_tuned()[0]) if "prior" in kw else best_tuned()[0]
+    prior = kw["prior"] if "prior" in kw else best_tuned()[0]
     extra = {k: v for k, v in kw.items() if k not in ("prior", "timesteps_factor")}
     timesteps *= int(kw.get("timesteps_factor", 1))
     # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
