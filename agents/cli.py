@@ -12,6 +12,7 @@ Subcommands:
   (:mod:`agents.report`).
 * ``sweep``: robustness sweep over wind, turbulence and mass/inertia (:mod:`agents.sweep`).
 * ``tune``: an Optuna study of a controller's gains on training seeds (:mod:`agents.tune`).
+* ``search``: an Optuna search of an agent's hyperparameters, pruned on validation RMSE (:mod:`agents.search`).
 * ``train``: train an SB3 agent from scratch or as a residual on a controller, save a run folder and evaluate
   it against its prior and baselines (:mod:`agents.train`); ``--seeds 0-4`` trains one run per seed, serially
   or as Ray tasks.
@@ -34,14 +35,14 @@ import os
 import pathlib
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, NoReturn
 
 import gymnasium as gym
 import numpy as np
 
 import baselines
-from agents import algos, checkpoint, envs, tune
+from agents import algos, checkpoint, envs, search, tune
 from agents import bench as agents_bench
 from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, check_specs, evaluate
 from agents.policies import ControllerPolicy
@@ -91,7 +92,7 @@ def _flag(name: str) -> Iterator[None]:
 #: EvalConfig / TuneConfig fields whose option is not ``--<field with dashes>``.
 _FIELD_FLAGS = {"env_kwargs": "--env-json", "options": "--options-json", "att_ref_key": "--att-ref",
                 "n_trials": "--trials", "n_jobs": "--jobs", "study_name": "--study", "run_dir": "--out",
-                "pruning": "--no-pruning"}
+                "pruning": "--no-pruning", "val_seeds": "--val-seeds", "prior_config": "--prior-json"}
 
 
 @contextlib.contextmanager
@@ -463,17 +464,45 @@ def _tune(args: argparse.Namespace) -> int:
               "seeds": seeds, "env_kwargs": env_kwargs, "out": args.out, "storage": args.storage,
               "study": args.study, "sampler_seed": args.sampler_seed, "timeout": args.timeout,
               "chatter_weight": args.chatter_weight, "crash_penalty": args.crash_penalty, "jobs": args.jobs,
-              "no_pruning": args.no_pruning, "max_steps": args.max_steps, "warm_start": args.warm_start}
+              "no_pruning": args.no_pruning, "max_steps": args.max_steps, "warm_start": args.warm_start,
+              "refine_factor": args.refine_factor}
     with _config_flag():
         tune.check_config(tune.TuneConfig(
             controller=fields["controller"], n_trials=args.trials, seeds=seeds, env_kwargs=env_kwargs,
             run_dir=args.out, storage=args.storage, study_name=args.study, sampler_seed=args.sampler_seed,
             timeout=args.timeout, chatter_weight=args.chatter_weight, crash_penalty=args.crash_penalty,
-            n_jobs=args.jobs, pruning=not args.no_pruning, max_steps=args.max_steps, warm_start=args.warm_start))
+            n_jobs=args.jobs, pruning=not args.no_pruning, max_steps=args.max_steps, warm_start=args.warm_start,
+            refine_factor=args.refine_factor))
         if args.storage is not None:
             tune.open_storage(args.storage)  # a URL that is not a database, or one that cannot be opened
     return tune.main_from_args({**fields, "controller": args.controller, "seeds": seed_text, "env": env_kwargs,
                                 "write": args.write, "tuned_dir": args.tuned_dir})
+
+
+def _search(args: argparse.Namespace) -> int:
+    scenario = _check_scenario(args.scenario)
+    env_kwargs = _env_kwargs(args)
+    prior = None if args.prior in (None, "none") else args.prior
+    seeds = None
+    if args.val_seeds is not None:
+        with _config_flag():
+            seeds = tune.parse_seeds(args.val_seeds, "val_seeds")
+    fields = {"algo": args.algo, "prior": prior, "level": args.level, "prior_config": args.prior_json or {},
+              "hyperparams_file": args.hyperparams_file, "trials": args.trials, "timesteps": args.total_timesteps,
+              "rungs": args.rungs, "n_envs": args.n_envs, "train_seed": args.train_seed, "env": env_kwargs,
+              "scenario": scenario,
+              "out": args.out, "storage": args.storage, "study": args.study, "sampler_seed": args.sampler_seed,
+              "no_pruning": args.no_pruning, "timeout": args.timeout, "write": args.write_yaml}
+    with _config_flag():
+        search.check_search(search.SearchConfig(
+            algo=args.algo, prior=prior, level=args.level, prior_config=args.prior_json or {},
+            hyperparams_file=args.hyperparams_file, n_trials=args.trials, timesteps=args.total_timesteps,
+            rungs=args.rungs, n_envs=args.n_envs, train_seed=args.train_seed,
+            val_seeds=seeds or search.DEFAULT_VAL_SEEDS, scenario=scenario, env_kwargs=env_kwargs,
+            timeout=args.timeout))
+        if args.storage is not None:
+            tune.open_storage(args.storage)
+    return search.main_from_args(fields, seeds)
 
 
 #: ``train`` options (argparse dest) and the TrainArgs field each sets, where the names differ.
@@ -602,13 +631,40 @@ def _train(ns: argparse.Namespace) -> int:
 # -------------------------------------------------------------------------------------------- parsers
 
 
+def _add_agent(p: argparse.ArgumentParser, algos_: Iterable[str], algo: str, prior: str | None, level: str,
+               helps: dict[str, str]) -> None:
+    """What is trained: ``--algo``, ``--prior``, ``--level``, ``--prior-json``, ``--hyperparams-file``."""
+    p.add_argument("--algo", default=algo, choices=sorted(algos_), help=helps["algo"])
+    p.add_argument("--prior", default=prior, help=helps["prior"] + " ('none' also means from scratch)")
+    p.add_argument("--level", default=level, choices=list(LEVELS), help=helps["level"])
+    p.add_argument("--prior-json", type=_json_object, default=None, help=helps["prior_config"] + " As a JSON object.")
+    p.add_argument("--hyperparams-file", default=None, help=helps["hyperparams_file"])
+
+
+def _add_budget(p: argparse.ArgumentParser, timesteps: int | None, timesteps_help: str, n_envs_help: str) -> None:
+    """How long and how wide one training run is: ``--timesteps`` and ``--n-envs``."""
+    p.add_argument("--timesteps", "--total-timesteps", dest="total_timesteps", type=_positive_int, default=timesteps,
+                   help=timesteps_help)
+    p.add_argument("--n-envs", type=_positive_int, default=None, help=n_envs_help)
+
+
+def _add_study(p: argparse.ArgumentParser, trials: int, db: str, study: str, timeout_help: str,
+               pruning_help: str) -> None:
+    """An Optuna study's options: trials, storage, study name, timeout, sampler seed, pruning."""
+    p.add_argument("--trials", type=_positive_int, default=trials, help="trials the study should hold in total")
+    p.add_argument("--storage", default=None,
+                   help=f"Optuna RDB URL (default sqlite:///<out>/{db}; postgresql://... to share a study)")
+    p.add_argument("--study", default=None, help=f"study name (default {study})")
+    p.add_argument("--timeout", type=_positive_float, default=None, help=timeout_help)
+    p.add_argument("--sampler-seed", type=_nonneg_int, default=0, help="seed of the TPE sampler")
+    p.add_argument("--no-pruning", action="store_true", help=pruning_help)
+
+
 def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
     """The options of ``train`` (one per :class:`TrainArgs` field; help = the field's docstring)."""
     d = field_docs()
     defaults = TrainArgs()
-    ap.add_argument("--algo", default=defaults.algo, choices=sorted(algos.ALGOS), help=d["algo"])
-    ap.add_argument("--prior", default=None, help=d["prior"] + " ('none' also means from scratch)")
-    ap.add_argument("--level", default=defaults.level, choices=list(LEVELS), help=d["level"])
+    _add_agent(ap, algos.ALGOS, defaults.algo, None, defaults.level, d)
     ap.add_argument("--residual-scale", type=_positive_float, default=defaults.residual_scale,
                     help=d["residual_scale"])
     ap.add_argument("--history", type=int, default=defaults.history, metavar="K", help=d["history"])
@@ -622,10 +678,7 @@ def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
                     "one that conflicts with the saved config is an error.")
     ap.add_argument("--no-observe-prior", dest="observe_prior", action="store_false", help=d["observe_prior"]
                     + " (this flag turns it off)")
-    ap.add_argument("--prior-json", type=_json_object, default=None, help=d["prior_config"] + " As a JSON object.")
-    ap.add_argument("--timesteps", "--total-timesteps", dest="total_timesteps", type=_positive_int, default=None,
-                    help=d["total_timesteps"])
-    ap.add_argument("--n-envs", type=_positive_int, default=None, help=d["n_envs"])
+    _add_budget(ap, None, d["total_timesteps"], d["n_envs"])
     _add_seed(ap, None, d["seed"] + f" Default {defaults.seed}.")
     _add_seeds(ap, None, "train one run per seed, each in its own folder: a range A-B, a list A,B,C or a count N "
                "(--seed .. --seed+N-1); training seeds lie in 0..9999")
@@ -634,7 +687,6 @@ def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
     _add_scenario(ap, d["scenario"])
     _add_env_overrides(ap, "further gym.make keywords of training and evaluation (e.g. {\"wind_mean\": 2.0})")
     ap.add_argument("--hyperparams-json", type=_json_object, default=None, help=d["hyperparams"] + " As a JSON object.")
-    ap.add_argument("--hyperparams-file", default=None, help=d["hyperparams_file"])
     ap.add_argument("--eval-seeds", type=_nonneg_int, default=defaults.eval_seeds, help=d["eval_seeds"])
     ap.add_argument("--baselines", nargs="*", default=list(defaults.baselines), help=d["baselines"])
     _add_out(ap, None, d["out"] + " With several --seeds: one sub-folder per run.")
@@ -720,30 +772,50 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 
     tu = sub.add_parser("tune", help="Optuna study of a controller's gains on training seeds (resumable storage)")
     tu.add_argument("--controller", required=True, help="registry id of the controller to tune, or 'all'")
-    tu.add_argument("--trials", type=_positive_int, default=200, help="trials the study should hold in total")
     _add_seeds(tu, None, "training seeds of every trial: a range A-B, a list A,B,C or a count N (0..N-1); "
                "default 0-31")
     _add_scenario(tu)
     _add_env_overrides(tu)
-    tu.add_argument("--storage", default=None,
-                    help="Optuna RDB URL (default sqlite:///<out>/tune.db; postgresql://... to share a study)")
-    tu.add_argument("--study", default=None, help="study name (default tune-<id>)")
+    _add_study(tu, 200, "tune.db", "tune-<id>", "wall-time budget of each worker [s]",
+               "no median pruning at 25/50/75 %% of the horizon")
     _add_jobs(tu, help_text="worker processes sharing the study")
-    tu.add_argument("--timeout", type=_positive_float, default=None, help="wall-time budget of each worker [s]")
-    tu.add_argument("--sampler-seed", type=_nonneg_int, default=0, help="seed of the TPE sampler")
     tune_defaults = {fd.name: fd.default for fd in dataclasses.fields(tune.TuneConfig)}
     tu.add_argument("--chatter-weight", type=float, default=tune_defaults["chatter_weight"],
                     help="weight of the torque TV [m per N m/s]")
     tu.add_argument("--crash-penalty", type=float, default=tune_defaults["crash_penalty"],
                     help="weight of the crash rate [m]")
-    tu.add_argument("--no-pruning", action="store_true", help="no median pruning at 25/50/75 %% of the horizon")
     tu.add_argument("--max-steps", type=_positive_int, default=None, help="cap on the episode length [steps]")
     tu.add_argument("--warm-start", action="store_true",
                     help="also start from the committed tuned gains (refine them, e.g. on more seeds)")
+    tu.add_argument("--refine-factor", type=_positive_float, default=None,
+                    help="with --warm-start: search [v/F, v*F] around each committed gain (F > 1) instead of the "
+                         "declared space")
     tu.add_argument("--write", action="store_true", help="write the best gains to baselines/tuned/<id>.json")
     tu.add_argument("--tuned-dir", default=None, help="folder of the tuned files (default baselines/tuned)")
     _add_out(tu, None, "run folder (default runs/tune/<id>)")
     tu.set_defaults(func=_tune)
+
+    se = sub.add_parser("search", help="Optuna search of an agent's hyperparameters on training seeds (pruned on "
+                        "validation RMSE)")
+    sd = search.SearchConfig()
+    _add_agent(se, search.SPACES, sd.algo, sd.prior, sd.level, {
+        "algo": "algorithm to search", "prior": "registry id of the residual's prior", "level": "residual level",
+        "prior_config": "constructor options of the prior (default {\"gains\": \"tuned\"}).",
+        "hyperparams_file": "base YAML (default agents/hyperparams/<algo>.yaml)"})
+    _add_budget(se, sd.timesteps, "env steps of each trial", "training sub-envs (default: the YAML's)")
+    se.add_argument("--rungs", type=_positive_int, default=sd.rungs,
+                    help="validation points per trial (median pruning; the last is the trial's value)")
+    se.add_argument("--train-seed", type=_nonneg_int, default=sd.train_seed, help="training seed of every trial")
+    se.add_argument("--val-seeds", default=None,
+                    help="validation seeds (training range, 'A-B' or 'a,b,c'; default 9000-9031)")
+    _add_scenario(se)
+    _add_env_overrides(se)
+    _add_study(se, sd.n_trials, "search.db", "search-<algo>-<prior>-<level>", "wall-time budget [s]",
+               "no median pruning at the rungs")
+    se.add_argument("--write-yaml", default=None, metavar="YAML",
+                    help="write the best trial as a zoo-compatible hyperparameter file")
+    _add_out(se, None, "run folder (default runs/search/<algo>-<prior>)")
+    se.set_defaults(func=_search)
 
     tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")
     _add_train_arguments(tr)

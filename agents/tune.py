@@ -93,6 +93,10 @@ class TuneConfig:
         warm_start: Also start from the controller's committed tuned gains (:func:`baselines.gains.load_tuned`),
             enqueued after the base set: a refinement on other seeds (more of them, say) then never ends worse
             on its own objective than the set it refines. Recorded in the provenance.
+        refine_factor: With ``warm_start``, search a neighbourhood of the committed tuned gains instead of the
+            declared space: ``[v / f, v * f]`` for a log-uniform gain ``v``, ``v +- (high - low) / (2 f)`` for a
+            uniform one, each cut to the declared range (:func:`refined_space`). The base set, usually outside
+            that neighbourhood, is then not enqueued. None (default): the declared space.
     """
 
     controller: str
@@ -111,6 +115,7 @@ class TuneConfig:
     base: str | None = None
     max_steps: int | None = None
     warm_start: bool = False
+    refine_factor: float | None = None
 
     def resolved_run_dir(self) -> Path:
         """The run folder, ``runs/tune/<id>`` unless set."""
@@ -140,7 +145,7 @@ def check_train_seeds(seeds: Iterable[Any], name: str = "seeds") -> tuple[int, .
             raise ValueError(f"{name}: seeds must be integers in 0..{TRAIN_SEED_STOP - 1}, got {s!r}")
         if not 0 <= int(s) < TRAIN_SEED_STOP:
             what = "an evaluation seed (10000 on are kept for evaluation)" if s >= TRAIN_SEED_STOP else "negative"
-            raise ValueError(f"{name}: {int(s)} is {what}; tuning accepts training seeds 0..{TRAIN_SEED_STOP - 1}")
+            raise ValueError(f"{name}: {int(s)} is {what}; accepted: training seeds 0..{TRAIN_SEED_STOP - 1}")
         out.append(int(s))
     if not out:
         raise ValueError(f"{name}: need at least one training seed (0..{TRAIN_SEED_STOP - 1})")
@@ -184,6 +189,12 @@ def check_config(config: TuneConfig) -> TuneConfig:
             gainsets.load_tuned(config.controller)
         except ValueError as exc:
             raise ValueError(f"warm_start: {exc}") from None
+    f = config.refine_factor
+    if f is not None:
+        if isinstance(f, bool) or not isinstance(f, (int, float)) or not (math.isfinite(f) and f > 1):
+            raise ValueError(f"refine_factor: must be a finite number > 1 or None, got {f!r}")
+        if not config.warm_start:
+            raise ValueError("refine_factor: refines the committed tuned gains, so it needs warm_start=True")
     return dataclasses.replace(config, seeds=seeds, env_kwargs=dict(config.env_kwargs))
 
 
@@ -241,6 +252,37 @@ def objective_value(rmse: npt.ArrayLike, tv: npt.ArrayLike, crashed: npt.ArrayLi
     return j if math.isfinite(j) else math.inf
 
 
+def refined_space(controller: str, center: Mapping[str, float], factor: float) -> dict[str, gainsets.GainRange]:
+    """The search space of a refinement: a neighbourhood of ``center`` inside the declared space.
+
+    Args:
+        controller: Registry id.
+        center: Gain name -> value (the committed tuned gains), every name of the declared space.
+        factor: Width (> 1): ``[v / factor, v * factor]`` for a log-uniform gain, ``v +- (high - low) /
+            (2 factor)`` for a uniform one; each range is cut to the declared one, so every draw stays valid.
+
+    Returns:
+        Gain name -> range, in the declared space's order.
+    """
+    out = {}
+    for name, r in gainsets.search_space(controller).items():
+        v = min(max(float(center[name]), r.low), r.high)
+        if r.log:
+            lo, hi = max(r.low, v / factor), min(r.high, v * factor)
+        else:
+            w = (r.high - r.low) / (2.0 * factor)
+            lo, hi = max(r.low, v - w), min(r.high, v + w)
+        out[name] = gainsets.GainRange(lo, hi, log=r.log)
+    return out
+
+
+def study_space(config: TuneConfig) -> dict[str, gainsets.GainRange]:
+    """The space a study samples: the declared one, or :func:`refined_space` around the committed set."""
+    if config.refine_factor is None:
+        return dict(gainsets.search_space(config.controller))
+    return refined_space(config.controller, gainsets.load_tuned(config.controller).gains, config.refine_factor)
+
+
 def evaluate_gains(config: TuneConfig, values: Mapping[str, float], trial: Any = None) -> dict[str, float]:
     """Fly ``config.seeds`` with gains ``values`` in one batched rollout and return J and its terms.
 
@@ -267,7 +309,10 @@ def evaluate_gains(config: TuneConfig, values: Mapping[str, float], trial: Any =
         horizon = min(horizon, int(config.max_steps))
     if trial is not None and config.pruning:
         policy = _RungPolicy(policy, trial, horizon, env.unwrapped, config)
-    logs = rollout_batch(policy, list(seeds), env_kwargs, max_steps=config.max_steps)
+    # One flight for all the seeds (not rollout_batch's default chunks): the rung policy accumulates per row of
+    # one batch, and the pruner compares provisional values of the whole seed set.
+    logs = rollout_batch(policy, list(seeds), env_kwargs, max_steps=config.max_steps,
+                         batch_size=max(len(seeds), 1))
     terms = np.array([episode_terms(log) for log in logs], dtype=np.float64)
     j = objective_value(terms[:, 0], terms[:, 1], terms[:, 2], config.crash_penalty, config.chatter_weight)
     return {"objective": j, "rmse": float(np.mean(terms[:, 0])), "crash_rate": float(np.mean(terms[:, 2])),
@@ -342,7 +387,7 @@ class _RungPolicy:
 
 
 def _objective(config: TuneConfig, worker: int) -> Any:
-    space = gainsets.search_space(config.controller)
+    space = study_space(config)
 
     def objective(trial: Any) -> float:
         values = {name: trial.suggest_float(name, r.low, r.high, log=r.log) for name, r in space.items()}
@@ -380,14 +425,15 @@ def create_study(config: TuneConfig, worker: int = 0) -> Any:
             "controller": config.controller, "seeds": list(config.seeds), "env_kwargs": dict(config.env_kwargs),
             "base": base, "chatter_weight": config.chatter_weight, "crash_penalty": config.crash_penalty,
             "max_steps": config.max_steps, "pruning": config.pruning, "sampler_seed": config.sampler_seed,
-            "objective": objective_text(config)})
+            "objective": objective_text(config), "refine_factor": config.refine_factor})
         warm = gainsets.load_tuned(config.controller) if config.warm_start else None
         if warm is not None:
             study.set_user_attr("warm_start", {"path": Path(warm.path).name, "study": warm.provenance.get("study"),
                                                "seeds": warm.provenance.get("seeds"),
                                                "best_value": warm.provenance.get("best_value")})
         if not study.trials:
-            study.enqueue_trial(gainsets.set_values(config.controller, base))
+            if config.refine_factor is None:  # a refinement's neighbourhood rarely holds the base set
+                study.enqueue_trial(gainsets.set_values(config.controller, base))
             if warm is not None:
                 study.enqueue_trial(dict(warm.gains))
     else:
@@ -539,6 +585,7 @@ def write_tuned(study: Any, path: str | os.PathLike[str] | None = None, command:
             "sampler": f"TPESampler(seed={cfg['sampler_seed']})",
             "pruner": "MedianPruner(n_startup_trials=5) at 25/50/75 % of the horizon" if cfg["pruning"] else "none",
             "warm_start": study.user_attrs.get("warm_start"),
+            "refine_factor": cfg.get("refine_factor"),
             "optuna": optuna.__version__,
             "date": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "command": command if command is not None else " ".join([Path(sys.argv[0]).name, *sys.argv[1:]]),
@@ -553,8 +600,12 @@ def write_tuned(study: Any, path: str | os.PathLike[str] | None = None, command:
 # ------------------------------------------------------------------------------------------ CLI entry
 
 
-def parse_seeds(text: str) -> tuple[int, ...]:
-    """Seeds from ``"A-B"`` (inclusive), ``"a,b,c"`` or a mix (``"0-15,100"``), checked as training seeds."""
+def parse_seeds(text: str, name: str = "seeds") -> tuple[int, ...]:
+    """Seeds from ``"A-B"`` (inclusive), ``"a,b,c"`` or a mix (``"0-15,100"``), checked as training seeds.
+
+    Raises:
+        ValueError: Not a seed list, or a seed outside the training range; the message starts with ``name``.
+    """
     out: list[int] = []
     try:
         for part in str(text).split(","):
@@ -568,9 +619,9 @@ def parse_seeds(text: str) -> tuple[int, ...]:
             else:
                 out.append(int(part))
     except ValueError:
-        raise ValueError(f"seeds: {text!r} is not a seed list; accepted: 'A-B' (inclusive), 'a,b,c' or both, "
+        raise ValueError(f"{name}: {text!r} is not a seed list; accepted: 'A-B' (inclusive), 'a,b,c' or both, "
                          f"within 0..{TRAIN_SEED_STOP - 1}") from None
-    return check_train_seeds(out)
+    return check_train_seeds(out, name)
 
 
 def main_from_args(args: Any) -> int:
@@ -580,8 +631,8 @@ def main_from_args(args: Any) -> int:
         args: A namespace (or mapping) with ``controller`` (an id or ``"all"``), ``trials``, ``seeds``
             (``"A-B"``), and optionally ``storage``, ``study``, ``jobs``, ``timeout``, ``out`` (run folder),
             ``write`` (bool: write the tuned file), ``tuned_dir``, ``sampler_seed``, ``chatter_weight``,
-            ``crash_penalty``, ``no_pruning``, ``max_steps``, ``warm_start`` (bool), ``env`` (a mapping of
-            ``QuavWind-v0`` keywords).
+            ``crash_penalty``, ``no_pruning``, ``max_steps``, ``warm_start`` (bool), ``refine_factor``, ``env`` (a
+            mapping of ``QuavWind-v0`` keywords).
 
     Returns:
         The process exit code (0).
@@ -603,6 +654,7 @@ def main_from_args(args: Any) -> int:
         pruning=not a.get("no_pruning", False),
         max_steps=a.get("max_steps"),
         warm_start=bool(a.get("warm_start", False)),
+        refine_factor=a.get("refine_factor"),
     )
     command = " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
     studies = tune_all("all", config) if a["controller"] == "all" else {config.controller: tune(config)}

@@ -33,6 +33,7 @@ import time
 from typing import Any
 
 import numpy as np
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -43,6 +44,10 @@ VALIDATION_SEEDS = list(range(9000, 9050))
 
 #: PPO sized for the engine (256 sub-envs, 8,192 samples per update): the same file `make run` trains with.
 HYPERPARAMS = ROOT / "agents" / "hyperparams" / "ppo-engine.yaml"
+
+#: The searched PPO file (agents.search) and the residual scale it chose.
+SEARCHED = ROOT / "agents" / "hyperparams" / "ppo-engine-searched.yaml"
+SEARCHED_SCALE = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["env_kwargs"]["scale"])
 
 #: name -> (TrainArgs keywords, description). ``prior`` is filled in with the best tuned controller.
 CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
@@ -66,6 +71,18 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                           "env_kwargs": {"reward_weights": {"tracking": 2.0}},
                           "hyperparams": {"policy_kwargs": {"log_std_init": -1.6}}, "timesteps_factor": 2},
                          "PPO residual, acceleration level, history 4, reward + linear tracking, 2x steps"),
+    # The best configuration of the Optuna search (python train.py search ..., docs/tasks.md#hyperparameter-search):
+    # hyperparameters and residual scale picked on the validation seeds 9000..9031 after 400k-step trials.
+    "ppo-acc-searched": ({"algo": "ppo", "level": "acceleration", "hyperparams_file": str(SEARCHED),
+                          "residual_scale": SEARCHED_SCALE},
+                         "PPO residual, acceleration level, hyperparameters from the Optuna search"),
+    # The algorithm axis of the ablation: SAC (agents/hyperparams/sac.yaml) on 64 sub-envs of the engine, 8
+    # gradient steps per vector step (one update per 8 samples), 200k steps: SAC's updates, not the engine, set
+    # its cost on one torch thread (about 160 updates/s).
+    "sac-acc": ({"algo": "sac", "level": "acceleration", "residual_scale": 1.0, "n_envs": 64,
+                 "hyperparams_file": str(ROOT / "agents" / "hyperparams" / "sac.yaml"),
+                 "hyperparams": {"gradient_steps": 8, "learning_starts": 6400}, "timesteps_factor": 0.2},
+                "SAC residual, acceleration level, 64 sub-envs, 200k steps"),
 }
 
 
@@ -88,11 +105,11 @@ def train_args(name: str, seed: int, timesteps: int) -> Any:
     kw, _ = CONFIGS[name]
     prior = kw["prior"] if "prior" in kw else best_tuned()[0]
     extra = {k: v for k, v in kw.items() if k not in ("prior", "timesteps_factor")}
-    timesteps *= int(kw.get("timesteps_factor", 1))
+    timesteps = int(timesteps * float(kw.get("timesteps_factor", 1)))
     # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
     prior_config = {"gains": "tuned"} if prior else {}
-    return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, seed=seed, eval_seeds=0,
-                     hyperparams_file=str(HYPERPARAMS), out=str(RUNS / name / f"seed{seed}"), progress=False,
+    extra.setdefault("hyperparams_file", str(HYPERPARAMS))
+    return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, seed=seed, eval_seeds=0, out=str(RUNS / name / f"seed{seed}"), progress=False,
                      snapshot_every=max(timesteps // 8, 1), checkpoint_every=0, **extra)
 
 

@@ -91,6 +91,7 @@ AGENTS_LAYERS = [
     "evaluate",
     "tune",
     "train",
+    "search",
     "report",
     "sweep",
     "bench",

@@ -393,6 +393,9 @@ CLI = [
     (["tune", "--controller", "fl", "--seeds", "10000-10001"], r"error: --seeds: 10000 is an evaluation seed"),
     (["tune", "--controller", "fl", "--storage", "nope"], r"error: --storage: 'nope' is not a database URL"),
     (["tune", "--controller", "fl", "--crash-penalty", "-1"], r"error: --crash-penalty: must be a finite number"),
+    (["tune", "--controller", "fl", "--refine-factor", "2"], r"error: --refine-factor: .*needs warm_start=True"),
+    (["tune", "--controller", "fl", "--warm-start", "--refine-factor", "1"],
+     r"error: --refine-factor: must be a finite number > 1"),
     ([*TRAIN, "--level", "torque"], r"error: argument --level: invalid choice: 'torque' \(choose from 'wrench', "
                                     r"'acceleration'\)"),
     ([*TRAIN, "--level", "acceleration"], r"error: --level: acceleration needs --prior"),

@@ -145,7 +145,7 @@ def test_every_controller_ships_a_valid_tuned_set_with_provenance():
         assert 0 <= int(lo) <= int(hi or lo) <= 9999, f"{cid} was tuned on evaluation seeds {prov['seeds']}"
         assert prov["trials"] >= 1 and prov["study"].startswith(f"tune-{cid}")  # tune-<id>, or a refinement
         if prov.get("warm_start"):  # refined from an earlier study, itself on training seeds
-            assert prov["warm_start"]["study"] == f"tune-{cid}"
+            assert prov["warm_start"]["study"].startswith(f"tune-{cid}")
         assert t is not None
 
 
@@ -225,11 +225,51 @@ def test_warm_start_refines_the_committed_tuned_set(tmp_path, monkeypatch):
         T.check_config(T.TuneConfig("st-smc", warm_start="yes"))  # type: ignore[arg-type]
 
 
+def test_refinement_searches_a_neighbourhood_of_the_committed_set(tmp_path):
+    committed = G.load_tuned("fo-st-pid-smc").gains
+    declared = G.search_space("fo-st-pid-smc")
+    space = T.refined_space("fo-st-pid-smc", committed, 2.0)
+    assert list(space) == list(declared)
+    for name, r in space.items():
+        v, d = committed[name], declared[name]
+        assert d.low <= r.low <= v <= r.high <= d.high and r.log == d.log
+        if d.log:  # a factor 2 each side, cut to the declared range
+            assert r.low == pytest.approx(max(d.low, v / 2)) and r.high == pytest.approx(min(d.high, v * 2))
+        else:  # a quarter of the declared width each side
+            assert r.high - r.low <= (d.high - d.low) / 2 + 1e-12
+    cfg = T.TuneConfig("st-smc", n_trials=3, run_dir=str(tmp_path), pruning=False, warm_start=True,
+                       refine_factor=1.5, **QUICK)
+    study = T.tune(cfg)
+    # No base-set trial: the committed set is trial 0, every later draw lies in its neighbourhood.
+    assert study.trials[0].params == pytest.approx(G.load_tuned("st-smc").gains)
+    near = T.refined_space("st-smc", G.load_tuned("st-smc").gains, 1.5)
+    for t in study.trials[1:]:
+        assert all(near[k].low <= v <= near[k].high for k, v in t.params.items())
+    data = json.loads(T.write_tuned(study, tmp_path / "tuned", command="x").read_text())
+    assert data["provenance"]["refine_factor"] == 1.5
+    for bad in (1.0, 0.5, float("nan"), True):
+        with pytest.raises(ValueError, match=r"refine_factor: must be a finite number > 1"):
+            T.check_config(T.TuneConfig("st-smc", warm_start=True, refine_factor=bad))
+    with pytest.raises(ValueError, match=r"refine_factor: .*needs warm_start=True"):
+        T.check_config(T.TuneConfig("st-smc", refine_factor=2.0))
+
+
 def test_pruning_reports_rungs(tmp_path):
     cfg = T.TuneConfig("st-smc", n_trials=2, run_dir=str(tmp_path), **QUICK)
     study = T.tune(cfg)
     steps = sorted(study.trials[0].intermediate_values)
     assert steps == [30, 60, 90]  # 25/50/75 % of the 120-step horizon
+
+
+def test_pruned_trial_flies_more_seeds_than_one_rollout_chunk(tmp_path):
+    from agents.rollout import MAX_BATCH
+
+    # The rung policy accumulates per row of one batch: every seed of a trial flies in one batch, however many.
+    seeds = tuple(range(MAX_BATCH + 4))
+    cfg = T.TuneConfig("smc", n_trials=1, run_dir=str(tmp_path), seeds=seeds, max_steps=8)
+    study = T.tune(cfg)
+    assert sorted(study.trials[0].intermediate_values) == [2, 4, 6]
+    assert study.trials[0].state.name == "COMPLETE"
 
 
 def test_two_worker_processes_share_one_sqlite_study(tmp_path):
