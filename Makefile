@@ -17,13 +17,16 @@ $(STAMP): pyproject.toml
 venv: $(STAMP)
 
 # Main job (under 10 min on 2 cores): train a short residual PPO run on the engine (acceleration level on the best
-# tuned controller, nlimc), then score it, the best shipped agent, its prior and the next best tuned baseline on 20
-# paired evaluation seeds -> runs/main/eval/summary.md (results/agents.md has the full 5-seed, 100-seed study).
+# tuned controller, nlimc, with the Optuna-searched hyperparameters and residual scale), then score it, the best
+# shipped agent (best on the validation seeds), its prior and the best of the book's own laws (fo-st-pid-smc) on 20
+# paired evaluation seeds -> runs/main/eval/summary.md (results/agents*.md: the 5-seed, 100-seed studies).
 MAIN_PRIOR := nlimc
-MAIN_SHIPPED := results/agents/ppo-acc
+MAIN_SHIPPED := results/agents/ppo-acc-searched
+MAIN_HP := agents/hyperparams/ppo-engine-searched.yaml
+MAIN_SCALE := 0.599
 run: $(STAMP)
 	$(BIN)/python train.py train --algo ppo --prior $(MAIN_PRIOR) --prior-json '{"gains": "tuned"}' \
-		--level acceleration --residual-scale 1.0 --hyperparams-file agents/hyperparams/ppo-engine.yaml \
+		--level acceleration --residual-scale $(MAIN_SCALE) --hyperparams-file $(MAIN_HP) \
 		--timesteps 1000000 --eval-seeds 0 --out runs/main/ppo-$(MAIN_PRIOR)
 	$(BIN)/python train.py eval --policies agent=runs/main/ppo-$(MAIN_PRIOR) shipped=$(MAIN_SHIPPED) \
 		$(MAIN_PRIOR)@tuned fo-st-pid-smc@tuned --reference $(MAIN_PRIOR)@tuned --seeds 20 --out runs/main/eval

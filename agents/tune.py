@@ -667,10 +667,17 @@ def main_from_args(args: Any) -> int:
 
 
 def _seed_text(seeds: Sequence[int]) -> str:
+    """The seeds as :func:`parse_seeds` reads them, runs of consecutive seeds as ``A-B``: ``"0-599,1234"``."""
+    parts: list[str] = []
     s = list(seeds)
-    if s == list(range(s[0], s[-1] + 1)):
-        return f"{s[0]}-{s[-1]}"
-    return ",".join(str(x) for x in s)
+    i = 0
+    while i < len(s):
+        j = i
+        while j + 1 < len(s) and s[j + 1] == s[j] + 1:
+            j += 1
+        parts.append(f"{s[i]}-{s[j]}" if j > i else str(s[i]))
+        i = j + 1
+    return ",".join(parts)
 
 
 def _redact(url: str) -> str:

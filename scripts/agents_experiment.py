@@ -109,7 +109,8 @@ def train_args(name: str, seed: int, timesteps: int) -> Any:
     # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
     prior_config = {"gains": "tuned"} if prior else {}
     extra.setdefault("hyperparams_file", str(HYPERPARAMS))
-    return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, seed=seed, eval_seeds=0, out=str(RUNS / name / f"seed{seed}"), progress=False,
+    return TrainArgs(prior=prior, prior_config=prior_config, total_timesteps=timesteps, seed=seed, eval_seeds=0,
+                     out=str(RUNS / name / f"seed{seed}"), progress=False,
                      snapshot_every=max(timesteps // 8, 1), checkpoint_every=0, **extra)
 
 

@@ -54,6 +54,7 @@ class SoakResult:
         reasons: Termination reason -> count ("time_limit" for the episodes that reached it).
         problems: Count of exceptions and non-finite values.
         examples: The first problems, as text (controller, seed, step, what).
+        crash_seeds: Reset seeds of the crashed episodes, in order.
         wall_s: Wall time [s].
     """
 
@@ -64,6 +65,7 @@ class SoakResult:
     reasons: dict[str, int] = field(default_factory=dict)
     problems: int = 0
     examples: list[str] = field(default_factory=list)
+    crash_seeds: list[int] = field(default_factory=list)
     wall_s: float = 0.0
 
     def merge(self, other: SoakResult) -> None:
@@ -75,6 +77,7 @@ class SoakResult:
             self.reasons[k] = self.reasons.get(k, 0) + v
         self.problems += other.problems
         self.examples.extend(other.examples[: max(0, MAX_PROBLEMS - len(self.examples))])
+        self.crash_seeds = sorted(self.crash_seeds + other.crash_seeds)
         self.wall_s += other.wall_s
 
     @property
@@ -145,6 +148,7 @@ def soak_batch(controller: str, seeds: Sequence[int], gains: str = "tuned",
                     reasons.update(str(r) for r in info["termination"][crashed])
                     reasons["time_limit"] += int((ended & ~term).sum())
                     res.crashes += int(crashed.sum())
+                    res.crash_seeds.extend(int(seeds[i]) for i in np.flatnonzero(crashed))
                     active &= ~ended
         except Exception as exc:  # a soak reports, it does not stop at the first failure
             rows = np.flatnonzero(active)
@@ -227,6 +231,11 @@ def soak_markdown(results: Sequence[SoakResult], command: str, episodes: int, ba
         lines.append(f"| {r.controller} | {r.gains} | {r.episodes} | {r.crashes} | {why} | {r.problems} | "
                      f"{r.wall_s:.1f} | {r.rate:.1f} |")
     lines.append("")
+    crashed = [r for r in results if r.crash_seeds]
+    if crashed:
+        lines += ["Crashed seeds (training seeds; every one is listed):", ""]
+        lines += [f"* {r.controller}: {', '.join(str(x) for x in r.crash_seeds)}" for r in crashed]
+        lines.append("")
     lines.append("Wall time per controller is the sum of its batches' times (with several workers the batches "
                  "overlap). `time_limit`: the episode flew to its end.")
     examples = [e for r in results for e in r.examples]

@@ -6,6 +6,7 @@ import re
 import subprocess
 
 import pytest
+import yaml
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -114,3 +115,19 @@ def test_slug_matches_github():
     assert slug("Dryden discretisation") == "dryden-discretisation"
     assert slug("Actuators: ideal and real") == "actuators-ideal-and-real"
     assert slug("ismc-1") == "ismc-1"
+
+
+def test_the_main_job_names_files_that_exist_and_load():
+    """`make run` (the README's first command) uses a shipped agent and a hyperparameter file of the repository."""
+    from agents import algos
+    from agents.evaluate import load_agent
+
+    make = (ROOT / "Makefile").read_text()
+    values = dict(re.findall(r"^(MAIN_[A-Z]+) := (\S+)$", make, flags=re.M))
+    assert {"MAIN_PRIOR", "MAIN_SHIPPED", "MAIN_HP", "MAIN_SCALE"} <= set(values), values
+    spec = load_agent(ROOT / values["MAIN_SHIPPED"])  # model.zip, vecnormalize.pkl and config.yml are there
+    assert spec.config["prior"] == values["MAIN_PRIOR"]
+    hp = algos.read_hyperparams("ppo", path=ROOT / values["MAIN_HP"])
+    assert hp["n_envs"] >= 1
+    scale = yaml.safe_load((ROOT / values["MAIN_HP"]).read_text())["QuavWindResidual-v0"]["env_kwargs"]["scale"]
+    assert float(values["MAIN_SCALE"]) == pytest.approx(scale, abs=5e-4)  # the scale the search chose

@@ -139,5 +139,10 @@ def test_soak_batch_smoke(tuned_dir):
     assert (merged.episodes, merged.crashes, merged.reasons) == (3, 0, {"time_limit": 3})
     md = soak.soak_markdown([merged], "python -m scripts.soak", 3, 2, 1.0, 1)
     assert "| st-smc | tuned | 3 | 0 | time_limit 3 | 0 |" in md
+    # Crashed seeds are listed in full, merged in seed order.
+    a, b = soak.SoakResult("x", crashes=1, crash_seeds=[7]), soak.SoakResult("x", crashes=1, crash_seeds=[3])
+    a.merge(b)
+    assert a.crash_seeds == [3, 7]
+    assert "* x: 3, 7" in soak.soak_markdown([a], "python -m scripts.soak", 2, 1, 1.0, 1)
     with pytest.raises(ValueError, match=r"training seeds 0..10000 must lie in 0..9999"):
         soak.soak(["st-smc"], episodes=10_001)

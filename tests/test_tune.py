@@ -141,8 +141,7 @@ def test_every_controller_ships_a_valid_tuned_set_with_provenance():
     for cid in baselines.names():
         t = G.load_tuned(cid, shipped)  # raises on missing/extra gain names or missing provenance
         prov = json.loads((shipped / f"{cid}.json").read_text())["provenance"]
-        lo, _, hi = str(prov["seeds"]).partition("-")
-        assert 0 <= int(lo) <= int(hi or lo) <= 9999, f"{cid} was tuned on evaluation seeds {prov['seeds']}"
+        assert T.parse_seeds(str(prov["seeds"])), cid  # raises on an evaluation seed (or any seed outside 0..9999)
         assert prov["trials"] >= 1 and prov["study"].startswith(f"tune-{cid}")  # tune-<id>, or a refinement
         if prov.get("warm_start"):  # refined from an earlier study, itself on training seeds
             assert prov["warm_start"]["study"].startswith(f"tune-{cid}")
@@ -299,3 +298,10 @@ def test_tune_all_and_the_cli_entry(tmp_path):
     assert T.main_from_args(args) == 0
     tuned = G.load_tuned("fl", tmp_path / "tuned")
     assert tuned.provenance["seeds"] == "0-1" and tuned.provenance["trials"] == 2
+
+
+def test_seed_text_round_trips_through_parse_seeds():
+    for seeds in ([0, 1, 2, 3], [5], [0, 1, 2, 7, 9, 10], [3, 1]):
+        text = T._seed_text(seeds)
+        assert list(T.parse_seeds(text)) == seeds
+    assert T._seed_text([*range(600), 1234, 5000, 5001]) == "0-599,1234,5000-5001"
