@@ -80,6 +80,9 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
     "ppo-acc-searched-5m": ({"algo": "ppo", "level": "acceleration", "hyperparams_file": str(SEARCHED),
                              "residual_scale": SEARCHED_SCALE, "timesteps_factor": 5},
                             "PPO residual, acceleration level, searched hyperparameters, 5M steps"),
+    "ppo-acc-searched-10m": ({"algo": "ppo", "level": "acceleration", "hyperparams_file": str(SEARCHED),
+                              "residual_scale": SEARCHED_SCALE, "timesteps_factor": 10},
+                             "PPO residual, acceleration level, searched hyperparameters, 10M steps"),
     # The algorithm axis of the ablation: SAC (agents/hyperparams/sac.yaml) on 64 sub-envs of the engine, 8
     # gradient steps per vector step (one update per 8 samples), 200k steps: SAC's updates, not the engine, set
     # its cost on one torch thread (about 160 updates/s).
