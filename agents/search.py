@@ -229,8 +229,13 @@ def check_search(config: SearchConfig) -> SearchConfig:
                                prior_config=dict(config.prior_config))
 
 
-def trial_args(config: SearchConfig, params: Mapping[str, Any], out: str | pathlib.Path) -> TrainArgs:
-    """The training arguments of one trial: the base YAML with ``params`` applied (``policy_kwargs.*`` merged)."""
+def split_params(params: Mapping[str, Any]) -> tuple[dict[str, Any], float | None]:
+    """Searched parameters as (hyperparameter overrides, residual scale).
+
+    ``policy_kwargs.<key>`` entries go into one ``policy_kwargs`` mapping (merged key by key over the base file by
+    :func:`agents.algos.read_hyperparams`); ``residual_scale`` is a training argument, not a YAML key (None when
+    not searched).
+    """
     hp: dict[str, Any] = {}
     scale = None
     for key, value in params.items():
@@ -240,6 +245,12 @@ def trial_args(config: SearchConfig, params: Mapping[str, Any], out: str | pathl
             hp.setdefault("policy_kwargs", {})[key.split(".", 1)[1]] = value
         else:
             hp[key] = value
+    return hp, scale
+
+
+def trial_args(config: SearchConfig, params: Mapping[str, Any], out: str | pathlib.Path) -> TrainArgs:
+    """The training arguments of one trial: the base YAML with ``params`` applied (``policy_kwargs.*`` merged)."""
+    hp, scale = split_params(params)
     return TrainArgs(algo=config.algo, prior=config.prior, level=config.level, residual_scale=scale,
                      prior_config=dict(config.prior_config), total_timesteps=int(config.timesteps),
                      n_envs=config.n_envs, seed=config.train_seed, scenario=config.scenario,
@@ -377,17 +388,8 @@ def write_hyperparams(study: Any, path: str | pathlib.Path, command: str | None 
     if not complete:
         raise ValueError(f"study {study.study_name!r} has no complete trial to write")
     best = study.best_trial
-    base = algos.read_hyperparams(cfg["algo"], path=cfg["hyperparams_file"])
-    hp = copy.deepcopy(base)
-    scale = None
-    for key, value in best.params.items():
-        if key == "residual_scale":
-            scale = float(value)
-        elif key.startswith("policy_kwargs."):
-            hp.setdefault("policy_kwargs", {})[key.split(".", 1)[1]] = value
-        else:
-            hp[key] = value
-    algos.validate_hyperparams(cfg["algo"], hp)
+    overrides, scale = split_params(best.params)
+    hp = algos.read_hyperparams(cfg["algo"], path=cfg["hyperparams_file"], overrides=overrides)  # validated
     pruned = study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.PRUNED,))
     cmd = command if command is not None else " ".join([pathlib.Path(sys.argv[0]).name, *sys.argv[1:]])
     header = [
