@@ -458,25 +458,20 @@ def _tune(args: argparse.Namespace) -> int:
         seed_text = f"0-{args.seeds - 1}"
     else:
         seed_text = ",".join(str(s) for s in args.seeds)
-    with _flag("--seeds"):
-        seeds = tune.parse_seeds(seed_text) if seed_text is not None else tune.DEFAULT_SEEDS
-    fields = {"controller": "st-smc" if args.controller == "all" else args.controller, "trials": args.trials,
-              "seeds": seeds, "env_kwargs": env_kwargs, "out": args.out, "storage": args.storage,
-              "study": args.study, "sampler_seed": args.sampler_seed, "timeout": args.timeout,
-              "chatter_weight": args.chatter_weight, "crash_penalty": args.crash_penalty, "jobs": args.jobs,
+    if seed_text is not None:
+        with _flag("--seeds"):
+            tune.parse_seeds(seed_text)
+    fields = {"controller": args.controller, "trials": args.trials, "seeds": seed_text, "env": env_kwargs,
+              "out": args.out, "storage": args.storage, "study": args.study, "sampler_seed": args.sampler_seed,
+              "timeout": args.timeout, "chatter_weight": args.chatter_weight, "crash_penalty": args.crash_penalty,
+              "tail_weight": args.tail_weight, "tail_fraction": args.tail_fraction, "jobs": args.jobs,
               "no_pruning": args.no_pruning, "max_steps": args.max_steps, "warm_start": args.warm_start,
-              "refine_factor": args.refine_factor}
+              "refine_factor": args.refine_factor, "write": args.write, "tuned_dir": args.tuned_dir}
     with _config_flag():
-        tune.check_config(tune.TuneConfig(
-            controller=fields["controller"], n_trials=args.trials, seeds=seeds, env_kwargs=env_kwargs,
-            run_dir=args.out, storage=args.storage, study_name=args.study, sampler_seed=args.sampler_seed,
-            timeout=args.timeout, chatter_weight=args.chatter_weight, crash_penalty=args.crash_penalty,
-            n_jobs=args.jobs, pruning=not args.no_pruning, max_steps=args.max_steps, warm_start=args.warm_start,
-            refine_factor=args.refine_factor))
+        tune.check_config(tune.config_from_args(fields))  # the same TuneConfig main_from_args runs
         if args.storage is not None:
             tune.open_storage(args.storage)  # a URL that is not a database, or one that cannot be opened
-    return tune.main_from_args({**fields, "controller": args.controller, "seeds": seed_text, "env": env_kwargs,
-                                "write": args.write, "tuned_dir": args.tuned_dir})
+    return tune.main_from_args(fields)
 
 
 def _search(args: argparse.Namespace) -> int:
@@ -494,12 +489,7 @@ def _search(args: argparse.Namespace) -> int:
               "out": args.out, "storage": args.storage, "study": args.study, "sampler_seed": args.sampler_seed,
               "no_pruning": args.no_pruning, "timeout": args.timeout, "write": args.write_yaml}
     with _config_flag():
-        search.check_search(search.SearchConfig(
-            algo=args.algo, prior=prior, level=args.level, prior_config=args.prior_json or {},
-            hyperparams_file=args.hyperparams_file, n_trials=args.trials, timesteps=args.total_timesteps,
-            rungs=args.rungs, n_envs=args.n_envs, train_seed=args.train_seed,
-            val_seeds=seeds or search.DEFAULT_VAL_SEEDS, scenario=scenario, env_kwargs=env_kwargs,
-            timeout=args.timeout))
+        search.check_search(search.config_from_args(fields, seeds))  # the config main_from_args runs
         if args.storage is not None:
             tune.open_storage(args.storage)
     return search.main_from_args(fields, seeds)
@@ -772,7 +762,8 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
 
     tu = sub.add_parser("tune", help="Optuna study of a controller's gains on training seeds (resumable storage)")
     tu.add_argument("--controller", required=True, help="registry id of the controller to tune, or 'all'")
-    _add_seeds(tu, None, "training seeds of every trial: a range A-B, a list A,B,C or a count N (0..N-1); "
+    _add_seeds(tu, None, "training seeds of every trial: a range A-B, a list A,B,C, both (0-499,535,592-593) "
+               "or a count N (0..N-1); "
                "default 0-31")
     _add_scenario(tu)
     _add_env_overrides(tu)
@@ -784,6 +775,11 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
                     help="weight of the torque TV [m per N m/s]")
     tu.add_argument("--crash-penalty", type=float, default=tune_defaults["crash_penalty"],
                     help="weight of the crash rate [m]")
+    tu.add_argument("--tail-weight", type=float, default=tune_defaults["tail_weight"],
+                    help="weight of the mean of the worst --tail-fraction of the episodes' peak position errors "
+                         "[m per m]; 0: off (docs/controllers.md#tuning)")
+    tu.add_argument("--tail-fraction", type=float, default=tune_defaults["tail_fraction"],
+                    help="fraction of the episodes in that tail, in (0, 1]")
     tu.add_argument("--max-steps", type=_positive_int, default=None, help="cap on the episode length [steps]")
     tu.add_argument("--warm-start", action="store_true",
                     help="also start from the committed tuned gains (refine them, e.g. on more seeds)")

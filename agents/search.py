@@ -431,9 +431,16 @@ def trials_table(study: Any) -> list[dict[str, Any]]:
     return rows
 
 
-def main_from_args(a: Mapping[str, Any], seeds: Sequence[int] | None = None) -> int:
-    """Run what ``train.py search`` asks for (the argparse definition lives in agents.cli)."""
-    config = SearchConfig(
+def config_from_args(a: Mapping[str, Any], seeds: Sequence[int] | None = None) -> SearchConfig:
+    """The :class:`SearchConfig` of ``train.py search``'s options (not yet checked: :func:`check_search`).
+
+    Args:
+        a: ``algo``, ``trials``, ``timesteps``, ``rungs`` and optionally ``prior``, ``level``, ``prior_config``,
+            ``hyperparams_file``, ``n_envs``, ``train_seed``, ``scenario``, ``env`` (``QuavWind-v0`` keywords),
+            ``out``, ``storage``, ``study``, ``sampler_seed``, ``no_pruning``, ``timeout``.
+        seeds: Validation seeds (default :data:`DEFAULT_VAL_SEEDS`).
+    """
+    return SearchConfig(
         algo=a["algo"], prior=a.get("prior"), level=a.get("level", "acceleration"),
         prior_config=dict(a.get("prior_config") or {}), hyperparams_file=a.get("hyperparams_file"),
         n_trials=int(a["trials"]), timesteps=int(a["timesteps"]), rungs=int(a["rungs"]), n_envs=a.get("n_envs"),
@@ -442,6 +449,16 @@ def main_from_args(a: Mapping[str, Any], seeds: Sequence[int] | None = None) -> 
         storage=a.get("storage"),
         study_name=a.get("study"), sampler_seed=int(a.get("sampler_seed") or 0), pruning=not a.get("no_pruning"),
         timeout=a.get("timeout"))
+
+
+def main_from_args(a: Mapping[str, Any], seeds: Sequence[int] | None = None) -> int:
+    """Run what ``train.py search`` asks for (the argparse definition lives in agents.cli).
+
+    Args:
+        a: The options of :func:`config_from_args`, and optionally ``write`` (the YAML file to write).
+        seeds: Validation seeds (default :data:`DEFAULT_VAL_SEEDS`).
+    """
+    config = config_from_args(a, seeds)
     study = search(config)
     for row in trials_table(study):
         print(" ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()))

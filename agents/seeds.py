@@ -73,36 +73,64 @@ def resolve_seeds(seeds: int | Sequence[int] | None, allow_train_seeds: bool = F
     return out
 
 
-def parse_seed_spec(text: str) -> int | list[int]:
-    """The seeds of a command-line ``--seeds`` value: a count ``N``, a range ``A-B`` (inclusive) or ``A,B,C``.
+def parse_seed_list(text: str) -> list[int]:
+    """The seeds of ``"A-B"`` (inclusive), ``"a,b,c"`` or a mix of both (``"0-499,535,592-593"``), in order.
 
-    A count means "the first N seeds of the command's range" and is returned as an int; a range or a list is
-    returned as the explicit list (the caller checks it against :data:`EVAL_SEEDS` or :data:`TRAIN_SEED_RANGE`).
+    A bare number is one seed. This is also how seed lists are written into files (tuned gains' provenance,
+    :func:`agents.tune.format_seeds`), so anything written can be read back.
 
     Raises:
-        ValueError: Not of these forms, a count < 1, a negative seed, a reversed range or a repeated seed.
+        ValueError: Not of this form (the message names the form), a negative seed, a reversed range or a
+            repeated seed.
     """
-    t = text.strip()
+    t = str(text).strip()
+    out: list[int] = []
     try:
-        if "," in t:
-            out = [int(v) for v in t.split(",")]
-        elif "-" in t.lstrip("-"):
-            lo_txt, _, hi_txt = t.rpartition("-") if t.startswith("-") else t.partition("-")
-            lo, hi = int(lo_txt), int(hi_txt)
-            if hi < lo:
-                raise ValueError(f"reversed seed range {t!r}: write it low-high, e.g. {hi}-{lo}")
-            out = list(range(lo, hi + 1))
-        else:
-            n = int(t)
-            if n < 1:
-                raise ValueError(f"a seed count must be >= 1, got {n}")
-            return n
+        for part in t.split(","):
+            part = part.strip()
+            if "-" in part.lstrip("-"):
+                lo_txt, _, hi_txt = part.rpartition("-") if part.startswith("-") else part.partition("-")
+                lo, hi = int(lo_txt), int(hi_txt)
+                if hi < lo:
+                    raise ValueError(f"reversed seed range {part!r}: write it low-high, e.g. {hi}-{lo}")
+                out.extend(range(lo, hi + 1))
+            else:
+                out.append(int(part))
     except ValueError as exc:
         if "seed" in str(exc):
             raise
-        raise ValueError(f"expected a count N, a range A-B or a list A,B,C of seeds, got {text!r}") from None
+        raise ValueError(f"expected a range A-B, a list A,B,C or both (0-99,120) of seeds, got {text!r}") from None
     if any(s < 0 for s in out):
         raise ValueError(f"seeds must be >= 0, got {text!r}")
     if len(set(out)) != len(out):
         raise ValueError(f"the seed list {text!r} repeats a seed")
     return out
+
+
+def parse_seed_spec(text: str) -> int | list[int]:
+    """The seeds of a command-line ``--seeds`` value: a count ``N``, or a list as :func:`parse_seed_list` reads it.
+
+    A count means "the first N seeds of the command's range" and is returned as an int; a range or a list
+    (``A-B``, ``A,B,C``, or both: ``0-99,120``) is returned as the explicit list (the caller checks it against
+    :data:`EVAL_SEEDS` or :data:`TRAIN_SEED_RANGE`).
+
+    Raises:
+        ValueError: Not of these forms, a count < 1, a negative seed, a reversed range or a repeated seed.
+    """
+    t = text.strip()
+    if "," in t or "-" in t.lstrip("-"):
+        try:
+            return parse_seed_list(t)
+        except ValueError as exc:
+            if "expected a range" not in str(exc):
+                raise
+            raise ValueError(f"expected a count N, a range A-B or a list A,B,C of seeds (or both: 0-99,120), "
+                             f"got {text!r}") from None
+    try:
+        n = int(t)
+    except ValueError:
+        raise ValueError(f"expected a count N, a range A-B or a list A,B,C of seeds (or both: 0-99,120), "
+                         f"got {text!r}") from None
+    if n < 1:
+        raise ValueError(f"a seed count must be >= 1, got {n}")
+    return n

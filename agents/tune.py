@@ -7,6 +7,7 @@ sampler; :func:`write_tuned` turns the best trial into ``baselines/tuned/<id>.js
 Objective (minimised), over the trial's training seeds, each flown for one episode of the task::
 
     J = mean_i RMSE_3d,i  +  crash_penalty * crash_rate  +  chatter_weight * mean_i TV_i
+        +  tail_weight * CVaR_q(peak_i)
 
 with RMSE_3d [m] the 3-D position RMSE of episode i over the steps it flew, crash_rate [-] the fraction of
 episodes that terminated before the time limit, and TV_i [N m/s] the total variation per second of the three
@@ -14,6 +15,14 @@ torques u2..u4 of the applied wrench (docs/conventions.md#metrics). Defaults: cr
 in 32 seeds costs 0.31 m, more than the RMSE of any usable controller on the default task, so no gain set buys
 accuracy with crashes) and chatter_weight = 0.01 m per N m/s (the 4.4 N m/s of ``st-smc`` on the default task
 costs 4.4 cm, about 40 % of its RMSE: chattering is worth removing, but not at any price in tracking).
+
+The optional tail term (``tail_weight`` [m per m], default 0: off) pays for near-crashes. peak_i [m] is the
+largest 3-D position error of episode i (a crashed episode counts at the crash bound,
+``quav_gym.engine.MAX_POS_ERROR`` = 5 m) and CVaR_q the mean of the worst ``ceil(q n)`` of the n episodes
+(``tail_fraction`` q, default 0.05). A crash is a rare event: 600 seeds of a controller that crashes 5 times in
+1,000 show about 3 crashes, and a set tuned to remove them stops crashing on those seeds, not elsewhere
+(results/soak_holdout.md). The peak errors of the worst 5 % of episodes move with every trial and carry the
+same information on all the seeds (docs/controllers.md#tuning).
 
 Every trial flies all of its seeds in **one** :func:`agents.rollout.rollout_batch` call: the engine steps the
 whole batch in compiled code, and the controller's numpy law costs nearly the same for 32 rows as for 8, so 32
@@ -55,11 +64,13 @@ import quav_gym  # noqa: F401  (registers QuavWind-v0)
 from agents.evaluate import single_threaded
 from agents.policies import ControllerPolicy
 from agents.rollout import rollout_batch
+from agents.seeds import TRAIN_SEED_RANGE, parse_seed_list
 from baselines import gains as gainsets
 from quav_gym import interface, metrics
+from quav_gym.engine import MAX_POS_ERROR
 
 #: Training seeds are 0 .. TRAIN_SEED_STOP - 1; 10 000 on are the evaluation seeds, never used to tune.
-TRAIN_SEED_STOP = 10_000
+TRAIN_SEED_STOP = TRAIN_SEED_RANGE.stop
 #: Default training seeds of a trial.
 DEFAULT_SEEDS: tuple[int, ...] = tuple(range(32))
 #: Fractions of the horizon at which a provisional objective is reported to the pruner.
@@ -84,6 +95,8 @@ class TuneConfig:
         timeout: Wall-time budget of each worker [s] (None: no limit).
         chatter_weight: Weight of the torque total variation [m per N m/s] (module docstring).
         crash_penalty: Weight of the crash rate [m] (module docstring).
+        tail_weight: Weight of the CVaR of the per-episode peak position error [m per m] (0: no tail term).
+        tail_fraction: Fraction q of the episodes in that CVaR, in (0, 1] (the worst ``ceil(q n)``).
         n_jobs: Worker processes sharing the study (1: run in this process).
         pruning: Prune on the provisional objective at 25/50/75 % of the horizon.
         base: Gain set the search starts from and whose switching functions, widths and options the tuned gains
@@ -110,6 +123,8 @@ class TuneConfig:
     timeout: float | None = None
     chatter_weight: float = 0.01
     crash_penalty: float = 10.0
+    tail_weight: float = 0.0
+    tail_fraction: float = 0.05
     n_jobs: int = 1
     pruning: bool = True
     base: str | None = None
@@ -157,8 +172,9 @@ def check_config(config: TuneConfig) -> TuneConfig:
 
     Raises:
         ValueError: Unknown controller id (with close matches), non-positive ``n_trials`` or ``n_jobs``,
-            seeds outside the training range, a non-positive timeout, negative or non-finite weights, an
-            unknown ``base`` or a non-positive ``max_steps``; each message names the field.
+            seeds outside the training range, a non-positive timeout, negative or non-finite weights, a
+            ``tail_fraction`` outside (0, 1], an unknown ``base`` or a non-positive ``max_steps``; each message
+            names the field.
     """
     if not isinstance(config, TuneConfig):
         raise TypeError(f"config must be a TuneConfig, got {type(config).__name__}")
@@ -174,10 +190,13 @@ def check_config(config: TuneConfig) -> TuneConfig:
     seeds = check_train_seeds(config.seeds)
     if config.timeout is not None and not (isinstance(config.timeout, (int, float)) and config.timeout > 0):
         raise ValueError(f"timeout: must be a positive number of seconds or None, got {config.timeout!r}")
-    for name in ("chatter_weight", "crash_penalty"):
+    for name in ("chatter_weight", "crash_penalty", "tail_weight"):
         v = getattr(config, name)
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise ValueError(f"{name}: must be a finite number >= 0, got {v!r}")
+    q = config.tail_fraction
+    if isinstance(q, bool) or not isinstance(q, (int, float)) or not (math.isfinite(q) and 0 < q <= 1):
+        raise ValueError(f"tail_fraction: must be a fraction in (0, 1], got {q!r}")
     if config.base not in (None, "book", "realistic"):
         raise ValueError(f"base: must be 'book', 'realistic' or None, got {config.base!r}")
     if config.max_steps is not None and (isinstance(config.max_steps, bool) or int(config.max_steps) < 1):
@@ -230,25 +249,50 @@ def base_set(config: TuneConfig, env: Any | None = None) -> str:
     return "book" if made.unwrapped.nominal.ideal_actuators else "realistic"
 
 
-def episode_terms(log: Mapping[str, Any]) -> tuple[float, float, bool]:
-    """(RMSE_3d [m], torque TV [N m/s], crashed) of one :func:`~agents.rollout.rollout_batch` log.
+def episode_terms(log: Mapping[str, Any]) -> tuple[float, float, bool, float]:
+    """(RMSE_3d [m], torque TV [N m/s], crashed, peak position error [m]) of one rollout log.
 
-    The first ``steps`` rows are used, as :func:`quav_gym.metrics.summarize` does (its padding row is left
-    out); an episode shorter than two steps has no TV (0).
+    The log is one of :func:`~agents.rollout.rollout_batch`'s. The first ``steps`` rows are used, as
+    :func:`quav_gym.metrics.summarize` does (its padding row is left out); an episode shorter than two steps
+    has no TV (0). The peak is the largest 3-D position error over those rows, and the crash bound
+    (``MAX_POS_ERROR``) for a crashed episode, whatever ended it: a tilt or divergence crash is as bad as
+    leaving the 5 m tube.
     """
     n = max(int(log["steps"]), 1)
     rmse = metrics.rmse_3d(log["pos"][:n], log["ref_pos"][:n], allow_nan=True)
     tv = 0.0
     if n >= 2:
         tv = float(np.sum(metrics.total_variation_rate(log["t"][:n], log["wrench"][:n, 1:], allow_nan=True)))
-    return float(rmse), tv, metrics.crashed(log["termination"])
+    crashed = metrics.crashed(log["termination"])
+    err = np.linalg.norm(np.asarray(log["pos"][:n], dtype=np.float64)
+                         - np.asarray(log["ref_pos"][:n], dtype=np.float64), axis=1)
+    peak = MAX_POS_ERROR if crashed else float(np.max(err))  # NaN propagates: a non-finite flight is not finite
+    return float(rmse), tv, crashed, float(peak)
+
+
+def tail_mean(peak: npt.ArrayLike, fraction: float) -> float:
+    """CVaR: the mean of the largest ``ceil(fraction * n)`` of the n values (at least one) [their unit]."""
+    x = np.sort(np.asarray(peak, dtype=np.float64).ravel())[::-1]
+    if x.size == 0:
+        return math.nan
+    k = max(1, math.ceil(fraction * x.size - 1e-9))  # 1e-9: 0.05 * 600 is 30, not 30.000000000000004
+    return float(np.mean(x[:k]))
 
 
 def objective_value(rmse: npt.ArrayLike, tv: npt.ArrayLike, crashed: npt.ArrayLike, crash_penalty: float,
-                    chatter_weight: float) -> float:
-    """J = mean RMSE + crash_penalty * crash rate + chatter_weight * mean TV (module docstring); inf if not finite."""
+                    chatter_weight: float, peak: npt.ArrayLike | None = None, tail_weight: float = 0.0,
+                    tail_fraction: float = 0.05) -> float:
+    """J = mean RMSE + crash_penalty * crash rate + chatter_weight * mean TV + tail_weight * CVaR(peak).
+
+    The terms are those of the module docstring; ``peak`` (per-episode peak position error [m]) is needed only
+    when ``tail_weight`` > 0. Returns inf if J is not finite.
+    """
     r, c, v = (np.asarray(x, dtype=np.float64) for x in (rmse, crashed, tv))
     j = float(np.mean(r) + crash_penalty * np.mean(c) + chatter_weight * np.mean(v))
+    if tail_weight > 0:
+        if peak is None:
+            raise ValueError("peak: the per-episode peak position errors are needed when tail_weight > 0")
+        j += tail_weight * tail_mean(peak, tail_fraction)
     return j if math.isfinite(j) else math.inf
 
 
@@ -292,7 +336,8 @@ def evaluate_gains(config: TuneConfig, values: Mapping[str, float], trial: Any =
         trial: An Optuna trial to report the provisional objective to (pruning), or None.
 
     Returns:
-        ``{"objective", "rmse" [m], "crash_rate" [-], "tv_torque" [N m/s]}``.
+        ``{"objective", "rmse" [m], "crash_rate" [-], "tv_torque" [N m/s], "tail_peak" [m]}`` (tail_peak: the
+        CVaR of the per-episode peak position error, whatever ``tail_weight``).
 
     Raises:
         optuna.TrialPruned: The pruner stopped the trial at a rung.
@@ -314,9 +359,10 @@ def evaluate_gains(config: TuneConfig, values: Mapping[str, float], trial: Any =
     logs = rollout_batch(policy, list(seeds), env_kwargs, max_steps=config.max_steps,
                          batch_size=max(len(seeds), 1))
     terms = np.array([episode_terms(log) for log in logs], dtype=np.float64)
-    j = objective_value(terms[:, 0], terms[:, 1], terms[:, 2], config.crash_penalty, config.chatter_weight)
+    j = objective_value(terms[:, 0], terms[:, 1], terms[:, 2], config.crash_penalty, config.chatter_weight,
+                        terms[:, 3], config.tail_weight, config.tail_fraction)
     return {"objective": j, "rmse": float(np.mean(terms[:, 0])), "crash_rate": float(np.mean(terms[:, 2])),
-            "tv_torque": float(np.mean(terms[:, 1]))}
+            "tv_torque": float(np.mean(terms[:, 1])), "tail_peak": tail_mean(terms[:, 3], config.tail_fraction)}
 
 
 class _RungPolicy:
@@ -355,7 +401,7 @@ class _RungPolicy:
         n = obs.shape[0]
         if self.alive is None:
             self.alive, self.crashed = np.ones(n, dtype=bool), np.zeros(n, dtype=bool)
-            self.sq, self.count, self.tv = np.zeros(n), np.zeros(n), np.zeros(n)
+            self.sq, self.count, self.tv, self.peak = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
             self.last_u: npt.NDArray[np.float64] | None = None
         if self.k > 0 and episode_start is not None:
             ended = np.asarray(episode_start, dtype=bool).reshape(n) & self.alive
@@ -364,7 +410,9 @@ class _RungPolicy:
         o = interface.decode_obs(obs)
         e = np.asarray(o.state.pos, dtype=np.float64) - np.asarray(o.ref.pos, dtype=np.float64)
         live = self.alive
-        self.sq[live] += np.sum(e[live] ** 2, axis=1)
+        e2 = np.sum(e ** 2, axis=1)
+        self.sq[live] += e2[live]
+        self.peak[live] = np.maximum(self.peak[live], np.sqrt(e2[live]))
         self.count[live] += 1
         actions, state = self.policy.predict(observation, state=state, episode_start=episode_start,
                                              deterministic=deterministic)
@@ -377,7 +425,9 @@ class _RungPolicy:
         if self.k in self.rungs:
             rmse = np.sqrt(self.sq / np.maximum(self.count, 1))
             tv = self.tv / (np.maximum(self.count, 1) * self.dt)
-            value = objective_value(rmse, tv, self.crashed, self.config.crash_penalty, self.config.chatter_weight)
+            peak = np.where(self.crashed, MAX_POS_ERROR, self.peak)
+            value = objective_value(rmse, tv, self.crashed, self.config.crash_penalty, self.config.chatter_weight,
+                                    peak, self.config.tail_weight, self.config.tail_fraction)
             self.trial.report(value, step=self.k)
             if self.trial.should_prune():
                 import optuna
@@ -393,7 +443,7 @@ def _objective(config: TuneConfig, worker: int) -> Any:
         values = {name: trial.suggest_float(name, r.low, r.high, log=r.log) for name, r in space.items()}
         trial.set_user_attr("worker", f"{os.getpid()}:{worker}")
         out = evaluate_gains(config, values, trial)
-        for k in ("rmse", "crash_rate", "tv_torque"):
+        for k in ("rmse", "crash_rate", "tv_torque", "tail_peak"):
             trial.set_user_attr(k, out[k])
         return out["objective"]
 
@@ -424,6 +474,7 @@ def create_study(config: TuneConfig, worker: int = 0) -> Any:
         study.set_user_attr("config", {
             "controller": config.controller, "seeds": list(config.seeds), "env_kwargs": dict(config.env_kwargs),
             "base": base, "chatter_weight": config.chatter_weight, "crash_penalty": config.crash_penalty,
+            "tail_weight": config.tail_weight, "tail_fraction": config.tail_fraction,
             "max_steps": config.max_steps, "pruning": config.pruning, "sampler_seed": config.sampler_seed,
             "objective": objective_text(config), "refine_factor": config.refine_factor})
         warm = gainsets.load_tuned(config.controller) if config.warm_start else None
@@ -447,8 +498,12 @@ def create_study(config: TuneConfig, worker: int = 0) -> Any:
 
 def objective_text(config: TuneConfig) -> str:
     """The objective with its weights, as recorded in a study and a tuned file."""
+    tail = ""
+    if config.tail_weight > 0:
+        tail = (f" + {config.tail_weight:g} * mean of the worst {config.tail_fraction:g} of the episode peak "
+                f"position errors [m]")
     return (f"mean rmse_3d [m] + {config.crash_penalty:g} * crash_rate + {config.chatter_weight:g} * "
-            f"mean torque TV [N m/s] (docs/controllers.md#tuning)")
+            f"mean torque TV [N m/s]{tail} (docs/controllers.md#tuning)")
 
 
 def _finished(study: Any) -> int:
@@ -577,8 +632,9 @@ def write_tuned(study: Any, path: str | os.PathLike[str] | None = None, command:
             "pruned": len(pruned),
             "best_trial": best.number,
             "best_value": float(best.value),
-            "best_terms": {k: best.user_attrs.get(k) for k in ("rmse", "crash_rate", "tv_torque")},
-            "seeds": _seed_text(cfg["seeds"]),
+            "best_terms": {k: best.user_attrs.get(k) for k in ("rmse", "crash_rate", "tv_torque", "tail_peak")
+                           if k in best.user_attrs},
+            "seeds": format_seeds(cfg["seeds"]),
             "env_kwargs": cfg["env_kwargs"],
             "max_steps": cfg["max_steps"],
             "objective": cfg["objective"],
@@ -606,41 +662,36 @@ def parse_seeds(text: str, name: str = "seeds") -> tuple[int, ...]:
     Raises:
         ValueError: Not a seed list, or a seed outside the training range; the message starts with ``name``.
     """
-    out: list[int] = []
     try:
-        for part in str(text).split(","):
-            part = part.strip()
-            if "-" in part[1:]:
-                a, b = part.split("-", 1)
-                lo, hi = int(a), int(b)
-                if hi < lo:
-                    raise ValueError
-                out.extend(range(lo, hi + 1))
-            else:
-                out.append(int(part))
-    except ValueError:
-        raise ValueError(f"{name}: {text!r} is not a seed list; accepted: 'A-B' (inclusive), 'a,b,c' or both, "
-                         f"within 0..{TRAIN_SEED_STOP - 1}") from None
+        out = parse_seed_list(text)
+    except ValueError as exc:
+        raise ValueError(f"{name}: {text!r} is not a seed list ({exc}); accepted: 'A-B' (inclusive), 'a,b,c' or "
+                         f"both, within 0..{TRAIN_SEED_STOP - 1}") from None
     return check_train_seeds(out, name)
 
 
-def main_from_args(args: Any) -> int:
-    """Run what ``train.py tune`` asks for (the argparse definition lives in agents.cli).
+def config_from_args(args: Any) -> TuneConfig:
+    """The :class:`TuneConfig` of ``train.py tune``'s options (not yet checked: :func:`check_config`).
 
     Args:
-        args: A namespace (or mapping) with ``controller`` (an id or ``"all"``), ``trials``, ``seeds``
-            (``"A-B"``), and optionally ``storage``, ``study``, ``jobs``, ``timeout``, ``out`` (run folder),
-            ``write`` (bool: write the tuned file), ``tuned_dir``, ``sampler_seed``, ``chatter_weight``,
-            ``crash_penalty``, ``no_pruning``, ``max_steps``, ``warm_start`` (bool), ``refine_factor``, ``env`` (a
-            mapping of ``QuavWind-v0`` keywords).
+        args: A namespace (or mapping) with ``controller`` (an id or ``"all"``, which gives the template
+            :func:`tune_all` copies per id), ``trials``, ``seeds`` (``"A-B"``), and optionally ``storage``,
+            ``study``, ``jobs``, ``timeout``, ``out`` (run folder), ``sampler_seed``, ``chatter_weight``,
+            ``crash_penalty``, ``tail_weight``, ``tail_fraction``, ``no_pruning``, ``max_steps``, ``warm_start``
+            (bool), ``refine_factor``, ``env`` (a mapping of ``QuavWind-v0`` keywords).
 
-    Returns:
-        The process exit code (0).
+    Raises:
+        ValueError: ``seeds`` is not a list of training seeds (:func:`parse_seeds`).
     """
     a = dict(args) if isinstance(args, Mapping) else vars(args)
-    config = TuneConfig(
+    defaults: dict[str, Any] = {fd.name: fd.default for fd in dataclasses.fields(TuneConfig)}
+
+    def given(name: str) -> Any:
+        return a[name] if a.get(name) is not None else defaults[name]
+
+    return TuneConfig(
         controller="st-smc" if a["controller"] == "all" else a["controller"],
-        n_trials=int(a.get("trials") or 200),
+        n_trials=int(a.get("trials") or defaults["n_trials"]),
         seeds=parse_seeds(a["seeds"]) if a.get("seeds") else DEFAULT_SEEDS,
         env_kwargs=dict(a.get("env") or {}),
         run_dir=a.get("out"),
@@ -648,14 +699,30 @@ def main_from_args(args: Any) -> int:
         study_name=a.get("study"),
         sampler_seed=int(a.get("sampler_seed") or 0),
         timeout=a.get("timeout"),
-        chatter_weight=float(a["chatter_weight"]) if a.get("chatter_weight") is not None else 0.01,
-        crash_penalty=float(a["crash_penalty"]) if a.get("crash_penalty") is not None else 10.0,
+        chatter_weight=given("chatter_weight"),
+        crash_penalty=given("crash_penalty"),
+        tail_weight=given("tail_weight"),
+        tail_fraction=given("tail_fraction"),
         n_jobs=int(a.get("jobs") or 1),
         pruning=not a.get("no_pruning", False),
         max_steps=a.get("max_steps"),
         warm_start=bool(a.get("warm_start", False)),
         refine_factor=a.get("refine_factor"),
     )
+
+
+def main_from_args(args: Any) -> int:
+    """Run what ``train.py tune`` asks for (the argparse definition lives in agents.cli).
+
+    Args:
+        args: The options of :func:`config_from_args`, and optionally ``write`` (bool: write the tuned file) and
+            ``tuned_dir``.
+
+    Returns:
+        The process exit code (0).
+    """
+    a = dict(args) if isinstance(args, Mapping) else vars(args)
+    config = config_from_args(a)
     command = " ".join([Path(sys.argv[0]).name, *sys.argv[1:]])
     studies = tune_all("all", config) if a["controller"] == "all" else {config.controller: tune(config)}
     for cid, study in studies.items():
@@ -666,7 +733,7 @@ def main_from_args(args: Any) -> int:
     return 0
 
 
-def _seed_text(seeds: Sequence[int]) -> str:
+def format_seeds(seeds: Sequence[int]) -> str:
     """The seeds as :func:`parse_seeds` reads them, runs of consecutive seeds as ``A-B``: ``"0-599,1234"``."""
     parts: list[str] = []
     s = list(seeds)
@@ -690,5 +757,6 @@ def _redact(url: str) -> str:
 
 
 __all__ = ["DEFAULT_SEEDS", "RUNGS", "TRAIN_SEED_STOP", "TuneConfig", "check_config", "check_train_seeds",
-           "create_study", "episode_terms", "evaluate_gains", "main_from_args", "objective_value", "open_storage",
-           "parse_seeds", "tune", "tune_all", "write_tuned"]
+           "config_from_args", "create_study", "episode_terms", "evaluate_gains", "format_seeds", "main_from_args",
+           "objective_value", "open_storage", "parse_seeds", "refined_space", "study_space", "tail_mean", "tune",
+           "tune_all", "write_tuned"]

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
+import numpy.typing as npt
 
 from baselines.base import Array, ControllerBase
 from baselines.common import (
@@ -45,6 +46,7 @@ from baselines.common import (
     extract,
     extract_limits,
     omega_r,
+    row_mask,
     saturation_flags,
     switch,
     wrap,
@@ -161,10 +163,11 @@ class SlidingChannel:
         self.ie, self.ist, self.imst = np.zeros(shape), np.zeros(shape), np.zeros(shape)
         self._e, self._s = np.zeros(shape), np.zeros(shape)
 
-    def reset_rows(self, rows: Array) -> None:
+    def reset_rows(self, rows: npt.ArrayLike) -> None:
         """Zero the integrators of the selected rows (bool mask or indices along the first axis)."""
+        mask = row_mask(rows, self.ie.shape[0])
         for a in (self.ie, self.ist, self.imst, self._e, self._s):
-            a[rows] = 0.0
+            a[mask] = 0.0
 
     def sliding_variable(self, e: Array, ed: Array) -> tuple[Array, Array]:
         """(s, alpha): the sliding variables and the part of s' without Kd e'' (eqs. 3.18-3.19, 3.48-3.51)."""

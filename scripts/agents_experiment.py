@@ -49,6 +49,20 @@ HYPERPARAMS = ROOT / "agents" / "hyperparams" / "ppo-engine.yaml"
 SEARCHED = ROOT / "agents" / "hyperparams" / "ppo-engine-searched.yaml"
 SEARCHED_SCALE = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["env_kwargs"]["scale"])
 
+def _off_policy(algo: str) -> tuple[dict[str, Any], str]:
+    """An off-policy configuration of the algorithm axis: residual at the acceleration level on 64 sub-envs.
+
+    Every off-policy algorithm stands on SAC's footing: its own file under agents/hyperparams/ for the rest, 8
+    gradient steps per vector step (one update per 8 samples), 6,400 uniform-random steps first and 200k steps in
+    all; the updates, not the engine, set the cost on one torch thread (SAC about 160 updates/s).
+    """
+    name = {"sac": "SAC", "td3": "TD3", "tqc": "TQC", "crossq": "CrossQ"}[algo]
+    return ({"algo": algo, "level": "acceleration", "residual_scale": 1.0, "n_envs": 64,
+             "hyperparams_file": str(ROOT / "agents" / "hyperparams" / f"{algo}.yaml"),
+             "hyperparams": {"gradient_steps": 8, "learning_starts": 6400}, "timesteps_factor": 0.2},
+            f"{name} residual, acceleration level, 64 sub-envs, 200k steps")
+
+
 #: name -> (TrainArgs keywords, description). ``prior`` is filled in with the best tuned controller.
 CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
     "ppo-wrench": ({"algo": "ppo", "level": "wrench"}, "PPO residual, wrench level"),
@@ -83,13 +97,8 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
     "ppo-acc-searched-10m": ({"algo": "ppo", "level": "acceleration", "hyperparams_file": str(SEARCHED),
                               "residual_scale": SEARCHED_SCALE, "timesteps_factor": 10},
                              "PPO residual, acceleration level, searched hyperparameters, 10M steps"),
-    # The algorithm axis of the ablation: SAC (agents/hyperparams/sac.yaml) on 64 sub-envs of the engine, 8
-    # gradient steps per vector step (one update per 8 samples), 200k steps: SAC's updates, not the engine, set
-    # its cost on one torch thread (about 160 updates/s).
-    "sac-acc": ({"algo": "sac", "level": "acceleration", "residual_scale": 1.0, "n_envs": 64,
-                 "hyperparams_file": str(ROOT / "agents" / "hyperparams" / "sac.yaml"),
-                 "hyperparams": {"gradient_steps": 8, "learning_starts": 6400}, "timesteps_factor": 0.2},
-                "SAC residual, acceleration level, 64 sub-envs, 200k steps"),
+    # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
+    **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
 }
 
 

@@ -13,7 +13,10 @@ with its controller, seed and step (a non-finite action is replaced by zeros for
 stops counting, so the env does not refuse the whole batch); the script exits with code 1 if any occurred.
 
 Output: a Markdown table (``--out``, default ``results/soak.md``, the command at the top): per controller the
-episodes, crashes, termination reasons with counts, problems, wall time and episodes/s.
+episodes, crashes, termination reasons with counts, problems, wall time and episodes/s, and every crashed seed.
+With ``--update`` the rows of the controllers flown replace theirs in the existing ``--out`` and the other rows are
+kept (read back by :func:`read_soak_markdown`), with every command that made a row listed at the top: after a
+few ids get new gains, only those ids are flown again.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from __future__ import annotations
 import argparse
 import collections
 import pathlib
+import re
 import shlex
 import sys
 import time
@@ -214,16 +218,32 @@ def soak(controllers: Sequence[str], episodes: int = 10_000, batch: int = 1000, 
 
 
 def soak_markdown(results: Sequence[SoakResult], command: str, episodes: int, batch: int, wall_s: float,
-                  jobs: int) -> str:
-    """The ``soak.md`` text."""
-    total = sum(r.episodes for r in results)
+                  jobs: int, earlier: Sequence[str] = (), flown: Sequence[str] | None = None) -> str:
+    """The ``soak.md`` text.
+
+    Args:
+        results: One merged result per controller, in table order.
+        command: The command that flew ``flown`` (all of ``results`` unless ``flown`` is given).
+        episodes: Episodes per controller of that command.
+        batch: Its sub-envs per batch.
+        jobs: Its worker processes.
+        wall_s: That command's wall time [s].
+        earlier: Commands of an earlier file whose rows ``results`` keeps (``--update``).
+        flown: The controllers this command flew, when it updated an earlier file.
+    """
+    flew = [r for r in results if flown is None or r.controller in flown]
+    total = sum(r.episodes for r in flew)
     problems = sum(r.problems for r in results)
-    lines = ["# Soak test: tuned controllers on training seeds", "", "```", command, "```", "",
-             f"Default task, {episodes} episodes per controller on training seeds 0..{episodes - 1}, {batch} "
-             f"sub-envs per batch, {jobs} worker process(es); {total} episodes in {wall_s:.0f} s wall "
-             f"({total / wall_s if wall_s > 0 else float('nan'):.1f} episodes/s overall). Checked at every step of "
-             "every flying episode: no exception, finite observation, reward and action (scripts/soak.py). "
-             f"**{problems} problem(s).**", "",
+    commands = [*earlier, command]
+    lines = ["# Soak test: tuned controllers on training seeds", "", "```", *commands, "```", ""]
+    if flown is not None:
+        lines += [f"The last command flew {', '.join(f'`{c}`' for c in flown)} again (new gains) and replaced "
+                  "their rows; the other rows are from the command(s) above it, on the same seeds and task.", ""]
+    lines += [f"Default task, {episodes} episodes per controller on training seeds 0..{episodes - 1}, {batch} "
+              f"sub-envs per batch, {jobs} worker process(es); {total} episodes in {wall_s:.0f} s wall "
+              f"({total / wall_s if wall_s > 0 else float('nan'):.1f} episodes/s overall) by the last command. "
+              "Checked at every step of every flying episode: no exception, finite observation, reward and action "
+              f"(scripts/soak.py). **{problems} problem(s)** in all the rows.", "",
              "| controller | gains | episodes | crashes | termination reasons | problems | wall [s] | episodes/s |",
              "|---|---|---|---|---|---|---|---|"]
     for r in results:
@@ -244,6 +264,27 @@ def soak_markdown(results: Sequence[SoakResult], command: str, episodes: int, ba
     return "\n".join(lines) + "\n"
 
 
+def read_soak_markdown(text: str) -> tuple[list[SoakResult], list[str], int]:
+    """The rows, the commands and the episodes per controller of a ``soak.md`` written by :func:`soak_markdown`.
+
+    Problem examples are not read back (their count is). Raises ``ValueError`` on a file of another shape.
+    """
+    m = re.search(r"(\d+) episodes per controller on training seeds", text)
+    block = re.search(r"```\n(.*?)\n```", text, re.S)
+    if m is None or block is None:
+        raise ValueError("not a soak.md of scripts/soak.py (no command block or episode count)")
+    seeds = {c: [int(x) for x in v.split(", ")]
+             for c, v in re.findall(r"^\* ([a-z0-9-]+): ([0-9, ]+)$", text, re.M)}
+    out = []
+    for row in re.findall(r"^\| ([a-z0-9-]+) \| (\w+) \| (\d+) \| (\d+) \| ([^|]*) \| (\d+) \| ([0-9.]+) \|",
+                          text, re.M):
+        cid, gains, eps, crashes, why, problems, wall = row
+        reasons = {k: int(v) for k, v in (item.rsplit(" ", 1) for item in why.split(", ") if item.strip())}
+        out.append(SoakResult(cid, gains, int(eps), int(crashes), reasons, int(problems), [], seeds.get(cid, []),
+                              float(wall)))
+    return out, block.group(1).splitlines(), int(m.group(1))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line of :func:`soak`; returns 1 if any problem was found."""
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
@@ -255,6 +296,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--episode-s", type=float, default=None, help="episode length override [s] (tests only)")
     ap.add_argument("--out", default="results/soak.md", help="Markdown output")
     ap.add_argument("--quiet", dest="progress", action="store_false", help="no per-batch lines")
+    ap.add_argument("--update", action="store_true",
+                    help="replace the rows of these controllers in the existing --out and keep the others")
     a = ap.parse_args(argv)
     ids = a.controllers if a.controllers else [c for c in baselines.names() if gainsets.tuned_path(c).is_file()]
     if not ids:
@@ -265,8 +308,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     results = soak(ids, a.episodes, a.batch, a.gains, env, a.jobs, a.progress)
     wall = time.perf_counter() - t0
     cmd = shlex.join(["python", "-m", "scripts.soak", *(sys.argv[1:] if argv is None else argv)])
-    text = soak_markdown(results, cmd, a.episodes, a.batch, wall, a.jobs)
     out = pathlib.Path(a.out)
+    if a.update and out.is_file():
+        old, earlier, old_episodes = read_soak_markdown(out.read_text())
+        if old_episodes != a.episodes:
+            print(f"--update: {out} has {old_episodes} episodes per controller, this run {a.episodes}",
+                  file=sys.stderr)
+            return 2
+        new = {r.controller: r for r in results}
+        rows = [new.pop(r.controller, r) for r in old] + list(new.values())
+        text = soak_markdown(rows, cmd, a.episodes, a.batch, wall, a.jobs, earlier=earlier, flown=ids)
+    else:
+        text = soak_markdown(results, cmd, a.episodes, a.batch, wall, a.jobs)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(text)

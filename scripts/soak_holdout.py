@@ -15,6 +15,7 @@ from pathlib import Path
 import baselines
 from agents.tune import parse_seeds
 from baselines import gains
+from scripts.tuned_table import seeds_cell
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -35,6 +36,9 @@ def main() -> None:
              "```", "python -m scripts.soak_holdout", "```", "",
              f"From `results/soak.md` ({n} episodes per controller on training seeds 0..{n - 1}) and the seeds in "
              "each tuned file's provenance (docs/controllers.md#tuning).", "",
+             "A long seed list is shown as its count and first run; `python -m scripts.light_seeds` prints the 939 "
+             "seeds of the pass-4 studies (the lightest vehicles below seed 5000, plus 0-499), so for those sets "
+             "the other seeds are every seed from 5000 on and the heavier vehicles below it.", "",
              "| controller | tuned on seeds | crashes on them | per 1000 | crashes on the other seeds | per 1000 |",
              "|---|---|---|---|---|---|"]
     for cid in baselines.names():
@@ -44,8 +48,8 @@ def main() -> None:
         a = sum(1 for s in c if s in tuned)
         b = len(c) - a
         rest = n - len(tuned)
-        lines.append(f"| {cid} | {prov['seeds']} | {a} / {len(tuned)} | {1000 * a / max(len(tuned), 1):.1f} | "
-                     f"{b} / {rest} | {1000 * b / max(rest, 1):.1f} |")
+        lines.append(f"| {cid} | {seeds_cell(str(prov['seeds']))} | {a} / {len(tuned)} | "
+                     f"{1000 * a / max(len(tuned), 1):.1f} | {b} / {rest} | {1000 * b / max(rest, 1):.1f} |")
     out = ROOT / "results" / "soak_holdout.md"
     out.write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

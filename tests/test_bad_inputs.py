@@ -320,6 +320,8 @@ SEEDS = [
     (lambda: parse_seed_spec("0"), ValueError, r"a seed count must be >= 1, got 0"),
     (lambda: parse_seed_spec("a-b"), ValueError, r"expected a count N, a range A-B or a list A,B,C of seeds"),
     (lambda: parse_seed_spec("1,1"), ValueError, r"the seed list '1,1' repeats a seed"),
+    (lambda: parse_seed_spec("0-3,2"), ValueError, r"the seed list '0-3,2' repeats a seed"),
+    (lambda: parse_seed_spec("0-3,x"), ValueError, r"expected a count N, a range A-B or a list A,B,C of seeds"),
 ]
 
 
@@ -393,6 +395,8 @@ CLI = [
     (["tune", "--controller", "fl", "--seeds", "10000-10001"], r"error: --seeds: 10000 is an evaluation seed"),
     (["tune", "--controller", "fl", "--storage", "nope"], r"error: --storage: 'nope' is not a database URL"),
     (["tune", "--controller", "fl", "--crash-penalty", "-1"], r"error: --crash-penalty: must be a finite number"),
+    (["tune", "--controller", "fl", "--tail-fraction", "0"], r"error: --tail-fraction: must be a fraction in \(0, 1\]"),
+    (["tune", "--controller", "fl", "--tail-weight", "-1"], r"error: --tail-weight: must be a finite number"),
     (["tune", "--controller", "fl", "--refine-factor", "2"], r"error: --refine-factor: .*needs warm_start=True"),
     (["tune", "--controller", "fl", "--warm-start", "--refine-factor", "1"],
      r"error: --refine-factor: must be a finite number > 1"),

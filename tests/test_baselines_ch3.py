@@ -398,7 +398,8 @@ HOVER_KNOWN_FAIL: list[tuple[str, dict[str, Any], str, float]] = [
 def _hover(cid: str, cfg: dict, preset: str, ctrl_dt: float) -> dict:
     # The cases and limits above were measured with the realistic gain set on the realistic preset; pinned, since
     # ControllerPolicy's default there is now the tuned set (tuned on the windy helix, not on this offset hover:
-    # the tuned ismc and nsmc sets are still 0.2-0.3 m away after 10 s, the tuned st-pid-ismc and mstftsmc hold it).
+    # the tuned ismc and nsmc sets are still 0.07 and 0.15 m away after 10 s, the tuned st-pid-ismc and mstftsmc
+    # hold it).
     if preset == "realistic" and "gains" not in cfg:
         cfg = {**cfg, "gains": "realistic"}
     return fly(cid, "hover", preset=preset, episode_s=10.0, ctrl_dt=ctrl_dt, controller_kwargs=cfg,

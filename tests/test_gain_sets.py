@@ -146,3 +146,25 @@ def test_soak_batch_smoke(tuned_dir):
     assert "* x: 3, 7" in soak.soak_markdown([a], "python -m scripts.soak", 2, 1, 1.0, 1)
     with pytest.raises(ValueError, match=r"training seeds 0..10000 must lie in 0..9999"):
         soak.soak(["st-smc"], episodes=10_001)
+
+
+def test_soak_update_replaces_only_the_rows_flown(tmp_path, tuned_dir):
+    from scripts import soak
+
+    out = tmp_path / "soak.md"
+    old = [soak.SoakResult("fl", "tuned", 3, 1, {"time_limit": 2, "position_error": 1}, 0, [], [2], 1.5),
+           soak.SoakResult("st-smc", "tuned", 3, 0, {"time_limit": 3}, 0, [], [], 2.0)]
+    out.write_text(soak.soak_markdown(old, "python -m scripts.soak --episodes 3", 3, 2, 3.5, 1))
+    rows, commands, episodes = soak.read_soak_markdown(out.read_text())
+    assert episodes == 3 and commands == ["python -m scripts.soak --episodes 3"]
+    assert [(r.controller, r.crashes, r.reasons, r.crash_seeds) for r in rows] == [
+        ("fl", 1, {"time_limit": 2, "position_error": 1}, [2]), ("st-smc", 0, {"time_limit": 3}, [])]
+    assert soak.main(["--episodes", "3", "--batch", "3", "--controllers", "st-smc", "--episode-s", "0.1",
+                      "--out", str(out), "--update", "--quiet"]) == 0
+    rows, commands, _ = soak.read_soak_markdown(out.read_text())
+    assert [r.controller for r in rows] == ["fl", "st-smc"] and rows[0].crash_seeds == [2]  # fl kept as it was
+    assert len(commands) == 2 and "--update" in commands[1]
+    assert "flew `st-smc` again" in out.read_text()
+    # Another episode count than the file's is refused rather than mixed in.
+    assert soak.main(["--episodes", "2", "--batch", "2", "--controllers", "st-smc", "--episode-s", "0.1",
+                      "--out", str(out), "--update", "--quiet"]) == 2

@@ -182,10 +182,46 @@ def test_objective_terms_from_logs():
     log = {"steps": 3, "t": np.array([0.0, 0.1, 0.2, 0.3]), "pos": np.array([[0, 0, 1.0]] * 4),
            "ref_pos": np.zeros((4, 3)), "wrench": np.array([[5, 0, 0, 0], [5, 1, 0, 0], [5, 0, 0, 0], [0, 0, 0, 0.0]]),
            "termination": ""}
-    rmse, tv, crashed = T.episode_terms(log)
+    rmse, tv, crashed, peak = T.episode_terms(log)
     # RMSE of a 1 m error; TV of u2 over the first 3 rows: |1| + |-1| over 0.3 s (the padding row left out).
-    assert rmse == pytest.approx(1.0) and tv == pytest.approx(2.0 / 0.3) and not crashed
+    assert rmse == pytest.approx(1.0) and tv == pytest.approx(2.0 / 0.3) and not crashed and peak == 1.0
     assert T.objective_value([1.0], [10.0], [1.0], crash_penalty=10, chatter_weight=0.01) == pytest.approx(11.1)
+    # A crashed episode's peak is the crash bound, whatever it reached before (here a tilt crash at 1 m).
+    assert T.episode_terms({**log, "termination": "tilt"})[3] == 5.0
+
+
+def test_tail_term_is_the_mean_of_the_worst_fraction():
+    peaks = np.arange(1.0, 101.0)  # 1..100 m
+    assert T.tail_mean(peaks, 0.05) == pytest.approx(np.mean([96, 97, 98, 99, 100]))
+    assert T.tail_mean(peaks, 0.001) == 100.0  # at least one episode
+    assert T.tail_mean(peaks, 1.0) == pytest.approx(50.5)
+    assert T.tail_mean(np.arange(600.0), 0.05) == pytest.approx(np.mean(np.arange(570.0, 600.0)))  # 30, not 31
+    r, v, c = np.full(100, 0.1), np.zeros(100), np.zeros(100)
+    base = T.objective_value(r, v, c, 10, 0.01)
+    assert T.objective_value(r, v, c, 10, 0.01, peaks, tail_weight=0.1) == pytest.approx(base + 0.1 * 98.0)
+    assert T.objective_value(r, v, c, 10, 0.01, None, tail_weight=0.0) == base
+    with pytest.raises(ValueError, match=r"peak: .*tail_weight > 0"):
+        T.objective_value(r, v, c, 10, 0.01, None, tail_weight=0.1)
+    for bad in (0.0, -0.1, 1.5, float("nan"), True):
+        with pytest.raises(ValueError, match=r"tail_fraction: must be a fraction in \(0, 1\]"):
+            T.check_config(T.TuneConfig("st-smc", tail_fraction=bad))
+    for bad in (-1.0, float("inf")):
+        with pytest.raises(ValueError, match="tail_weight: must be a finite number >= 0"):
+            T.check_config(T.TuneConfig("st-smc", tail_weight=bad))
+
+
+def test_tail_weighted_study_records_its_objective(tmp_path):
+    cfg = T.TuneConfig("st-smc", n_trials=2, run_dir=str(tmp_path), tail_weight=0.1, tail_fraction=0.25, **QUICK)
+    study = T.tune(cfg)
+    t0 = study.trials[0]
+    # J of the base-set trial is its terms put together: the tail term on top of the usual objective.
+    assert t0.value == pytest.approx(t0.user_attrs["rmse"] + 10 * t0.user_attrs["crash_rate"]
+                                     + 0.01 * t0.user_attrs["tv_torque"] + 0.1 * t0.user_attrs["tail_peak"])
+    assert 0 < t0.user_attrs["tail_peak"] < 5.0
+    data = json.loads(T.write_tuned(study, tmp_path / "tuned", command="x").read_text())
+    assert "0.1 * mean of the worst 0.25 of the episode peak position errors" in data["provenance"]["objective"]
+    assert "tail_peak" in data["provenance"]["best_terms"]
+    assert study.user_attrs["config"]["tail_weight"] == 0.1
 
 
 def test_tune_resumes_and_writes_tuned_file(tmp_path, monkeypatch):
@@ -295,13 +331,25 @@ def test_tune_all_and_the_cli_entry(tmp_path):
     assert studies["smc"].study_name == "tune-smc"
     args = {"controller": "fl", "trials": 2, "seeds": "0-1", "out": str(tmp_path / "cli"), "write": True,
             "tuned_dir": str(tmp_path / "tuned"), "max_steps": 60, "no_pruning": True}
+    # Options left out take TuneConfig's defaults; the CLI checks this very config before it runs it.
+    assert T.config_from_args(args) == T.TuneConfig("fl", n_trials=2, seeds=(0, 1), run_dir=str(tmp_path / "cli"),
+                                                    max_steps=60, pruning=False)
     assert T.main_from_args(args) == 0
     tuned = G.load_tuned("fl", tmp_path / "tuned")
     assert tuned.provenance["seeds"] == "0-1" and tuned.provenance["trials"] == 2
 
 
+def test_mixed_seed_lists_read_the_same_everywhere():
+    from agents.seeds import parse_seed_list, parse_seed_spec
+
+    # One parser: the CLI's --seeds, a tuned file's provenance and agents.tune read "0-2,7,9-10" alike.
+    assert parse_seed_spec("0-2,7,9-10") == parse_seed_list("0-2,7,9-10") == [0, 1, 2, 7, 9, 10]
+    assert T.parse_seeds("0-2,7,9-10") == (0, 1, 2, 7, 9, 10)
+    assert parse_seed_spec("5") == 5 and T.parse_seeds("5") == (5,)  # a count on the CLI, one seed in a file
+
+
 def test_seed_text_round_trips_through_parse_seeds():
     for seeds in ([0, 1, 2, 3], [5], [0, 1, 2, 7, 9, 10], [3, 1]):
-        text = T._seed_text(seeds)
+        text = T.format_seeds(seeds)
         assert list(T.parse_seeds(text)) == seeds
-    assert T._seed_text([*range(600), 1234, 5000, 5001]) == "0-599,1234,5000-5001"
+    assert T.format_seeds([*range(600), 1234, 5000, 5001]) == "0-599,1234,5000-5001"

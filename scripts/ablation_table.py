@@ -1,0 +1,102 @@
+"""One ablation table of every residual-agent configuration that has been scored.
+
+``python -m scripts.ablation_table`` reads the tables of every ``results/agents*.md`` report (each written by
+``python scripts/agents_experiment.py report --configs ...``: 5 training seeds per configuration, 100 paired
+evaluation seeds) and the configurations' settings in ``scripts/agents_experiment.CONFIGS``, and writes
+``results/ablation.md``: one row per configuration with its axes (algorithm, level, history, critic, reward,
+hyperparameters, steps) beside its score. Nothing is flown here; each figure is copied from the report named in
+its row, so the table is exactly as current as the reports.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from scripts.agents_experiment import CONFIGS, SEARCHED  # noqa: E402
+
+
+def report_rows(path: Path) -> dict[str, dict[str, str]]:
+    """Configuration id -> {column header: cell} of the configuration table of one report."""
+    lines = path.read_text().splitlines()
+    out: dict[str, dict[str, str]] = {}
+    header: list[str] | None = None
+    for line in lines:
+        if not line.startswith("|"):
+            header = None
+            continue
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if header is None:
+            header = cells
+            continue
+        if set(line) <= set("|-: "):
+            continue
+        if header[0] != "configuration":
+            continue
+        hit = re.search(r"\(`([a-z0-9-]+)`\)", cells[0])
+        if hit:
+            out[hit.group(1)] = dict(zip(header, cells, strict=False))
+    return out
+
+
+def axes(name: str) -> dict[str, str]:
+    """The ablation axes of one configuration, from its TrainArgs keywords."""
+    kw: dict[str, Any] = CONFIGS[name][0]
+    reward = "default"
+    weights = (kw.get("env_kwargs") or {}).get("reward_weights")
+    if weights:
+        reward = "+ " + ", ".join(f"{k} {v:g}" for k, v in weights.items())
+    hp = Path(kw.get("hyperparams_file", "agents/hyperparams/ppo-engine.yaml")).name
+    if kw.get("hyperparams"):
+        hp += " + " + ", ".join(f"{k}" for k in kw["hyperparams"])
+    prior = "none" if "prior" in kw and kw["prior"] is None else kw.get("prior", "best tuned")
+    return {"algorithm": kw["algo"].upper() if kw["algo"] != "crossq" else "CrossQ",
+            "prior": str(prior), "level": "-" if prior == "none" else kw.get("level", "wrench"),
+            "history": str(kw.get("history") or 1), "critic": "asymmetric" if kw.get("asymmetric") else "shared",
+            "reward": reward, "hyperparameters": hp + (" (searched)" if Path(SEARCHED).name in hp else "")}
+
+
+def main() -> None:
+    """Write results/ablation.md."""
+    rows: dict[str, tuple[str, dict[str, str]]] = {}
+    # Newer reports win over older ones for the same configuration (agents.md first, then the rest by name).
+    reports = sorted((ROOT / "results").glob("agents*.md"), key=lambda p: (p.name != "agents.md", p.name))
+    for path in reports:
+        for name, row in report_rows(path).items():
+            rows[name] = (path.name, row)
+    out = ["# Ablation: every residual-agent configuration scored so far", "",
+           "```", "python -m scripts.ablation_table", "```", "",
+           "Each row is copied from the report it names (`results/<report>`, made by "
+           "`python scripts/agents_experiment.py train --configs NAME` then `report --configs NAME --out ...`): "
+           "5 training seeds per configuration, each configuration's RMSE on an evaluation seed is the mean over "
+           "its 5 agents, 100 paired evaluation seeds 10000..10099 of the default task, differences agent - prior "
+           "with 95 % bootstrap CIs (negative = better). The prior is tuned `nlimc` (the best tuned baseline) "
+           "unless the row names another. History 1 = the current observation only. Hyperparameters: the file "
+           "under `agents/hyperparams/` and the keys the configuration overrides.", "",
+           "| configuration | algorithm | prior | level | history | critic | reward | hyperparameters | steps/seed "
+           "| RMSE [m] [95 % CI] | agent - prior [m] [95 % CI] | relative | P(improve) | crash | torque TV [N m/s] "
+           "| report |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    scored = [n for n in CONFIGS if n in rows]
+    for name in scored:
+        report, r = rows[name]
+        a = axes(name)
+        prior = r.get("prior", a["prior"] if a["prior"] != "best tuned" else "nlimc")
+        out.append(f"| `{name}` | {a['algorithm']} | {prior} | {a['level']} | {a['history']} | {a['critic']} | "
+                   f"{a['reward']} | {a['hyperparameters']} | {r['steps/seed']} | {r['RMSE mean [95 % CI]']} | "
+                   f"{r['agent - prior [95 % CI]']} | {r['relative']} | {r['P(improve)']} | {r['crash']} | "
+                   f"{r['torque TV [N m/s]']} | {report} |")
+    missing = [n for n in CONFIGS if n not in rows]
+    if missing:
+        out += ["", "Declared but not yet scored: " + ", ".join(f"`{n}`" for n in missing) + "."]
+    (ROOT / "results" / "ablation.md").write_text("\n".join(out) + "\n")
+    print(f"wrote results/ablation.md: {len(scored)} configurations from {len(reports)} reports")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,34 @@
+"""The scripts that pick seeds and collect tables for results/: light_seeds and ablation_table."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from scripts import ablation_table, light_seeds
+
+
+def test_light_seeds_are_the_lightest_vehicles_plus_a_typical_block():
+    m = light_seeds.masses(200)
+    assert m.shape == (200,) and np.all((m > 0.3) & (m < 0.7))  # the default task's mass draw [kg]
+    seeds, q = light_seeds.light_seeds(quantile=0.2, below=150, plus=20, n=200)
+    assert q == pytest.approx(np.quantile(m, 0.2))
+    assert set(range(20)) <= set(seeds) and seeds == sorted(seeds)
+    extra = [s for s in seeds if s >= 20]
+    assert extra and all(m[s] <= q and s < 150 for s in extra)
+    assert {s for s in range(20, 150) if m[s] <= q} == set(extra)  # every light one, none missed
+    with pytest.raises(ValueError, match="quantile: must lie in"):
+        light_seeds.light_seeds(quantile=1.0, n=10)
+
+
+def test_ablation_reads_report_tables(tmp_path):
+    md = tmp_path / "agents_x.md"
+    md.write_text("# x\n\n| configuration | steps/seed | RMSE mean [95 % CI] | agent - prior [95 % CI] | relative | "
+                  "P(improve) | crash | torque TV [N m/s] |\n|---|---|---|---|---|---|---|---|\n"
+                  "| PPO residual (`ppo-acc`) | 1000 | 0.03 [0.02, 0.04] | +0.01 [+0.00, +0.02] | +5.0 % | 0.2 | "
+                  "0.000 | 1.5 |\n\nText | not a table row\n")
+    rows = ablation_table.report_rows(md)
+    assert list(rows) == ["ppo-acc"] and rows["ppo-acc"]["relative"] == "+5.0 %"
+    assert ablation_table.axes("ppo-acc-h4-asym")["critic"] == "asymmetric"
+    assert ablation_table.axes("ppo-scratch")["level"] == "-"
+    assert ablation_table.axes("sac-acc")["algorithm"] == "SAC"
