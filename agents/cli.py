@@ -458,9 +458,6 @@ def _tune(args: argparse.Namespace) -> int:
         seed_text = f"0-{args.seeds - 1}"
     else:
         seed_text = ",".join(str(s) for s in args.seeds)
-    if seed_text is not None:
-        with _flag("--seeds"):
-            tune.parse_seeds(seed_text)
     fields = {"controller": args.controller, "trials": args.trials, "seeds": seed_text, "env": env_kwargs,
               "out": args.out, "storage": args.storage, "study": args.study, "sampler_seed": args.sampler_seed,
               "timeout": args.timeout, "chatter_weight": args.chatter_weight, "crash_penalty": args.crash_penalty,

@@ -73,14 +73,24 @@ def resolve_seeds(seeds: int | Sequence[int] | None, allow_train_seeds: bool = F
     return out
 
 
-def parse_seed_list(text: str) -> list[int]:
+#: What :func:`parse_seed_list` accepts, as its error message says it.
+SEED_LIST_FORMS = "a range A-B, a list A,B,C or both (0-99,120) of seeds"
+#: What :func:`parse_seed_spec` accepts (a count as well).
+SEED_SPEC_FORMS = "a count N, a range A-B or a list A,B,C of seeds (or both: 0-99,120)"
+
+
+def parse_seed_list(text: str, forms: str = SEED_LIST_FORMS) -> list[int]:
     """The seeds of ``"A-B"`` (inclusive), ``"a,b,c"`` or a mix of both (``"0-499,535,592-593"``), in order.
 
     A bare number is one seed. This is also how seed lists are written into files (tuned gains' provenance,
     :func:`agents.tune.format_seeds`), so anything written can be read back.
 
+    Args:
+        text: The list.
+        forms: What the caller accepts, for the message of a malformed list (``"expected <forms>, got ..."``).
+
     Raises:
-        ValueError: Not of this form (the message names the form), a negative seed, a reversed range or a
+        ValueError: Not of this form (the message names ``forms``), a negative seed, a reversed range or a
             repeated seed.
     """
     t = str(text).strip()
@@ -99,7 +109,7 @@ def parse_seed_list(text: str) -> list[int]:
     except ValueError as exc:
         if "seed" in str(exc):
             raise
-        raise ValueError(f"expected a range A-B, a list A,B,C or both (0-99,120) of seeds, got {text!r}") from None
+        raise ValueError(f"expected {forms}, got {text!r}") from None
     if any(s < 0 for s in out):
         raise ValueError(f"seeds must be >= 0, got {text!r}")
     if len(set(out)) != len(out):
@@ -119,18 +129,11 @@ def parse_seed_spec(text: str) -> int | list[int]:
     """
     t = text.strip()
     if "," in t or "-" in t.lstrip("-"):
-        try:
-            return parse_seed_list(t)
-        except ValueError as exc:
-            if "expected a range" not in str(exc):
-                raise
-            raise ValueError(f"expected a count N, a range A-B or a list A,B,C of seeds (or both: 0-99,120), "
-                             f"got {text!r}") from None
+        return parse_seed_list(t, SEED_SPEC_FORMS)
     try:
         n = int(t)
     except ValueError:
-        raise ValueError(f"expected a count N, a range A-B or a list A,B,C of seeds (or both: 0-99,120), "
-                         f"got {text!r}") from None
+        raise ValueError(f"expected {SEED_SPEC_FORMS}, got {text!r}") from None
     if n < 1:
         raise ValueError(f"a seed count must be >= 1, got {n}")
     return n

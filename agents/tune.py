@@ -264,10 +264,11 @@ def episode_terms(log: Mapping[str, Any]) -> tuple[float, float, bool, float]:
     if n >= 2:
         tv = float(np.sum(metrics.total_variation_rate(log["t"][:n], log["wrench"][:n, 1:], allow_nan=True)))
     crashed = metrics.crashed(log["termination"])
-    err = np.linalg.norm(np.asarray(log["pos"][:n], dtype=np.float64)
-                         - np.asarray(log["ref_pos"][:n], dtype=np.float64), axis=1)
-    peak = MAX_POS_ERROR if crashed else float(np.max(err))  # NaN propagates: a non-finite flight is not finite
-    return float(rmse), tv, crashed, float(peak)
+    # NaN propagates (allow_nan): a non-finite flight makes J non-finite, hence inf.
+    peak = MAX_POS_ERROR if crashed else float(metrics.max_error(
+        np.asarray(log["pos"][:n], dtype=np.float64) - np.asarray(log["ref_pos"][:n], dtype=np.float64),
+        allow_nan=True))
+    return float(rmse), tv, crashed, peak
 
 
 def tail_mean(peak: npt.ArrayLike, fraction: float) -> float:

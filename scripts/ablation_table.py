@@ -18,7 +18,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from scripts.agents_experiment import CONFIGS, SEARCHED  # noqa: E402
+from scripts.agents_experiment import ALGO_NAMES, CONFIGS, SEARCHED  # noqa: E402
 
 
 def report_rows(path: Path) -> dict[str, dict[str, str]]:
@@ -55,7 +55,7 @@ def axes(name: str) -> dict[str, str]:
     if kw.get("hyperparams"):
         hp += " + " + ", ".join(f"{k}" for k in kw["hyperparams"])
     prior = "none" if "prior" in kw and kw["prior"] is None else kw.get("prior", "best tuned")
-    return {"algorithm": kw["algo"].upper() if kw["algo"] != "crossq" else "CrossQ",
+    return {"algorithm": ALGO_NAMES[kw["algo"]],
             "prior": str(prior), "level": "-" if prior == "none" else kw.get("level", "wrench"),
             "history": str(kw.get("history") or 1), "critic": "asymmetric" if kw.get("asymmetric") else "shared",
             "reward": reward, "hyperparameters": hp + (" (searched)" if Path(SEARCHED).name in hp else "")}

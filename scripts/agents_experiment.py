@@ -49,6 +49,10 @@ HYPERPARAMS = ROOT / "agents" / "hyperparams" / "ppo-engine.yaml"
 SEARCHED = ROOT / "agents" / "hyperparams" / "ppo-engine-searched.yaml"
 SEARCHED_SCALE = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["env_kwargs"]["scale"])
 
+#: Algorithm id -> the name the reports print.
+ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", "crossq": "CrossQ"}
+
+
 def _off_policy(algo: str) -> tuple[dict[str, Any], str]:
     """An off-policy configuration of the algorithm axis: residual at the acceleration level on 64 sub-envs.
 
@@ -56,7 +60,7 @@ def _off_policy(algo: str) -> tuple[dict[str, Any], str]:
     gradient steps per vector step (one update per 8 samples), 6,400 uniform-random steps first and 200k steps in
     all; the updates, not the engine, set the cost on one torch thread (SAC about 160 updates/s).
     """
-    name = {"sac": "SAC", "td3": "TD3", "tqc": "TQC", "crossq": "CrossQ"}[algo]
+    name = ALGO_NAMES[algo]
     return ({"algo": algo, "level": "acceleration", "residual_scale": 1.0, "n_envs": 64,
              "hyperparams_file": str(ROOT / "agents" / "hyperparams" / f"{algo}.yaml"),
              "hyperparams": {"gradient_steps": 8, "learning_starts": 6400}, "timesteps_factor": 0.2},
