@@ -66,8 +66,8 @@ from quav_gym import bench as env_bench
 from quav_gym import metrics, scenarios
 
 #: Metrics shown in the ``fly`` table.
-FLY_KEYS = ["rmse_3d", "max_err_3d", "rmse_x", "rmse_y", "rmse_z", "att_rmse", "tv_u2", "tv_u3", "tv_u4",
-            "sat_frac", "crashed", "duration"]
+FLY_KEYS = ["rmse_3d", "rmse_start", "rmse_settled", "max_err_3d", "rmse_x", "rmse_y", "rmse_z", "att_rmse", "tv_u2",
+            "tv_u3", "tv_u4", "sat_frac", "crashed", "duration"]
 
 
 class UserError(Exception):

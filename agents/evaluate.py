@@ -90,6 +90,8 @@ RESULT_KEYS: tuple[str, ...] = (*SUMMARY_KEYS, "return", "steps", "termination",
 #: Metrics of the Markdown tables, with their units.
 TABLE_METRICS: dict[str, str] = {
     "rmse_3d": "m",
+    "rmse_start": "m",
+    "rmse_settled": "m",
     "max_err_3d": "m",
     "att_rmse": "rad",
     "effort": "s",
@@ -1102,7 +1104,7 @@ def summary_markdown(stats: Sequence[Mapping[str, Any]], policies: Sequence[str]
         w(f"## Paired differences against `{reference}`\n\n")
         w("Per seed, policy minus reference; negative means lower (better for errors, worse for the return). "
           "`wins` = seeds where the policy's RMSE is lower.\n\n")
-        keys = ["rmse_3d", "max_err_3d", "att_rmse", "effort", "crashed", "return"]
+        keys = ["rmse_3d", "rmse_settled", "max_err_3d", "att_rmse", "effort", "crashed", "return"]
         w("| policy | " + " | ".join(f"Δ {k} [95 % CI]" for k in keys) + " | wins (RMSE) |\n")
         w("|---" * (len(keys) + 2) + "|\n")
         for p in order:

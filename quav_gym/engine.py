@@ -70,7 +70,9 @@ NOISE_BLOCK = 1024
 #: Plant fields a ``plant_factors`` option may scale.
 SCALABLE = tuple(f.name for f in dataclasses.fields(QuadParams) if f.name not in ("ideal_actuators", "rot_drag_book"))
 #: Per-vehicle reset options and what they hold.
-RESET_OPTIONS = ("wind_mean", "wind_dir", "turbulence", "plant_factors", "init_pos", "init_euler")
+RESET_OPTIONS = ("wind_mean", "wind_dir", "turbulence", "plant_factors", "init_pos", "init_euler", "init_vel")
+#: Units of the initial-state reset options (three numbers each).
+_INIT_UNITS = {"init_pos": "m", "init_euler": "rad", "init_vel": "m/s"}
 
 
 @dataclass(frozen=True)
@@ -518,7 +520,8 @@ class Engine:
                 wind, disturbance, sensor noise), in that order.
             options: Per-episode overrides, applied to every row: ``wind_mean`` [m/s], ``wind_dir`` [rad],
                 ``turbulence``, ``plant_factors`` (dict of multiplicative factors), ``init_pos`` [m],
-                ``init_euler`` [rad].
+                ``init_euler`` [rad], ``init_vel`` (world-frame velocity [m/s], e.g. the reference's at t = 0
+                for a flying start).
         """
         idx = np.asarray(rows, dtype=np.int64).reshape(-1)
         if len(rngs) != idx.size:
@@ -545,12 +548,12 @@ class Engine:
         unknown = sorted(set(opts) - set(RESET_OPTIONS))
         if unknown:
             raise ValueError(f"reset(options=...): unknown keys {unknown}; known: {', '.join(RESET_OPTIONS)}")
-        for key in ("init_pos", "init_euler"):
+        for key, unit in _INIT_UNITS.items():
             if key in opts:
                 v = opts[key]
                 if not (isinstance(v, (list, tuple, np.ndarray)) and len(v) == 3 and all(checks.is_real(c) for c in v)
                         and all(math.isfinite(float(c)) for c in v)):
-                    raise ValueError(f"reset option {key} must be three finite numbers [m or rad], got {v!r}")
+                    raise ValueError(f"reset option {key} must be three finite numbers [{unit}], got {v!r}")
                 opts[key] = np.asarray(v, dtype=np.float64)
         if "wind_mean" in opts:
             opts["wind_mean"] = checks.speed_or_range("reset option wind_mean", opts["wind_mean"])
@@ -593,7 +596,8 @@ class Engine:
             pos = opts["init_pos"].copy()
         if "init_euler" in opts:
             euler = opts["init_euler"].copy()
-        self.x[b] = initial_state(pos=pos, euler=euler, vel=init.vel, rotor_speeds=[hover_rotor_speed(plant)] * 4)
+        vel = opts["init_vel"].copy() if "init_vel" in opts else init.vel
+        self.x[b] = initial_state(pos=pos, euler=euler, vel=vel, rotor_speeds=[hover_rotor_speed(plant)] * 4)
         self.wrench[b] = (plant.m * plant.g, 0.0, 0.0, 0.0)
         if self._sigma > 0:
             self._onoise.start(b, noise_rng)

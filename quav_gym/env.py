@@ -137,7 +137,7 @@ class QuavWindEnv(EngineSeams, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.f
     * ``reward_weights`` (dict), ``render_mode`` (``"rgb_array"`` | ``"human"``).
 
     ``reset(options=...)`` accepts ``wind_mean``, ``wind_dir``, ``turbulence``, ``plant_factors``,
-    ``init_pos`` and ``init_euler`` for per-episode sweeps.
+    ``init_pos`` [m], ``init_euler`` [rad] and ``init_vel`` [m/s, world frame] for per-episode sweeps.
 
     ## Version History
     * v0: initial release. The batched engine (same v0 task) reproduces the earlier per-env implementation to

@@ -27,6 +27,12 @@ Definitions (``e`` is an error signal, ``a`` the normalised action, ``u`` the wr
 * ``rmse(e) = sqrt(mean_k e[k]^2)`` per axis [unit of e]; ``rmse_3d = sqrt(mean_k |e[k]|^2)`` with |.| the
   Euclidean norm over the axes [m]; ``mean_error = mean_k |e[k]|``, ``max_error = max_k |e[k]|`` [unit of e].
   These are sample statistics (every sample weighs the same), equal to the time averages on a uniform grid.
+* ``rmse_start`` and ``rmse_settled`` split ``rmse_3d`` at ``t = settle_after`` (2 s by default): the 3-D RMSE of
+  the samples before it and of those from it on [m]. On the tasks the vehicle starts at rest on a reference that
+  already moves, so the first second is a catch-up transient that holds most of the squared error;
+  ``rmse_settled`` is the tracking under wind and plant error once that is over (docs/conventions.md#metrics).
+  NaN (not available) when no sample lies on that side, e.g. ``rmse_settled`` of an episode that ended before
+  ``settle_after``.
 * ``attitude_rmse = sqrt(mean_k |wrap(euler[k] - euler_ref[k])|^2)`` [rad] (3-D RMSE of the wrapped error).
 * ``IAE = sum_k |e[k]| w[k]`` [unit·s], ``ISE = sum_k e[k]^2 w[k]`` [unit²·s],
   ``ITAE = sum_k t[k] |e[k]| w[k]`` [unit·s²] with ``t`` as logged (time since reset), per axis.
@@ -84,6 +90,8 @@ SUMMARY_KEYS: tuple[str, ...] = (
     "rmse_3d",
     "mean_err_3d",
     "max_err_3d",
+    "rmse_start",
+    "rmse_settled",
     *(f"iae_{a}" for a in POS_AXES + ATT_AXES),
     *(f"ise_{a}" for a in POS_AXES + ATT_AXES),
     *(f"itae_{a}" for a in POS_AXES),
@@ -100,6 +108,10 @@ SUMMARY_KEYS: tuple[str, ...] = (
 )
 
 _NO_CRASH = ("", "none")
+
+#: Default split of ``rmse_start`` / ``rmse_settled`` [s]: on the default task's training seeds the error is back
+#: at its steady level about 1 s after the start; 2 s leaves a margin.
+SETTLE_AFTER_S = 2.0
 
 
 # --------------------------------------------------------------------------------------------- validation
@@ -515,6 +527,7 @@ def summarize(
     wrench_scale: npt.ArrayLike | None = None,
     att_ref_key: str = "euler_ref",
     settle_band: float = 0.05,
+    settle_after: float = SETTLE_AFTER_S,
     sat_eps: float = 1e-6,
     allow_nan: bool = False,
     strict: bool = False,
@@ -531,6 +544,7 @@ def summarize(
         att_ref_key: Log key of the attitude reference: "euler_ref" (the filtered command) by default; pass
             the key of the raw command to measure against it (docs/conventions.md#metrics).
         settle_band: Band [m] on the 3-D position error norm for ``settling_time``.
+        settle_after: Time [s] (same base as "t") that splits ``rmse_start`` from ``rmse_settled``; > 0.
         sat_eps: ``eps`` of :func:`saturation_fraction` when it is computed from the action.
         allow_nan: Propagate NaN/inf in the logged signals instead of raising.
         strict: Raise ``ValueError`` when an optional input a metric needs is missing, instead of NaN.
@@ -538,14 +552,19 @@ def summarize(
             int "steps" and N == steps + 1, the layout of ``agents.rollout.rollout`` (module docstring).
 
     Returns:
-        ``rmse_x/y/z, rmse_3d, mean_err_3d, max_err_3d`` [m]; ``iae_x/y/z`` [m·s], ``iae_phi/theta/psi``
-        [rad·s]; ``ise_*`` [m²·s, rad²·s]; ``itae_x/y/z`` [m·s²]; ``att_rmse`` [rad]; ``effort`` [s];
-        ``tv_u1`` [N/s], ``tv_u2..4`` [N·m/s]; ``sat_frac`` [-] ("sat_flags" if logged, else the action);
-        ``settling_time`` [s] (inf if never); ``crashed`` (0.0 or 1.0); ``duration`` [s].
+        ``rmse_x/y/z, rmse_3d, mean_err_3d, max_err_3d, rmse_start, rmse_settled`` [m]; ``iae_x/y/z`` [m·s],
+        ``iae_phi/theta/psi`` [rad·s]; ``ise_*`` [m²·s, rad²·s]; ``itae_x/y/z`` [m·s²]; ``att_rmse`` [rad];
+        ``effort`` [s]; ``tv_u1`` [N/s], ``tv_u2..4`` [N·m/s]; ``sat_frac`` [-] ("sat_flags" if logged, else
+        the action); ``settling_time`` [s] (inf if never); ``crashed`` (0.0 or 1.0); ``duration`` [s].
         Not available, hence NaN (or ``ValueError`` with ``strict``): the attitude metrics without the
         attitude reference; ``effort`` without "action" and ``wrench_scale``; ``sat_frac`` without
-        "sat_flags" and "action". Every other key is finite for finite input, except ``settling_time = inf``.
+        "sat_flags" and "action". ``rmse_start`` / ``rmse_settled`` are NaN (also with ``strict``: the log is
+        complete, the episode is short) when no sample lies before / from ``settle_after``. Every other key is
+        finite for finite input, except ``settling_time = inf``.
     """
+    if not (isinstance(settle_after, (int, float)) and not isinstance(settle_after, bool)
+            and math.isfinite(settle_after) and settle_after > 0):
+        raise ValueError(f"settle_after must be a finite time > 0 [s], got {settle_after!r}")
     for key in ("t", "pos", "ref_pos", "euler", "wrench"):
         if key not in log:
             raise ValueError(f"log is missing required key {key!r}")
@@ -583,6 +602,10 @@ def summarize(
     out["rmse_3d"] = rmse_3d(pos, ref, allow_nan=allow_nan)
     out["mean_err_3d"] = float(mean_error(e_pos, allow_nan=allow_nan))
     out["max_err_3d"] = float(max_error(e_pos, allow_nan=allow_nan))
+    late = t >= settle_after
+    for key, rows in (("rmse_start", ~late), ("rmse_settled", late)):
+        # An empty side is "not available" (NaN), not an error: a crash before settle_after has no settled part.
+        out[key] = rmse_3d(pos[rows], ref[rows], allow_nan=allow_nan) if rows.any() else math.nan
 
     if log.get(att_ref_key) is not None:
         e_att: Array | None = attitude_error(euler, sig(att_ref_key, 3), allow_nan=allow_nan)

@@ -18,7 +18,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from scripts.agents_experiment import ALGO_NAMES, CONFIGS, SEARCHED  # noqa: E402
+from scripts.agents_experiment import ALGO_NAMES, CONFIGS, SEARCHED_FILES, SETTLED_HEAD  # noqa: E402
 
 
 def report_rows(path: Path) -> dict[str, dict[str, str]]:
@@ -55,10 +55,11 @@ def axes(name: str) -> dict[str, str]:
     if kw.get("hyperparams"):
         hp += " + " + ", ".join(f"{k}" for k in kw["hyperparams"])
     prior = "none" if "prior" in kw and kw["prior"] is None else kw.get("prior", "best tuned")
+    searched = " (searched)" if any(f.name in hp for f in SEARCHED_FILES) else ""
     return {"algorithm": ALGO_NAMES[kw["algo"]],
             "prior": str(prior), "level": "-" if prior == "none" else kw.get("level", "wrench"),
             "history": str(kw.get("history") or 1), "critic": "asymmetric" if kw.get("asymmetric") else "shared",
-            "reward": reward, "hyperparameters": hp + (" (searched)" if Path(SEARCHED).name in hp else "")}
+            "reward": reward, "hyperparameters": hp + searched}
 
 
 def main() -> None:
@@ -77,11 +78,13 @@ def main() -> None:
            "its 5 agents, 100 paired evaluation seeds 10000..10099 of the default task, differences agent - prior "
            "with 95 % bootstrap CIs (negative = better). The prior is tuned `nlimc` (the best tuned baseline) "
            "unless the row names another. History 1 = the current observation only. Hyperparameters: the file "
-           "under `agents/hyperparams/` and the keys the configuration overrides.", "",
+           "under `agents/hyperparams/` and the keys the configuration overrides. The settled column is the same "
+           "paired difference over t >= 2 s only (docs/conventions.md#metrics); reports written before that "
+           "metric existed say 'not measured'.", "",
            "| configuration | algorithm | prior | level | history | critic | reward | hyperparameters | steps/seed "
            "| RMSE [m] [95 % CI] | agent - prior [m] [95 % CI] | relative | P(improve) | crash | torque TV [N m/s] "
-           "| report |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           f"| {SETTLED_HEAD} | report |",
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     scored = [n for n in CONFIGS if n in rows]
     for name in scored:
         report, r = rows[name]
@@ -90,7 +93,7 @@ def main() -> None:
         out.append(f"| `{name}` | {a['algorithm']} | {prior} | {a['level']} | {a['history']} | {a['critic']} | "
                    f"{a['reward']} | {a['hyperparameters']} | {r['steps/seed']} | {r['RMSE mean [95 % CI]']} | "
                    f"{r['agent - prior [95 % CI]']} | {r['relative']} | {r['P(improve)']} | {r['crash']} | "
-                   f"{r['torque TV [N m/s]']} | {report} |")
+                   f"{r['torque TV [N m/s]']} | {r.get(SETTLED_HEAD, 'not measured')} | {report} |")
     missing = [n for n in CONFIGS if n not in rows]
     if missing:
         out += ["", "Declared but not yet scored: " + ", ".join(f"`{n}`" for n in missing) + "."]

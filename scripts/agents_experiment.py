@@ -38,6 +38,8 @@ import yaml
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from quav_gym.metrics import SETTLE_AFTER_S  # noqa: E402
+
 RUNS = ROOT / "runs" / "agents"
 RESULTS = ROOT / "results"
 VALIDATION_SEEDS = list(range(9000, 9050))
@@ -45,9 +47,19 @@ VALIDATION_SEEDS = list(range(9000, 9050))
 #: PPO sized for the engine (256 sub-envs, 8,192 samples per update): the same file `make run` trains with.
 HYPERPARAMS = ROOT / "agents" / "hyperparams" / "ppo-engine.yaml"
 
+
+def _searched_scale(path: pathlib.Path) -> float:
+    """The residual scale [m/s^2] a searched hyperparameter file (agents.search --write-yaml) chose."""
+    return float(yaml.safe_load(path.read_text())["QuavWindResidual-v0"]["env_kwargs"]["scale"])
+
+
 #: The searched PPO file (agents.search) and the residual scale it chose.
 SEARCHED = ROOT / "agents" / "hyperparams" / "ppo-engine-searched.yaml"
-SEARCHED_SCALE = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["env_kwargs"]["scale"])
+SEARCHED_SCALE = _searched_scale(SEARCHED)
+#: The searched TD3 file (agents.search on agents/hyperparams/td3-engine.yaml, the td3-acc footing).
+TD3_SEARCHED = ROOT / "agents" / "hyperparams" / "td3-engine-searched.yaml"
+#: Every searched file (the ablation marks its configurations).
+SEARCHED_FILES = (SEARCHED, TD3_SEARCHED)
 
 #: Algorithm id -> the name the reports print.
 ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", "crossq": "CrossQ"}
@@ -103,6 +115,13 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                              "PPO residual, acceleration level, searched hyperparameters, 10M steps"),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
+    # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds
+    # 9000..9031) on the td3-acc footing; 200k steps like td3-acc.
+    "td3-acc-searched": ({"algo": "td3", "level": "acceleration", "n_envs": 64,
+                          "hyperparams_file": str(TD3_SEARCHED), "residual_scale": _searched_scale(TD3_SEARCHED),
+                          "timesteps_factor": 0.2},
+                         "TD3 residual, acceleration level, 64 sub-envs, hyperparameters from the Optuna search, "
+                         "200k steps"),
 }
 
 
@@ -193,12 +212,22 @@ def cmd_report(ns: argparse.Namespace) -> None:
         diff_best = paired_difference(agents_rmse, _rows_by(ev, prior_id, "rmse_3d"))
         per_seed_means = [float(np.mean(_rows_by(ev, s.name, "rmse_3d"))) for s in specs]
         p_improve = float(np.mean([np.mean(_rows_by(ev, s.name, "rmse_3d") < p_rmse) for s in specs]))
+        # The same comparison on each side of the start transient (quav_gym.metrics.SETTLE_AFTER_S): a seed on
+        # which an agent ended before the split has no settled value; paired_difference drops it and counts.
+        split = {}
+        for key in ("rmse_start", "rmse_settled"):
+            a_k = np.mean([_rows_by(ev, s.name, key) for s in specs], axis=0)
+            p_k = _rows_by(ev, own, key)
+            both = ~(np.isnan(a_k) | np.isnan(p_k))
+            pd_k = paired_difference(a_k, p_k)
+            split[key] = {"agent": describe(a_k[both]), "prior": describe(p_k[both]), "diff": pd_k,
+                          "rel": pd_k["diff_mean"] / float(np.mean(p_k[both]))}
         table.append({"config": name, "desc": CONFIGS[name][1], "n_agents": len(specs), "rmse": d,
                       "crash": float(np.mean(agents_crash)), "tv": float(np.mean(agents_tv)),
                       "sat": float(np.mean(agents_sat)), "diff": diff, "diff_best": diff_best, "prior": own,
                       "report": ns.out,
                       "rel": diff["diff_mean"] / float(np.mean(p_rmse)), "p_improve": p_improve,
-                      "per_seed": per_seed_means, "chosen": chosen, "val": val_rmse,
+                      "per_seed": per_seed_means, "chosen": chosen, "val": val_rmse, "split": split,
                       "prior_rmse": describe(p_rmse), "prior_crash": float(np.mean(_rows_by(ev, own, "crashed"))),
                       "prior_tv": float(np.mean(_tv(ev, own))),
                       "prior_sat": float(np.mean(_rows_by(ev, own, "sat_frac"))),
@@ -279,6 +308,18 @@ def plot_curves(curves: dict[str, dict[int, list[float]]], prior_id: str, prior_
     plt.close(fig)
 
 
+#: Column of the settled comparison in the configuration table (read back by scripts/ablation_table).
+SETTLED_HEAD = f"settled (t >= {SETTLE_AFTER_S:g} s): agent - prior [95 % CI]"
+
+
+def _ci_cell(d: dict[str, Any]) -> str:
+    return f"{d['mean']:.4f} [{d['mean_lo']:.4f}, {d['mean_hi']:.4f}]"
+
+
+def _diff_cell(d: dict[str, Any]) -> str:
+    return f"{d['diff_mean']:+.4f} [{d['diff_lo']:+.4f}, {d['diff_hi']:+.4f}]"
+
+
 def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, Any], n_eval: int,
                    extra: list[str], path: pathlib.Path, curves: str) -> None:
     """results/agents.md (or ``path``): the ablation table and the paired comparisons."""
@@ -305,16 +346,32 @@ def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, A
                    f"saturation {r['prior_sat']:.3f}.")
     out += ["", "| configuration | prior | steps/seed | RMSE mean [95 % CI] | IQM | agent - prior [95 % CI] | "
             "relative | agent - best baseline [95 % CI] | P(improve) | crash | torque TV [N m/s] | sat | "
-            "per-seed means | train s/seed |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+            f"{SETTLED_HEAD} | per-seed means | train s/seed |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in table:
         d, df, db = r["rmse"], r["diff"], r["diff_best"]
+        sd = r["split"]["rmse_settled"]
         out.append(f"| {r['desc']} (`{r['config']}`) | {r['prior']} | {r['steps']:.0f} | {d['mean']:.4f} "
                    f"[{d['mean_lo']:.4f}, {d['mean_hi']:.4f}] | {d['iqm']:.4f} | {df['diff_mean']:+.4f} "
                    f"[{df['diff_lo']:+.4f}, {df['diff_hi']:+.4f}] | {100 * r['rel']:+.1f} % | {db['diff_mean']:+.4f} "
                    f"[{db['diff_lo']:+.4f}, {db['diff_hi']:+.4f}] | {r['p_improve']:.2f} | {r['crash']:.3f} | "
-                   f"{r['tv']:.2f} | {r['sat']:.3f} | {', '.join(f'{x:.3f}' for x in r['per_seed'])} | "
-                   f"{np.median(r['train_s']):.0f} |")
+                   f"{r['tv']:.2f} | {r['sat']:.3f} | {_diff_cell(sd['diff'])} ({100 * sd['rel']:+.1f} %) | "
+                   f"{', '.join(f'{x:.3f}' for x in r['per_seed'])} | {np.median(r['train_s']):.0f} |")
+    split_s = f"{SETTLE_AFTER_S:g} s"
+    out += ["", f"Where the difference is made: the same paired comparison on each side of t = {split_s} "
+            f"(`rmse_start`, `rmse_settled` of quav_gym.metrics). The vehicle starts at rest on a reference that "
+            f"already moves at 1 m/s, so the first second is a catch-up transient that holds most of the squared "
+            f"error; from {split_s} on it is tracking under wind and plant error. Pairs = evaluation seeds on which "
+            "every agent and the prior have a value on that side (an episode that ended before the split has no "
+            "settled part).", "",
+            f"| configuration (split at {split_s}) | prior start RMSE [m] | agent start RMSE [m] | start: agent - "
+            "prior [95 % CI] | prior settled RMSE [m] | agent settled RMSE [m] | settled: agent - prior [95 % CI] | "
+            "pairs |", "|---|---|---|---|---|---|---|---|"]
+    for r in table:
+        st, se = r["split"]["rmse_start"], r["split"]["rmse_settled"]
+        out.append(f"| `{r['config']}` | {_ci_cell(st['prior'])} | {_ci_cell(st['agent'])} | {_diff_cell(st['diff'])} "
+                   f"({100 * st['rel']:+.1f} %) | {_ci_cell(se['prior'])} | {_ci_cell(se['agent'])} | "
+                   f"{_diff_cell(se['diff'])} ({100 * se['rel']:+.1f} %) | {se['diff']['n']:.0f} |")
     out += ["", "Training wall time (`train s/seed`, median over the seeds): two or three processes shared the 2 "
             "cores, so it is an upper bound.",
             "", f"Learning curves: `results/{curves}` (mean and 95 % CI over the 5 seeds of each configuration's "

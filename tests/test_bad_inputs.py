@@ -87,6 +87,8 @@ OPTIONS = [
     ({"init_pos": [1, 2]}, ValueError, r"reset option init_pos must be three finite numbers"),
     ({"init_euler": [0, float("nan"), 0]}, ValueError, r"reset option init_euler must be three finite numbers"),
     ({"init_pos": "origin"}, ValueError, r"reset option init_pos must be three finite numbers"),
+    ({"init_vel": [0, 1]}, ValueError, r"reset option init_vel must be three finite numbers \[m/s\]"),
+    ({"init_vel": [0, float("inf"), 0]}, ValueError, r"reset option init_vel must be three finite numbers"),
 ]
 
 

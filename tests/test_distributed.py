@@ -5,6 +5,7 @@ whole file takes well under a minute on 2 cores.
 """
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -19,6 +20,11 @@ ray = pytest.importorskip("ray")
 POLICIES = ["st-smc", "b-smc"]
 
 
+def _rows(rows):
+    """Rows with NaN as a marker, so equal rows compare equal (0.3 s episodes have no rmse_settled: NaN)."""
+    return [{k: "NaN" if isinstance(v, float) and math.isnan(v) else v for k, v in r.items()} for r in rows]
+
+
 @pytest.fixture(scope="module")
 def local_ray():
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
@@ -30,7 +36,7 @@ def test_evaluation_on_ray_equals_serial(local_ray):
     cfg = EvalConfig(seeds=3, env_kwargs={"episode_s": 0.3}, progress=False, n_boot=50, batch_size=2)
     serial = evaluate(POLICIES, cfg)
     on_ray = evaluate(POLICIES, dataclasses.replace(cfg, backend="ray"))
-    assert on_ray.rows == serial.rows  # 4 Ray tasks (2 policies x batches of 2 and 1 seeds), exact floats
+    assert _rows(on_ray.rows) == _rows(serial.rows)  # 4 Ray tasks (2 policies x batches of 2 and 1 seeds), exact floats
     assert on_ray.markdown == serial.markdown
 
 
@@ -54,7 +60,7 @@ def test_training_seeds_on_ray_equal_serial(local_ray, tmp_path):
                                                                                     "ppo-scratch-seed1"]
     for a, b in zip(serial, on_ray, strict=True):
         assert a.run_dir.parent == tmp_path / "serial" and b.run_dir.parent == tmp_path / "ray"
-        assert b.evaluation.rows == a.evaluation.rows and b.headline == a.headline
+        assert _rows(b.evaluation.rows) == _rows(a.evaluation.rows) and b.headline == a.headline
         pa = stable_baselines3.PPO.load(a.model_path, device="cpu").policy.state_dict()
         pb = stable_baselines3.PPO.load(b.model_path, device="cpu").policy.state_dict()
         assert all(np.array_equal(pa[k].numpy(), pb[k].numpy()) for k in pa)

@@ -202,6 +202,22 @@ def test_unknown_reset_option_raises():
     assert info["params"]["m"] / info["nominal_params"]["m"] == pytest.approx(1.2, rel=0.31)
 
 
+def test_init_vel_gives_a_flying_start():
+    env = gym.make("QuavWind-v0")
+    obs, _ = env.reset(seed=3)
+    o = interface.decode_obs(obs)
+    assert np.allclose(o.state.vel, 0.0)  # the default task starts at rest ...
+    assert np.allclose(o.ref.vel, [0.0, 1.0, 0.1])  # ... on a reference that moves
+    obs, _ = env.reset(seed=3, options={"init_vel": [0.0, 1.0, 0.1]})
+    o = interface.decode_obs(obs)
+    assert np.allclose(o.state.vel, [0.0, 1.0, 0.1], atol=1e-6)  # float32 observation
+    assert np.allclose(o.state.pos, o.ref.pos, atol=1e-6)  # still on the reference
+    # the same seed draws the same plant and wind whatever the start
+    _, a = env.reset(seed=3)
+    _, b = env.reset(seed=3, options={"init_vel": [0.0, 1.0, 0.1]})
+    assert a["params"] == b["params"] and np.array_equal(a["wind_mean"], b["wind_mean"])
+
+
 def test_crash_terminates_with_reason():
     env = gym.make("QuavWind-v0")
     env.reset(seed=0)

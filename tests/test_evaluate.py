@@ -318,7 +318,7 @@ def test_controller_policy_equals_direct_drive():
     assert row["steps"] == steps == 50
     assert row["return"] == pytest.approx(total, rel=1e-12, abs=1e-12)
     for key in metrics.SUMMARY_KEYS:
-        assert row[key] == pytest.approx(mine[key], rel=1e-12, abs=1e-15), key
+        assert row[key] == pytest.approx(mine[key], rel=1e-12, abs=1e-15, nan_ok=True), key
 
 
 # ------------------------------------------------------------------------ policies of other kinds

@@ -271,7 +271,7 @@ def _synthetic_log(n: int = 1000, dt: float = 1e-3) -> dict:
 
 
 def test_summarize_keys_and_values():
-    s = M.summarize(_synthetic_log(), settle_band=0.15)
+    s = M.summarize(_synthetic_log(), settle_band=0.15, settle_after=0.5)
     assert tuple(s) == M.SUMMARY_KEYS
     assert all(type(v) is float for v in s.values())
     assert all(math.isfinite(v) for v in s.values())
@@ -282,6 +282,9 @@ def test_summarize_keys_and_values():
     assert s["rmse_3d"] == pytest.approx(math.sqrt(0.01 + 0.5 * 0.04))
     assert s["mean_err_3d"] == pytest.approx(0.5 * math.sqrt(0.05) + 0.5 * 0.1)
     assert s["max_err_3d"] == pytest.approx(math.sqrt(0.05))
+    assert s["rmse_start"] == pytest.approx(math.sqrt(0.05))  # x and z error on the first half
+    assert s["rmse_settled"] == pytest.approx(0.1)  # x error only
+    assert s["rmse_start"] ** 2 + s["rmse_settled"] ** 2 == pytest.approx(2 * s["rmse_3d"] ** 2)  # equal halves
     assert s["iae_x"] == pytest.approx(0.1)
     assert s["iae_z"] == pytest.approx(0.1)  # 0.2 m over 0.5 s
     assert s["ise_x"] == pytest.approx(0.01)
@@ -300,6 +303,18 @@ def test_summarize_keys_and_values():
     assert s["settling_time"] == pytest.approx(0.5)
     assert s["crashed"] == 0.0
     assert s["duration"] == pytest.approx(1.0)
+
+
+def test_summarize_settled_split():
+    log = _synthetic_log()  # 1 s long: nothing from the default 2 s on
+    s = M.summarize(log)
+    assert s["rmse_start"] == pytest.approx(s["rmse_3d"])
+    assert math.isnan(s["rmse_settled"])  # not available, documented
+    s = M.summarize(log, settle_after=1e-4)  # only the first sample before the split
+    assert s["rmse_start"] == pytest.approx(math.sqrt(0.05))
+    for bad in (0.0, -1.0, math.nan, math.inf, True, "2"):
+        with pytest.raises(ValueError, match="settle_after"):
+            M.summarize(log, settle_after=bad)
 
 
 def test_summarize_variants():
@@ -330,7 +345,7 @@ def test_summarize_missing_optional_is_documented_nan_or_strict_error():
     log = _synthetic_log()
     for key in ("euler_ref", "action", "sat_flags"):
         del log[key]
-    s = M.summarize(log)
+    s = M.summarize(log, settle_after=0.5)
     nan_keys = {k for k, v in s.items() if math.isnan(v)}
     att = {f"{m}_{a}" for m in ("iae", "ise") for a in ("phi", "theta", "psi")}
     assert nan_keys == att | {"att_rmse", "effort", "sat_frac"}
@@ -451,9 +466,9 @@ def _rollout_style(log: dict) -> dict:
 
 
 def test_summarize_drops_rollout_padding_row():
-    base = M.summarize(_synthetic_log(), settle_band=0.15)
+    base = M.summarize(_synthetic_log(), settle_band=0.15, settle_after=0.5)
     padded = _rollout_style(_synthetic_log())
-    s = M.summarize(padded, settle_band=0.15)
+    s = M.summarize(padded, settle_band=0.15, settle_after=0.5)
     assert s == pytest.approx(base, rel=1e-12, abs=1e-15)
     # without the detection the zero padding adds a jump of 4.7677 N to TV(u1) and the final state counts
     s_all = M.summarize(padded, settle_band=0.15, drop_last=False)
@@ -461,7 +476,8 @@ def test_summarize_drops_rollout_padding_row():
     assert s_all["max_err_3d"] > 100.0
     # explicit drop works without "steps"
     del padded["steps"]
-    assert M.summarize(padded, settle_band=0.15, drop_last=True) == pytest.approx(base, rel=1e-12, abs=1e-15)
+    assert M.summarize(padded, settle_band=0.15, settle_after=0.5, drop_last=True) == pytest.approx(
+        base, rel=1e-12, abs=1e-15)
     # a final non-finite state (divergence) is not read
     padded = _rollout_style(_synthetic_log())
     padded["pos"][-1] = np.nan

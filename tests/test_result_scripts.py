@@ -23,12 +23,16 @@ def test_light_seeds_are_the_lightest_vehicles_plus_a_typical_block():
 
 def test_ablation_reads_report_tables(tmp_path):
     md = tmp_path / "agents_x.md"
+    head = ablation_table.SETTLED_HEAD
     md.write_text("# x\n\n| configuration | steps/seed | RMSE mean [95 % CI] | agent - prior [95 % CI] | relative | "
-                  "P(improve) | crash | torque TV [N m/s] |\n|---|---|---|---|---|---|---|---|\n"
+                  f"P(improve) | crash | torque TV [N m/s] | {head} |\n|---|---|---|---|---|---|---|---|---|\n"
                   "| PPO residual (`ppo-acc`) | 1000 | 0.03 [0.02, 0.04] | +0.01 [+0.00, +0.02] | +5.0 % | 0.2 | "
-                  "0.000 | 1.5 |\n\nText | not a table row\n")
+                  "0.000 | 1.5 | -0.001 [-0.002, -0.000] (-9.0 %) |\n\nText | not a table row\n\n"
+                  "| configuration (split at 2 s) | prior start RMSE [m] |\n|---|---|\n"
+                  "| `ppo-acc` (`ppo-acc`) | 0.07 |\n")
     rows = ablation_table.report_rows(md)
-    assert list(rows) == ["ppo-acc"] and rows["ppo-acc"]["relative"] == "+5.0 %"
+    assert list(rows) == ["ppo-acc"] and rows["ppo-acc"]["relative"] == "+5.0 %"  # the split table is not read
+    assert rows["ppo-acc"][head] == "-0.001 [-0.002, -0.000] (-9.0 %)"
     assert ablation_table.axes("ppo-acc-h4-asym")["critic"] == "asymmetric"
     assert ablation_table.axes("ppo-scratch")["level"] == "-"
     assert ablation_table.axes("sac-acc")["algorithm"] == "SAC"

@@ -73,4 +73,4 @@ versions:
   numpy: 2.4.6
   gymnasium: 1.4.0
 command: scripts/agents_experiment.py train --configs ppo-acc-searched-10m --seeds
-  0-2
+  0-4

@@ -1,0 +1,73 @@
+args:
+  algo: td3
+  prior: nlimc
+  level: acceleration
+  residual_scale: 0.5921299859433408
+  history: null
+  asymmetric: false
+  observe_prior: true
+  prior_config:
+    gains: tuned
+  total_timesteps: 200000
+  n_envs: 64
+  seed: 0
+  scenario: default
+  env_kwargs: {}
+  hyperparams: {}
+  hyperparams_file: /work/main/agents/hyperparams/td3-engine-searched.yaml
+  eval_seeds: 0
+  baselines:
+  - st-smc
+  - st-pid-ismc
+  out: /work/main/runs/agents/td3-acc-searched/seed0
+  eval_jobs: 1
+  save_eval_logs: true
+  verbose: 0
+  progress: false
+  tensorboard: false
+  checkpoint_every: 0
+  save_replay_buffer: false
+  snapshot_every: 25000
+  resume: null
+env_id: QuavWind-v0
+env_kwargs:
+  scenario: default
+level: acceleration
+residual_scale: 0.5921299859433408
+history: null
+asymmetric: false
+n_envs: 64
+total_timesteps: 200000
+hyperparams:
+  n_timesteps: 200000
+  n_envs: 64
+  normalize:
+    norm_obs: true
+    norm_reward: false
+  policy: MlpPolicy
+  callback: agents.callbacks.ZeroActionInit
+  learning_rate: 4.54191355323843e-05
+  buffer_size: 200000
+  learning_starts: 6400
+  batch_size: 128
+  tau: 0.010728589859999587
+  gamma: 0.995
+  train_freq: 1
+  gradient_steps: 8
+  policy_delay: 2
+  target_policy_noise: 0.2
+  target_noise_clip: 0.5
+  noise_type: normal
+  noise_std: 0.1
+  policy_kwargs:
+    net_arch:
+    - 128
+    - 128
+hyperparams_file: /work/main/agents/hyperparams/td3-engine-searched.yaml
+versions:
+  python: 3.11.7
+  torch: 2.13.0+cpu
+  stable_baselines3: 2.9.2
+  numpy: 2.4.6
+  gymnasium: 1.4.0
+command: scripts/agents_experiment.py train --configs td3-acc-searched --seeds 0-4
