@@ -1,4 +1,4 @@
-"""The scripts that pick seeds and collect tables for results/: light_seeds and ablation_table."""
+"""The scripts behind results/ tables: light_seeds, ablation_table and catchup_feedforward."""
 
 from __future__ import annotations
 
@@ -36,3 +36,17 @@ def test_ablation_reads_report_tables(tmp_path):
     assert ablation_table.axes("ppo-acc-h4-asym")["critic"] == "asymmetric"
     assert ablation_table.axes("ppo-scratch")["level"] == "-"
     assert ablation_table.axes("sac-acc")["algorithm"] == "SAC"
+
+
+def test_catchup_feedforward_is_piecewise_linear_in_time_and_zero_after():
+    from scripts import catchup_feedforward as cf
+
+    t = cf.knots_times()
+    assert t[0] == 0.0 and t[-1] == pytest.approx(cf.T_FF) and np.allclose(np.diff(t), cf.KNOT_DT)
+    knots = np.zeros((3, t.size))
+    knots[1, 1] = 2.0  # y: a triangle peaking at the second knot
+    assert np.allclose(cf.correction(knots.ravel(), t[1]), [0.0, 2.0, 0.0])
+    assert np.allclose(cf.correction(knots.ravel(), 0.5 * (t[0] + t[1])), [0.0, 1.0, 0.0])
+    assert np.allclose(cf.correction(knots.ravel(), cf.T_FF), 0.0)  # off from T_FF on
+    flown = cf.fly(np.zeros(3 * t.size), {**cf.CALM_NOMINAL, "episode_s": 0.5}, None)
+    assert flown["crashed"] == 0.0 and np.isnan(flown["settled"]) and flown["start"] == flown["rmse"] > 0
