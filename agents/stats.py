@@ -94,6 +94,16 @@ def describe(x: npt.ArrayLike, n_boot: int = 2000, seed: int = 0, confidence: fl
     return out
 
 
+def mean_cell(d: Mapping[str, float]) -> str:
+    """``mean [lo, hi]`` of a :func:`describe` result, 4 decimals (the results tables' cell)."""
+    return f"{d['mean']:.4f} [{d['mean_lo']:.4f}, {d['mean_hi']:.4f}]"
+
+
+def diff_cell(d: Mapping[str, float]) -> str:
+    """``+diff [+lo, +hi]`` of a :func:`paired_difference` result, signed, 4 decimals."""
+    return f"{d['diff_mean']:+.4f} [{d['diff_lo']:+.4f}, {d['diff_hi']:+.4f}]"
+
+
 def paired_difference(x: npt.ArrayLike, ref: npt.ArrayLike, n_boot: int = 2000, seed: int = 0,
                       confidence: float = 0.95) -> dict[str, float]:
     """Seed-by-seed difference ``x - ref`` (same seed order): mean and bootstrap CI, IQM, wins.

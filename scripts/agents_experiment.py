@@ -312,17 +312,11 @@ def plot_curves(curves: dict[str, dict[int, list[float]]], prior_id: str, prior_
 SETTLED_HEAD = f"settled (t >= {SETTLE_AFTER_S:g} s): agent - prior [95 % CI]"
 
 
-def _ci_cell(d: dict[str, Any]) -> str:
-    return f"{d['mean']:.4f} [{d['mean_lo']:.4f}, {d['mean_hi']:.4f}]"
-
-
-def _diff_cell(d: dict[str, Any]) -> str:
-    return f"{d['diff_mean']:+.4f} [{d['diff_lo']:+.4f}, {d['diff_hi']:+.4f}]"
-
-
 def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, Any], n_eval: int,
                    extra: list[str], path: pathlib.Path, curves: str) -> None:
     """results/agents.md (or ``path``): the ablation table and the paired comparisons."""
+    from agents.stats import diff_cell, mean_cell
+
     if not table:
         return
     cmd = " ".join(["python scripts/agents_experiment.py", *sys.argv[1:]])
@@ -351,11 +345,10 @@ def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, A
     for r in table:
         d, df, db = r["rmse"], r["diff"], r["diff_best"]
         sd = r["split"]["rmse_settled"]
-        out.append(f"| {r['desc']} (`{r['config']}`) | {r['prior']} | {r['steps']:.0f} | {d['mean']:.4f} "
-                   f"[{d['mean_lo']:.4f}, {d['mean_hi']:.4f}] | {d['iqm']:.4f} | {df['diff_mean']:+.4f} "
-                   f"[{df['diff_lo']:+.4f}, {df['diff_hi']:+.4f}] | {100 * r['rel']:+.1f} % | {db['diff_mean']:+.4f} "
-                   f"[{db['diff_lo']:+.4f}, {db['diff_hi']:+.4f}] | {r['p_improve']:.2f} | {r['crash']:.3f} | "
-                   f"{r['tv']:.2f} | {r['sat']:.3f} | {_diff_cell(sd['diff'])} ({100 * sd['rel']:+.1f} %) | "
+        out.append(f"| {r['desc']} (`{r['config']}`) | {r['prior']} | {r['steps']:.0f} | {mean_cell(d)} | "
+                   f"{d['iqm']:.4f} | {diff_cell(df)} | {100 * r['rel']:+.1f} % | {diff_cell(db)} | "
+                   f"{r['p_improve']:.2f} | {r['crash']:.3f} | "
+                   f"{r['tv']:.2f} | {r['sat']:.3f} | {diff_cell(sd['diff'])} ({100 * sd['rel']:+.1f} %) | "
                    f"{', '.join(f'{x:.3f}' for x in r['per_seed'])} | {np.median(r['train_s']):.0f} |")
     split_s = f"{SETTLE_AFTER_S:g} s"
     out += ["", f"Where the difference is made: the same paired comparison on each side of t = {split_s} "
@@ -369,9 +362,9 @@ def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, A
             "pairs |", "|---|---|---|---|---|---|---|---|"]
     for r in table:
         st, se = r["split"]["rmse_start"], r["split"]["rmse_settled"]
-        out.append(f"| `{r['config']}` | {_ci_cell(st['prior'])} | {_ci_cell(st['agent'])} | {_diff_cell(st['diff'])} "
-                   f"({100 * st['rel']:+.1f} %) | {_ci_cell(se['prior'])} | {_ci_cell(se['agent'])} | "
-                   f"{_diff_cell(se['diff'])} ({100 * se['rel']:+.1f} %) | {se['diff']['n']:.0f} |")
+        out.append(f"| `{r['config']}` | {mean_cell(st['prior'])} | {mean_cell(st['agent'])} | {diff_cell(st['diff'])} "
+                   f"({100 * st['rel']:+.1f} %) | {mean_cell(se['prior'])} | {mean_cell(se['agent'])} | "
+                   f"{diff_cell(se['diff'])} ({100 * se['rel']:+.1f} %) | {se['diff']['n']:.0f} |")
     out += ["", "Training wall time (`train s/seed`, median over the seeds): two or three processes shared the 2 "
             "cores, so it is an upper bound.",
             "", f"Learning curves: `results/{curves}` (mean and 95 % CI over the 5 seeds of each configuration's "

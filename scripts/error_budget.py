@@ -50,7 +50,7 @@ POLICIES = ["nlimc@tuned", "st-smc@tuned"]
 def main(argv: list[str] | None = None) -> None:
     """Run the conditions and write the table."""
     from agents.evaluate import EvalConfig, evaluate
-    from agents.stats import describe, paired_difference
+    from agents.stats import describe, diff_cell, mean_cell, paired_difference
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=100, help="evaluation seeds (the first N)")
@@ -84,12 +84,12 @@ def main(argv: list[str] | None = None) -> None:
         for label, kw, opts in CONDITIONS:
             r = rmse[(p, label)]
             d = describe(r)
-            cell = f"{d['mean']:.4f} [{d['mean_lo']:.4f}, {d['mean_hi']:.4f}]"
+            cell = mean_cell(d)
             if label == "default task":
                 diff, share = "", "100 %"
             else:
                 pd = paired_difference(r, base)
-                diff = f"{pd['diff_mean']:+.4f} [{pd['diff_lo']:+.4f}, {pd['diff_hi']:+.4f}]"
+                diff = diff_cell(pd)
                 share = f"{100 * float(np.mean(r)) / float(np.mean(base)):.0f} %"
             kws = ", ".join([*(f"{k}={v!r}" for k, v in kw.items()),
                              *(f"reset option {k}={v!r}" for k, v in opts.items())]) or "(none)"
@@ -117,9 +117,8 @@ def main(argv: list[str] | None = None) -> None:
             n_start = np.minimum(sp["duration"], SETTLE_AFTER_S)
             share = n_start * sp["rmse_start"] ** 2 / (sp["duration"] * r ** 2)
             cells = [describe(sp[k][ok]) for k in ("rmse_start", "rmse_settled")]
-            lines.append(f"| `{p}` | {label} | " + " | ".join(
-                f"{c['mean']:.4f} [{c['mean_lo']:.4f}, {c['mean_hi']:.4f}]" for c in cells)
-                + f" | {100 * float(np.mean(share[ok])):.0f} % |")
+            lines.append(f"| `{p}` | {label} | " + " | ".join(mean_cell(c) for c in cells)
+                         + f" | {100 * float(np.mean(share[ok])):.0f} % |")
     lines += start_profile(POLICIES, ns.seeds)
     lines += ["", "Reading: most of every prior's squared error is made before the split, in the catch-up from rest, "
               "where the wind has barely acted and NLIMC already drives a rotor to its limit on about a third of "
@@ -140,6 +139,7 @@ def start_profile(policies: list[str], n_seeds: int) -> list[str]:
     from agents.policies import PolicySpec, build_policy
     from agents.rollout import rollout_batch
     from agents.seeds import eval_seeds
+    from quav_gym import metrics
     from quav_gym.env import QuavWindEnv
 
     lines = ["", "### Rotors during the start", "",
@@ -155,14 +155,15 @@ def start_profile(policies: list[str], n_seeds: int) -> list[str]:
         for a, b in WINDOWS:
             sat, tilt, err = [], [], []
             for log in logs:
-                t = np.asarray(log["t"])[: log["steps"]]
+                n = log["steps"]  # the rows of the flown steps (the log pads one more, agents.rollout)
+                t = np.asarray(log["t"])[:n]
                 m = (t >= a) & (t < (b if b is not None else np.inf))
                 if not m.any():
                     continue
-                sat.append(np.mean(np.asarray(log["sat_flags"])[: log["steps"]][m] != 0))
-                tilt.append(np.degrees(np.max(np.abs(np.asarray(log["euler"])[: log["steps"]][m, :2]))))
-                e = np.asarray(log["pos"]) - np.asarray(log["ref_pos"])
-                err.append(np.max(np.linalg.norm(e[: log["steps"]][m], axis=1)))
+                sat.append(metrics.saturation_fraction(np.asarray(log["sat_flags"])[:n][m], kind="flags"))
+                tilt.append(np.degrees(np.max(np.abs(np.asarray(log["euler"])[:n][m, :2]))))
+                e = np.asarray(log["pos"])[:n] - np.asarray(log["ref_pos"])[:n]
+                err.append(metrics.max_error(e[m]))
             span = f"{a:g}-{b:g}" if b is not None else f"{a:g}-end"
             lines.append(f"| `{p}` | {span} | {np.mean(sat):.2f} | {np.mean(tilt):.0f} | {np.mean(err):.3f} |")
     return lines
