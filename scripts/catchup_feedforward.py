@@ -58,47 +58,55 @@ def correction(knots: Array, t: float) -> Array:
     return np.array([np.interp(t, knots_times(), k[i]) for i in range(3)])
 
 
-_ENVS: dict[str, Any] = {}
+class Feedforward:
+    """Tuned NLIMC with the correction added to its virtual acceleration, behind SB3's ``predict`` (one env).
+
+    The same hook as the acceleration-level residual (agents.residual.apply_acceleration_residual), so
+    agents.rollout.rollout flies it and quav_gym.metrics scores it like any policy.
+    """
+
+    def __init__(self, env: Any) -> None:
+        from agents.policies import ControllerPolicy
+
+        self.prior = ControllerPolicy(PRIOR, env, gains="tuned")
+        self.dt = float(env.unwrapped.dt)  # control period [s]
+        self.knots = np.zeros(3 * knots_times().size)
+        self.k = 0  # control steps since reset
+
+    def predict(self, obs: Any, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[Any, Any]:
+        """The prior's action with the correction of this step; restarts the prior and the clock on a new episode."""
+        from agents.residual import apply_acceleration_residual
+
+        if episode_start is not None and bool(np.asarray(episode_start).reshape(-1)[0]):
+            self.prior.reset(0)
+            self.k = 0
+        apply_acceleration_residual(self.prior.batch_controller, correction(self.knots, self.k * self.dt)[None])
+        self.k += 1
+        return self.prior.act(obs, 0), state
 
 
-def _env(env_kwargs: dict[str, Any]) -> Any:
-    """One residual env per set of gym.make keywords (reset per episode; building one costs more than flying)."""
-    import gymnasium as gym
-
-    from agents.residual import ResidualWrapper
-
-    key = repr(sorted(env_kwargs.items()))
-    if key not in _ENVS:
-        _ENVS[key] = ResidualWrapper(gym.make("QuavWind-v0", **env_kwargs), PRIOR, scale=SCALE,
-                                     level="acceleration", prior_config={"gains": "tuned"})
-    return _ENVS[key]
+_FLYERS: dict[str, tuple[Any, Feedforward]] = {}
 
 
 def fly(knots: Array, env_kwargs: dict[str, Any], seed: int | None) -> dict[str, float]:
     """One episode of NLIMC plus the feedforward: RMSE over the episode and before / from SETTLE_AFTER_S [m].
 
-    The error is read from the observation (entries 38:41, pos - ref [m]) of the state each step starts from:
-    the samples t = 0, dt, ... that quav_gym.metrics counts.
+    One env and policy per set of gym.make keywords (building them costs more than flying an episode).
     """
-    from quav_gym.interface import S_POS_ERR
+    import gymnasium as gym
 
-    env = _env(env_kwargs)
-    obs, _ = env.reset(seed=seed)
-    dt = float(env.unwrapped.dt)  # control period [s]
-    err2: list[float] = []
-    k, done, crashed = 0, False, False
-    while not done:
-        err2.append(float(np.sum(np.asarray(obs[S_POS_ERR], dtype=np.float64) ** 2)))
-        obs, _, term, trunc, _ = env.step(np.clip(correction(knots, k * dt) / SCALE, -1.0, 1.0))
-        k += 1
-        done = term or trunc
-        crashed = crashed or bool(term)
-    e2 = np.array(err2)
-    late = np.arange(e2.size) * dt >= SETTLE_AFTER_S - 1e-9
-    return {"rmse": float(np.sqrt(e2.mean())),
-            "start": float(np.sqrt(e2[~late].mean())),
-            "settled": float(np.sqrt(e2[late].mean())) if late.any() else float("nan"),
-            "crashed": float(crashed)}
+    from agents.rollout import rollout
+    from quav_gym import metrics
+
+    key = repr(sorted(env_kwargs.items()))
+    if key not in _FLYERS:
+        env = gym.make("QuavWind-v0", **env_kwargs)
+        _FLYERS[key] = (env, Feedforward(env))
+    env, policy = _FLYERS[key]
+    policy.knots = np.clip(knots, -SCALE, SCALE)
+    m = metrics.summarize(rollout(env, policy, seed=seed))
+    return {"rmse": m["rmse_3d"], "start": m["rmse_start"], "settled": m["rmse_settled"], "crashed": m["crashed"]}
 
 
 def optimise(budget: int, train_seeds: list[int] | None = None) -> tuple[Array, float, float]:
@@ -114,7 +122,6 @@ def optimise(budget: int, train_seeds: list[int] | None = None) -> tuple[Array, 
     n = 3 * knots_times().size
 
     def cost(x: Array) -> float:
-        x = np.clip(x, -SCALE, SCALE)
         return float(np.mean([fly(x, kw, s)["start"] ** 2 for s in seeds]))
 
     x0 = np.zeros(n)
@@ -127,7 +134,7 @@ def optimise(budget: int, train_seeds: list[int] | None = None) -> tuple[Array, 
 def main(argv: list[str] | None = None) -> None:
     """Optimise the knots on the calm nominal episode, then fly them on the evaluation seeds."""
     from agents.seeds import eval_seeds
-    from agents.stats import describe, paired_difference
+    from agents.stats import describe, diff_cell, mean_cell, paired_difference
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=100, help="evaluation seeds of the default task (the first N)")
@@ -174,10 +181,8 @@ def main(argv: list[str] | None = None) -> None:
                          ("settled", f"RMSE from {SETTLE_AFTER_S:g} s on")):
             a, b = describe(base[m]), describe(ff[m])
             d = paired_difference(ff[m], base[m])
-            lines.append(f"| {labels[key]} | {label} | {a['mean']:.4f} [{a['mean_lo']:.4f}, {a['mean_hi']:.4f}] | "
-                         f"{b['mean']:.4f} [{b['mean_lo']:.4f}, {b['mean_hi']:.4f}] | {d['diff_mean']:+.4f} "
-                         f"[{d['diff_lo']:+.4f}, {d['diff_hi']:+.4f}] | {100 * d['diff_mean'] / a['mean']:+.1f} % | "
-                         f"{ff['crashed'].mean():.2f} |")
+            lines.append(f"| {labels[key]} | {label} | {mean_cell(a)} | {mean_cell(b)} | {diff_cell(d)} | "
+                         f"{100 * d['diff_mean'] / a['mean']:+.1f} % | {ff['crashed'].mean():.2f} |")
     lines += ["", f"NLIMC alone crashes on {base['crashed'].mean():.2f} of the seeds."]
     for key, (knots, _, _) in fits.items():
         lines += ["", f"Knots {labels[key]} [m/s^2] (rows x, y, z; columns t = "
