@@ -15,6 +15,7 @@ yaw            -w * |wrap(psi - psi_ref)| [rad]                0.05
 effort         -w * ||a||^2 (normalised action)                0.005
 smoothness     -w * ||a - a_prev||^2 (chattering)              0.02
 crash          -w on the step that terminates                  200.0
+tracking_sq    -w * ||e||^2  [m^2]                             0.0
 =============  ==============================================  =================
 
 Why this default (docs/tasks.md#reward, with its measurement): the episode return should order policies as the
@@ -27,6 +28,10 @@ The crash penalty of 200 is twice the discounted value of flying perfectly for e
 gamma = 0.99 (1 / (1 - gamma) = 100), so avoiding a crash matters even where the proximity term has decayed.
 The velocity, attitude and yaw terms are small shaping (a tilt is needed to hold position in wind); effort
 and smoothness are the chattering terms, an order below tracking, so they only break ties.
+
+The squared tracking term (off by default) is the one whose episode sum is the benchmark's squared error: the
+proximity term is nearly linear in ||e|| near the reference, so it weighs the large errors of a transient (the
+catch-up from rest) less than the RMSE does. It comes last so the indices of the older terms stay.
 
 The weights of the earlier default (alive 1, tracking 1, velocity 0.1, attitude 0.2, yaw 0.1, effort 0.01,
 smoothness 0.05, crash 100, proximity 0) are :data:`LEGACY_WEIGHTS`.
@@ -61,6 +66,7 @@ class RewardWeights:
     effort: float = 0.005
     smoothness: float = 0.02
     crash: float = 200.0
+    tracking_sq: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -122,6 +128,7 @@ def reward_terms_1(pos_err: Array, vel_err: Array, tilt: float, yaw_err: float, 
     out[6] = -w[6] * a2
     out[7] = -w[7] * d2
     out[8] = -w[8] if crashed else 0.0
+    out[9] = -w[9] * e2
     total = 0.0
     for i in range(out.shape[0]):
         total += out[i]

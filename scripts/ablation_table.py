@@ -18,6 +18,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from agents.residual import DEFAULT_SCALES  # noqa: E402
 from scripts.agents_experiment import ALGO_NAMES, CONFIGS, SEARCHED_FILES, SETTLED_HEAD  # noqa: E402
 
 
@@ -56,7 +57,10 @@ def axes(name: str) -> dict[str, str]:
         hp += " + " + ", ".join(f"{k}" for k in kw["hyperparams"])
     prior = "none" if "prior" in kw and kw["prior"] is None else kw.get("prior", "best tuned")
     searched = " (searched)" if any(f.name in hp for f in SEARCHED_FILES) else ""
-    return {"algorithm": ALGO_NAMES[kw["algo"]],
+    level = kw.get("level", "wrench")
+    scale = kw.get("residual_scale", DEFAULT_SCALES[level])
+    unit = " m/s^2" if level == "acceleration" else ""  # the wrench residual is a fraction of the action box
+    return {"algorithm": ALGO_NAMES[kw["algo"]], "scale": "-" if prior == "none" else f"{scale:.2g}{unit}",
             "prior": str(prior), "level": "-" if prior == "none" else kw.get("level", "wrench"),
             "history": str(kw.get("history") or 1), "critic": "asymmetric" if kw.get("asymmetric") else "shared",
             "reward": reward, "hyperparameters": hp + searched}
@@ -77,20 +81,24 @@ def main() -> None:
            "5 training seeds per configuration, each configuration's RMSE on an evaluation seed is the mean over "
            "its 5 agents, 100 paired evaluation seeds 10000..10099 of the default task, differences agent - prior "
            "with 95 % bootstrap CIs (negative = better). The prior is tuned `nlimc` (the best tuned baseline) "
-           "unless the row names another. History 1 = the current observation only. Hyperparameters: the file "
+           "unless the row names another. Residual scale: the bound of the residual (acceleration level: per axis "
+           "of the virtual acceleration; wrench level: fraction of the action box). History 1 = the current "
+           "observation only. Hyperparameters: the file "
            "under `agents/hyperparams/` and the keys the configuration overrides. The settled column is the same "
            "paired difference over t >= 2 s only (docs/conventions.md#metrics); reports written before that "
            "metric existed say 'not measured'.", "",
-           "| configuration | algorithm | prior | level | history | critic | reward | hyperparameters | steps/seed "
+           "| configuration | algorithm | prior | level | residual scale | history | critic | reward | hyperparameters "
+           "| steps/seed "
            "| RMSE [m] [95 % CI] | agent - prior [m] [95 % CI] | relative | P(improve) | crash | torque TV [N m/s] "
            f"| {SETTLED_HEAD} | report |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     scored = [n for n in CONFIGS if n in rows]
     for name in scored:
         report, r = rows[name]
         a = axes(name)
         prior = r.get("prior", a["prior"] if a["prior"] != "best tuned" else "nlimc")
-        out.append(f"| `{name}` | {a['algorithm']} | {prior} | {a['level']} | {a['history']} | {a['critic']} | "
+        out.append(f"| `{name}` | {a['algorithm']} | {prior} | {a['level']} | {a['scale']} | {a['history']} | "
+                   f"{a['critic']} | "
                    f"{a['reward']} | {a['hyperparameters']} | {r['steps/seed']} | {r['RMSE mean [95 % CI]']} | "
                    f"{r['agent - prior [95 % CI]']} | {r['relative']} | {r['P(improve)']} | {r['crash']} | "
                    f"{r['torque TV [N m/s]']} | {r.get(SETTLED_HEAD, 'not measured')} | {report} |")

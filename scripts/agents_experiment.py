@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import pathlib
 import shutil
 import sys
@@ -56,6 +57,8 @@ def _searched_scale(path: pathlib.Path) -> float:
 #: The searched PPO file (agents.search) and the residual scale it chose.
 SEARCHED = ROOT / "agents" / "hyperparams" / "ppo-engine-searched.yaml"
 SEARCHED_SCALE = _searched_scale(SEARCHED)
+#: Its initial log standard deviation of the residual action (units of the scale).
+SEARCHED_LOG_STD = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["policy_kwargs"]["log_std_init"])
 #: The searched TD3 file (agents.search on agents/hyperparams/td3-engine.yaml, the td3-acc footing).
 TD3_SEARCHED = ROOT / "agents" / "hyperparams" / "td3-engine-searched.yaml"
 #: Every searched file (the ablation marks its configurations).
@@ -77,6 +80,25 @@ def _off_policy(algo: str) -> tuple[dict[str, Any], str]:
              "hyperparams_file": str(ROOT / "agents" / "hyperparams" / f"{algo}.yaml"),
              "hyperparams": {"gradient_steps": 8, "learning_starts": 6400}, "timesteps_factor": 0.2},
             f"{name} residual, acceleration level, 64 sub-envs, 200k steps")
+
+
+def _scale2(tail: str, noise: bool = False, hyperparams: dict[str, Any] | None = None,
+            env_kwargs: dict[str, Any] | None = None) -> tuple[dict[str, Any], str]:
+    """The searched PPO configuration with a residual bound of 2 m/s^2 instead of the searched one, 5M steps.
+
+    ``noise``: start from the searched exploration noise in m/s^2 (log-std shifted by log(searched scale / 2))
+    instead of the searched log-std, which at scale 2 is 3.3 times the noise in m/s^2.
+    """
+    hp = dict(hyperparams or {})
+    if noise:
+        hp["policy_kwargs"] = {"log_std_init": SEARCHED_LOG_STD + math.log(SEARCHED_SCALE / 2.0)}
+    kw: dict[str, Any] = {"algo": "ppo", "level": "acceleration", "hyperparams_file": str(SEARCHED),
+                          "residual_scale": 2.0, "timesteps_factor": 5}
+    if hp:
+        kw["hyperparams"] = hp
+    if env_kwargs:
+        kw["env_kwargs"] = env_kwargs
+    return kw, f"PPO residual, acceleration level, searched hyperparameters, scale 2 m/s^2{tail}, 5M steps"
 
 
 #: name -> (TrainArgs keywords, description). ``prior`` is filled in with the best tuned controller.
@@ -113,6 +135,23 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
     "ppo-acc-searched-10m": ({"algo": "ppo", "level": "acceleration", "hyperparams_file": str(SEARCHED),
                               "residual_scale": SEARCHED_SCALE, "timesteps_factor": 10},
                              "PPO residual, acceleration level, searched hyperparameters, 10M steps"),
+    # A larger residual bound for the catch-up from rest (86 % of the prior's squared error, results/error_budget.md):
+    # an open-loop correction fitted on the nominal plant shortens it by 13 % within +-0.6 m/s^2 (the searched
+    # scale) and by 30 % within +-2 m/s^2 (results/catchup_feedforward.md). The searched hyperparameters with scale
+    # 2 m/s^2, 5M steps (against ppo-acc-searched-5m): once with the searched log-std (exploration noise 3.3x larger
+    # in m/s^2), once with the same noise in m/s^2 as the searched scale.
+    "ppo-acc-s2-5m": _scale2(""),
+    "ppo-acc-s2-noise-5m": _scale2(" with the searched exploration noise in m/s^2", noise=True),
+    # The same with the squared tracking term in the reward (docs/tasks.md#reward): its episode sum is the squared
+    # error the score is the root of, where the default proximity term is nearly linear in the error and so
+    # weighs the catch-up's large errors less than the RMSE does. With w = 100 per m^2 its slope (2 w ||e||)
+    # overtakes the proximity term's (2 per m) above 1 cm of error: the catch-up (up to 0.17 m) is then scored
+    # like the squared error, the settled tracking (about 8 mm) still mostly by the proximity term.
+    "ppo-acc-s2-sq-5m": _scale2(" with the searched noise, reward + squared tracking 100", noise=True,
+                                env_kwargs={"reward_weights": {"tracking_sq": 100.0}}),
+    # A longer horizon for the catch-up: at gamma = 0.98 and 100 Hz the return looks about 0.5 s ahead, while the
+    # catch-up lasts 1-2 s and a correction early in it pays off later; gamma = 0.995 looks about 2 s ahead.
+    "ppo-acc-s2-g995-5m": _scale2(" with the searched noise, gamma 0.995", noise=True, hyperparams={"gamma": 0.995}),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
     # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds
@@ -193,12 +232,17 @@ def cmd_report(ns: argparse.Namespace) -> None:
             continue
         specs = [dataclasses.replace(load_agent(r), name=f"{name}/{r.name}") for r in runs]
         # Selection of the shipped seed on training seeds (validation), never on evaluation seeds.
-        val = evaluate(specs, EvalConfig(seeds=VALIDATION_SEEDS, allow_train_seeds=True, jobs=ns.jobs,
-                                         save_logs=False, progress=False))
-        val_rmse = {s.name: float(np.mean(_rows_by(val, s.name, "rmse_3d"))) for s in specs}
-        chosen = min(val_rmse, key=lambda k: val_rmse[k])
         # The configuration's own prior (the best baseline for a from-scratch agent) and the best tuned baseline.
         own = train_args(name, 0, 1).prior or prior_id
+        val = evaluate([*specs, own], EvalConfig(seeds=VALIDATION_SEEDS, allow_train_seeds=True, jobs=ns.jobs,
+                                                 save_logs=False, progress=False))
+        val_rmse = {s.name: float(np.mean(_rows_by(val, s.name, "rmse_3d"))) for s in specs}
+        chosen = min(val_rmse, key=lambda k: val_rmse[k])
+        # Comparing configurations is done here too, on training seeds: the configuration's mean over its agents
+        # against its prior, paired on the validation seeds.
+        val_diff = paired_difference(np.mean([_rows_by(val, s.name, "rmse_3d") for s in specs], axis=0),
+                                     _rows_by(val, own, "rmse_3d"))
+        val_prior = float(np.mean(_rows_by(val, own, "rmse_3d")))
         ev = evaluate([*specs, *dict.fromkeys([own, prior_id])],
                       EvalConfig(seeds=seeds_eval, jobs=ns.jobs, save_logs=False, progress=False, reference=own,
                                  out=str(RUNS / name / "eval")))
@@ -228,6 +272,7 @@ def cmd_report(ns: argparse.Namespace) -> None:
                       "report": ns.out,
                       "rel": diff["diff_mean"] / float(np.mean(p_rmse)), "p_improve": p_improve,
                       "per_seed": per_seed_means, "chosen": chosen, "val": val_rmse, "split": split,
+                      "val_diff": val_diff, "val_prior": val_prior,
                       "prior_rmse": describe(p_rmse), "prior_crash": float(np.mean(_rows_by(ev, own, "crashed"))),
                       "prior_tv": float(np.mean(_tv(ev, own))),
                       "prior_sat": float(np.mean(_rows_by(ev, own, "sat_frac"))),
@@ -365,6 +410,15 @@ def write_markdown(table: list[dict[str, Any]], prior_id: str, prov: dict[str, A
         out.append(f"| `{r['config']}` | {mean_cell(st['prior'])} | {mean_cell(st['agent'])} | {diff_cell(st['diff'])} "
                    f"({100 * st['rel']:+.1f} %) | {mean_cell(se['prior'])} | {mean_cell(se['agent'])} | "
                    f"{diff_cell(se['diff'])} ({100 * se['rel']:+.1f} %) | {se['diff']['n']:.0f} |")
+    v0, v1 = VALIDATION_SEEDS[0], VALIDATION_SEEDS[-1]
+    out += ["", f"Selection between configurations, on training seeds only: the same paired comparison on the "
+            f"validation seeds {v0}..{v1} (the seeds that also pick each configuration's shipped agent).", "",
+            f"| configuration | prior RMSE, seeds {v0}..{v1} [m] | agent - prior [95 % CI] | relative |",
+            "|---|---|---|---|"]
+    for r in table:
+        vd = r["val_diff"]
+        out.append(f"| `{r['config']}` | {r['val_prior']:.4f} | {diff_cell(vd)} | "
+                   f"{100 * vd['diff_mean'] / r['val_prior']:+.1f} % |")
     out += ["", "Training wall time (`train s/seed`, median over the seeds): two or three processes shared the 2 "
             "cores, so it is an upper bound.",
             "", f"Learning curves: `results/{curves}` (mean and 95 % CI over the 5 seeds of each configuration's "

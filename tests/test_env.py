@@ -65,7 +65,7 @@ def test_default_task_configuration():
     assert o.ref.pos == pytest.approx([1.0, 0.0, 5.0], abs=1e-5)
     obs, r, term, trunc, info = env.step(np.zeros(4, np.float32))
     assert set(info["reward_terms"]) == {"alive", "proximity", "tracking", "velocity", "attitude", "yaw", "effort",
-                                         "smoothness", "crash"}
+                                         "smoothness", "crash", "tracking_sq"}
     assert r == pytest.approx(sum(info["reward_terms"].values()))
 
 

@@ -36,6 +36,11 @@ def test_ablation_reads_report_tables(tmp_path):
     assert ablation_table.axes("ppo-acc-h4-asym")["critic"] == "asymmetric"
     assert ablation_table.axes("ppo-scratch")["level"] == "-"
     assert ablation_table.axes("sac-acc")["algorithm"] == "SAC"
+    # The residual scale: the level's default unless the configuration sets one; none without a prior.
+    assert ablation_table.axes("ppo-wrench")["scale"] == "0.2"
+    assert ablation_table.axes("ppo-acc-s2-5m")["scale"] == "2 m/s^2"
+    assert ablation_table.axes("ppo-scratch")["scale"] == "-"
+    assert ablation_table.axes("ppo-acc-s2-sq-5m")["reward"] == "+ tracking_sq 100"
 
 
 def test_catchup_feedforward_is_piecewise_linear_in_time_and_zero_after():
@@ -50,3 +55,21 @@ def test_catchup_feedforward_is_piecewise_linear_in_time_and_zero_after():
     assert np.allclose(cf.correction(knots.ravel(), cf.T_FF), 0.0)  # off from T_FF on
     flown = cf.fly(np.zeros(3 * t.size), {**cf.CALM_NOMINAL, "episode_s": 0.5}, None)
     assert flown["crashed"] == 0.0 and np.isnan(flown["settled"]) and flown["start"] == flown["rmse"] > 0
+    # A smaller bound clips the same knots: a 2 m/s^2 knot flown within +-0.5 equals a 0.5 m/s^2 one.
+    big, small = np.zeros(3 * t.size), np.zeros(3 * t.size)
+    big[t.size] = 2.0
+    small[t.size] = 0.5
+    kw = {**cf.CALM_NOMINAL, "episode_s": 0.3}
+    assert cf.fly(big, kw, None, bound=0.5) == cf.fly(small, kw, None)
+    assert cf.fly(big, kw, None) != cf.fly(small, kw, None)
+
+
+def test_catchup_feedforward_batched_equals_one_env_at_a_time():
+    from scripts import catchup_feedforward as cf
+
+    knots = np.zeros(3 * cf.knots_times().size)
+    knots[[0, 12, 25]] = [1.5, -2.0, 0.7]  # a correction on every axis
+    kw = {"episode_s": 2.1}  # past the split, so every metric is a number
+    batched = cf.fly_many(knots, kw, [3, 5], bound=1.0)
+    assert batched == [cf.fly(knots, kw, 3, bound=1.0), cf.fly(knots, kw, 5, bound=1.0)]
+    assert batched != cf.fly_many(np.zeros_like(knots), kw, [3, 5])

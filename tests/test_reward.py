@@ -16,9 +16,10 @@ Z4 = np.zeros(4)
 
 def test_default_weights_and_terms():
     w = RewardWeights()
-    assert TERMS == ("alive", "proximity", "tracking", "velocity", "attitude", "yaw", "effort", "smoothness", "crash")
+    assert TERMS == ("alive", "proximity", "tracking", "velocity", "attitude", "yaw", "effort", "smoothness", "crash",
+                     "tracking_sq")
     assert w.to_dict() == {"alive": 0.0, "proximity": 1.0, "tracking": 0.0, "velocity": 0.05, "attitude": 0.05,
-                           "yaw": 0.05, "effort": 0.005, "smoothness": 0.02, "crash": 200.0}
+                           "yaw": 0.05, "effort": 0.005, "smoothness": 0.02, "crash": 200.0, "tracking_sq": 0.0}
     assert TRACKING_SCALE == 0.5
 
 
@@ -26,7 +27,7 @@ def test_every_term_has_its_closed_form():
     e, v = np.array([0.3, 0.0, 0.4]), np.array([0.0, 1.0, 0.0])
     a, a_prev = np.array([0.5, 0.0, 0.0, 0.0]), np.array([0.0, 0.0, 0.0, 0.5])
     total, t = reward(e, v, 0.2, -0.1, a, a_prev, False, RewardWeights())
-    assert t["alive"] == 0.0 and t["tracking"] == 0.0 and t["crash"] == 0.0
+    assert t["alive"] == 0.0 and t["tracking"] == 0.0 and t["crash"] == 0.0 and t["tracking_sq"] == 0.0
     assert t["proximity"] == pytest.approx(math.exp(-0.5 / 0.5))
     assert t["velocity"] == pytest.approx(-0.05 * 1.0)
     assert t["attitude"] == pytest.approx(-0.05 * 0.2)
@@ -34,6 +35,10 @@ def test_every_term_has_its_closed_form():
     assert t["effort"] == pytest.approx(-0.005 * 0.25)
     assert t["smoothness"] == pytest.approx(-0.02 * 0.5)
     assert total == pytest.approx(sum(t.values()), rel=1e-15)
+    # Off by default; with a weight its episode sum is w times the squared error (||e|| = 0.5 m here).
+    total_sq, t_sq = reward(e, v, 0.2, -0.1, a, a_prev, False, RewardWeights.from_dict({"tracking_sq": 20.0}))
+    assert t_sq["tracking_sq"] == pytest.approx(-20.0 * 0.25)
+    assert total_sq == pytest.approx(total - 5.0, rel=1e-14)
 
 
 def test_proximity_is_bounded_and_the_crash_step_earns_none():
@@ -76,8 +81,11 @@ def test_weights_are_configurable_and_checked():
         RewardWeights.from_dict({"crash": -1.0})
 
 
-def test_engine_terms_equal_the_python_reward():
-    env = gym.make("QuavWind-v0", episode_s=0.2)
+@pytest.mark.parametrize("weights", [{}, {"tracking": 1.0, "tracking_sq": 100.0, "alive": 0.5}])
+def test_engine_terms_equal_the_python_reward(weights):
+    # With weights off the default too: numba's on-disk cache of the engine kernel does not notice an edit of
+    # reward.py (a callee in another file), and a stale kernel would ignore a new term's weight.
+    env = gym.make("QuavWind-v0", episode_s=0.2, reward_weights=weights)
     env.reset(seed=4)
     prev = np.zeros(4)
     for k in range(20):
@@ -88,7 +96,7 @@ def test_engine_terms_equal_the_python_reward():
         tilt = math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x[7] ** 2 + x[8] ** 2))))
         yaw = (info["euler"][2] - info["ref_yaw"] + math.pi) % (2 * math.pi) - math.pi
         expected, terms = reward(info["pos_error"], x[3:6] - ref[3:6], tilt, yaw, info["action"], prev, term,
-                                 RewardWeights())
+                                 RewardWeights.from_dict(weights))
         assert r == pytest.approx(expected, rel=1e-12, abs=1e-12)
         assert info["reward_terms"] == pytest.approx(terms, rel=1e-12, abs=1e-12)
         prev = info["action"]
