@@ -92,6 +92,11 @@ def plot_episode(log: Mapping[str, Any], path: str | pathlib.Path, title: str = 
     return save_figure(fig, path)
 
 
+def markdown_head(title: str, command: str) -> list[str]:
+    """The first lines of a results file: its title and the command that wrote it, in a code block."""
+    return [f"# {title}", "", "```", command, "```", ""]
+
+
 def metrics_markdown(rows: Mapping[str, Mapping[str, float]], keys: list[str]) -> str:
     """A Markdown table: one row per name, one column per metric key."""
     lines = ["| policy | " + " | ".join(keys) + " |", "|---" * (len(keys) + 1) + "|"]

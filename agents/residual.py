@@ -384,6 +384,9 @@ class ResidualPolicy:
         self.name = name or f"{algo or 'sb3'}+{self.prior_name}"
         self._model: Any = None
         self._clock: npt.NDArray[np.int64] | None = None  # control steps since each row's prior restarted
+        #: The residual of the last :meth:`predict`, as applied, (n, 3) [m/s^2] at the acceleration level or (n, 4)
+        #: in normalised action units at the wrench level (``scale * clip(model output, -1, 1)``); None before.
+        self.last_residual: npt.NDArray[np.float64] | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
@@ -468,8 +471,9 @@ class ResidualPolicy:
             residual, _ = self.model.predict(feats, episode_start=start, deterministic=deterministic)
         else:
             residual, _ = self.model.predict(feats, deterministic=deterministic)
+        delta = self.scale * np.clip(np.asarray(residual, dtype=np.float64).reshape(n, -1), -1.0, 1.0)
+        self.last_residual = delta
         if acc:
-            delta = self.scale * np.clip(np.asarray(residual, dtype=np.float64).reshape(n, 3), -1.0, 1.0)
             apply_acceleration_residual(prior.batch_controller, delta)
             out, _ = prior.predict(batch, episode_start=start, deterministic=True)
             actions = np.asarray(out, dtype=np.float32).reshape(n, 4)

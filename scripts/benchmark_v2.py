@@ -41,7 +41,7 @@ import numpy as np
 
 import baselines
 from agents.evaluate import BATCH_SIZE, EvalConfig, evaluate, parse_policy
-from agents.report import plot_metric_box, pyplot, save_figure
+from agents.report import markdown_head, plot_metric_box, pyplot, save_figure
 from agents.runio import fmt, write_csv
 from agents.stats import paired_difference, summary_stats
 from agents.sweep import SweepGrid, sweep
@@ -179,7 +179,7 @@ def benchmark_markdown(command: str, table: Sequence[Mapping[str, Any]], paired:
                        head: Mapping[str, Any], seeds: Sequence[int], sets: Sequence[str], wall_s: float,
                        sweep_md: str | None, sweep_policies: Sequence[str]) -> str:
     """The text of ``benchmark.md``."""
-    lines = ["# Benchmark v2: book vs tuned gains on the default task", "", "```", command, "```", ""]
+    lines = markdown_head("Benchmark v2: book vs tuned gains on the default task", command)
     lines += [f"Default task (`QuavWind-v0`, scenario `default`: helix, 3-6 m/s wind with its MIL-F-8785C "
               f"turbulence, plant randomised by +-30 %), {len(seeds)} evaluation seeds {seeds[0]}..{seeds[-1]}, "
               f"the same for every policy (paired). Gain sets: {', '.join(sets)} (docs/controllers.md#tuning). "

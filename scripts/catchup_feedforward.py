@@ -195,6 +195,7 @@ def _table(rows: dict[str, dict[str, Array]], fits: dict[str, Any], labels: dict
 
 def main(argv: list[str] | None = None) -> None:
     """Fit the knots on the calm nominal episode and on training seeds; fly them on held-out and evaluation seeds."""
+    from agents.report import markdown_head
     from agents.seeds import eval_seeds
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -249,7 +250,7 @@ def main(argv: list[str] | None = None) -> None:
            f"--train-seeds {ns.train_seeds} --train-evals {ns.train_evals} --train-bound {ns.train_bound:g} "
            f"--holdout {ns.holdout} --bounds {ns.bounds}")
     ho = f"{HOLDOUT_FIRST}..{HOLDOUT_FIRST + ns.holdout - 1}"
-    lines = ["# An open-loop feedforward on tuned NLIMC through the catch-up from rest", "", "```", cmd, "```", "",
+    lines = [*markdown_head("An open-loop feedforward on tuned NLIMC through the catch-up from rest", cmd),
              f"{wall:.0f} s wall ({t_opt:.0f} s of fitting). The correction: piecewise linear in the time since "
              f"reset, knots every {KNOT_DT:g} s over [0, {T_FF:g} s), zero after, on the three axes of NLIMC's "
              "virtual acceleration (the acceleration-level residual), the same for every episode. Its "

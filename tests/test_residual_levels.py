@@ -202,3 +202,28 @@ def test_sb3_check_env_at_the_acceleration_level():
     from stable_baselines3.common.env_checker import check_env
 
     check_env(ResidualWrapper(gym.make("QuavWind-v0", episode_s=0.2), "nlimc", level="acceleration"), warn=True)
+
+
+class _ConstModel:
+    """Stands in for a trained model: the same raw output (outside the box on the first axis) for every row."""
+
+    def __init__(self, raw):
+        self.raw = np.asarray(raw, np.float32)
+
+    def predict(self, obs, deterministic=True):
+        return np.tile(self.raw, (np.asarray(obs).shape[0], 1)), None
+
+
+@pytest.mark.parametrize(("level", "raw"), [("wrench", [1.7, -0.5, 0.0, 0.25]), ("acceleration", [-3.0, 0.5, 0.1])])
+def test_residual_policy_reports_the_residual_it_applied(level, raw):
+    from agents.residual import ResidualPolicy
+
+    kw = {"episode_s": 0.1}
+    rp = ResidualPolicy("unused.zip", "st-smc", 0.5, kw, algo="sac", level=level)
+    rp._model = _ConstModel(raw)
+    assert rp.last_residual is None
+    env = gym.make("QuavWind-v0", **kw)
+    obs, _ = env.reset(seed=1)
+    rp.predict(np.stack([obs, obs]), episode_start=np.ones(2, bool))
+    want = 0.5 * np.clip(np.asarray(raw, np.float64), -1.0, 1.0)  # clipped to the box, times the scale
+    assert rp.last_residual.shape == (2, len(raw)) and np.allclose(rp.last_residual, want)

@@ -73,3 +73,15 @@ def test_catchup_feedforward_batched_equals_one_env_at_a_time():
     batched = cf.fly_many(knots, kw, [3, 5], bound=1.0)
     assert batched == [cf.fly(knots, kw, 3, bound=1.0), cf.fly(knots, kw, 5, bound=1.0)]
     assert batched != cf.fly_many(np.zeros_like(knots), kw, [3, 5])
+
+
+def test_residual_magnitude_of_a_shipped_agent_stays_in_its_bound():
+    from scripts import residual_magnitude as rm
+
+    m = rm.magnitudes(rm.ROOT / "results" / "agents" / "ppo-acc-searched", [9000])
+    assert m["scale"] == pytest.approx(0.599, abs=1e-3)
+    for key in ("start_mean", "start_max", "settled_mean"):
+        assert m[key].shape == (3,) and np.all((m[key] >= 0) & (m[key] <= m["scale"]))
+    assert np.all(m["start_mean"] <= m["start_max"]) and 0.0 <= m["share_over_half"] <= 1.0
+    with pytest.raises(ValueError, match="acceleration-level"):
+        rm.magnitudes(rm.ROOT / "results" / "agents" / "ppo-wrench", [9000])
