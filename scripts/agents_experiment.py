@@ -57,6 +57,8 @@ def _searched_scale(path: pathlib.Path) -> float:
 #: The searched PPO file (agents.search) and the residual scale it chose.
 SEARCHED = ROOT / "agents" / "hyperparams" / "ppo-engine-searched.yaml"
 SEARCHED_SCALE = _searched_scale(SEARCHED)
+#: Its learning rate.
+SEARCHED_LR = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["learning_rate"])
 #: Its initial log standard deviation of the residual action (units of the scale).
 SEARCHED_LOG_STD = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["policy_kwargs"]["log_std_init"])
 #: The searched TD3 file (agents.search on agents/hyperparams/td3-engine.yaml, the td3-acc footing).
@@ -152,6 +154,10 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
     # A longer horizon for the catch-up: at gamma = 0.98 and 100 Hz the return looks about 0.5 s ahead, while the
     # catch-up lasts 1-2 s and a correction early in it pays off later; gamma = 0.995 looks about 2 s ahead.
     "ppo-acc-s2-g995-5m": _scale2(" with the searched noise, gamma 0.995", noise=True, hyperparams={"gamma": 0.995}),
+    # Larger updates: the agents keep their catch-up corrections far inside the bound (results/residual_magnitude.md),
+    # and the searched learning rate (3.7e-5, picked after 400k-step trials) is conservative; three times it.
+    "ppo-acc-s2-lr3-5m": _scale2(" with the searched noise, learning rate x3", noise=True,
+                                 hyperparams={"learning_rate": 3 * SEARCHED_LR}),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
     # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds

@@ -31,7 +31,7 @@ from quav_gym.metrics import SETTLE_AFTER_S  # noqa: E402
 
 #: The shipped acceleration-level PPO agents on tuned NLIMC, by default.
 DEFAULT_CONFIGS = ("ppo-acc-searched", "ppo-acc-searched-10m", "ppo-acc-s2-5m", "ppo-acc-s2-noise-5m",
-                   "ppo-acc-s2-sq-5m", "ppo-acc-s2-g995-5m")
+                   "ppo-acc-s2-sq-5m", "ppo-acc-s2-g995-5m", "ppo-acc-s2-lr3-5m")
 #: First validation seed (the training-range seeds that pick the shipped agents).
 FIRST_SEED = 9000
 #: The catch-up window [s].
