@@ -92,9 +92,9 @@ def plot_episode(log: Mapping[str, Any], path: str | pathlib.Path, title: str = 
     return save_figure(fig, path)
 
 
-def markdown_head(title: str, command: str) -> list[str]:
-    """The first lines of a results file: its title and the command that wrote it, in a code block."""
-    return [f"# {title}", "", "```", command, "```", ""]
+def markdown_head(title: str, *commands: str) -> list[str]:
+    """The first lines of a results file: its title and the command(s) that wrote it, in one code block."""
+    return [f"# {title}", "", "```", *commands, "```", ""]
 
 
 def metrics_markdown(rows: Mapping[str, Mapping[str, float]], keys: list[str]) -> str:

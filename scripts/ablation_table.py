@@ -18,6 +18,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from agents.report import markdown_head  # noqa: E402
 from agents.residual import DEFAULT_SCALES  # noqa: E402
 from scripts.agents_experiment import ALGO_NAMES, CONFIGS, SEARCHED_FILES, SETTLED_HEAD  # noqa: E402
 
@@ -61,7 +62,7 @@ def axes(name: str) -> dict[str, str]:
     scale = kw.get("residual_scale", DEFAULT_SCALES[level])
     unit = " m/s^2" if level == "acceleration" else ""  # the wrench residual is a fraction of the action box
     return {"algorithm": ALGO_NAMES[kw["algo"]], "scale": "-" if prior == "none" else f"{scale:.2g}{unit}",
-            "prior": str(prior), "level": "-" if prior == "none" else kw.get("level", "wrench"),
+            "prior": str(prior), "level": "-" if prior == "none" else level,
             "history": str(kw.get("history") or 1), "critic": "asymmetric" if kw.get("asymmetric") else "shared",
             "reward": reward, "hyperparameters": hp + searched}
 
@@ -74,8 +75,8 @@ def main() -> None:
     for path in reports:
         for name, row in report_rows(path).items():
             rows[name] = (path.name, row)
-    out = ["# Ablation: every residual-agent configuration scored so far", "",
-           "```", "python -m scripts.ablation_table", "```", "",
+    out = [*markdown_head("Ablation: every residual-agent configuration scored so far",
+                          "python -m scripts.ablation_table"),
            "Each row is copied from the report it names (`results/<report>`, made by "
            "`python scripts/agents_experiment.py train --configs NAME` then `report --configs NAME --out ...`): "
            "5 training seeds per configuration, each configuration's RMSE on an evaluation seed is the mean over "

@@ -242,13 +242,14 @@ def cmd_report(ns: argparse.Namespace) -> None:
         own = train_args(name, 0, 1).prior or prior_id
         val = evaluate([*specs, own], EvalConfig(seeds=VALIDATION_SEEDS, allow_train_seeds=True, jobs=ns.jobs,
                                                  save_logs=False, progress=False))
-        val_rmse = {s.name: float(np.mean(_rows_by(val, s.name, "rmse_3d"))) for s in specs}
+        val_rows = {s.name: _rows_by(val, s.name, "rmse_3d") for s in specs}
+        val_rmse = {k: float(np.mean(v)) for k, v in val_rows.items()}
         chosen = min(val_rmse, key=lambda k: val_rmse[k])
         # Comparing configurations is done here too, on training seeds: the configuration's mean over its agents
         # against its prior, paired on the validation seeds.
-        val_diff = paired_difference(np.mean([_rows_by(val, s.name, "rmse_3d") for s in specs], axis=0),
-                                     _rows_by(val, own, "rmse_3d"))
-        val_prior = float(np.mean(_rows_by(val, own, "rmse_3d")))
+        val_own = _rows_by(val, own, "rmse_3d")
+        val_diff = paired_difference(np.mean(list(val_rows.values()), axis=0), val_own)
+        val_prior = float(np.mean(val_own))
         ev = evaluate([*specs, *dict.fromkeys([own, prior_id])],
                       EvalConfig(seeds=seeds_eval, jobs=ns.jobs, save_logs=False, progress=False, reference=own,
                                  out=str(RUNS / name / "eval")))

@@ -109,47 +109,45 @@ class Feedforward:
 _FLYERS: dict[str, tuple[Any, Feedforward]] = {}
 
 
-def fly(knots: Array, env_kwargs: dict[str, Any], seed: int | None, bound: float = SCALE) -> dict[str, float]:
-    """One episode of NLIMC plus the feedforward within +-``bound`` [m/s^2]: RMSE overall, before and after the split.
-
-    The split is SETTLE_AFTER_S; RMSE in m. One env and policy per set of gym.make keywords (building them costs
-    more than flying an episode).
-    """
+def _flyer(env_kwargs: dict[str, Any]) -> tuple[Any, Feedforward]:
+    """The env and the policy of one set of gym.make keywords, built once (that costs more than an episode)."""
     import gymnasium as gym
-
-    from agents.rollout import rollout
-    from quav_gym import metrics
 
     key = repr(sorted(env_kwargs.items()))
     if key not in _FLYERS:
         env = gym.make("QuavWind-v0", **env_kwargs)
         _FLYERS[key] = (env, Feedforward(env))
-    env, policy = _FLYERS[key]
-    policy.knots = np.clip(knots, -bound, bound)
-    m = metrics.summarize(rollout(env, policy, seed=seed))
+    return _FLYERS[key]
+
+
+def _scores(log: dict[str, Any]) -> dict[str, float]:
+    """RMSE over the episode, before and from SETTLE_AFTER_S [m], and the crash flag of one episode's log."""
+    from quav_gym import metrics
+
+    m = metrics.summarize(log)
     return {"rmse": m["rmse_3d"], "start": m["rmse_start"], "settled": m["rmse_settled"], "crashed": m["crashed"]}
+
+
+def fly(knots: Array, env_kwargs: dict[str, Any], seed: int | None, bound: float = SCALE) -> dict[str, float]:
+    """One episode of NLIMC plus the feedforward within +-``bound`` [m/s^2]: :func:`_scores` of its log."""
+    from agents.rollout import rollout
+
+    env, policy = _flyer(env_kwargs)
+    policy.knots = np.clip(knots, -bound, bound)
+    return _scores(rollout(env, policy, seed=seed))
 
 
 def fly_many(knots: Array, env_kwargs: dict[str, Any], seeds: list[int],
              bound: float = SCALE) -> list[dict[str, float]]:
-    """:func:`fly` for many seeds at once on the batched engine (agents.rollout.rollout_batch), in seed order."""
-    import gymnasium as gym
+    """:func:`fly` for many seeds at once on the batched engine (agents.rollout.rollout_batch), in seed order.
 
+    The policy is :func:`fly`'s (its prior is rebuilt at the batch size); the rollout builds its own vector env.
+    """
     from agents.rollout import rollout_batch
-    from quav_gym import metrics
 
-    key = "batch " + repr(sorted(env_kwargs.items()))
-    if key not in _FLYERS:
-        env = gym.make("QuavWind-v0", **env_kwargs)  # only for the prior's settings; the rollout builds its own
-        _FLYERS[key] = (env, Feedforward(env))
-    policy = _FLYERS[key][1]
+    _, policy = _flyer(env_kwargs)
     policy.knots = np.clip(knots, -bound, bound)
-    out = []
-    for log in rollout_batch(policy, seeds, env_kwargs):
-        m = metrics.summarize(log)
-        out.append({"rmse": m["rmse_3d"], "start": m["rmse_start"], "settled": m["rmse_settled"],
-                    "crashed": m["crashed"]})
-    return out
+    return [_scores(log) for log in rollout_batch(policy, seeds, env_kwargs)]
 
 
 def optimise(budget: int, train_seeds: list[int] | None = None, bound: float = SCALE) -> tuple[Array, float, float]:

@@ -50,6 +50,7 @@ POLICIES = ["nlimc@tuned", "st-smc@tuned"]
 def main(argv: list[str] | None = None) -> None:
     """Run the conditions and write the table."""
     from agents.evaluate import EvalConfig, evaluate
+    from agents.report import markdown_head
     from agents.stats import describe, diff_cell, mean_cell, paired_difference
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -70,8 +71,8 @@ def main(argv: list[str] | None = None) -> None:
                                  ("rmse_start", "rmse_settled", "duration")}
             crash[(p, label)] = float(np.mean([float(r["crashed"]) for r in rows]))
     wall = time.perf_counter() - t0
-    lines = ["# Error budget of the residual agents' priors", "",
-             "```", f"python -m scripts.error_budget --seeds {ns.seeds}", "```", "",
+    lines = [*markdown_head("Error budget of the residual agents' priors",
+                            f"python -m scripts.error_budget --seeds {ns.seeds}"),
              f"{ns.seeds} paired evaluation seeds per cell; {wall:.0f} s wall. The first variants remove one more "
              "disturbance from the default task each (same seeds: same reference, same draws of what is left); "
              "the flying starts begin at the reference's velocity instead of at rest (reset option `init_vel`), "

@@ -49,7 +49,7 @@ class Recorder:
                 deterministic: bool = True) -> tuple[Any, Any]:
         """The policy's actions; its applied residual is kept."""
         out = self.policy.predict(observation, state=state, episode_start=episode_start, deterministic=deterministic)
-        self.residuals.append(np.array(self.policy.last_residual, dtype=np.float64))
+        self.residuals.append(self.policy.last_residual)  # a new array at every call
         return out
 
 

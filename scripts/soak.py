@@ -39,6 +39,7 @@ import baselines
 import quav_gym  # noqa: F401  (registers QuavWind-v0, also in a spawned worker)
 from agents.evaluate import single_threaded
 from agents.policies import ControllerPolicy
+from agents.report import markdown_head
 from agents.seeds import check_train_seed
 from baselines import gains as gainsets
 
@@ -235,7 +236,7 @@ def soak_markdown(results: Sequence[SoakResult], command: str, episodes: int, ba
     total = sum(r.episodes for r in flew)
     problems = sum(r.problems for r in results)
     commands = [*earlier, command]
-    lines = ["# Soak test: tuned controllers on training seeds", "", "```", *commands, "```", ""]
+    lines = markdown_head("Soak test: tuned controllers on training seeds", *commands)
     if flown is not None:
         lines += [f"The last command flew {', '.join(f'`{c}`' for c in flown)} again (new gains) and replaced "
                   "their rows; the other rows are from the command(s) above it, on the same seeds and task.", ""]

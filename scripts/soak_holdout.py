@@ -13,6 +13,7 @@ import re
 from pathlib import Path
 
 import baselines
+from agents.report import markdown_head
 from agents.tune import parse_seeds
 from baselines import gains
 from scripts.tuned_table import seeds_cell
@@ -32,8 +33,8 @@ def main() -> None:
         hit = re.match(r"\* ([a-z0-9-]+): ([0-9, ]+)$", line)
         if hit:
             crashed[hit.group(1)] = [int(x) for x in hit.group(2).split(", ")]
-    lines = ["# Tuned sets: crashes on their tuning seeds and on the other training seeds", "",
-             "```", "python -m scripts.soak_holdout", "```", "",
+    lines = [*markdown_head("Tuned sets: crashes on their tuning seeds and on the other training seeds",
+                            "python -m scripts.soak_holdout"),
              f"From `results/soak.md` ({n} episodes per controller on training seeds 0..{n - 1}) and the seeds in "
              "each tuned file's provenance (docs/controllers.md#tuning).", "",
              "A long seed list is shown as its count and first run; `python -m scripts.light_seeds` prints the 939 "
