@@ -10,12 +10,14 @@ Modules, in layers from the bottom; each imports only modules listed before it (
     policies     ControllerPolicy (batched), saved SB3 models, PolicySpec and build_policy
     residual     residual composition, wrapper and policy
     vec          SB3 VecEnv adapter over the batched engine (imports SB3)
-    history, asymmetric, checkpoint   observation/action history, asymmetric actor-critic, checkpoints (SB3)
+    history, asymmetric, ars_policy, checkpoint   observation/action history, asymmetric actor-critic, the
+                 linear clock-modulated ARS policy (sb3-contrib), checkpoints (SB3)
     envs, algos, callbacks   training env stack, YAML hyperparameters and algorithm factory, rl-zoo3 callback
     rollout      episode logs of one or many episodes
     evaluate     what to fly (policy strings, run folders), episode batches, backends (serial, processes, Ray)
     tune         Optuna studies of controller gains (RDB storage)
     train        TrainArgs, training runs, multi-seed fan-out (serial or Ray)
+    search, ars  Optuna search of agents' hyperparameters; random search (ARS) of a linear residual on the engine
     report, sweep, bench     tables, figures, robustness sweep, throughput
     cli          every command-line option (``train.py``, ``quav``, ``python -m agents``); nothing imports it
 

@@ -79,6 +79,8 @@ def check_algo(algo: str) -> str:
     if name not in ALGOS:
         close = difflib.get_close_matches(name, list(ALGOS), n=1)
         hint = f" Did you mean {close[0]!r}?" if close else ""
+        if name == "ars":  # sb3-contrib's ARS evaluates one candidate at a time; ours flies them all at once
+            hint = " ARS trains on the batched engine with python train.py ars (docs/tasks.md#random-search-ars)."
         raise ValueError(f"unknown algorithm {algo!r}.{hint} Known: {sorted(ALGOS)}")
     return name
 

@@ -42,9 +42,9 @@ import gymnasium as gym
 import numpy as np
 
 import baselines
-from agents import algos, checkpoint, envs, search, tune
+from agents import algos, ars, checkpoint, envs, search, tune
 from agents import bench as agents_bench
-from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, check_specs, evaluate
+from agents.evaluate import BACKENDS, BATCH_SIZE, EvalConfig, as_spec, check_specs, evaluate, single_threaded
 from agents.policies import ControllerPolicy
 from agents.report import book_report, book_table_keys, metrics_markdown, plot_episode, report
 from agents.residual import LEVELS
@@ -164,6 +164,10 @@ def _json_object(text: str) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------- options shared by subcommands
+
+
+def _add_prior_json(p: argparse.ArgumentParser, help_text: str) -> None:
+    p.add_argument("--prior-json", type=_json_object, default=None, help=help_text)
 
 
 def _add_scenario(p: argparse.ArgumentParser, help_text: str = "scenario id (see `quav scenarios`)") -> None:
@@ -492,10 +496,29 @@ def _search(args: argparse.Namespace) -> int:
     return search.main_from_args(fields, seeds)
 
 
+def _ars(args: argparse.Namespace) -> int:
+    fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(ars.ARSArgs)
+              if f.name not in ("prior_config", "env_kwargs", "taus")}
+    with _flag("--taus"):
+        try:
+            taus = tuple(float(t) for t in args.taus.split(",") if t.strip())
+        except ValueError:
+            raise ValueError(f"expected comma-separated time constants [s] like 0.5,2 (or ''), got {args.taus!r}") \
+                from None
+    with _config_flag():
+        config = ars.ARSArgs(prior_config=args.prior_json or {"gains": "tuned"}, env_kwargs=_env_kwargs(args),
+                             taus=taus, **fields).validate()
+    with single_threaded():
+        run = ars.train(config)
+    print(f"wrote {run} (python train.py eval --policies {run} flies it)")
+    return 0
+
+
 #: ``train`` options (argparse dest) and the TrainArgs field each sets, where the names differ.
 _TRAIN_DEST_FIELDS = {"hyperparams_json": "hyperparams", "prior_json": "prior_config"}
 #: ``train`` options whose flag is not ``--<dest with dashes>``.
 _TRAIN_DEST_FLAGS = {"total_timesteps": "--timesteps", "observe_prior": "--no-observe-prior",
+                     "clock_cap_s": "--clock-cap",
                      "save_eval_logs": "--no-eval-logs", "progress": "--no-progress"}
 #: ``train`` options that set gym.make keywords (TrainArgs.env_kwargs).
 _ENV_DESTS = ("env_json", "episode_s", "ctrl_dt", "preset")
@@ -566,11 +589,15 @@ def train_args(ns: argparse.Namespace) -> TrainArgs:
     if ns.asymmetric:
         with _flag("--asymmetric"):
             TrainArgs(algo=ns.algo, asymmetric=True).validate()
+    if ns.clock_cap_s is not None:
+        with _flag("--clock-cap"):
+            TrainArgs(prior=prior, clock_cap_s=ns.clock_cap_s, observe_prior=ns.observe_prior).validate()
     if ns.save_replay_buffer:
         with _flag("--save-replay-buffer"):
             TrainArgs(algo=ns.algo, save_replay_buffer=True).validate()
     args = TrainArgs(algo=ns.algo, prior=prior, level=ns.level, residual_scale=ns.residual_scale,
-                     history=ns.history, asymmetric=ns.asymmetric, observe_prior=ns.observe_prior,
+                     history=ns.history, asymmetric=ns.asymmetric, clock_cap_s=ns.clock_cap_s,
+                     observe_prior=ns.observe_prior,
                      prior_config=ns.prior_json or {}, total_timesteps=ns.total_timesteps, n_envs=ns.n_envs,
                      seed=seed, scenario=scenario, env_kwargs=env_kwargs, hyperparams=ns.hyperparams_json or {},
                      hyperparams_file=ns.hyperparams_file, eval_seeds=ns.eval_seeds, baselines=baseline_ids,
@@ -624,7 +651,7 @@ def _add_agent(p: argparse.ArgumentParser, algos_: Iterable[str], algo: str, pri
     p.add_argument("--algo", default=algo, choices=sorted(algos_), help=helps["algo"])
     p.add_argument("--prior", default=prior, help=helps["prior"] + " ('none' also means from scratch)")
     p.add_argument("--level", default=level, choices=list(LEVELS), help=helps["level"])
-    p.add_argument("--prior-json", type=_json_object, default=None, help=helps["prior_config"] + " As a JSON object.")
+    _add_prior_json(p, helps["prior_config"] + " As a JSON object.")
     p.add_argument("--hyperparams-file", default=None, help=helps["hyperparams_file"])
 
 
@@ -656,6 +683,8 @@ def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
                     help=d["residual_scale"])
     ap.add_argument("--history", type=int, default=defaults.history, metavar="K", help=d["history"])
     ap.add_argument("--asymmetric", action="store_true", help=d["asymmetric"])
+    ap.add_argument("--clock-cap", dest="clock_cap_s", type=_positive_float, default=defaults.clock_cap_s,
+                    metavar="SECONDS", help=d["clock_cap_s"])
     ap.add_argument("--checkpoint-every", type=_nonneg_int, default=defaults.checkpoint_every, metavar="STEPS",
                     help=d["checkpoint_every"] + f" Default {defaults.checkpoint_every}.")
     ap.add_argument("--save-replay-buffer", action="store_true", help=d["save_replay_buffer"])
@@ -809,6 +838,24 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
                     help="write the best trial as a zoo-compatible hyperparameter file")
     _add_out(se, None, "run folder (default runs/search/<algo>-<prior>)")
     se.set_defaults(func=_search)
+
+    ar = sub.add_parser("ars", help="random search (ARS) of a linear residual agent on the batched engine")
+    docs, ad = field_docs(ars.ARSArgs), ars.ARSArgs()
+    for f in dataclasses.fields(ars.ARSArgs):
+        if f.name in ("prior_config", "env_kwargs", "scenario"):
+            continue
+        value = getattr(ad, f.name)
+        if f.name == "taus":
+            ar.add_argument("--taus", default=",".join(f"{t:g}" for t in value), help=docs["taus"]
+                            + " Comma-separated; '' for none.")
+            continue
+        kind = float if isinstance(value, float) else int if isinstance(value, int) else str
+        ar.add_argument("--" + f.name.replace("_", "-"), type=kind, default=value, help=docs[f.name]
+                        + (f" Default {value}." if value is not None else ""))
+    _add_prior_json(ar, "constructor options of the prior, as a JSON object (default {\"gains\": \"tuned\"})")
+    _add_scenario(ar)
+    _add_env_overrides(ar)
+    ar.set_defaults(func=_ars)
 
     tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")
     _add_train_arguments(tr)

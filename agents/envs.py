@@ -50,7 +50,8 @@ MONITOR_KEYWORDS = ("termination",)
 def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | None = None,
              residual_scale: float | None = None, env_kwargs: Mapping[str, Any] | None = None,
              monitor_dir: str | pathlib.Path | None = None, observe_prior: bool = True,
-             prior_config: Mapping[str, Any] | None = None, level: str = "wrench") -> Callable[[], gym.Env]:
+             prior_config: Mapping[str, Any] | None = None, level: str = "wrench",
+             clock_cap_s: float | None = None) -> Callable[[], gym.Env]:
     """A thunk building training env number ``rank``, with every wrapper in this one function.
 
     Args:
@@ -64,6 +65,7 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
         observe_prior: Append the prior's action, internal state and clock to the observation.
         prior_config: Constructor options of the prior (e.g. ``{"gains": "book"}``).
         level: Residual level, ``"wrench"`` or ``"acceleration"`` (docs/controllers.md#residual-levels).
+        clock_cap_s: Where the prior's clock in the observation stops [s]; None: it does not.
 
     Returns:
         A function of no arguments returning the wrapped env (what SB3's ``DummyVecEnv`` takes).
@@ -78,7 +80,7 @@ def make_env(env_id: str = ENV_ID, rank: int = 0, seed: int = 0, prior: str | No
         env = gym.make(env_id, **kwargs)
         if prior is not None:
             env = ResidualWrapper(env, prior, scale=residual_scale, level=level, observe_prior=observe_prior,
-                                  prior_config=prior_config)
+                                  prior_config=prior_config, clock_cap_s=clock_cap_s)
         filename = None
         if monitor_dir is not None:
             pathlib.Path(monitor_dir).mkdir(parents=True, exist_ok=True)
@@ -95,7 +97,7 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
                  monitor_dir: str | pathlib.Path | None = None, normalize: bool | Mapping[str, Any] = False,
                  gamma: float = 0.99, observe_prior: bool = True,
                  prior_config: Mapping[str, Any] | None = None, vector: str = "auto", level: str = "wrench",
-                 history: int | None = None, asymmetric: bool = False) -> Any:
+                 history: int | None = None, asymmetric: bool = False, clock_cap_s: float | None = None) -> Any:
     """``n_envs`` training envs as one batched vector env behind SB3's VecEnv API, seeded from ``seed``.
 
     Args:
@@ -119,6 +121,7 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
         history: History length k of :class:`agents.history.VecHistory`; None: no history.
         asymmetric: Append :class:`agents.asymmetric.VecPrivileged`'s entries for an asymmetric critic (the
             stack must be the batched engine: ``vector="sync"`` raises TypeError).
+        clock_cap_s: Where the prior's clock in the observation stops [s] (:mod:`agents.residual`); None: never.
 
     Returns:
         A ``VecMonitor`` (around ``VecPrivileged``, ``VecHistory``, ``VecResidual``, ``GymnasiumVecEnv``, each
@@ -141,7 +144,7 @@ def make_vec_env(env_id: str = ENV_ID, n_envs: int = 1, seed: int = 0, prior: st
         single = gym.make(env_id, **kwargs)  # the prior reads the nominal parameters, ctrl_dt, scenario from it
         try:
             venv = VecResidual(venv, prior, single, scale=residual_scale, level=level,
-                               observe_prior=observe_prior, prior_config=prior_config)
+                               observe_prior=observe_prior, prior_config=prior_config, clock_cap_s=clock_cap_s)
         finally:
             single.close()
     if history is not None:  # the history stacks what the agent sees, so it wraps the residual's observation

@@ -200,7 +200,7 @@ def agent_spec(name: str, model_path: str | pathlib.Path, algo: str, prior: str 
                residual_scale: float | None = None, observe_prior: bool = True,
                prior_config: Mapping[str, Any] | None = None, env_kwargs: Mapping[str, Any] | None = None,
                vecnormalize: str | pathlib.Path | None = None, level: str = "wrench", history: int | None = None,
-               asymmetric: bool = False) -> PolicySpec:
+               asymmetric: bool = False, clock_cap_s: float | None = None) -> PolicySpec:
     """The evaluable spec of a trained agent: its saved model, wrapped by ResidualPolicy when it has a prior.
 
     A run with a history or an asymmetric critic gets its :class:`AgentView` in front of the model (after the
@@ -219,6 +219,7 @@ def agent_spec(name: str, model_path: str | pathlib.Path, algo: str, prior: str 
         level: The residual level used in training.
         history: The history length used in training, or None.
         asymmetric: Whether the model was trained with an asymmetric critic.
+        clock_cap_s: Where the prior's clock in the observation stopped in training [s]; None: it did not.
     """
     vn = str(vecnormalize) if vecnormalize is not None else None
     if prior is None:
@@ -229,20 +230,21 @@ def agent_spec(name: str, model_path: str | pathlib.Path, algo: str, prior: str 
         return PolicySpec(name=name, kind="object", target=agent, algo=algo,
                           config={"history": history, "asymmetric": bool(asymmetric)})
     policy = ResidualPolicy(model_path, prior, residual_scale, dict(env_kwargs or {}), algo, observe_prior,
-                            dict(prior_config or {}) or None, vn, name, level=level)
+                            dict(prior_config or {}) or None, vn, name, level=level, clock_cap_s=clock_cap_s)
     view = AgentView(policy.feature_dim, policy.action_dim, history, bool(asymmetric))
     if view.active:
         policy.model_view = view
     return PolicySpec(name=name, kind="object", target=policy, algo=algo,
                       config={"prior": prior, "residual_scale": policy.scale, "level": level, "history": history,
-                              "asymmetric": bool(asymmetric)})
+                              "asymmetric": bool(asymmetric),
+                              **({"clock_cap_s": clock_cap_s} if clock_cap_s is not None else {})})
 
 
 def load_agent(run_dir: str | pathlib.Path) -> PolicySpec:
     """The evaluable agent of a training run folder (reads its ``config.yml``); pass it to :func:`evaluate`.
 
-    Level, residual scale, history and asymmetric critic come from the saved arguments (older runs without
-    them: wrench, 0.2, none, False).
+    Level, residual scale, history, asymmetric critic and clock cap come from the saved arguments (older runs
+    without them: wrench, 0.2, none, False, none).
 
     Raises:
         FileNotFoundError: The folder has no ``config.yml`` or no ``model.zip``, or no ``vecnormalize.pkl`` although
@@ -268,7 +270,7 @@ def load_agent(run_dir: str | pathlib.Path) -> PolicySpec:
     return agent_spec(name, check_model_file(model), a["algo"], prior, a.get("residual_scale"),
                       a.get("observe_prior", True), a.get("prior_config") or {}, config["env_kwargs"],
                       vn if vn.exists() else None, level=a.get("level", "wrench"), history=a.get("history"),
-                      asymmetric=bool(a.get("asymmetric", False)))
+                      asymmetric=bool(a.get("asymmetric", False)), clock_cap_s=a.get("clock_cap_s"))
 
 
 def parse_policy(text: str) -> PolicySpec:

@@ -284,9 +284,9 @@ def _unwrap(env: Any) -> Any:
 
 #: SB3 algorithms that ``algo:path`` policy strings may name (lowercase -> class name).
 SB3_ALGOS = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "a2c": "A2C", "ddpg": "DDPG", "dqn": "DQN", "tqc": "TQC",
-             "crossq": "CrossQ"}
-#: Those of :data:`SB3_ALGOS` that sb3-contrib provides.
-SB3_CONTRIB_ALGOS = ("tqc", "crossq")
+             "crossq": "CrossQ", "ars": "ARS"}
+#: Those of :data:`SB3_ALGOS` that sb3-contrib provides (ARS: trained by agents.ars on the batched engine).
+SB3_CONTRIB_ALGOS = ("tqc", "crossq", "ars")
 #: VecNormalize statistics looked for beside a saved model when none is given.
 VECNORMALIZE_NAMES = ("vecnormalize.pkl", "vec_normalize.pkl")
 
@@ -324,7 +324,9 @@ def infer_sb3_algo(path: str | pathlib.Path) -> str:
             raise ValueError(f"{path} is not a saved SB3 model (its 'data' member is not JSON)") from None
     policy_class = data.get("policy_class", {})
     module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
-    for algo in ("sac", "td3", "dqn", "ppo", "a2c", "tqc", "crossq"):
+    if module == "agents.ars_policy":  # the policy of agents.ars (an sb3-contrib ARS model)
+        return "ars"
+    for algo in ("sac", "td3", "dqn", "ppo", "a2c", "tqc", "crossq", "ars"):
         if f".{algo}." in f".{module}.":
             return algo
     if module.endswith("common.policies"):

@@ -29,8 +29,12 @@ slice               quantity                                         scaling
 0:50                the env's observation (:mod:`quav_gym.interface`)  as the env
 50:54               the prior's normalised action for this step      none (already in [-1, 1])
 54:54+n_int         the prior's ``internal_state()`` after that call  symlog: sign(x) log(1 + |x|)
-last                the prior's clock t [s] since reset               t / 10 s
+last                the prior's clock t [s] since reset               min(t, cap) / 10 s
 ==================  ===============================================  =============================
+
+The clock stops at ``clock_cap_s`` (default None: it never stops). A run trained on episodes shorter than the
+task's (``episode_s``) caps it at its training length, so that later in a full episode it keeps seeing the last
+clock value it was trained on instead of one far outside what its observation statistics have seen.
 
 ``n_int`` is fixed per controller (e.g. 22 for ``st-smc``). The internal state has no common unit or scale
 (integrals of errors, super-twisting states, adaptive gains that grow to 10-100), so it is squashed with the
@@ -76,6 +80,21 @@ ACTION_DIMS = {"wrench": 4, "acceleration": 3}
 CLOCK_SCALE = 10.0
 
 
+def check_clock_cap(clock_cap_s: Any, observe_prior: bool = True) -> float | None:
+    """``clock_cap_s`` as a float [s], or None; ValueError naming it unless None or a positive finite number.
+
+    A cap needs the prior's clock in the observation (``observe_prior``): ValueError otherwise.
+    """
+    if clock_cap_s is None:
+        return None
+    if isinstance(clock_cap_s, bool) or not isinstance(clock_cap_s, (int, float, np.integer, np.floating)) or \
+            not (math.isfinite(float(clock_cap_s)) and float(clock_cap_s) > 0):
+        raise ValueError(f"clock_cap_s must be a positive number of seconds (or None: no cap), got {clock_cap_s!r}")
+    if not observe_prior:
+        raise ValueError("clock_cap_s caps the prior's clock in the observation: it needs observe_prior=True")
+    return float(clock_cap_s)
+
+
 def symlog(x: npt.ArrayLike) -> npt.NDArray[np.float64]:
     """Symmetric log ``sign(x) * log(1 + |x|)``: monotone, invertible, ~x near 0 (scaling of internal states)."""
     a = np.asarray(x, dtype=np.float64)
@@ -86,7 +105,8 @@ class _Prior:
     """The prior controller, its clock, and the augmented observation built from it (one env, index 0)."""
 
     def __init__(self, prior: str | Controller, env: Any, observe_prior: bool,
-                 prior_config: Mapping[str, Any] | None) -> None:
+                 prior_config: Mapping[str, Any] | None, clock_cap_s: float | None = None) -> None:
+        self.clock_cap_s = check_clock_cap(clock_cap_s, bool(observe_prior))
         self.policy = ControllerPolicy(prior, env, **dict(prior_config or {}))
         self.name = self.policy.name
         self.observe_prior = bool(observe_prior)
@@ -126,11 +146,11 @@ class _Prior:
         internal = np.asarray(self.policy.controller.internal_state(), dtype=np.float64).reshape(-1)
         if internal.size != self.n_internal:
             raise RuntimeError(f"{self.name}: internal_state() changed size from {self.n_internal} to {internal.size}")
-        return prior_features(base, prior_action, internal, self.steps * self.policy.ctrl_dt)
+        return prior_features(base, prior_action, internal, self.steps * self.policy.ctrl_dt, self.clock_cap_s)
 
 
 def prior_features(obs: npt.ArrayLike, prior_action: npt.ArrayLike, internal: npt.ArrayLike,
-                   clock_s: npt.ArrayLike) -> npt.NDArray[np.float32]:
+                   clock_s: npt.ArrayLike, clock_cap_s: float | None = None) -> npt.NDArray[np.float32]:
     """The augmented observation (module docstring) of one env or of a batch (leading axis = env).
 
     Shared by :class:`ResidualWrapper` (one env) and :class:`agents.vec.VecResidual` (all sub-envs at once),
@@ -141,12 +161,17 @@ def prior_features(obs: npt.ArrayLike, prior_action: npt.ArrayLike, internal: np
         prior_action: The prior's normalised action(s) for this step, (4,) or (n, 4).
         internal: The prior's ``internal_state()`` after that call, (n_int,) or (n, n_int).
         clock_s: The prior's clock(s) [s]: control steps since reset times ``ctrl_dt``, scalar or (n,).
+        clock_cap_s: Where the clock stops [s]; None: it does not.
 
     Returns:
-        ``[obs, prior_action, symlog(internal), clock_s / CLOCK_SCALE]`` along the last axis, float32.
+        ``[obs, prior_action, symlog(internal), min(clock_s, clock_cap_s) / CLOCK_SCALE]`` along the last axis,
+        float32.
     """
     base = np.asarray(obs, dtype=np.float32)
-    clock = np.asarray(clock_s, dtype=np.float64)[..., None] / CLOCK_SCALE
+    clock = np.asarray(clock_s, dtype=np.float64)[..., None]
+    if clock_cap_s is not None:
+        clock = np.minimum(clock, clock_cap_s)
+    clock = clock / CLOCK_SCALE
     extra = np.concatenate([np.asarray(prior_action, dtype=np.float64), symlog(internal), clock], axis=-1)
     # After a non-finite termination the env observes zeros and the prior may return garbage: keep the
     # observation finite (the applied action is not touched, so a zero residual still equals the prior).
@@ -249,6 +274,7 @@ class ResidualWrapper(gym.Wrapper):
         observe_prior: Append the prior's action, symlog of its ``internal_state()`` and its clock to the
             observation (module docstring); False leaves the env's observation unchanged.
         prior_config: Constructor options of a registry prior (e.g. ``{"gains": "book"}``).
+        clock_cap_s: Where the prior's clock in the observation stops [s] (module docstring); None: it does not.
 
     ``info`` of ``reset`` and ``step`` carries ``"prior_action"`` (the prior's action for the step that follows
     the observation of reset, resp. the one used in this step; with a zero residual at the acceleration level),
@@ -257,12 +283,13 @@ class ResidualWrapper(gym.Wrapper):
     """
 
     def __init__(self, env: gym.Env, prior: str | Controller, scale: float | None = None, level: str = "wrench",
-                 observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None) -> None:
+                 observe_prior: bool = True, prior_config: Mapping[str, Any] | None = None,
+                 clock_cap_s: float | None = None) -> None:
         super().__init__(env)
         _check_level(level, env)
         self.scale = _check_scale(scale, level)
         self.level = level
-        self._prior = _Prior(prior, env, observe_prior, prior_config)
+        self._prior = _Prior(prior, env, observe_prior, prior_config, clock_cap_s)
         check_prior_level(self._prior.policy.batch_controller, level)
         base = env.observation_space
         assert isinstance(base, spaces.Box)
@@ -359,12 +386,14 @@ class ResidualPolicy:
             features) in what the model saw beyond the features in training, e.g. a history stack and the zero
             privileged pad (:class:`agents.evaluate.AgentView`); called once per load, so its state is this
             policy's own. None: the features go to the model as they are.
+        clock_cap_s: As in training: where the prior's clock in the observation stops [s]; None: it does not.
     """
 
     def __init__(self, model_path: str | pathlib.Path, prior: str | Controller, scale: float | None,
                  env_kwargs: Mapping[str, Any] | None = None, algo: str | None = None, observe_prior: bool = True,
                  prior_config: Mapping[str, Any] | None = None, vecnormalize: str | None = None,
-                 name: str = "", level: str = "wrench", model_view: Any = None) -> None:
+                 name: str = "", level: str = "wrench", model_view: Any = None,
+                 clock_cap_s: float | None = None) -> None:
         import quav_gym  # noqa: F401  (registers QuavWind-v0)
 
         self.model_path = str(model_path)
@@ -374,7 +403,7 @@ class ResidualPolicy:
         try:
             _check_level(level, env)
             self.scale = _check_scale(scale, level)
-            self._prior = _Prior(prior, env, observe_prior, prior_config)
+            self._prior = _Prior(prior, env, observe_prior, prior_config, clock_cap_s)
             check_prior_level(self._prior.policy.batch_controller, level)
         finally:
             env.close()
@@ -466,7 +495,7 @@ class ResidualPolicy:
             if internal.shape[1] != self._prior.n_internal:
                 raise RuntimeError(f"{self.prior_name}: internal_state() changed size from {self._prior.n_internal} "
                                    f"to {internal.shape[1]}")
-            feats = prior_features(batch, prior_action, internal, clock * prior.ctrl_dt)
+            feats = prior_features(batch, prior_action, internal, clock * prior.ctrl_dt, self._prior.clock_cap_s)
         if getattr(self, "model_view", None) is not None:  # a stateful view: a history restarts its rows
             residual, _ = self.model.predict(feats, episode_start=start, deterministic=deterministic)
         else:

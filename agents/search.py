@@ -264,7 +264,8 @@ def validation_value(config: SearchConfig, args: TrainArgs, model_path: pathlib.
     """J and its terms for a saved agent on the validation seeds (module docstring)."""
     spec = agent_spec("agent", model_path, args.algo, args.prior, args.scale if args.prior else None,
                       args.observe_prior, args.prior_config, {"scenario": args.scenario, **args.env_kwargs},
-                      vecnormalize, level=args.level, history=args.history, asymmetric=args.asymmetric)
+                      vecnormalize, level=args.level, history=args.history, asymmetric=args.asymmetric,
+                      clock_cap_s=args.clock_cap_s)
     ev = evaluate([spec], EvalConfig(scenario=args.scenario, seeds=list(config.val_seeds),
                                      env_kwargs=dict(args.env_kwargs), allow_train_seeds=True, save_logs=False,
                                      progress=False))

@@ -63,7 +63,7 @@ import baselines
 from agents import algos, checkpoint, envs
 from agents.algos import check_algo
 from agents.evaluate import EvalConfig, Evaluation, agent_spec, evaluate, init_ray, single_threaded
-from agents.residual import DEFAULT_SCALES, LEVELS, check_prior_level
+from agents.residual import DEFAULT_SCALES, LEVELS, check_clock_cap, check_prior_level
 from agents.runio import fmt, plain, progress_enabled, versions
 from agents.seeds import check_train_seed
 from quav_gym import scenarios
@@ -99,6 +99,9 @@ class TrainArgs:
     (ppo, sac, td3, tqc, crossq; docs/tasks.md#what-the-agent-sees)."""
     observe_prior: bool = True
     """Append the prior's action, symlog internal state and clock to the agent's observation."""
+    clock_cap_s: float | None = None
+    """Where the prior's clock in the observation stops [s] (e.g. the training episode_s when it is shorter than
+    the task's, docs/tasks.md#what-the-agent-sees); None: it does not stop."""
     prior_config: dict[str, Any] = field(default_factory=dict)
     """Constructor options of the prior (e.g. {"gains": "book"}); default: ControllerPolicy's."""
     total_timesteps: int | None = None
@@ -166,6 +169,10 @@ class TrainArgs:
             from agents.history import check_history  # imports SB3: only when a history is asked for
 
             self.history = check_history(self.history)
+        if self.clock_cap_s is not None and self.prior is None:
+            raise ValueError("clock_cap_s caps the prior's clock in a residual agent's observation: it needs a prior "
+                             "(--prior)")
+        self.clock_cap_s = check_clock_cap(self.clock_cap_s, self.observe_prior)
         if not isinstance(self.asymmetric, bool):
             raise TypeError(f"asymmetric must be a bool, got {self.asymmetric!r}")
         if self.asymmetric:
@@ -330,7 +337,8 @@ def train(args: TrainArgs, callbacks: Sequence[Any] = ()) -> TrainResult:
 
     venv = envs.make_vec_env(envs.ENV_ID, n_envs, args.seed, args.prior, args.scale, env_kwargs,
                              run_dir / "monitor", normalize, gamma, args.observe_prior, args.prior_config or None,
-                             level=args.level, history=args.history, asymmetric=args.asymmetric)
+                             level=args.level, history=args.history, asymmetric=args.asymmetric,
+                             clock_cap_s=args.clock_cap_s)
     tb_dir = run_dir / "tb" if args.tensorboard else None
     if args.resume:
         model = checkpoint.load_checkpoint(run_dir, algos.algo_class(args.algo), venv)
@@ -517,7 +525,7 @@ def _evaluate(args: TrainArgs, model_path: pathlib.Path, env_kwargs: dict[str, A
               vecnormalize: pathlib.Path | None) -> tuple[Evaluation, dict[str, Any]]:
     agent = agent_spec(args.agent_name, model_path, args.algo, args.prior, args.scale, args.observe_prior,
                        args.prior_config, env_kwargs, vecnormalize, level=args.level, history=args.history,
-                       asymmetric=args.asymmetric)
+                       asymmetric=args.asymmetric, clock_cap_s=args.clock_cap_s)
     others = [b for b in ([args.prior] if args.prior else []) + list(args.baselines) if b is not None]
     others = list(dict.fromkeys(others))  # the prior once, even when it is also a baseline
     reference = args.prior if args.prior else (others[0] if others else None)

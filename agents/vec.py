@@ -51,6 +51,7 @@ from agents.residual import (
     _check_level,
     _check_scale,
     apply_acceleration_residual,
+    check_clock_cap,
     check_prior_level,
     compose,
     fit_batch,
@@ -400,6 +401,7 @@ class VecResidual(VecEnvWrapper):
         level: ``"wrench"`` or ``"acceleration"`` (the prior must support it: ValueError otherwise).
         observe_prior: Append the prior's action, internal state and clock to the observation.
         prior_config: Constructor options of a registry prior.
+        clock_cap_s: Where the prior's clock in the observation stops [s] (:mod:`agents.residual`); None: never.
 
     Attributes:
         prior: The :class:`~agents.policies.ControllerPolicy` running the prior of every sub-env.
@@ -409,8 +411,9 @@ class VecResidual(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, prior: str | Controller, env: Any, scale: float | None = None,
                  level: str = "wrench", observe_prior: bool = True,
-                 prior_config: Mapping[str, Any] | None = None) -> None:
+                 prior_config: Mapping[str, Any] | None = None, clock_cap_s: float | None = None) -> None:
         _check_level(level, env)
+        self.clock_cap_s = check_clock_cap(clock_cap_s, bool(observe_prior))
         base = venv.observation_space
         if not (isinstance(base, spaces.Box) and len(base.shape) == 1):
             raise TypeError(f"VecResidual needs a flat Box observation space, got {base}")
@@ -448,7 +451,7 @@ class VecResidual(VecEnvWrapper):
         if not self.observe_prior:
             return np.asarray(obs, dtype=np.float32)
         assert internal is not None
-        return prior_features(obs, prior_action, internal, steps * self.ctrl_dt)
+        return prior_features(obs, prior_action, internal, steps * self.ctrl_dt, self.clock_cap_s)
 
     def _act(self, policy: ControllerPolicy, obs: np.ndarray, start: np.ndarray
              ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float64] | None]:

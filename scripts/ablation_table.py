@@ -4,8 +4,8 @@
 ``python scripts/agents_experiment.py report --configs ...``: 5 training seeds per configuration, 100 paired
 evaluation seeds) and the configurations' settings in ``scripts/agents_experiment.CONFIGS``, and writes
 ``results/ablation.md``: one row per configuration with its axes (algorithm, level, history, critic, reward,
-hyperparameters, steps) beside its score. Nothing is flown here; each figure is copied from the report named in
-its row, so the table is exactly as current as the reports.
+training episode length, hyperparameters, steps) beside its score. Nothing is flown here; each figure is copied
+from the report named in its row, so the table is exactly as current as the reports.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ sys.path.insert(0, str(ROOT))
 
 from agents.report import markdown_head  # noqa: E402
 from agents.residual import DEFAULT_SCALES  # noqa: E402
+from quav_gym import scenarios  # noqa: E402
 from scripts.agents_experiment import ALGO_NAMES, CONFIGS, SEARCHED_FILES, SETTLED_HEAD  # noqa: E402
 
 
@@ -54,17 +55,23 @@ def axes(name: str) -> dict[str, str]:
     if weights:
         reward = "+ " + ", ".join(f"{k} {v:g}" for k, v in weights.items())
     hp = Path(kw.get("hyperparams_file", "agents/hyperparams/ppo-engine.yaml")).name
-    if kw.get("hyperparams"):
+    if kw["algo"] == "ars":  # no YAML: the settings of agents.ars.ARSArgs that the configuration sets
+        hp = "agents.ars defaults + " + ", ".join(f"{k} {v}" for k, v in kw["ars"].items())
+    elif kw.get("hyperparams"):
         hp += " + " + ", ".join(f"{k}" for k in kw["hyperparams"])
     prior = "none" if "prior" in kw and kw["prior"] is None else kw.get("prior", "best tuned")
     searched = " (searched)" if any(f.name in hp for f in SEARCHED_FILES) else ""
     level = kw.get("level", "wrench")
     scale = kw.get("residual_scale", DEFAULT_SCALES[level])
     unit = " m/s^2" if level == "acceleration" else ""  # the wrench residual is a fraction of the action box
+    critic = "asymmetric" if kw.get("asymmetric") else "none" if kw["algo"] == "ars" else "shared"
+    episode = f"{(kw.get('env_kwargs') or {}).get('episode_s', scenarios.get('default').duration):g} s"
+    if kw.get("clock_cap_s") is not None:
+        episode += f", clock capped at {kw['clock_cap_s']:g} s"
     return {"algorithm": ALGO_NAMES[kw["algo"]], "scale": "-" if prior == "none" else f"{scale:.2g}{unit}",
             "prior": str(prior), "level": "-" if prior == "none" else level,
-            "history": str(kw.get("history") or 1), "critic": "asymmetric" if kw.get("asymmetric") else "shared",
-            "reward": reward, "hyperparameters": hp + searched}
+            "history": str(kw.get("history") or 1), "critic": critic,
+            "reward": reward, "episode": episode, "hyperparameters": hp + searched}
 
 
 def main() -> None:
@@ -84,15 +91,17 @@ def main() -> None:
            "with 95 % bootstrap CIs (negative = better). The prior is tuned `nlimc` (the best tuned baseline) "
            "unless the row names another. Residual scale: the bound of the residual (acceleration level: per axis "
            "of the virtual acceleration; wrench level: fraction of the action box). History 1 = the current "
-           "observation only. Hyperparameters: the file "
+           "observation only. Training episode: the length of the training episodes (every evaluation flies the "
+           "task's 20 s). Hyperparameters: the file "
            "under `agents/hyperparams/` and the keys the configuration overrides. The settled column is the same "
            "paired difference over t >= 2 s only (docs/conventions.md#metrics); reports written before that "
            "metric existed say 'not measured'.", "",
-           "| configuration | algorithm | prior | level | residual scale | history | critic | reward | hyperparameters "
+           "| configuration | algorithm | prior | level | residual scale | history | critic | reward "
+           "| training episode | hyperparameters "
            "| steps/seed "
            "| RMSE [m] [95 % CI] | agent - prior [m] [95 % CI] | relative | P(improve) | crash | torque TV [N m/s] "
            f"| {SETTLED_HEAD} | report |",
-           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+           "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     scored = [n for n in CONFIGS if n in rows]
     for name in scored:
         report, r = rows[name]
@@ -100,7 +109,8 @@ def main() -> None:
         prior = r.get("prior", a["prior"] if a["prior"] != "best tuned" else "nlimc")
         out.append(f"| `{name}` | {a['algorithm']} | {prior} | {a['level']} | {a['scale']} | {a['history']} | "
                    f"{a['critic']} | "
-                   f"{a['reward']} | {a['hyperparameters']} | {r['steps/seed']} | {r['RMSE mean [95 % CI]']} | "
+                   f"{a['reward']} | {a['episode']} | {a['hyperparameters']} | {r['steps/seed']} | "
+                   f"{r['RMSE mean [95 % CI]']} | "
                    f"{r['agent - prior [95 % CI]']} | {r['relative']} | {r['P(improve)']} | {r['crash']} | "
                    f"{r['torque TV [N m/s]']} | {r.get(SETTLED_HEAD, 'not measured')} | {report} |")
     missing = [n for n in CONFIGS if n not in rows]

@@ -67,7 +67,7 @@ TD3_SEARCHED = ROOT / "agents" / "hyperparams" / "td3-engine-searched.yaml"
 SEARCHED_FILES = (SEARCHED, TD3_SEARCHED)
 
 #: Algorithm id -> the name the reports print.
-ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", "crossq": "CrossQ"}
+ALGO_NAMES = {"ppo": "PPO", "sac": "SAC", "td3": "TD3", "tqc": "TQC", "crossq": "CrossQ", "ars": "ARS"}
 
 
 def _off_policy(algo: str) -> tuple[dict[str, Any], str]:
@@ -85,11 +85,12 @@ def _off_policy(algo: str) -> tuple[dict[str, Any], str]:
 
 
 def _scale2(tail: str, noise: bool = False, hyperparams: dict[str, Any] | None = None,
-            env_kwargs: dict[str, Any] | None = None) -> tuple[dict[str, Any], str]:
+            env_kwargs: dict[str, Any] | None = None, **train: Any) -> tuple[dict[str, Any], str]:
     """The searched PPO configuration with a residual bound of 2 m/s^2 instead of the searched one, 5M steps.
 
     ``noise``: start from the searched exploration noise in m/s^2 (log-std shifted by log(searched scale / 2))
-    instead of the searched log-std, which at scale 2 is 3.3 times the noise in m/s^2.
+    instead of the searched log-std, which at scale 2 is 3.3 times the noise in m/s^2. ``train``: further TrainArgs
+    keywords.
     """
     hp = dict(hyperparams or {})
     if noise:
@@ -100,6 +101,7 @@ def _scale2(tail: str, noise: bool = False, hyperparams: dict[str, Any] | None =
         kw["hyperparams"] = hp
     if env_kwargs:
         kw["env_kwargs"] = env_kwargs
+    kw.update(train)
     return kw, f"PPO residual, acceleration level, searched hyperparameters, scale 2 m/s^2{tail}, 5M steps"
 
 
@@ -158,6 +160,27 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
     # and the searched learning rate (3.7e-5, picked after 400k-step trials) is conservative; three times it.
     "ppo-acc-s2-lr3-5m": _scale2(" with the searched noise, learning rate x3", noise=True,
                                  hyperparams={"learning_rate": 3 * SEARCHED_LR}),
+    # More of the samples in the catch-up: it holds 86 % of the prior's squared error but only the first 2 s of a 20 s
+    # episode, a tenth of the samples. Trained on 5 s episodes (the catch-up is then 40 % of the samples, and every
+    # 5M steps hold four times as many starts), the prior's clock in the observation capped at 5 s so that after
+    # 5 s of a full episode the agent sees the last clock value it was trained on; otherwise as s2-lr3-5m.
+    "ppo-acc-s2-lr3-ep5-5m": _scale2(" with the searched noise, learning rate x3, trained on 5 s episodes (clock "
+                                     "capped at 5 s)", noise=True, hyperparams={"learning_rate": 3 * SEARCHED_LR},
+                                     env_kwargs={"episode_s": 5.0}, clock_cap_s=5.0),
+    # Random search instead of a gradient of the return (agents.ars, ARS V2-t): a linear residual on the normalised
+    # observation and on a copy of it modulated by exp(-t / 0.5 s), so that its feedback can differ in the catch-up
+    # from rest; every candidate flown on the same 16 training seeds per iteration, scored with the tuning objective.
+    # Its settings are those of two pilots (40 and 30 iterations, one seed each, scored on training seeds 9000..9015).
+    "ars-acc": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
+                 "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10}},
+                "ARS residual, acceleration level, scale 2 m/s^2, linear on the observation and its clock-modulated "
+                "copy (tau 0.5 s), 60 iterations of 16 candidates x 16 training seeds"),
+    # The same with the normalised observation clipped at 3 instead of 10: ars-acc improves most episodes but a few
+    # rare ones (an extreme plant whose catch-up error reaches 1 m even for NLIMC) blow up, where the linear policy
+    # extrapolates far outside its statistics (seen on training seeds 9050..9249: results/agents_ars.md).
+    "ars-acc-clip3": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
+                       "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0}},
+                      "ARS residual as ars-acc, normalised observation clipped at 3 instead of 10"),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
     # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds
@@ -188,7 +211,7 @@ def train_args(name: str, seed: int, timesteps: int) -> Any:
 
     kw, _ = CONFIGS[name]
     prior = kw["prior"] if "prior" in kw else best_tuned()[0]
-    extra = {k: v for k, v in kw.items() if k not in ("prior", "timesteps_factor")}
+    extra = {k: v for k, v in kw.items() if k not in ("prior", "timesteps_factor", "ars")}
     timesteps = int(timesteps * float(kw.get("timesteps_factor", 1)))
     # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
     prior_config = {"gains": "tuned"} if prior else {}
@@ -198,13 +221,31 @@ def train_args(name: str, seed: int, timesteps: int) -> Any:
                      snapshot_every=max(timesteps // 8, 1), checkpoint_every=0, **extra)
 
 
+def ars_args(name: str, seed: int) -> Any:
+    """The ARSArgs of one (ARS configuration, seed): the prior flies its tuned gains, as for every configuration."""
+    from agents.ars import ARSArgs
+
+    kw, _ = CONFIGS[name]
+    prior = kw["prior"] if "prior" in kw else best_tuned()[0]
+    return ARSArgs(prior=prior, prior_config={"gains": "tuned"}, level=kw["level"],
+                   residual_scale=kw["residual_scale"], seed=seed, out=str(RUNS / name / f"seed{seed}"), **kw["ars"])
+
+
 def cmd_train(ns: argparse.Namespace) -> None:
     """Train every (configuration, seed) of ``ns``."""
+    from agents.ars import train as train_ars
+    from agents.evaluate import single_threaded
     from agents.train import train
 
     for name in ns.configs:
         for seed in ns.seeds:
             t0 = time.perf_counter()
+            if CONFIGS[name][0]["algo"] == "ars":
+                with single_threaded():
+                    run = train_ars(ars_args(name, seed))
+                steps = json.loads((run / "timing.json").read_text())["train_steps"]
+                print(f"{name} seed {seed}: {steps:.0f} steps in {time.perf_counter() - t0:.0f} s", flush=True)
+                continue
             res = train(train_args(name, seed, ns.timesteps))
             print(f"{name} seed {seed}: {res.timing['train_steps']:.0f} steps in {time.perf_counter() - t0:.0f} s "
                   f"({res.timing['train_steps_per_s']:.0f} steps/s)", flush=True)

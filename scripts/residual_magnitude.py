@@ -2,9 +2,9 @@
 
     python -m scripts.residual_magnitude [--configs ppo-acc-searched-10m ...] [--seeds 20]
 
-The residual agents improve the catch-up from rest by 2 % at most (results/ablation.md) although a fixed correction
-of up to 2 m/s^2 shortens it by 22-30 % where it was fitted (results/catchup_feedforward.md). This script measures
-what the agents actually add to the prior's virtual acceleration: each shipped acceleration-level agent
+The PPO residual agents improve the catch-up from rest by 2 % at most (results/ablation.md) although a fixed
+correction of up to 2 m/s^2 shortens it by 22-30 % where it was fitted (results/catchup_feedforward.md). This script
+measures what the agents actually add to the prior's virtual acceleration: each shipped acceleration-level agent
 (``results/agents/<configuration>/``) flies validation seeds 9000.. of the default task (training range) on the
 batched engine, and :attr:`agents.residual.ResidualPolicy.last_residual` is read after every step. Per axis:
 mean |residual| over the first second, the largest |residual| of the first second (mean over seeds), and mean
@@ -29,9 +29,10 @@ sys.path.insert(0, str(ROOT))
 
 from quav_gym.metrics import SETTLE_AFTER_S  # noqa: E402
 
-#: The shipped acceleration-level PPO agents on tuned NLIMC, by default.
+#: The shipped acceleration-level agents on tuned NLIMC (PPO, and ARS for contrast), by default.
 DEFAULT_CONFIGS = ("ppo-acc-searched", "ppo-acc-searched-10m", "ppo-acc-s2-5m", "ppo-acc-s2-noise-5m",
-                   "ppo-acc-s2-sq-5m", "ppo-acc-s2-g995-5m", "ppo-acc-s2-lr3-5m")
+                   "ppo-acc-s2-sq-5m", "ppo-acc-s2-g995-5m", "ppo-acc-s2-lr3-5m", "ppo-acc-s2-lr3-ep5-5m",
+                   "ars-acc", "ars-acc-clip3")
 #: First validation seed (the training-range seeds that pick the shipped agents).
 FIRST_SEED = 9000
 #: The catch-up window [s].

@@ -1,0 +1,327 @@
+"""Augmented Random Search (Mania, Guy & Recht 2018, ARS V2-t) of a residual agent, on the batched engine.
+
+ARS is an RL method that needs no value function and no per-step credit assignment. It perturbs the policy's
+weights in random directions, flies every perturbed policy, and steps the weights along the directions whose
+episodes scored better. That suits this task: most of the score is made in the first two seconds (the catch-up from
+rest), and the return of a whole episode is the score itself.
+
+One iteration, with weights W (the linear policy of :mod:`agents.ars_policy`):
+
+1. draw ``directions`` Gaussian directions d_k and ``episodes`` training seeds (from 0..8999; the validation seeds
+   9000.. of reports and searches are never flown);
+2. fly W + noise * d_k and W - noise * d_k on each of those seeds: every candidate on the same seeds (common random
+   numbers), all of them at once on the batched engine (:func:`agents.rollout.rollout_batch` with one row per
+   (candidate, seed));
+3. score each episode with the tuning objective J = RMSE + crash_penalty * crashed + chatter_weight * torque TV
+   (:func:`agents.tune.objective_value`, its default weights), so the return of a candidate is -mean J over the
+   seeds;
+4. keep the ``top`` directions with the best max(r+, r-) and set W += step_size / (top * sigma_r) * sum
+   (r+ - r-) d_k, where sigma_r is the standard deviation of the kept returns.
+
+The observation statistics (VecNormalize, fixed for the run) come from ``stats_episodes`` episodes of the prior
+alone. Entries that hardly vary there (std below 1 % of the statistics' own scale) are given a huge variance, so
+the policy ignores them. The run folder has what :func:`agents.evaluate.load_agent` reads: ``model.zip`` (an
+``sb3_contrib.ARS`` model), ``vecnormalize.pkl`` and ``config.yml`` (algorithm ``ars``). It also has
+``timing.json``, ``progress.csv`` (one row per iteration) and ``snapshots/<env steps>/``. So
+``python train.py eval --policies RUN`` and the agents report work on it unchanged.
+
+``python train.py ars --seed 0 --out runs/ars/seed0`` trains one run (``--help`` for the settings).
+What it does not do: checkpoints and ``--resume``. A run is minutes long, and its only state is W and the
+generator.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import pathlib
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import yaml
+
+import baselines
+from agents.residual import ACTION_DIMS, LEVELS, ResidualPolicy, check_prior_level
+from agents.rollout import rollout_batch
+from agents.runio import plain, versions, write_csv
+from agents.seeds import check_train_seed
+from agents.tune import objective_value
+from quav_gym import metrics, scenarios
+
+#: Training seeds ARS draws its episodes from: below the validation seeds 9000.. (reports, searches).
+ARS_SEEDS = range(0, 9000)
+#: Std below which an observation entry counts as constant in the statistics (units of that entry).
+CONSTANT_STD = 1e-2
+#: The variance given to a constant entry: it then normalises to about 0, whatever it does later.
+IGNORED_VAR = 1e18
+
+
+@dataclass
+class ARSArgs:
+    """Everything an ARS run depends on (one command-line option per field)."""
+
+    prior: str = "nlimc"
+    """Registry id of the controller the residual corrects."""
+    prior_config: dict[str, Any] = field(default_factory=lambda: {"gains": "tuned"})
+    """Constructor options of the prior."""
+    level: str = "acceleration"
+    """Residual level: wrench or acceleration (docs/controllers.md#residual-levels)."""
+    residual_scale: float = 2.0
+    """Largest residual per entry: m/s^2 at the acceleration level, normalised units at the wrench level."""
+    taus: tuple[float, ...] = (0.5,)
+    """Time constants [s] of the clock-modulated copies of the features (empty: a plain linear policy)."""
+    iterations: int = 60
+    """ARS iterations."""
+    directions: int = 8
+    """Random directions per iteration (2x that many candidates)."""
+    top: int = 4
+    """Best directions kept for the step."""
+    episodes: int = 16
+    """Training seeds per iteration, the same for every candidate."""
+    noise: float = 0.003
+    """Perturbation size along a direction (weights act on normalised features)."""
+    step_size: float = 0.002
+    """Step size of the update."""
+    stats_episodes: int = 32
+    """Episodes of the prior alone for the observation statistics."""
+    clip_obs: float = 10.0
+    """Bound of the normalised observation (VecNormalize's clip_obs): how far outside the statistics an entry may
+    push the linear policy."""
+    crash_penalty: float = 10.0
+    """Weight of the crash rate in J [m] (as tuning)."""
+    chatter_weight: float = 0.01
+    """Weight of the torque TV in J [m per N m/s] (as tuning)."""
+    seed: int = 0
+    """The run's seed: directions and the draws of training seeds (0..9999)."""
+    scenario: str = "default"
+    """Scenario of training."""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """Further gym.make keywords of training."""
+    snapshot_every: int = 10
+    """Iterations between snapshots (for learning curves); 0: none."""
+    out: str | None = None
+    """Run folder; None: runs/ars/<prior>-seed<seed>."""
+
+    def validate(self) -> ARSArgs:
+        """Check every field (ValueError/TypeError naming it); returns self."""
+        if self.prior not in baselines.REGISTRY:
+            baselines.make(self.prior)  # ValueError with suggestions
+        if self.level not in LEVELS:
+            raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {self.level!r}")
+        check_prior_level(baselines.REGISTRY[self.prior], self.level)
+        for name in ("residual_scale", "noise", "step_size", "clip_obs"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        for name in ("crash_penalty", "chatter_weight"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be a number >= 0, got {v!r}")
+        for name in ("iterations", "directions", "top", "episodes", "stats_episodes"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        if self.top > self.directions:
+            raise ValueError(f"top must be at most directions ({self.directions}), got {self.top}")
+        if isinstance(self.snapshot_every, bool) or not isinstance(self.snapshot_every, int) or self.snapshot_every < 0:
+            raise ValueError(f"snapshot_every must be an integer >= 0 (0: none), got {self.snapshot_every!r}")
+        self.taus = tuple(self.taus)
+        if not all(isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0
+                   for t in self.taus):
+            raise ValueError(f"taus must be positive time constants [s], got {self.taus!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise TypeError(f"seed must be an int, got {self.seed!r}")
+        check_train_seed(self.seed)
+        scenarios.get(self.scenario)
+        if not isinstance(self.env_kwargs, dict) or "scenario" in self.env_kwargs:
+            raise ValueError("env_kwargs must be a dict of gym.make keywords without the scenario (give it as "
+                             f"scenario), got {self.env_kwargs!r}")
+        return self
+
+    def run_dir(self) -> pathlib.Path:
+        """The run folder."""
+        return pathlib.Path(self.out) if self.out else pathlib.Path("runs") / "ars" / f"{self.prior}-seed{self.seed}"
+
+
+class _Bank:
+    """The model the trainer's ResidualPolicy asks: row i of a batch flies ``weights[i // rows_per]``.
+
+    With ``weights`` None it returns zeros and records the raw observations (the statistics pass).
+    """
+
+    def __init__(self, action_dim: int, policy: Any = None, normalizer: Any = None) -> None:
+        self.action_dim = action_dim
+        self.policy = policy
+        self.normalizer = normalizer
+        self.weights: npt.NDArray[np.float32] | None = None
+        self.rows_per = 1
+        self.seen: list[npt.NDArray[np.float32]] = []
+
+    def predict(self, observation: npt.ArrayLike, state: Any = None, episode_start: Any = None,
+                deterministic: bool = True) -> tuple[npt.NDArray[np.float32], Any]:
+        from agents.ars_policy import batch_residuals
+
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.weights is None:
+            self.seen.append(obs.copy())
+            return np.zeros((obs.shape[0], self.action_dim), np.float32), state
+        z = self.normalizer.normalize_obs(obs)
+        return batch_residuals(self.policy, z, self.weights, self.rows_per), state
+
+
+def ars_update(weights: npt.NDArray[np.float64], deltas: npt.NDArray[np.float64], r_plus: npt.NDArray[np.float64],
+               r_minus: npt.NDArray[np.float64], top: int, step_size: float) -> npt.NDArray[np.float64]:
+    """One ARS V2-t step: W + step_size / (top * sigma) * sum over the best ``top`` directions of (r+ - r-) d.
+
+    Args:
+        weights: W.
+        deltas: The directions (k, *W.shape); W is a matrix (action_dim, features_dim).
+        r_plus: Returns (k,) of W + noise * d.
+        r_minus: Returns (k,) of W - noise * d.
+        top: Directions kept, by max(r+, r-) (ties: the first drawn).
+        step_size: Step size.
+
+    Returns:
+        The new weights; W unchanged when the kept returns are all equal (sigma = 0).
+    """
+    best = np.argsort(-np.maximum(r_plus, r_minus), kind="stable")[:top]
+    sigma = float(np.concatenate([r_plus[best], r_minus[best]]).std())
+    if sigma == 0:
+        return weights
+    return weights + step_size / (top * sigma) * np.einsum("k,kij->ij", r_plus[best] - r_minus[best], deltas[best])
+
+
+def episode_objective(logs: Sequence[dict[str, Any]], crash_penalty: float, chatter_weight: float
+                      ) -> npt.NDArray[np.float64]:
+    """J of each episode log (:func:`agents.tune.objective_value` of that one episode)."""
+    out = []
+    for log in logs:
+        m = metrics.summarize(log)
+        tv = sum(m[f"tv_u{i}"] for i in (2, 3, 4))
+        out.append(objective_value([m["rmse_3d"]], [tv], [m["crashed"]], crash_penalty, chatter_weight))
+    return np.array(out)
+
+
+def _statistics(args: ARSArgs, policy: ResidualPolicy, bank: _Bank, env_kwargs: dict[str, Any],
+                seeds: list[int]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int]:
+    """Mean and variance of the residual observation over episodes of the prior alone; env steps flown."""
+    bank.weights, bank.seen = None, []
+    logs = rollout_batch(policy, seeds, env_kwargs, batch_size=len(seeds))
+    x = np.concatenate(bank.seen).astype(np.float64)
+    bank.seen = []
+    mean, var = x.mean(axis=0), x.var(axis=0)
+    var[np.sqrt(var) < CONSTANT_STD] = IGNORED_VAR
+    return mean, var, sum(len(log["t"]) - 1 for log in logs)
+
+
+def _normalizer(obs_space: Any, act_space: Any, mean: npt.NDArray[np.float64], var: npt.NDArray[np.float64],
+                clip_obs: float) -> Any:
+    """A VecNormalize (observations only, clipped at ``clip_obs``) holding fixed statistics, on a stand-in env."""
+    import gymnasium as gym
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    class _Spaces(gym.Env):  # type: ignore[type-arg]
+        def __init__(self) -> None:
+            self.observation_space = obs_space
+            self.action_space = act_space
+
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
+
+    vn = VecNormalize(DummyVecEnv([_Spaces]), norm_obs=True, norm_reward=False, clip_obs=clip_obs, training=False)
+    rms = vn.obs_rms
+    assert isinstance(rms, RunningMeanStd)  # a Box observation space: one set of statistics
+    rms.mean = mean.copy()
+    rms.var = var.copy()
+    return vn
+
+
+def train(args: ARSArgs) -> pathlib.Path:
+    """Run ARS (module docstring) into ``args.run_dir()``; returns the run folder."""
+    from agents.ars_policy import make_model
+
+    args.validate()
+    t_start = time.perf_counter()
+    run_dir = args.run_dir()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    env_kwargs = {"scenario": args.scenario, **args.env_kwargs}
+    policy = ResidualPolicy("unused.zip", args.prior, args.residual_scale, env_kwargs, algo="ars",
+                            prior_config=args.prior_config, level=args.level)
+    rng = np.random.default_rng(args.seed)
+    draws = rng.choice(len(ARS_SEEDS), args.stats_episodes, replace=False)
+    stats_seeds = [int(ARS_SEEDS[i]) for i in draws]
+
+    from gymnasium import spaces
+
+    from quav_gym.env import OBS_BOUND
+
+    obs_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (policy.feature_dim,), np.float32)
+    act_space = spaces.Box(-1.0, 1.0, (ACTION_DIMS[args.level],), np.float32)
+    probe = _Bank(ACTION_DIMS[args.level])
+    policy._model = probe
+    mean, var, steps = _statistics(args, policy, probe, env_kwargs, stats_seeds)
+    vn = _normalizer(obs_space, act_space, mean, var, float(args.clip_obs))
+    clock_std = float(np.sqrt(var[-1] + vn.epsilon))
+    model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed)
+    bank = _Bank(ACTION_DIMS[args.level], model.policy, vn)
+    policy._model = bank
+    weights = np.zeros((ACTION_DIMS[args.level], model.policy.features_dim))
+    config = _config(args, env_kwargs, model.policy.features_dim)
+    (run_dir / "config.yml").write_text(yaml.safe_dump(plain(config), sort_keys=False))
+    rows: list[dict[str, Any]] = []
+    for it in range(args.iterations):
+        seeds = [int(ARS_SEEDS[i]) for i in rng.choice(len(ARS_SEEDS), args.episodes, replace=False)]
+        deltas = rng.standard_normal((args.directions, *weights.shape))
+        cands = np.concatenate([weights + args.noise * deltas, weights - args.noise * deltas])
+        bank.weights, bank.rows_per = cands.astype(np.float32), len(seeds)
+        logs = rollout_batch(policy, seeds * len(cands), env_kwargs, batch_size=len(seeds) * len(cands))
+        steps += sum(len(log["t"]) - 1 for log in logs)
+        j = episode_objective(logs, args.crash_penalty, args.chatter_weight).reshape(len(cands), len(seeds))
+        r = -j.mean(axis=1)
+        weights = ars_update(weights, deltas, r[:args.directions], r[args.directions:], args.top, args.step_size)
+        rows.append({"iteration": it + 1, "env_steps": steps, "mean_return": float(r.mean()),
+                     "best_return": float(r.max()), "weight_norm": float(np.linalg.norm(weights)),
+                     "wall_s": time.perf_counter() - t_start})
+        write_csv(run_dir / "progress.csv", rows)  # every iteration, so a long run can be watched
+        if args.snapshot_every and (it + 1) % args.snapshot_every == 0 and it + 1 < args.iterations:
+            _save(model, vn, weights, run_dir / "snapshots" / str(steps))
+    _save(model, vn, weights, run_dir)
+    train_s = time.perf_counter() - t_start
+    (run_dir / "timing.json").write_text(json.dumps({"train_s": train_s, "train_steps": float(steps),
+                                                     "train_steps_per_s": steps / train_s, "total_s": train_s},
+                                                    indent=2))
+    return run_dir
+
+
+def _save(model: Any, vn: Any, weights: npt.NDArray[np.float64], folder: pathlib.Path) -> None:
+    """model.zip with ``weights`` and vecnormalize.pkl in ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    model.policy.set_weights(weights)
+    model.save(folder / "model.zip")
+    vn.save(str(folder / "vecnormalize.pkl"))
+
+
+def _config(args: ARSArgs, env_kwargs: dict[str, Any], features_dim: int) -> dict[str, Any]:
+    """config.yml: the keys :func:`agents.evaluate.load_agent` reads, and the ARS settings."""
+    ars = {k: v for k, v in dataclasses.asdict(args).items()
+           if k not in ("prior", "prior_config", "level", "residual_scale", "seed", "scenario", "env_kwargs", "out")}
+    return {
+        "args": {"algo": "ars", "prior": args.prior, "level": args.level, "residual_scale": args.residual_scale,
+                 "history": None, "asymmetric": False, "observe_prior": True, "clock_cap_s": None,
+                 "prior_config": dict(args.prior_config), "seed": args.seed, "scenario": args.scenario,
+                 "env_kwargs": dict(args.env_kwargs), **ars},
+        "env_id": "QuavWind-v0",
+        "env_kwargs": env_kwargs,
+        "level": args.level,
+        "residual_scale": args.residual_scale,
+        "history": None,
+        "asymmetric": False,
+        "hyperparams": {"normalize": True, "features_dim": features_dim, **ars},
+        "versions": versions(),
+        "command": " ".join(sys.argv),
+    }

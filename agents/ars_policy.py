@@ -1,0 +1,146 @@
+"""The policy of an ARS residual agent (:mod:`agents.ars`), saved as an sb3-contrib ARS model.
+
+The agent's residual is a linear map, without bias, of its normalised observation z and of copies of z modulated
+by the time since reset:
+
+    features = [z, z * exp(-t / tau_1), ..., z * exp(-t / tau_k)],    residual = clip(W @ features, -1, 1)
+
+``z`` is the residual observation (:mod:`agents.residual`) through the run's VecNormalize statistics, and t [s]
+is the prior's clock, recovered from its normalised entry, the last one. The modulated copies let the feedback
+differ between the catch-up from rest at the start of an episode and the rest of it. W = 0 is the prior itself.
+
+:class:`ClockModulatedARSPolicy` is an ``sb3_contrib.ARS`` policy, so ``ARS.load`` and
+:func:`agents.policies.load_sb3` (algorithm ``"ars"``) load a saved run like any other SB3 model.
+:func:`batch_residuals` applies a different W to each row of a batch. The trainer uses it to fly every candidate
+of an iteration at once. It runs the policy's own feature extractor, so the one computation it adds is the product
+W @ features, through the same torch call as the policy's linear layer (tested bit for bit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch as th
+from gymnasium import spaces
+from sb3_contrib.ars.policies import ARSPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+from agents.residual import CLOCK_SCALE
+
+
+class ClockModulated(BaseFeaturesExtractor):
+    """``[z, z * exp(-t / tau) for each tau]`` of a normalised observation z whose last entry is the clock.
+
+    Args:
+        observation_space: The (normalised) observation space; its last entry is the prior's clock.
+        taus: Time constants [s] of the modulated copies (empty: the features are z).
+        clock_mean: Mean of the raw clock entry in the run's statistics (t / CLOCK_SCALE).
+        clock_std: ``sqrt(var + eps)`` of the raw clock entry in the run's statistics.
+    """
+
+    def __init__(self, observation_space: spaces.Box, taus: Sequence[float] = (), clock_mean: float = 0.0,
+                 clock_std: float = 1.0) -> None:
+        dim = int(observation_space.shape[0])
+        super().__init__(observation_space, features_dim=dim * (1 + len(taus)))
+        self.taus = tuple(float(t) for t in taus)
+        self.clock_mean = float(clock_mean)
+        self.clock_std = float(clock_std)
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        """The features of a batch of normalised observations (n, dim) -> (n, features_dim)."""
+        if not self.taus:
+            return observations.clone()  # a fresh tensor, as below: see batch_residuals
+        t = (observations[:, -1:] * self.clock_std + self.clock_mean) * CLOCK_SCALE  # s
+        return th.cat([observations, *(observations * th.exp(-t / tau) for tau in self.taus)], dim=1)
+
+
+class ClockModulatedARSPolicy(ARSPolicy):
+    """sb3-contrib's linear ARS policy (no bias, output clipped to the box) on :class:`ClockModulated` features.
+
+    Its weights start at zero: a fresh policy is the prior.
+
+    Args:
+        observation_space: The residual observation space (last entry: the prior's clock).
+        action_space: The residual's box.
+        taus: Time constants [s] of the clock-modulated copies.
+        clock_mean: As :class:`ClockModulated`.
+        clock_std: As :class:`ClockModulated`.
+    """
+
+    def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float] = (),
+                 clock_mean: float = 0.0, clock_std: float = 1.0) -> None:
+        super().__init__(observation_space, action_space, net_arch=[], with_bias=False, squash_output=False)
+        self.taus = tuple(float(t) for t in taus)
+        self.clock_mean = float(clock_mean)
+        self.clock_std = float(clock_std)
+        self.features_extractor = ClockModulated(observation_space, self.taus, self.clock_mean, self.clock_std)
+        self.features_dim = self.features_extractor.features_dim
+        linear = nn.Linear(self.features_dim, int(action_space.shape[0]), bias=False)
+        nn.init.zeros_(linear.weight)
+        self.action_net = nn.Sequential(linear)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        return {"observation_space": self.observation_space, "action_space": self.action_space, "taus": self.taus,
+                "clock_mean": self.clock_mean, "clock_std": self.clock_std}
+
+    def _linear(self) -> nn.Linear:
+        layer = self.action_net[0]
+        assert isinstance(layer, nn.Linear)
+        return layer
+
+    @property
+    def weights(self) -> npt.NDArray[np.float32]:
+        """W, (action_dim, features_dim)."""
+        return self._linear().weight.detach().cpu().numpy().copy()
+
+    def set_weights(self, weights: npt.ArrayLike) -> None:
+        """Set W (action_dim, features_dim); ValueError on another shape or a non-finite entry."""
+        w = np.asarray(weights, dtype=np.float32)
+        want = tuple(self._linear().weight.shape)
+        if w.shape != want or not np.all(np.isfinite(w)):
+            raise ValueError(f"ARS weights must be a finite array of shape {want}, got shape {w.shape}")
+        with th.no_grad():
+            self._linear().weight.copy_(th.as_tensor(w))
+
+
+def batch_residuals(policy: ClockModulatedARSPolicy, normalised: npt.ArrayLike, weights: npt.ArrayLike,
+                    rows_per: int) -> npt.NDArray[np.float32]:
+    """Residuals (n, action_dim), clipped to [-1, 1], with a weight matrix per block of ``rows_per`` rows.
+
+    Block k (rows k * rows_per .. (k + 1) * rows_per - 1) flies weights[k] (action_dim, features_dim), so
+    n = len(weights) * rows_per. Each block goes through the product the policy's own linear layer computes
+    (``torch.nn.functional.linear``), so a row flies exactly what the saved policy with those weights would.
+    """
+    w = th.as_tensor(np.asarray(weights, dtype=np.float32))
+    with th.no_grad():
+        f = policy.features_extractor(th.as_tensor(np.asarray(normalised, dtype=np.float32)))
+        if f.shape[0] != w.shape[0] * rows_per:
+            raise ValueError(f"{f.shape[0]} rows for {w.shape[0]} weight sets of {rows_per} rows each")
+        # Each block is copied to a fresh tensor first: the float32 product of the BLAS kernels depends on the
+        # operands' memory alignment in its last bits, and the saved policy multiplies fresh tensors.
+        out = th.cat([th.nn.functional.linear(f[k * rows_per:(k + 1) * rows_per].clone(), w[k].clone())
+                      for k in range(w.shape[0])])
+    return np.clip(out.numpy(), -1.0, 1.0)
+
+
+def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float], clock_mean: float,
+               clock_std: float, seed: int) -> Any:
+    """A fresh ``sb3_contrib.ARS`` model (zero weights) of :class:`ClockModulatedARSPolicy` on these spaces.
+
+    The model is only a container: :mod:`agents.ars` trains its weights on the batched engine and saves it. Its env
+    is a stand-in with the spaces, never stepped.
+    """
+    import gymnasium as gym
+    from sb3_contrib import ARS
+
+    class _Spaces(gym.Env):  # type: ignore[type-arg]
+        def __init__(self) -> None:
+            self.observation_space = observation_space
+            self.action_space = action_space
+
+    return ARS(ClockModulatedARSPolicy, _Spaces(), seed=seed, device="cpu",
+               policy_kwargs={"taus": tuple(taus), "clock_mean": float(clock_mean), "clock_std": float(clock_std)})

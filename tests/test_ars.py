@@ -1,0 +1,147 @@
+"""ARS residual agents (agents.ars, agents.ars_policy): the policy's features, its batched form against the saved
+model, the update rule, a tiny run end to end (deterministic, loadable, training path = evaluation path), and bad
+input."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+import quav_gym  # noqa: F401
+from agents import ars
+from agents import evaluate as ev
+from agents.residual import CLOCK_SCALE
+from agents.rollout import rollout_batch
+
+TINY = {"iterations": 2, "directions": 2, "top": 1, "episodes": 2, "stats_episodes": 2, "snapshot_every": 1,
+        "env_kwargs": {"episode_s": 0.3}}
+
+
+def _model(dim=5, taus=(0.5,), clock_mean=0.1, clock_std=0.05):
+    from agents.ars_policy import make_model
+
+    obs = spaces.Box(-10.0, 10.0, (dim,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (3,), np.float32)
+    return make_model(obs, act, taus, clock_mean, clock_std, seed=0)
+
+
+def test_features_are_the_observation_and_its_clock_modulated_copies():
+    import torch as th
+
+    m = _model(taus=(0.5, 2.0))
+    z = np.array([[1.0, -2.0, 0.5, 3.0, 2.0]], np.float32)  # last entry: the normalised clock
+    t = (2.0 * 0.05 + 0.1) * CLOCK_SCALE  # 2 s
+    got = m.policy.features_extractor(th.as_tensor(z)).numpy()
+    want = np.concatenate([z, z * np.exp(-t / 0.5), z * np.exp(-t / 2.0)], axis=1)
+    assert m.policy.features_dim == 15 and np.allclose(got, want, rtol=1e-6)
+    plain = _model(taus=())
+    assert plain.policy.features_dim == 5
+    assert np.array_equal(plain.policy.features_extractor(th.as_tensor(z)).numpy(), z)
+
+
+def test_a_fresh_policy_is_zero_and_batched_rows_equal_the_saved_policy(tmp_path):
+    from sb3_contrib import ARS
+
+    from agents.ars_policy import batch_residuals
+
+    m = _model()
+    z = np.random.default_rng(0).normal(size=(6, 5)).astype(np.float32)
+    assert np.array_equal(m.predict(z, deterministic=True)[0], np.zeros((6, 3), np.float32))
+    w = np.random.default_rng(1).normal(size=(2, 3, 10)).astype(np.float32)
+    rows = batch_residuals(m.policy, z, w, 3)
+    for k in range(2):
+        m.policy.set_weights(w[k])
+        m.save(tmp_path / "model.zip")
+        loaded = ARS.load(tmp_path / "model.zip", device="cpu")
+        assert np.array_equal(loaded.policy.weights, w[k])
+        assert np.array_equal(loaded.predict(z[3 * k:3 * k + 3], deterministic=True)[0], rows[3 * k:3 * k + 3])
+    with pytest.raises(ValueError, match=r"ARS weights must be a finite array of shape \(3, 10\)"):
+        m.policy.set_weights(np.zeros((3, 5)))
+    with pytest.raises(ValueError, match="6 rows for 2 weight sets of 2 rows each"):
+        batch_residuals(m.policy, z, w, 2)
+
+
+def test_update_steps_toward_the_better_directions():
+    deltas = np.zeros((3, 1, 2))
+    deltas[0, 0, 0], deltas[1, 0, 1], deltas[2, 0, 0] = 1.0, 1.0, -1.0
+    r_plus, r_minus = np.array([2.0, 0.0, 0.5]), np.array([0.0, 0.1, 0.4])
+    w = ars.ars_update(np.zeros((1, 2)), deltas, r_plus, r_minus, top=1, step_size=0.5)
+    # The best direction is the first (max 2.0); sigma of its returns (2, 0) is 1: a step of 0.5 * 2 along it.
+    assert np.allclose(w, [[1.0, 0.0]])
+    same = ars.ars_update(np.ones((1, 2)), deltas, np.ones(3), np.ones(3), top=2, step_size=0.5)
+    assert np.array_equal(same, np.ones((1, 2)))
+
+
+def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
+    a = ars.train(ars.ARSArgs(seed=3, out=str(tmp_path / "a"), **TINY))
+    b = ars.train(ars.ARSArgs(seed=3, out=str(tmp_path / "b"), **TINY))
+    spec_a, spec_b = ev.load_agent(a), ev.load_agent(b)
+    wa, wb = spec_a.target.model.model.policy.weights, spec_b.target.model.model.policy.weights
+    assert np.array_equal(wa, wb) and np.any(wa != 0)
+    assert spec_a.name == "ars+nlimc" and spec_a.config["level"] == "acceleration"
+    # 2 episodes for the statistics and 2 directions x 2 signs x 2 seeds in the first iteration, 30 steps each.
+    assert sorted(p.name for p in (a / "snapshots").iterdir()) == [str(30 * (2 + 8))]
+    kw = {"scenario": "default", "episode_s": 0.3}
+    flown = rollout_batch(spec_a.target, [9000, 9001], kw)
+    # The trainer's path: the same weights as the one candidate of a bank.
+    import pickle
+
+    from sb3_contrib import ARS
+
+    from agents.residual import ResidualPolicy
+
+    model = ARS.load(a / "model.zip", device="cpu")
+    with open(a / "vecnormalize.pkl", "rb") as fh:
+        vn = pickle.load(fh)
+    rp = ResidualPolicy("unused.zip", "nlimc", 2.0, kw, algo="ars", prior_config={"gains": "tuned"},
+                        level="acceleration")
+    bank = ars._Bank(3, model.policy, vn)
+    bank.weights, bank.rows_per = model.policy.weights[None], 2
+    rp._model = bank
+    for x, y in zip(flown, rollout_batch(rp, [9000, 9001], kw), strict=True):
+        assert np.array_equal(x["pos"], y["pos"]) and np.array_equal(x["action"], y["action"])
+    rows = (a / "progress.csv").read_text().splitlines()
+    assert rows[0].startswith("iteration,env_steps") and len(rows) == 3
+
+
+@pytest.mark.parametrize(("change", "match"), [
+    ({"top": 3, "directions": 2}, "top must be at most directions"),
+    ({"noise": 0.0}, "noise must be a positive number"),
+    ({"iterations": 0}, "iterations must be an integer >= 1"),
+    ({"taus": (0.5, -1.0)}, "taus must be positive time constants"),
+    ({"level": "torque"}, "level must be one of wrench, acceleration"),
+    ({"prior": "gtvsmc"}, "residual level 'acceleration' is not supported by controller"),
+    ({"seed": 10_000}, "10000"),
+    ({"env_kwargs": {"scenario": "hover"}}, "without the scenario"),
+])
+def test_bad_ars_settings_name_the_setting(change, match):
+    with pytest.raises(ValueError, match=match):
+        dataclasses.replace(ars.ARSArgs(), **change).validate()
+
+
+@pytest.mark.parametrize(("argv", "match"), [
+    (["--top", "9"], "--top: top must be at most directions (8), got 9"),
+    (["--taus", "0.5,x"], "--taus: expected comma-separated time constants"),
+    (["--prior", "gtvsmc"], "not supported by controller"),
+    (["--noise", "-1"], "--noise: noise must be a positive number"),
+])
+def test_the_ars_command_rejects_bad_options_in_one_line(argv, match, capsys):
+    from agents import cli
+
+    with pytest.raises(SystemExit) as exc:
+        cli.main(["ars", *argv])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0], err
+
+
+def test_the_ars_command_trains_a_run(tmp_path, capsys):
+    from agents import cli
+
+    out = tmp_path / "run"
+    rc = cli.main(["ars", "--iterations", "1", "--directions", "1", "--top", "1", "--episodes", "1",
+                   "--stats-episodes", "1", "--episode-s", "0.2", "--taus", "", "--out", str(out)])
+    assert rc == 0 and "wrote" in capsys.readouterr().out
+    spec = ev.load_agent(out)
+    assert spec.target.model.model.policy.features_dim == spec.target.feature_dim  # no modulated copy
