@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import yaml
+from gymnasium import spaces
 
 import baselines
 from agents.residual import ACTION_DIMS, LEVELS, ResidualPolicy, check_prior_level
@@ -53,6 +54,7 @@ from agents.runio import plain, versions, write_csv
 from agents.seeds import check_train_seed
 from agents.tune import objective_value
 from quav_gym import metrics, scenarios
+from quav_gym.env import OBS_BOUND
 
 #: Training seeds ARS draws its episodes from: below the validation seeds 9000.. (reports, searches).
 ARS_SEEDS = range(0, 9000)
@@ -208,8 +210,8 @@ def episode_objective(logs: Sequence[dict[str, Any]], crash_penalty: float, chat
     return np.array(out)
 
 
-def _statistics(args: ARSArgs, policy: ResidualPolicy, bank: _Bank, env_kwargs: dict[str, Any],
-                seeds: list[int]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int]:
+def _statistics(policy: ResidualPolicy, bank: _Bank, env_kwargs: dict[str, Any], seeds: list[int]
+                ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int]:
     """Mean and variance of the residual observation over episodes of the prior alone; env steps flown."""
     bank.weights, bank.seen = None, []
     logs = rollout_batch(policy, seeds, env_kwargs, batch_size=len(seeds))
@@ -223,17 +225,13 @@ def _statistics(args: ARSArgs, policy: ResidualPolicy, bank: _Bank, env_kwargs: 
 def _normalizer(obs_space: Any, act_space: Any, mean: npt.NDArray[np.float64], var: npt.NDArray[np.float64],
                 clip_obs: float) -> Any:
     """A VecNormalize (observations only, clipped at ``clip_obs``) holding fixed statistics, on a stand-in env."""
-    import gymnasium as gym
+    from stable_baselines3.common.running_mean_std import RunningMeanStd
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
-    class _Spaces(gym.Env):  # type: ignore[type-arg]
-        def __init__(self) -> None:
-            self.observation_space = obs_space
-            self.action_space = act_space
+    from agents.ars_policy import SpacesEnv
 
-    from stable_baselines3.common.running_mean_std import RunningMeanStd
-
-    vn = VecNormalize(DummyVecEnv([_Spaces]), norm_obs=True, norm_reward=False, clip_obs=clip_obs, training=False)
+    vn = VecNormalize(DummyVecEnv([lambda: SpacesEnv(obs_space, act_space)]), norm_obs=True, norm_reward=False,
+                      clip_obs=clip_obs, training=False)
     rms = vn.obs_rms
     assert isinstance(rms, RunningMeanStd)  # a Box observation space: one set of statistics
     rms.mean = mean.copy()
@@ -255,16 +253,11 @@ def train(args: ARSArgs) -> pathlib.Path:
     rng = np.random.default_rng(args.seed)
     draws = rng.choice(len(ARS_SEEDS), args.stats_episodes, replace=False)
     stats_seeds = [int(ARS_SEEDS[i]) for i in draws]
-
-    from gymnasium import spaces
-
-    from quav_gym.env import OBS_BOUND
-
     obs_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (policy.feature_dim,), np.float32)
     act_space = spaces.Box(-1.0, 1.0, (ACTION_DIMS[args.level],), np.float32)
     probe = _Bank(ACTION_DIMS[args.level])
     policy._model = probe
-    mean, var, steps = _statistics(args, policy, probe, env_kwargs, stats_seeds)
+    mean, var, steps = _statistics(policy, probe, env_kwargs, stats_seeds)
     vn = _normalizer(obs_space, act_space, mean, var, float(args.clip_obs))
     clock_std = float(np.sqrt(var[-1] + vn.epsilon))
     model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed)
@@ -288,7 +281,7 @@ def train(args: ARSArgs) -> pathlib.Path:
                      "best_return": float(r.max()), "weight_norm": float(np.linalg.norm(weights)),
                      "wall_s": time.perf_counter() - t_start})
         write_csv(run_dir / "progress.csv", rows)  # every iteration, so a long run can be watched
-        if args.snapshot_every and (it + 1) % args.snapshot_every == 0 and it + 1 < args.iterations:
+        if args.snapshot_every and (it + 1) % args.snapshot_every == 0:
             _save(model, vn, weights, run_dir / "snapshots" / str(steps))
     _save(model, vn, weights, run_dir)
     train_s = time.perf_counter() - t_start

@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
 import torch as th
@@ -127,20 +128,21 @@ def batch_residuals(policy: ClockModulatedARSPolicy, normalised: npt.ArrayLike, 
     return np.clip(out.numpy(), -1.0, 1.0)
 
 
+class SpacesEnv(gym.Env):  # type: ignore[type-arg]
+    """A stand-in env that only has the spaces (SB3 builds models and VecNormalize from an env); never stepped."""
+
+    def __init__(self, observation_space: spaces.Box, action_space: spaces.Box) -> None:
+        self.observation_space = observation_space
+        self.action_space = action_space
+
+
 def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float], clock_mean: float,
                clock_std: float, seed: int) -> Any:
     """A fresh ``sb3_contrib.ARS`` model (zero weights) of :class:`ClockModulatedARSPolicy` on these spaces.
 
-    The model is only a container: :mod:`agents.ars` trains its weights on the batched engine and saves it. Its env
-    is a stand-in with the spaces, never stepped.
+    The model is only a container: :mod:`agents.ars` trains its weights on the batched engine and saves it.
     """
-    import gymnasium as gym
     from sb3_contrib import ARS
 
-    class _Spaces(gym.Env):  # type: ignore[type-arg]
-        def __init__(self) -> None:
-            self.observation_space = observation_space
-            self.action_space = action_space
-
-    return ARS(ClockModulatedARSPolicy, _Spaces(), seed=seed, device="cpu",
+    return ARS(ClockModulatedARSPolicy, SpacesEnv(observation_space, action_space), seed=seed, device="cpu",
                policy_kwargs={"taus": tuple(taus), "clock_mean": float(clock_mean), "clock_std": float(clock_std)})

@@ -328,7 +328,9 @@ def cmd_report(ns: argparse.Namespace) -> None:
                       "train_s": [json.loads((r / "timing.json").read_text())["train_s"] for r in runs]})
         ship(runs[[s.name for s in specs].index(chosen)], name, table[-1])
         # Learning curves: every snapshot of every seed on the first curve seeds (reporting only).
-        curve: dict[int, list[float]] = {}
+        # Points by snapshot index, at the mean step count over the seeds: PPO's seeds snapshot at the same steps,
+        # ARS's at slightly different ones (an episode that crashes is shorter).
+        by_index: dict[int, list[tuple[int, float]]] = {}
         for run in runs:
             # Every other snapshot (4 points per run): each snapshot is one batched rollout whose cost is per step,
             # not per seed, so the points, not the seeds, set the report's wall time.
@@ -341,9 +343,9 @@ def cmd_report(ns: argparse.Namespace) -> None:
             if snap_specs:
                 cev = evaluate(snap_specs, EvalConfig(seeds=ns.curve_seeds, jobs=ns.jobs, save_logs=False,
                                                       progress=False))
-                for (steps, _), sp in zip(snaps, snap_specs, strict=True):
-                    curve.setdefault(steps, []).append(float(np.mean(_rows_by(cev, sp.name, "rmse_3d"))))
-        curves[name] = curve
+                for k, ((steps, _), sp) in enumerate(zip(snaps, snap_specs, strict=True)):
+                    by_index.setdefault(k, []).append((steps, float(np.mean(_rows_by(cev, sp.name, "rmse_3d")))))
+        curves[name] = {int(np.mean([st for st, _ in pts]) + 0.5): [v for _, v in pts] for pts in by_index.values()}
     priors = list(dict.fromkeys([prior_id, *(r["prior"] for r in table)]))
     pev = evaluate(priors, EvalConfig(seeds=ns.curve_seeds, jobs=1, save_logs=False, progress=False))
     prior_curves = {p: float(np.mean(_rows_by(pev, p, "rmse_3d"))) for p in priors}

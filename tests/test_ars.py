@@ -81,7 +81,7 @@ def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
     assert np.array_equal(wa, wb) and np.any(wa != 0)
     assert spec_a.name == "ars+nlimc" and spec_a.config["level"] == "acceleration"
     # 2 episodes for the statistics and 2 directions x 2 signs x 2 seeds in the first iteration, 30 steps each.
-    assert sorted(p.name for p in (a / "snapshots").iterdir()) == [str(30 * (2 + 8))]
+    assert sorted(int(p.name) for p in (a / "snapshots").iterdir()) == [30 * (2 + 8), 30 * (2 + 8 + 8)]
     kw = {"scenario": "default", "episode_s": 0.3}
     flown = rollout_batch(spec_a.target, [9000, 9001], kw)
     # The trainer's path: the same weights as the one candidate of a bank.
