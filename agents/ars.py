@@ -48,6 +48,7 @@ import yaml
 from gymnasium import spaces
 
 import baselines
+from agents import envs
 from agents.residual import ACTION_DIMS, LEVELS, ResidualPolicy, check_prior_level
 from agents.rollout import rollout_batch
 from agents.runio import plain, versions, write_csv
@@ -308,7 +309,7 @@ def _config(args: ARSArgs, env_kwargs: dict[str, Any], features_dim: int) -> dic
                  "history": None, "asymmetric": False, "observe_prior": True, "clock_cap_s": None,
                  "prior_config": dict(args.prior_config), "seed": args.seed, "scenario": args.scenario,
                  "env_kwargs": dict(args.env_kwargs), **ars},
-        "env_id": "QuavWind-v0",
+        "env_id": envs.ENV_ID,
         "env_kwargs": env_kwargs,
         "level": args.level,
         "residual_scale": args.residual_scale,

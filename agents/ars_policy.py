@@ -26,6 +26,7 @@ import numpy as np
 import numpy.typing as npt
 import torch as th
 from gymnasium import spaces
+from sb3_contrib import ARS
 from sb3_contrib.ars.policies import ARSPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
@@ -75,18 +76,17 @@ class ClockModulatedARSPolicy(ARSPolicy):
     def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float] = (),
                  clock_mean: float = 0.0, clock_std: float = 1.0) -> None:
         super().__init__(observation_space, action_space, net_arch=[], with_bias=False, squash_output=False)
-        self.taus = tuple(float(t) for t in taus)
-        self.clock_mean = float(clock_mean)
-        self.clock_std = float(clock_std)
-        self.features_extractor = ClockModulated(observation_space, self.taus, self.clock_mean, self.clock_std)
+        self.features_extractor = ClockModulated(observation_space, taus, clock_mean, clock_std)
         self.features_dim = self.features_extractor.features_dim
         linear = nn.Linear(self.features_dim, int(action_space.shape[0]), bias=False)
         nn.init.zeros_(linear.weight)
         self.action_net = nn.Sequential(linear)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        return {"observation_space": self.observation_space, "action_space": self.action_space, "taus": self.taus,
-                "clock_mean": self.clock_mean, "clock_std": self.clock_std}
+        fx = self.features_extractor
+        assert isinstance(fx, ClockModulated)
+        return {"observation_space": self.observation_space, "action_space": self.action_space, "taus": fx.taus,
+                "clock_mean": fx.clock_mean, "clock_std": fx.clock_std}
 
     def _linear(self) -> nn.Linear:
         layer = self.action_net[0]
@@ -142,7 +142,5 @@ def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Se
 
     The model is only a container: :mod:`agents.ars` trains its weights on the batched engine and saves it.
     """
-    from sb3_contrib import ARS
-
     return ARS(ClockModulatedARSPolicy, SpacesEnv(observation_space, action_space), seed=seed, device="cpu",
                policy_kwargs={"taus": tuple(taus), "clock_mean": float(clock_mean), "clock_std": float(clock_std)})

@@ -506,8 +506,8 @@ def _ars(args: argparse.Namespace) -> int:
             raise ValueError(f"expected comma-separated time constants [s] like 0.5,2 (or ''), got {args.taus!r}") \
                 from None
     with _config_flag():
-        config = ars.ARSArgs(prior_config=args.prior_json or {"gains": "tuned"}, env_kwargs=_env_kwargs(args),
-                             taus=taus, **fields).validate()
+        given = {"prior_config": args.prior_json} if args.prior_json is not None else {}
+        config = ars.ARSArgs(env_kwargs=_env_kwargs(args), taus=taus, **given, **fields).validate()
     with single_threaded():
         run = ars.train(config)
     print(f"wrote {run} (python train.py eval --policies {run} flies it)")
@@ -852,7 +852,7 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
         kind = float if isinstance(value, float) else int if isinstance(value, int) else str
         ar.add_argument("--" + f.name.replace("_", "-"), type=kind, default=value, help=docs[f.name]
                         + (f" Default {value}." if value is not None else ""))
-    _add_prior_json(ar, "constructor options of the prior, as a JSON object (default {\"gains\": \"tuned\"})")
+    _add_prior_json(ar, docs["prior_config"] + f" As a JSON object; default {json.dumps(ad.prior_config)}.")
     _add_scenario(ar)
     _add_env_overrides(ar)
     ar.set_defaults(func=_ars)

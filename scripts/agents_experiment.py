@@ -49,18 +49,25 @@ VALIDATION_SEEDS = list(range(9000, 9050))
 HYPERPARAMS = ROOT / "agents" / "hyperparams" / "ppo-engine.yaml"
 
 
+def _searched_entry(path: pathlib.Path) -> dict[str, Any]:
+    """The ``QuavWindResidual-v0`` entry of a searched hyperparameter file (agents.search --write-yaml)."""
+    return dict(yaml.safe_load(path.read_text())["QuavWindResidual-v0"])
+
+
 def _searched_scale(path: pathlib.Path) -> float:
-    """The residual scale [m/s^2] a searched hyperparameter file (agents.search --write-yaml) chose."""
-    return float(yaml.safe_load(path.read_text())["QuavWindResidual-v0"]["env_kwargs"]["scale"])
+    """The residual scale [m/s^2] a searched hyperparameter file chose."""
+    return float(_searched_entry(path)["env_kwargs"]["scale"])
 
 
-#: The searched PPO file (agents.search) and the residual scale it chose.
+#: The searched PPO file (agents.search) and its entry.
 SEARCHED = ROOT / "agents" / "hyperparams" / "ppo-engine-searched.yaml"
-SEARCHED_SCALE = _searched_scale(SEARCHED)
+_SEARCHED_PPO = _searched_entry(SEARCHED)
+#: The residual scale it chose [m/s^2].
+SEARCHED_SCALE = float(_SEARCHED_PPO["env_kwargs"]["scale"])
 #: Its learning rate.
-SEARCHED_LR = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["learning_rate"])
+SEARCHED_LR = float(_SEARCHED_PPO["learning_rate"])
 #: Its initial log standard deviation of the residual action (units of the scale).
-SEARCHED_LOG_STD = float(yaml.safe_load(SEARCHED.read_text())["QuavWindResidual-v0"]["policy_kwargs"]["log_std_init"])
+SEARCHED_LOG_STD = float(_SEARCHED_PPO["policy_kwargs"]["log_std_init"])
 #: The searched TD3 file (agents.search on agents/hyperparams/td3-engine.yaml, the td3-acc footing).
 TD3_SEARCHED = ROOT / "agents" / "hyperparams" / "td3-engine-searched.yaml"
 #: Every searched file (the ablation marks its configurations).
@@ -177,7 +184,7 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                 "copy (tau 0.5 s), 60 iterations of 16 candidates x 16 training seeds"),
     # The same with the normalised observation clipped at 3 instead of 10: ars-acc improves most episodes but a few
     # rare ones (an extreme plant whose catch-up error reaches 1 m even for NLIMC) blow up, where the linear policy
-    # extrapolates far outside its statistics (seen on training seeds 9050..9249: results/agents_ars.md).
+    # extrapolates far outside its statistics (seen on training seeds 9050..9249: results/ars_tail.md).
     "ars-acc-clip3": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
                        "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0}},
                       "ARS residual as ars-acc, normalised observation clipped at 3 instead of 10"),
@@ -205,12 +212,17 @@ def best_tuned() -> tuple[str, dict[str, Any]]:
     return best[1], best[2]
 
 
+def _prior(kw: dict[str, Any]) -> str | None:
+    """A configuration's prior: the one it names (None: from scratch), else the best tuned controller."""
+    return kw["prior"] if "prior" in kw else best_tuned()[0]
+
+
 def train_args(name: str, seed: int, timesteps: int) -> Any:
     """The TrainArgs of one (configuration, seed)."""
     from agents.train import TrainArgs
 
     kw, _ = CONFIGS[name]
-    prior = kw["prior"] if "prior" in kw else best_tuned()[0]
+    prior = _prior(kw)
     extra = {k: v for k, v in kw.items() if k not in ("prior", "timesteps_factor", "ars")}
     timesteps = int(timesteps * float(kw.get("timesteps_factor", 1)))
     # The prior flies its tuned gains (explicitly: the configuration must not depend on a default).
@@ -226,7 +238,7 @@ def ars_args(name: str, seed: int) -> Any:
     from agents.ars import ARSArgs
 
     kw, _ = CONFIGS[name]
-    prior = kw["prior"] if "prior" in kw else best_tuned()[0]
+    prior = _prior(kw)
     return ARSArgs(prior=prior, prior_config={"gains": "tuned"}, level=kw["level"],
                    residual_scale=kw["residual_scale"], seed=seed, out=str(RUNS / name / f"seed{seed}"), **kw["ars"])
 
@@ -251,13 +263,14 @@ def cmd_train(ns: argparse.Namespace) -> None:
                   f"({res.timing['train_steps_per_s']:.0f} steps/s)", flush=True)
 
 
-def _rows_by(ev: Any, policy: str, key: str) -> np.ndarray:
+def rows_by(ev: Any, policy: str, key: str) -> np.ndarray:
+    """One policy's ``key`` per episode of an evaluation, in seed order."""
     rows = sorted((r for r in ev.rows if r["policy"] == policy), key=lambda r: r["seed"])
     return np.array([float(r[key]) for r in rows])
 
 
 def _tv(ev: Any, policy: str) -> np.ndarray:
-    return sum(_rows_by(ev, policy, f"tv_u{i}") for i in (2, 3, 4))  # type: ignore[return-value]
+    return sum(rows_by(ev, policy, f"tv_u{i}") for i in (2, 3, 4))  # type: ignore[return-value]
 
 
 def cmd_report(ns: argparse.Namespace) -> None:
@@ -283,33 +296,33 @@ def cmd_report(ns: argparse.Namespace) -> None:
         own = train_args(name, 0, 1).prior or prior_id
         val = evaluate([*specs, own], EvalConfig(seeds=VALIDATION_SEEDS, allow_train_seeds=True, jobs=ns.jobs,
                                                  save_logs=False, progress=False))
-        val_rows = {s.name: _rows_by(val, s.name, "rmse_3d") for s in specs}
+        val_rows = {s.name: rows_by(val, s.name, "rmse_3d") for s in specs}
         val_rmse = {k: float(np.mean(v)) for k, v in val_rows.items()}
         chosen = min(val_rmse, key=lambda k: val_rmse[k])
         # Comparing configurations is done here too, on training seeds: the configuration's mean over its agents
         # against its prior, paired on the validation seeds.
-        val_own = _rows_by(val, own, "rmse_3d")
+        val_own = rows_by(val, own, "rmse_3d")
         val_diff = paired_difference(np.mean(list(val_rows.values()), axis=0), val_own)
         val_prior = float(np.mean(val_own))
         ev = evaluate([*specs, *dict.fromkeys([own, prior_id])],
                       EvalConfig(seeds=seeds_eval, jobs=ns.jobs, save_logs=False, progress=False, reference=own,
                                  out=str(RUNS / name / "eval")))
-        agents_rmse = np.mean([_rows_by(ev, s.name, "rmse_3d") for s in specs], axis=0)
-        agents_crash = np.mean([_rows_by(ev, s.name, "crashed") for s in specs], axis=0)
+        agents_rmse = np.mean([rows_by(ev, s.name, "rmse_3d") for s in specs], axis=0)
+        agents_crash = np.mean([rows_by(ev, s.name, "crashed") for s in specs], axis=0)
         agents_tv = np.mean([_tv(ev, s.name) for s in specs], axis=0)
-        agents_sat = np.mean([_rows_by(ev, s.name, "sat_frac") for s in specs], axis=0)
-        p_rmse = _rows_by(ev, own, "rmse_3d")
+        agents_sat = np.mean([rows_by(ev, s.name, "sat_frac") for s in specs], axis=0)
+        p_rmse = rows_by(ev, own, "rmse_3d")
         d = describe(agents_rmse)
         diff = paired_difference(agents_rmse, p_rmse)
-        diff_best = paired_difference(agents_rmse, _rows_by(ev, prior_id, "rmse_3d"))
-        per_seed_means = [float(np.mean(_rows_by(ev, s.name, "rmse_3d"))) for s in specs]
-        p_improve = float(np.mean([np.mean(_rows_by(ev, s.name, "rmse_3d") < p_rmse) for s in specs]))
+        diff_best = paired_difference(agents_rmse, rows_by(ev, prior_id, "rmse_3d"))
+        per_seed_means = [float(np.mean(rows_by(ev, s.name, "rmse_3d"))) for s in specs]
+        p_improve = float(np.mean([np.mean(rows_by(ev, s.name, "rmse_3d") < p_rmse) for s in specs]))
         # The same comparison on each side of the start transient (quav_gym.metrics.SETTLE_AFTER_S): a seed on
         # which an agent ended before the split has no settled value; paired_difference drops it and counts.
         split = {}
         for key in ("rmse_start", "rmse_settled"):
-            a_k = np.mean([_rows_by(ev, s.name, key) for s in specs], axis=0)
-            p_k = _rows_by(ev, own, key)
+            a_k = np.mean([rows_by(ev, s.name, key) for s in specs], axis=0)
+            p_k = rows_by(ev, own, key)
             both = ~(np.isnan(a_k) | np.isnan(p_k))
             pd_k = paired_difference(a_k, p_k)
             split[key] = {"agent": describe(a_k[both]), "prior": describe(p_k[both]), "diff": pd_k,
@@ -321,9 +334,9 @@ def cmd_report(ns: argparse.Namespace) -> None:
                       "rel": diff["diff_mean"] / float(np.mean(p_rmse)), "p_improve": p_improve,
                       "per_seed": per_seed_means, "chosen": chosen, "val": val_rmse, "split": split,
                       "val_diff": val_diff, "val_prior": val_prior,
-                      "prior_rmse": describe(p_rmse), "prior_crash": float(np.mean(_rows_by(ev, own, "crashed"))),
+                      "prior_rmse": describe(p_rmse), "prior_crash": float(np.mean(rows_by(ev, own, "crashed"))),
                       "prior_tv": float(np.mean(_tv(ev, own))),
-                      "prior_sat": float(np.mean(_rows_by(ev, own, "sat_frac"))),
+                      "prior_sat": float(np.mean(rows_by(ev, own, "sat_frac"))),
                       "steps": json.loads((runs[0] / "timing.json").read_text()).get("train_steps"),
                       "train_s": [json.loads((r / "timing.json").read_text())["train_s"] for r in runs]})
         ship(runs[[s.name for s in specs].index(chosen)], name, table[-1])
@@ -344,11 +357,11 @@ def cmd_report(ns: argparse.Namespace) -> None:
                 cev = evaluate(snap_specs, EvalConfig(seeds=ns.curve_seeds, jobs=ns.jobs, save_logs=False,
                                                       progress=False))
                 for k, ((steps, _), sp) in enumerate(zip(snaps, snap_specs, strict=True)):
-                    by_index.setdefault(k, []).append((steps, float(np.mean(_rows_by(cev, sp.name, "rmse_3d")))))
+                    by_index.setdefault(k, []).append((steps, float(np.mean(rows_by(cev, sp.name, "rmse_3d")))))
         curves[name] = {int(np.mean([st for st, _ in pts]) + 0.5): [v for _, v in pts] for pts in by_index.values()}
     priors = list(dict.fromkeys([prior_id, *(r["prior"] for r in table)]))
     pev = evaluate(priors, EvalConfig(seeds=ns.curve_seeds, jobs=1, save_logs=False, progress=False))
-    prior_curves = {p: float(np.mean(_rows_by(pev, p, "rmse_3d"))) for p in priors}
+    prior_curves = {p: float(np.mean(rows_by(pev, p, "rmse_3d"))) for p in priors}
     plot_curves(curves, prior_id, prior_curves, RESULTS / ns.curves)
     write_markdown(table, prior_id, prov, seeds_eval, lines, RESULTS / ns.out, ns.curves)
 

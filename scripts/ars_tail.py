@@ -19,20 +19,15 @@ import dataclasses
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-RUNS = ROOT / "runs" / "agents"
+from scripts.agents_experiment import RUNS, rows_by  # noqa: E402
+
 PRIOR = "nlimc@tuned"
-
-
-def _rows(ev: Any, name: str, key: str) -> tuple[np.ndarray, list[int]]:
-    rows = sorted((r for r in ev.rows if r["policy"] == name), key=lambda r: r["seed"])
-    return np.array([float(r[key]) for r in rows]), [int(r["seed"]) for r in rows]
 
 
 def table(configs: list[str], seeds: list[int], jobs: int, allow_train: bool) -> list[str]:
@@ -46,19 +41,19 @@ def table(configs: list[str], seeds: list[int], jobs: int, allow_train: bool) ->
             specs.append(dataclasses.replace(load_agent(run), name=f"{name}/{run.name}"))
     ev = evaluate([*specs, PRIOR], EvalConfig(seeds=seeds, allow_train_seeds=allow_train, jobs=jobs,
                                               save_logs=False, progress=False))
-    prior, order = _rows(ev, PRIOR, "rmse_3d")
+    prior, order = rows_by(ev, PRIOR, "rmse_3d"), sorted(seeds)
     p = describe(prior)
     lines = ["| policy | RMSE mean [m] | median [m] | IQM [m] | mean vs NLIMC | better than NLIMC on | crash rate "
              "| blow-ups: seed (RMSE, NLIMC's RMSE) [m] |", "|---|---|---|---|---|---|---|---|",
              f"| `{PRIOR}` | {p['mean']:.4f} | {np.median(prior):.4f} | {p['iqm']:.4f} | | | "
-             f"{_rows(ev, PRIOR, 'crashed')[0].mean():.2f} | |"]
+             f"{rows_by(ev, PRIOR, 'crashed').mean():.2f} | |"]
     for s in specs:
-        a, _ = _rows(ev, s.name, "rmse_3d")
+        a = rows_by(ev, s.name, "rmse_3d")
         d = describe(a)
         bad = [f"{order[j]} ({a[j]:.3f}, {prior[j]:.3f})" for j in np.flatnonzero(a > 2 * prior + 0.01)]
         lines.append(f"| `{s.name}` | {d['mean']:.4f} | {np.median(a):.4f} | {d['iqm']:.4f} | "
                      f"{100 * (d['mean'] / p['mean'] - 1):+.1f} % | {np.mean(a < prior):.2f} | "
-                     f"{_rows(ev, s.name, 'crashed')[0].mean():.2f} | {', '.join(bad) or 'none'} |")
+                     f"{rows_by(ev, s.name, 'crashed').mean():.2f} | {', '.join(bad) or 'none'} |")
     heavy = [f"{order[j]} ({prior[j]:.3f})" for j in np.argsort(-prior)[:3]]
     return [*lines, "", f"NLIMC's three largest RMSEs on these seeds: {', '.join(heavy)} m."]
 
