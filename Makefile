@@ -21,7 +21,7 @@ venv: $(STAMP)
 # shipped agent (best on the validation seeds), its prior and the best of the book's own laws (fo-st-pid-smc) on 20
 # paired evaluation seeds -> runs/main/eval/summary.md (results/agents*.md: the 5-seed, 100-seed studies).
 MAIN_PRIOR := nlimc
-MAIN_SHIPPED := results/agents/ars-acc
+MAIN_SHIPPED := results/agents/ars-acc-ff30-fade
 MAIN_HP := agents/hyperparams/ppo-engine-searched.yaml
 MAIN_SCALE := 0.599
 run: $(STAMP)

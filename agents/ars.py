@@ -79,6 +79,17 @@ class ARSArgs:
     """Largest residual per entry: m/s^2 at the acceleration level, normalised units at the wrench level."""
     taus: tuple[float, ...] = (0.5,)
     """Time constants [s] of the clock-modulated copies of the features (empty: a plain linear policy)."""
+    knots: int = 0
+    """Hat functions of an open-loop basis of the clock appended to the features, centred at 0, knot_dt, ... s
+    (0: none): a feedforward through the catch-up, the same in every episode (agents.ars_policy)."""
+    knot_dt: float = 0.1
+    """Spacing and half-width of the hat functions [s]."""
+    knot_scale: float = 5.0
+    """Height of the hat functions: a weight perturbation moves the feedforward that many times as far as it
+    moves the feedback on a feature of unit size."""
+    plain: bool = True
+    """Whether the normalised observation itself is a feature. False: only its clock-modulated copies and the time
+    basis are, so the residual fades out with the clock and the agent flies as its prior after the catch-up."""
     iterations: int = 60
     """ARS iterations."""
     directions: int = 8
@@ -118,7 +129,7 @@ class ARSArgs:
         if self.level not in LEVELS:
             raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {self.level!r}")
         check_prior_level(baselines.REGISTRY[self.prior], self.level)
-        for name in ("residual_scale", "noise", "step_size", "clip_obs"):
+        for name in ("residual_scale", "noise", "step_size", "clip_obs", "knot_dt", "knot_scale"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -132,12 +143,18 @@ class ARSArgs:
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
         if self.top > self.directions:
             raise ValueError(f"top must be at most directions ({self.directions}), got {self.top}")
+        if isinstance(self.knots, bool) or not isinstance(self.knots, int) or self.knots < 0:
+            raise ValueError(f"knots must be an integer >= 0 (0: no time basis), got {self.knots!r}")
+        if not isinstance(self.plain, bool):
+            raise TypeError(f"plain must be True or False, got {self.plain!r}")
         if isinstance(self.snapshot_every, bool) or not isinstance(self.snapshot_every, int) or self.snapshot_every < 0:
             raise ValueError(f"snapshot_every must be an integer >= 0 (0: none), got {self.snapshot_every!r}")
         self.taus = tuple(self.taus)
         if not all(isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0
                    for t in self.taus):
             raise ValueError(f"taus must be positive time constants [s], got {self.taus!r}")
+        if not (self.plain or self.taus or self.knots):
+            raise ValueError("plain=False needs taus or knots: the policy would have no features")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise TypeError(f"seed must be an int, got {self.seed!r}")
         check_train_seed(self.seed)
@@ -261,7 +278,8 @@ def train(args: ARSArgs) -> pathlib.Path:
     mean, var, steps = _statistics(policy, probe, env_kwargs, stats_seeds)
     vn = _normalizer(obs_space, act_space, mean, var, float(args.clip_obs))
     clock_std = float(np.sqrt(var[-1] + vn.epsilon))
-    model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed)
+    model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed, args.knots,
+                       float(args.knot_dt), float(args.knot_scale), args.plain)
     bank = _Bank(ACTION_DIMS[args.level], model.policy, vn)
     policy._model = bank
     weights = np.zeros((ACTION_DIMS[args.level], model.policy.features_dim))

@@ -1,9 +1,18 @@
 """The policy of an ARS residual agent (:mod:`agents.ars`), saved as an sb3-contrib ARS model.
 
-The agent's residual is a linear map, without bias, of its normalised observation z and of copies of z modulated
-by the time since reset:
+The agent's residual is a linear map, without bias, of its normalised observation z, of copies of z modulated
+by the time since reset, and optionally of an open-loop basis of that time:
 
-    features = [z, z * exp(-t / tau_1), ..., z * exp(-t / tau_k)],    residual = clip(W @ features, -1, 1)
+    features = [z, z * exp(-t / tau_1), ..., z * exp(-t / tau_k), s * h_0(t), ..., s * h_(m-1)(t)],
+    residual = clip(W @ features, -1, 1)
+
+Without the plain copy z (``plain=False``) every feature fades with the clock, so the agent becomes its prior once
+the catch-up is over.
+
+h_j is the hat function of width dt centred at j * dt (1 there, 0 from one knot away), so the basis part of
+W @ features is a piecewise-linear function of time through the first (m - 1) * dt seconds and zero from m * dt
+on: a feedforward the same for every episode, through the catch-up. Its height s sets how fast random search
+moves it (the same weight perturbation moves the residual s times as much).
 
 ``z`` is the residual observation (:mod:`agents.residual`) through the run's VecNormalize statistics, and t [s]
 is the prior's clock, recovered from its normalised entry, the last one. The modulated copies let the feedback
@@ -35,29 +44,45 @@ from agents.residual import CLOCK_SCALE
 
 
 class ClockModulated(BaseFeaturesExtractor):
-    """``[z, z * exp(-t / tau) for each tau]`` of a normalised observation z whose last entry is the clock.
+    """Features ``[z, z * exp(-t / tau) for each tau, knot_scale * h_j(t) for each knot]`` (module docstring).
+
+    z is a normalised observation whose last entry is the clock.
 
     Args:
         observation_space: The (normalised) observation space; its last entry is the prior's clock.
-        taus: Time constants [s] of the modulated copies (empty: the features are z).
+        taus: Time constants [s] of the modulated copies (empty: none).
         clock_mean: Mean of the raw clock entry in the run's statistics (t / CLOCK_SCALE).
         clock_std: ``sqrt(var + eps)`` of the raw clock entry in the run's statistics.
+        knots: Hat functions of the open-loop time basis (0: none).
+        knot_dt: Their spacing and half-width [s].
+        knot_scale: Their height.
+        plain: Whether z itself is a feature (False: only its modulated copies and the basis).
     """
 
     def __init__(self, observation_space: spaces.Box, taus: Sequence[float] = (), clock_mean: float = 0.0,
-                 clock_std: float = 1.0) -> None:
+                 clock_std: float = 1.0, knots: int = 0, knot_dt: float = 0.1, knot_scale: float = 1.0,
+                 plain: bool = True) -> None:
         dim = int(observation_space.shape[0])
-        super().__init__(observation_space, features_dim=dim * (1 + len(taus)))
+        super().__init__(observation_space, features_dim=dim * (int(plain) + len(taus)) + int(knots))
+        self.plain = bool(plain)
         self.taus = tuple(float(t) for t in taus)
         self.clock_mean = float(clock_mean)
         self.clock_std = float(clock_std)
+        self.knots = int(knots)
+        self.knot_dt = float(knot_dt)
+        self.knot_scale = float(knot_scale)
 
     def forward(self, observations: th.Tensor) -> th.Tensor:
         """The features of a batch of normalised observations (n, dim) -> (n, features_dim)."""
-        if not self.taus:
+        if self.plain and not self.taus and not self.knots:
             return observations.clone()  # a fresh tensor, as below: see batch_residuals
         t = (observations[:, -1:] * self.clock_std + self.clock_mean) * CLOCK_SCALE  # s
-        return th.cat([observations, *(observations * th.exp(-t / tau) for tau in self.taus)], dim=1)
+        parts = [observations] if self.plain else []
+        parts += [observations * th.exp(-t / tau) for tau in self.taus]
+        if self.knots:
+            centres = th.arange(self.knots, dtype=observations.dtype) * self.knot_dt  # s
+            parts.append(self.knot_scale * th.clamp(1.0 - th.abs(t - centres) / self.knot_dt, min=0.0))
+        return th.cat(parts, dim=1)
 
 
 class ClockModulatedARSPolicy(ARSPolicy):
@@ -71,12 +96,18 @@ class ClockModulatedARSPolicy(ARSPolicy):
         taus: Time constants [s] of the clock-modulated copies.
         clock_mean: As :class:`ClockModulated`.
         clock_std: As :class:`ClockModulated`.
+        knots: As :class:`ClockModulated`.
+        knot_dt: As :class:`ClockModulated`.
+        knot_scale: As :class:`ClockModulated`.
+        plain: As :class:`ClockModulated`.
     """
 
     def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float] = (),
-                 clock_mean: float = 0.0, clock_std: float = 1.0) -> None:
+                 clock_mean: float = 0.0, clock_std: float = 1.0, knots: int = 0, knot_dt: float = 0.1,
+                 knot_scale: float = 1.0, plain: bool = True) -> None:
         super().__init__(observation_space, action_space, net_arch=[], with_bias=False, squash_output=False)
-        self.features_extractor = ClockModulated(observation_space, taus, clock_mean, clock_std)
+        self.features_extractor = ClockModulated(observation_space, taus, clock_mean, clock_std, knots, knot_dt,
+                                                 knot_scale, plain)
         self.features_dim = self.features_extractor.features_dim
         linear = nn.Linear(self.features_dim, int(action_space.shape[0]), bias=False)
         nn.init.zeros_(linear.weight)
@@ -86,7 +117,8 @@ class ClockModulatedARSPolicy(ARSPolicy):
         fx = self.features_extractor
         assert isinstance(fx, ClockModulated)
         return {"observation_space": self.observation_space, "action_space": self.action_space, "taus": fx.taus,
-                "clock_mean": fx.clock_mean, "clock_std": fx.clock_std}
+                "clock_mean": fx.clock_mean, "clock_std": fx.clock_std, "knots": fx.knots, "knot_dt": fx.knot_dt,
+                "knot_scale": fx.knot_scale, "plain": fx.plain}
 
     def _linear(self) -> nn.Linear:
         layer = self.action_net[0]
@@ -137,10 +169,13 @@ class SpacesEnv(gym.Env):  # type: ignore[type-arg]
 
 
 def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float], clock_mean: float,
-               clock_std: float, seed: int) -> Any:
+               clock_std: float, seed: int, knots: int = 0, knot_dt: float = 0.1, knot_scale: float = 1.0,
+               plain: bool = True) -> Any:
     """A fresh ``sb3_contrib.ARS`` model (zero weights) of :class:`ClockModulatedARSPolicy` on these spaces.
 
     The model is only a container: :mod:`agents.ars` trains its weights on the batched engine and saves it.
     """
     return ARS(ClockModulatedARSPolicy, SpacesEnv(observation_space, action_space), seed=seed, device="cpu",
-               policy_kwargs={"taus": tuple(taus), "clock_mean": float(clock_mean), "clock_std": float(clock_std)})
+               policy_kwargs={"taus": tuple(taus), "clock_mean": float(clock_mean), "clock_std": float(clock_std),
+                              "knots": int(knots), "knot_dt": float(knot_dt), "knot_scale": float(knot_scale),
+                              "plain": bool(plain)})

@@ -849,6 +849,11 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
             ar.add_argument("--taus", default=",".join(f"{t:g}" for t in value), help=docs["taus"]
                             + " Comma-separated; '' for none.")
             continue
+        if isinstance(value, bool):  # a switch: --no-NAME turns a default-on setting off, --NAME the reverse
+            flag = ("--no-" if value else "--") + f.name.replace("_", "-")
+            ar.add_argument(flag, dest=f.name, action="store_false" if value else "store_true",
+                            help=docs[f.name] + f" Default {value}.")
+            continue
         kind = float if isinstance(value, float) else int if isinstance(value, int) else str
         ar.add_argument("--" + f.name.replace("_", "-"), type=kind, default=value, help=docs[f.name]
                         + (f" Default {value}." if value is not None else ""))

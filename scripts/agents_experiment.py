@@ -188,6 +188,24 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
     "ars-acc-clip3": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
                        "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0}},
                       "ARS residual as ars-acc, normalised observation clipped at 3 instead of 10"),
+    # ars-acc-clip3 plus an open-loop time basis: 11 hat functions of the clock, 0.1 s apart over the first second,
+    # height 30 (agents.ars_policy), so that the residual can learn a feedforward through the catch-up as well as a
+    # feedback. Picked on training seeds 9000..9049 among one-seed pilots of heights 5, 15 and 30 and of 21 knots
+    # (2 s) at height 15: -10.0, -12.2, -12.5 and -8.3 % against NLIMC, where clip3's seed 0 is at -3.7 %.
+    "ars-acc-ff30": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
+                      "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0,
+                              "knots": 11, "knot_dt": 0.1, "knot_scale": 30.0}},
+                     "ARS residual as ars-acc-clip3, plus an open-loop feedforward over the first second (11 hat "
+                     "functions of the clock, 0.1 s apart, height 30)"),
+    # ars-acc-ff30 without the plain copy of the observation: every feature fades with the clock (the modulated
+    # copy with exp(-t / 0.5 s), the hat functions by 1.1 s), so after the catch-up the agent flies as NLIMC. Its
+    # one-seed pilot on training seeds 9000..9049: -16.0 % against NLIMC, where ars-acc-ff30's seed 0 is at -12.5 %
+    # (ars-acc-ff30's seeds 1 and 3 were 12-13 % worse than NLIMC after t = 2 s there).
+    "ars-acc-ff30-fade": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
+                           "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0,
+                                   "knots": 11, "knot_dt": 0.1, "knot_scale": 30.0, "plain": False}},
+                          "ARS residual as ars-acc-ff30 without the plain copy of the observation: the residual "
+                          "fades out with the clock"),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
     # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds

@@ -1,6 +1,6 @@
 """Where the ARS agents lose: the rare episodes that decide their mean RMSE.
 
-    python -m scripts.ars_tail [--configs ars-acc ars-acc-clip3] [--train-seeds 9050-9249] [--eval-seeds 100]
+    python -m scripts.ars_tail [--configs ars-acc ars-acc-clip3 ...] [--train-seeds 9050-9249] [--eval-seeds 100]
 
 Each configuration's 5 agents (``runs/agents/<configuration>/seed<k>/``, trained by
 ``python scripts/agents_experiment.py train --configs ...``) and tuned NLIMC fly 200 training seeds 9050..9249 and,
@@ -65,7 +65,8 @@ def main(argv: list[str] | None = None) -> None:
     from agents.tune import parse_seeds
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--configs", nargs="+", default=["ars-acc", "ars-acc-clip3"])
+    ap.add_argument("--configs", nargs="+",
+                    default=["ars-acc", "ars-acc-clip3", "ars-acc-ff30", "ars-acc-ff30-fade"])
     ap.add_argument("--train-seeds", default="9050-9249", help="training seeds never flown by the agents")
     ap.add_argument("--eval-seeds", type=int, default=100, help="the first N evaluation seeds (for the record)")
     ap.add_argument("--jobs", type=int, default=2)

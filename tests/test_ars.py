@@ -15,7 +15,7 @@ from agents.residual import CLOCK_SCALE
 from agents.rollout import rollout_batch
 
 TINY = {"iterations": 2, "directions": 2, "top": 1, "episodes": 2, "stats_episodes": 2, "snapshot_every": 1,
-        "env_kwargs": {"episode_s": 0.3}}
+        "knots": 3, "knot_scale": 5.0, "env_kwargs": {"episode_s": 0.3}}  # knots at 0, 0.1, 0.2 s: all flown
 
 
 def _model(dim=5, taus=(0.5,), clock_mean=0.1, clock_std=0.05):
@@ -38,6 +38,33 @@ def test_features_are_the_observation_and_its_clock_modulated_copies():
     plain = _model(taus=())
     assert plain.policy.features_dim == 5
     assert np.array_equal(plain.policy.features_extractor(th.as_tensor(z)).numpy(), z)
+
+
+def test_the_time_basis_is_hat_functions_of_the_clock_and_survives_a_save(tmp_path):
+    import torch as th
+    from sb3_contrib import ARS
+
+    from agents.ars_policy import make_model
+
+    obs = spaces.Box(-10.0, 10.0, (5,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (3,), np.float32)
+    m = make_model(obs, act, (0.5,), 0.1, 0.05, 0, knots=3, knot_dt=0.1, knot_scale=5.0)
+    assert m.policy.features_dim == 2 * 5 + 3
+    t = np.array([0.0, 0.05, 0.1, 0.25, 0.3, 2.0])  # s
+    z = np.zeros((len(t), 5), np.float32)
+    z[:, -1] = (t / CLOCK_SCALE - 0.1) / 0.05
+    got = m.policy.features_extractor(th.as_tensor(z)).numpy()[:, -3:]
+    want = 5.0 * np.array([[1, 0, 0], [0.5, 0.5, 0], [0, 1, 0], [0, 0, 0.5], [0, 0, 0], [0, 0, 0]])
+    assert np.allclose(got, want, atol=1e-5)
+    m.save(tmp_path / "model.zip")
+    fx = ARS.load(tmp_path / "model.zip", device="cpu").policy.features_extractor
+    assert (fx.knots, fx.knot_dt, fx.knot_scale, fx.plain) == (3, 0.1, 5.0, True)
+    # Without the plain copy every feature fades with the clock: long after the start the agent is its prior.
+    faded = make_model(obs, act, (0.5,), 0.1, 0.05, 0, knots=3, knot_dt=0.1, knot_scale=5.0, plain=False)
+    assert faded.policy.features_dim == 5 + 3
+    z[:, :-1] = 1.0
+    f = faded.policy.features_extractor(th.as_tensor(z)).numpy()
+    assert np.allclose(f[:, :5], z * np.exp(-t / 0.5)[:, None], rtol=1e-5) and np.allclose(f[:, 5:], want, atol=1e-5)
 
 
 def test_a_fresh_policy_is_zero_and_batched_rows_equal_the_saved_policy(tmp_path):
@@ -80,6 +107,7 @@ def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
     wa, wb = spec_a.target.model.model.policy.weights, spec_b.target.model.model.policy.weights
     assert np.array_equal(wa, wb) and np.any(wa != 0)
     assert spec_a.name == "ars+nlimc" and spec_a.config["level"] == "acceleration"
+    assert spec_a.target.model.model.policy.features_dim == 2 * spec_a.target.feature_dim + 3
     # 2 episodes for the statistics and 2 directions x 2 signs x 2 seeds in the first iteration, 30 steps each.
     assert sorted(int(p.name) for p in (a / "snapshots").iterdir()) == [30 * (2 + 8), 30 * (2 + 8 + 8)]
     kw = {"scenario": "default", "episode_s": 0.3}
@@ -110,6 +138,10 @@ def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
     ({"noise": 0.0}, "noise must be a positive number"),
     ({"iterations": 0}, "iterations must be an integer >= 1"),
     ({"taus": (0.5, -1.0)}, "taus must be positive time constants"),
+    ({"knots": -1}, "knots must be an integer >= 0"),
+    ({"plain": False, "taus": ()}, "plain=False needs taus or knots"),
+    ({"knot_dt": 0.0}, "knot_dt must be a positive number"),
+    ({"knot_scale": float("nan")}, "knot_scale must be a positive number"),
     ({"level": "torque"}, "level must be one of wrench, acceleration"),
     ({"prior": "gtvsmc"}, "residual level 'acceleration' is not supported by controller"),
     ({"seed": 10_000}, "10000"),
@@ -125,6 +157,8 @@ def test_bad_ars_settings_name_the_setting(change, match):
     (["--taus", "0.5,x"], "--taus: expected comma-separated time constants"),
     (["--prior", "gtvsmc"], "not supported by controller"),
     (["--noise", "-1"], "--noise: noise must be a positive number"),
+    (["--knots", "-1"], "--knots: knots must be an integer >= 0"),
+    (["--no-plain", "--taus", ""], "plain=False needs taus or knots"),
 ])
 def test_the_ars_command_rejects_bad_options_in_one_line(argv, match, capsys):
     from agents import cli
