@@ -6,13 +6,13 @@ by the time since reset, and optionally of an open-loop basis of that time:
     features = [z, z * exp(-t / tau_1), ..., z * exp(-t / tau_k), s * h_0(t), ..., s * h_(m-1)(t)],
     residual = clip(W @ features, -1, 1)
 
-Without the plain copy z (``plain=False``) every feature fades with the clock, so the agent becomes its prior once
-the catch-up is over.
-
 h_j is the hat function of width dt centred at j * dt (1 there, 0 from one knot away), so the basis part of
 W @ features is a piecewise-linear function of time through the first (m - 1) * dt seconds and zero from m * dt
 on: a feedforward the same for every episode, through the catch-up. Its height s sets how fast random search
 moves it (the same weight perturbation moves the residual s times as much).
+
+Without the plain copy z (``plain=False``) every feature fades with the clock, so the agent becomes its prior once
+the catch-up is over.
 
 ``z`` is the residual observation (:mod:`agents.residual`) through the run's VecNormalize statistics, and t [s]
 is the prior's clock, recovered from its normalised entry, the last one. The modulated copies let the feedback
