@@ -143,12 +143,12 @@ class ARSArgs:
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
         if self.top > self.directions:
             raise ValueError(f"top must be at most directions ({self.directions}), got {self.top}")
-        if isinstance(self.knots, bool) or not isinstance(self.knots, int) or self.knots < 0:
-            raise ValueError(f"knots must be an integer >= 0 (0: no time basis), got {self.knots!r}")
+        for name, zero in (("knots", "no time basis"), ("snapshot_every", "none")):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"{name} must be an integer >= 0 (0: {zero}), got {v!r}")
         if not isinstance(self.plain, bool):
             raise TypeError(f"plain must be True or False, got {self.plain!r}")
-        if isinstance(self.snapshot_every, bool) or not isinstance(self.snapshot_every, int) or self.snapshot_every < 0:
-            raise ValueError(f"snapshot_every must be an integer >= 0 (0: none), got {self.snapshot_every!r}")
         self.taus = tuple(self.taus)
         if not all(isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0
                    for t in self.taus):

@@ -25,7 +25,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from scripts.agents_experiment import RUNS, rows_by  # noqa: E402
+from scripts.agents_experiment import CONFIGS, RUNS, rows_by  # noqa: E402
 
 PRIOR = "nlimc@tuned"
 
@@ -65,8 +65,8 @@ def main(argv: list[str] | None = None) -> None:
     from agents.tune import parse_seeds
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--configs", nargs="+",
-                    default=["ars-acc", "ars-acc-clip3", "ars-acc-ff30", "ars-acc-ff30-fade"])
+    # Every ARS configuration of the experiment by default, so a new one needs no edit here.
+    ap.add_argument("--configs", nargs="+", default=[n for n, (kw, _) in CONFIGS.items() if kw["algo"] == "ars"])
     ap.add_argument("--train-seeds", default="9050-9249", help="training seeds never flown by the agents")
     ap.add_argument("--eval-seeds", type=int, default=100, help="the first N evaluation seeds (for the record)")
     ap.add_argument("--jobs", type=int, default=2)
