@@ -14,7 +14,9 @@ One iteration, with weights W (the linear policy of :mod:`agents.ars_policy`):
    (candidate, seed));
 3. score each episode with the tuning objective J = RMSE + crash_penalty * crashed + chatter_weight * torque TV
    (:func:`agents.tune.objective_value`, its default weights), so the return of a candidate is -mean J over the
-   seeds;
+   seeds. Optionally (``tail_weight`` > 0) it also pays, as tuning's tail term does, tail_weight times the mean
+   peak position error of its worst ``tail_fraction`` of episodes (at least one: the worst of 16), so that a
+   candidate that nearly blows up on any of its seeds scores worse before it does;
 4. keep the ``top`` directions with the best max(r+, r-) and set W += step_size / (top * sigma_r) * sum
    (r+ - r-) d_k, where sigma_r is the standard deviation of the kept returns.
 
@@ -53,7 +55,7 @@ from agents.residual import ACTION_DIMS, LEVELS, ResidualPolicy, check_prior_lev
 from agents.rollout import rollout_batch
 from agents.runio import plain, versions, write_csv
 from agents.seeds import check_train_seed
-from agents.tune import objective_value
+from agents.tune import episode_terms, objective_value, tail_mean
 from quav_gym import metrics, scenarios
 from quav_gym.env import OBS_BOUND
 
@@ -90,6 +92,9 @@ class ARSArgs:
     plain: bool = True
     """Whether the normalised observation itself is a feature. False: only its clock-modulated copies and the time
     basis are, so the residual fades out with the clock and the agent flies as its prior after the catch-up."""
+    feedback_bound: float = 1.0
+    """Bound of the feedback part of the residual, in (0, 1] of residual_scale (1: none). Below 1 only the
+    feedforward of the time basis may use the rest of the box (agents.ars_policy); needs knots."""
     iterations: int = 60
     """ARS iterations."""
     directions: int = 8
@@ -111,6 +116,10 @@ class ARSArgs:
     """Weight of the crash rate in J [m] (as tuning)."""
     chatter_weight: float = 0.01
     """Weight of the torque TV in J [m per N m/s] (as tuning)."""
+    tail_weight: float = 0.0
+    """Weight in J of the mean peak position error of a candidate's worst episodes [m per m] (0: off)."""
+    tail_fraction: float = 0.05
+    """Fraction of a candidate's episodes in that mean, in (0, 1] (the worst ceil(fraction * episodes), >= 1)."""
     seed: int = 0
     """The run's seed: directions and the draws of training seeds (0..9999)."""
     scenario: str = "default"
@@ -133,7 +142,7 @@ class ARSArgs:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
-        for name in ("crash_penalty", "chatter_weight"):
+        for name in ("crash_penalty", "chatter_weight", "tail_weight"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name} must be a number >= 0, got {v!r}")
@@ -141,6 +150,14 @@ class ARSArgs:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
+        q = self.tail_fraction
+        if isinstance(q, bool) or not isinstance(q, (int, float)) or not 0 < q <= 1:
+            raise ValueError(f"tail_fraction must be a fraction in (0, 1], got {q!r}")
+        b = self.feedback_bound
+        if isinstance(b, bool) or not isinstance(b, (int, float)) or not 0 < b <= 1:
+            raise ValueError(f"feedback_bound must be a fraction in (0, 1] of residual_scale, got {b!r}")
+        if b < 1 and not self.knots:
+            raise ValueError("feedback_bound < 1 needs knots: without a time basis it only lowers residual_scale")
         if self.top > self.directions:
             raise ValueError(f"top must be at most directions ({self.directions}), got {self.top}")
         for name, zero in (("knots", "no time basis"), ("snapshot_every", "none")):
@@ -228,6 +245,20 @@ def episode_objective(logs: Sequence[dict[str, Any]], crash_penalty: float, chat
     return np.array(out)
 
 
+def candidate_returns(logs: Sequence[dict[str, Any]], candidates: int, args: ARSArgs) -> npt.NDArray[np.float64]:
+    """-J of each candidate, (candidates,): ``logs`` holds one block per candidate of one episode per seed.
+
+    J is the mean of :func:`episode_objective` over the candidate's episodes, plus ``args.tail_weight`` times
+    :func:`agents.tune.tail_mean` of their peak position errors (:func:`agents.tune.episode_terms`) when the
+    weight is positive.
+    """
+    j = episode_objective(logs, args.crash_penalty, args.chatter_weight).reshape(candidates, -1).mean(axis=1)
+    if args.tail_weight > 0:
+        peaks = np.array([episode_terms(log)[3] for log in logs]).reshape(candidates, -1)
+        j = j + args.tail_weight * np.array([tail_mean(p, args.tail_fraction) for p in peaks])
+    return -j
+
+
 def _statistics(policy: ResidualPolicy, bank: _Bank, env_kwargs: dict[str, Any], seeds: list[int]
                 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], int]:
     """Mean and variance of the residual observation over episodes of the prior alone; env steps flown."""
@@ -279,7 +310,7 @@ def train(args: ARSArgs) -> pathlib.Path:
     vn = _normalizer(obs_space, act_space, mean, var, float(args.clip_obs))
     clock_std = float(np.sqrt(var[-1] + vn.epsilon))
     model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed, args.knots,
-                       float(args.knot_dt), float(args.knot_scale), args.plain)
+                       float(args.knot_dt), float(args.knot_scale), args.plain, float(args.feedback_bound))
     bank = _Bank(ACTION_DIMS[args.level], model.policy, vn)
     policy._model = bank
     weights = np.zeros((ACTION_DIMS[args.level], model.policy.features_dim))
@@ -293,8 +324,7 @@ def train(args: ARSArgs) -> pathlib.Path:
         bank.weights, bank.rows_per = cands.astype(np.float32), len(seeds)
         logs = rollout_batch(policy, seeds * len(cands), env_kwargs, batch_size=len(seeds) * len(cands))
         steps += sum(len(log["t"]) - 1 for log in logs)
-        j = episode_objective(logs, args.crash_penalty, args.chatter_weight).reshape(len(cands), len(seeds))
-        r = -j.mean(axis=1)
+        r = candidate_returns(logs, len(cands), args)
         weights = ars_update(weights, deltas, r[:args.directions], r[args.directions:], args.top, args.step_size)
         rows.append({"iteration": it + 1, "env_steps": steps, "mean_return": float(r.mean()),
                      "best_return": float(r.max()), "weight_norm": float(np.linalg.norm(weights)),

@@ -6,6 +6,10 @@ by the time since reset, and optionally of an open-loop basis of that time:
     features = [z, z * exp(-t / tau_1), ..., z * exp(-t / tau_k), s * h_0(t), ..., s * h_(m-1)(t)],
     residual = clip(W @ features, -1, 1)
 
+or, with a feedback bound b < 1, ``clip(clip(W_fb @ features_fb, -b, b) + W_ff @ features_ff, -1, 1)``: the
+feedback part (every feature but the time basis) is held to b of the box and only the feedforward may use the
+rest.
+
 h_j is the hat function of width dt centred at j * dt (1 there, 0 from one knot away), so the basis part of
 W @ features is a piecewise-linear function of time through the first (m - 1) * dt seconds and zero from m * dt
 on: a feedforward the same for every episode, through the catch-up. Its height s sets how fast random search
@@ -38,6 +42,7 @@ from gymnasium import spaces
 from sb3_contrib import ARS
 from sb3_contrib.ars.policies import ARSPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.type_aliases import PyTorchObs
 from torch import nn
 
 from agents.residual import CLOCK_SCALE
@@ -85,6 +90,19 @@ class ClockModulated(BaseFeaturesExtractor):
         return th.cat(parts, dim=1)
 
 
+def linear_residual(features: th.Tensor, weight: th.Tensor, knots: int, feedback_bound: float) -> th.Tensor:
+    """W @ features before the box clip (module docstring): its first part held to +-feedback_bound if that is < 1.
+
+    The one computation of the policy's output, for the saved policy and :func:`batch_residuals` alike. With no
+    bound (1) it is the policy's plain linear layer, bit for bit.
+    """
+    if feedback_bound >= 1.0 or not knots:
+        return th.nn.functional.linear(features, weight)
+    n = features.shape[1] - knots
+    feedback = th.clamp(th.nn.functional.linear(features[:, :n], weight[:, :n]), -feedback_bound, feedback_bound)
+    return feedback + th.nn.functional.linear(features[:, n:], weight[:, n:])
+
+
 class ClockModulatedARSPolicy(ARSPolicy):
     """sb3-contrib's linear ARS policy (no bias, output clipped to the box) on :class:`ClockModulated` features.
 
@@ -100,11 +118,12 @@ class ClockModulatedARSPolicy(ARSPolicy):
         knot_dt: As :class:`ClockModulated`.
         knot_scale: As :class:`ClockModulated`.
         plain: As :class:`ClockModulated`.
+        feedback_bound: Bound of the feedback part of the output, in (0, 1] of the box (1: none; module docstring).
     """
 
     def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float] = (),
                  clock_mean: float = 0.0, clock_std: float = 1.0, knots: int = 0, knot_dt: float = 0.1,
-                 knot_scale: float = 1.0, plain: bool = True) -> None:
+                 knot_scale: float = 1.0, plain: bool = True, feedback_bound: float = 1.0) -> None:
         super().__init__(observation_space, action_space, net_arch=[], with_bias=False, squash_output=False)
         self.features_extractor = ClockModulated(observation_space, taus, clock_mean, clock_std, knots, knot_dt,
                                                  knot_scale, plain)
@@ -112,13 +131,24 @@ class ClockModulatedARSPolicy(ARSPolicy):
         linear = nn.Linear(self.features_dim, int(action_space.shape[0]), bias=False)
         nn.init.zeros_(linear.weight)
         self.action_net = nn.Sequential(linear)
+        self.feedback_bound = float(feedback_bound)
+
+    def forward(self, obs: PyTorchObs) -> th.Tensor:
+        """The residual before the box clip (SB3's predict clips it), (n, action_dim)."""
+        features = self.extract_features(obs, self.features_extractor)
+        return linear_residual(features, self._linear().weight, self._knots(), self.feedback_bound)
+
+    def _knots(self) -> int:
+        fx = self.features_extractor
+        assert isinstance(fx, ClockModulated)
+        return fx.knots
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         fx = self.features_extractor
         assert isinstance(fx, ClockModulated)
         return {"observation_space": self.observation_space, "action_space": self.action_space, "taus": fx.taus,
                 "clock_mean": fx.clock_mean, "clock_std": fx.clock_std, "knots": fx.knots, "knot_dt": fx.knot_dt,
-                "knot_scale": fx.knot_scale, "plain": fx.plain}
+                "knot_scale": fx.knot_scale, "plain": fx.plain, "feedback_bound": self.feedback_bound}
 
     def _linear(self) -> nn.Linear:
         layer = self.action_net[0]
@@ -145,8 +175,8 @@ def batch_residuals(policy: ClockModulatedARSPolicy, normalised: npt.ArrayLike, 
     """Residuals (n, action_dim), clipped to [-1, 1], with a weight matrix per block of ``rows_per`` rows.
 
     Block k (rows k * rows_per .. (k + 1) * rows_per - 1) flies weights[k] (action_dim, features_dim), so
-    n = len(weights) * rows_per. Each block goes through the product the policy's own linear layer computes
-    (``torch.nn.functional.linear``), so a row flies exactly what the saved policy with those weights would.
+    n = len(weights) * rows_per. Each block goes through the policy's own output computation
+    (:func:`linear_residual`), so a row flies exactly what the saved policy with those weights would.
     """
     w = th.as_tensor(np.asarray(weights, dtype=np.float32))
     with th.no_grad():
@@ -155,8 +185,8 @@ def batch_residuals(policy: ClockModulatedARSPolicy, normalised: npt.ArrayLike, 
             raise ValueError(f"{f.shape[0]} rows for {w.shape[0]} weight sets of {rows_per} rows each")
         # Each block is copied to a fresh tensor first: the float32 product of the BLAS kernels depends on the
         # operands' memory alignment in its last bits, and the saved policy multiplies fresh tensors.
-        out = th.cat([th.nn.functional.linear(f[k * rows_per:(k + 1) * rows_per].clone(), w[k].clone())
-                      for k in range(w.shape[0])])
+        out = th.cat([linear_residual(f[k * rows_per:(k + 1) * rows_per].clone(), w[k].clone(), policy._knots(),
+                                      policy.feedback_bound) for k in range(w.shape[0])])
     return np.clip(out.numpy(), -1.0, 1.0)
 
 
@@ -170,7 +200,7 @@ class SpacesEnv(gym.Env):  # type: ignore[type-arg]
 
 def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float], clock_mean: float,
                clock_std: float, seed: int, knots: int = 0, knot_dt: float = 0.1, knot_scale: float = 1.0,
-               plain: bool = True) -> Any:
+               plain: bool = True, feedback_bound: float = 1.0) -> Any:
     """A fresh ``sb3_contrib.ARS`` model (zero weights) of :class:`ClockModulatedARSPolicy` on these spaces.
 
     The model is only a container: :mod:`agents.ars` trains its weights on the batched engine and saves it.
@@ -178,4 +208,4 @@ def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Se
     return ARS(ClockModulatedARSPolicy, SpacesEnv(observation_space, action_space), seed=seed, device="cpu",
                policy_kwargs={"taus": tuple(taus), "clock_mean": float(clock_mean), "clock_std": float(clock_std),
                               "knots": int(knots), "knot_dt": float(knot_dt), "knot_scale": float(knot_scale),
-                              "plain": bool(plain)})
+                              "plain": bool(plain), "feedback_bound": float(feedback_bound)})

@@ -206,6 +206,19 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                                    "knots": 11, "knot_dt": 0.1, "knot_scale": 30.0, "plain": False}},
                           "ARS residual as ars-acc-ff30 without the plain copy of the observation: the residual "
                           "fades out with the clock"),
+    # ars-acc-ff30-fade trained on a wider plant distribution: mass factor U[0.6, 1.4] instead of U[0.7, 1.3] (the
+    # default task's, on which it is evaluated). ars-acc-ff30-fade's agents blow up on the lightest vehicles of the
+    # task (mass factor about 0.7: the z push of the catch-up makes them climb, NLIMC cuts the thrust until rotors
+    # stop and loses attitude authority; results/ars_tail.md, results/tail_episode.md). One-seed pilots on training
+    # seeds 9000..9249 against NLIMC, where ars-acc-ff30-fade's seed 0 is at -7.7 % (median -16.4 %): this one
+    # -16.2 % (median -13.2 %); a tail term in J of weight 0.05 / 0.2 +19 / +13 %; the feedback held to 2 of a
+    # 4 m/s^2 box -1.4 %; 21 knots 0.05 s apart +18 %; observation clipped at 1 instead of 3 -1.9 %.
+    "ars-acc-ff30-fade-m40": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
+                               "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0,
+                                       "knots": 11, "knot_dt": 0.1, "knot_scale": 30.0, "plain": False,
+                                       "env_kwargs": {"randomize_ranges": {"m": 0.4}}}},
+                              "ARS residual as ars-acc-ff30-fade, trained with the mass randomised +-40 % instead of "
+                              "+-30 %"),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
     # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds

@@ -32,7 +32,7 @@ from quav_gym.metrics import SETTLE_AFTER_S  # noqa: E402
 #: The shipped acceleration-level agents on tuned NLIMC (PPO, and ARS for contrast), by default.
 DEFAULT_CONFIGS = ("ppo-acc-searched", "ppo-acc-searched-10m", "ppo-acc-s2-5m", "ppo-acc-s2-noise-5m",
                    "ppo-acc-s2-sq-5m", "ppo-acc-s2-g995-5m", "ppo-acc-s2-lr3-5m", "ppo-acc-s2-lr3-ep5-5m",
-                   "ars-acc", "ars-acc-clip3", "ars-acc-ff30", "ars-acc-ff30-fade")
+                   "ars-acc", "ars-acc-clip3", "ars-acc-ff30", "ars-acc-ff30-fade", "ars-acc-ff30-fade-m40")
 #: First validation seed (the training-range seeds that pick the shipped agents).
 FIRST_SEED = 9000
 #: The catch-up window [s].

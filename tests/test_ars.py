@@ -4,6 +4,7 @@ input."""
 
 import dataclasses
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
@@ -11,19 +12,21 @@ from gymnasium import spaces
 import quav_gym  # noqa: F401
 from agents import ars
 from agents import evaluate as ev
+from agents.policies import build_policy
 from agents.residual import CLOCK_SCALE
 from agents.rollout import rollout_batch
+from agents.tune import episode_terms
 
 TINY = {"iterations": 2, "directions": 2, "top": 1, "episodes": 2, "stats_episodes": 2, "snapshot_every": 1,
         "knots": 3, "knot_scale": 5.0, "env_kwargs": {"episode_s": 0.3}}  # knots at 0, 0.1, 0.2 s: all flown
 
 
-def _model(dim=5, taus=(0.5,), clock_mean=0.1, clock_std=0.05):
+def _model(dim=5, taus=(0.5,), clock_mean=0.1, clock_std=0.05, **kwargs):
     from agents.ars_policy import make_model
 
     obs = spaces.Box(-10.0, 10.0, (dim,), np.float32)
     act = spaces.Box(-1.0, 1.0, (3,), np.float32)
-    return make_model(obs, act, taus, clock_mean, clock_std, seed=0)
+    return make_model(obs, act, taus, clock_mean, clock_std, seed=0, **kwargs)
 
 
 def test_features_are_the_observation_and_its_clock_modulated_copies():
@@ -89,6 +92,29 @@ def test_a_fresh_policy_is_zero_and_batched_rows_equal_the_saved_policy(tmp_path
         batch_residuals(m.policy, z, w, 2)
 
 
+def test_a_feedback_bound_holds_the_feedback_and_leaves_the_feedforward_the_rest(tmp_path):
+    import torch as th
+    from sb3_contrib import ARS
+
+    from agents.ars_policy import batch_residuals
+
+    m = _model(knots=2, knot_dt=0.1, knot_scale=1.0, plain=False, feedback_bound=0.25)
+    z = np.random.default_rng(0).normal(size=(4, 5)).astype(np.float32)
+    z[:, -1] = (0.05 / CLOCK_SCALE - 0.1) / 0.05  # the clock at t = 0.05 s: both hats at 0.5
+    w = np.random.default_rng(1).normal(size=(3, 7)).astype(np.float32)
+    w[:, 5:] = [[0.1, 0.1], [0.8, 0.8], [-3.0, -3.0]]  # feedforward 0.1, 0.8, -3 at 0.05 s
+    m.policy.set_weights(w)
+    f = m.policy.features_extractor(th.as_tensor(z)).numpy()
+    want = np.clip(np.clip(f[:, :5] @ w[:, :5].T, -0.25, 0.25) + f[:, 5:] @ w[:, 5:].T, -1.0, 1.0)
+    got = m.predict(z, deterministic=True)[0]
+    assert np.allclose(got, want, atol=1e-6)
+    assert np.all(np.abs(got[:, 0] - 0.1) <= 0.25 + 1e-6) and np.all(got[:, 2] == -1.0)
+    m.save(tmp_path / "model.zip")
+    loaded = ARS.load(tmp_path / "model.zip", device="cpu")
+    assert loaded.policy.feedback_bound == 0.25
+    assert np.array_equal(loaded.predict(z, deterministic=True)[0], batch_residuals(m.policy, z, w[None], 4))
+
+
 def test_update_steps_toward_the_better_directions():
     deltas = np.zeros((3, 1, 2))
     deltas[0, 0, 0], deltas[1, 0, 1], deltas[2, 0, 0] = 1.0, 1.0, -1.0
@@ -133,6 +159,22 @@ def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
     assert rows[0].startswith("iteration,env_steps") and len(rows) == 3
 
 
+def test_the_tail_term_adds_the_worst_peak_error_of_each_candidate():
+    kw = {"scenario": "default", "episode_s": 0.5}
+    logs = rollout_batch(build_policy(ev.parse_policy("nlimc@tuned"), gym.make("QuavWind-v0", **kw)), [1, 2, 3, 4], kw)
+    plain_args = ars.ARSArgs()
+    j = ars.episode_objective(logs, plain_args.crash_penalty, plain_args.chatter_weight)
+    # Without the tail: -(mean J) of each block of two episodes, exactly as the trainer computed it before the term.
+    assert np.array_equal(ars.candidate_returns(logs, 2, plain_args), -j.reshape(2, 2).mean(axis=1))
+    peaks = np.array([episode_terms(log)[3] for log in logs])
+    assert np.all(peaks > 0)
+    # 0.05 of two episodes is the worst one (at least one); a fraction of 1 is their mean.
+    tail = ars.candidate_returns(logs, 2, dataclasses.replace(plain_args, tail_weight=0.5))
+    assert np.allclose(tail, -j.reshape(2, 2).mean(axis=1) - 0.5 * peaks.reshape(2, 2).max(axis=1))
+    mean = ars.candidate_returns(logs, 2, dataclasses.replace(plain_args, tail_weight=0.5, tail_fraction=1.0))
+    assert np.allclose(mean, -j.reshape(2, 2).mean(axis=1) - 0.5 * peaks.reshape(2, 2).mean(axis=1))
+
+
 @pytest.mark.parametrize(("change", "match"), [
     ({"top": 3, "directions": 2}, "top must be at most directions"),
     ({"noise": 0.0}, "noise must be a positive number"),
@@ -142,6 +184,11 @@ def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
     ({"plain": False, "taus": ()}, "plain=False needs taus or knots"),
     ({"knot_dt": 0.0}, "knot_dt must be a positive number"),
     ({"knot_scale": float("nan")}, "knot_scale must be a positive number"),
+    ({"tail_weight": -0.1}, "tail_weight must be a number >= 0"),
+    ({"feedback_bound": 0.0}, "feedback_bound must be a fraction in \\(0, 1\\] of residual_scale"),
+    ({"feedback_bound": 0.5}, "feedback_bound < 1 needs knots"),
+    ({"tail_fraction": 0.0}, "tail_fraction must be a fraction in \\(0, 1\\]"),
+    ({"tail_fraction": 1.5}, "tail_fraction must be a fraction in \\(0, 1\\]"),
     ({"level": "torque"}, "level must be one of wrench, acceleration"),
     ({"prior": "gtvsmc"}, "residual level 'acceleration' is not supported by controller"),
     ({"seed": 10_000}, "10000"),
@@ -159,6 +206,7 @@ def test_bad_ars_settings_name_the_setting(change, match):
     (["--noise", "-1"], "--noise: noise must be a positive number"),
     (["--knots", "-1"], "--knots: knots must be an integer >= 0"),
     (["--no-plain", "--taus", ""], "plain=False needs taus or knots"),
+    (["--tail-fraction", "2"], "--tail-fraction: tail_fraction must be a fraction in (0, 1], got 2.0"),
 ])
 def test_the_ars_command_rejects_bad_options_in_one_line(argv, match, capsys):
     from agents import cli

@@ -1,4 +1,5 @@
-"""The scripts behind results/ tables: light_seeds, ablation_table and catchup_feedforward."""
+"""The scripts behind results/ tables: light_seeds, ablation_table, catchup_feedforward, residual_magnitude and
+tail_episode."""
 
 from __future__ import annotations
 
@@ -85,3 +86,24 @@ def test_residual_magnitude_of_a_shipped_agent_stays_in_its_bound():
     assert np.all(m["start_mean"] <= m["start_max"]) and 0.0 <= m["share_over_half"] <= 1.0
     with pytest.raises(ValueError, match="acceleration-level"):
         rm.magnitudes(rm.ROOT / "results" / "agents" / "ppo-wrench", [9000])
+
+
+def test_tail_episode_rows_and_bad_arguments(tmp_path, capsys):
+    import gymnasium as gym
+
+    from agents.evaluate import parse_policy
+    from agents.policies import build_policy
+    from agents.rollout import rollout_batch
+    from scripts import tail_episode as te
+
+    kw = {"episode_s": 0.3}
+    log = rollout_batch(build_policy(parse_policy("nlimc@tuned"), gym.make("QuavWind-v0", **kw)), [1], kw)[0]
+    rows = te.trace(log, None)
+    assert len(rows) == 7 and rows[0].startswith("| 0.00 | 0.000 | +0.000 |")  # 0, 0.05, ..., 0.30 s
+    assert all(r.count("|") == 7 for r in rows)
+    with_res = te.trace(log, np.full((31, 3), [0.0, 3.0, 4.0]))
+    assert all(r.count("|") == 8 and r.endswith(" 5.00 |") for r in with_res)
+    for argv, match in ((["--seed", "10000"], "--seed:"), (["--run", str(tmp_path)], "--run: no run folder")):
+        with pytest.raises(SystemExit) as exc:
+            te.main([*argv, "--out", str(tmp_path / "x.md")])
+        assert exc.value.code == 2 and match in capsys.readouterr().err
