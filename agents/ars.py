@@ -28,8 +28,13 @@ the policy ignores them. The run folder has what :func:`agents.evaluate.load_age
 ``python train.py eval --policies RUN`` and the agents report work on it unchanged.
 
 ``python train.py ars --seed 0 --out runs/ars/seed0`` trains one run (``--help`` for the settings).
-What it does not do: checkpoints and ``--resume``. A run is minutes long, and its only state is W and the
-generator.
+
+Checkpoints: the loop's whole state (W in float64, the generator's state, the observation statistics, the env steps
+and the progress rows) is small, so it is written after every iteration to ``checkpoints/ars_state.json``
+(atomically, as :mod:`agents.checkpoint` writes SB3 checkpoints). SIGINT or SIGTERM ends the run cleanly after the
+iteration in flight, without ``model.zip``, and ``python train.py ars --resume RUN`` (:func:`resume_args`, then
+:func:`train` with ``resume=True``) continues it from its config.yml to the same iterations: the resumed run ends
+with the same weights, bit for bit, as one that was never stopped (tested).
 """
 
 from __future__ import annotations
@@ -51,6 +56,7 @@ from gymnasium import spaces
 
 import baselines
 from agents import envs
+from agents.checkpoint import CHECKPOINT_DIR, StopOnSignal, atomic_write
 from agents.residual import ACTION_DIMS, LEVELS, ResidualPolicy, check_prior_level
 from agents.rollout import rollout_batch
 from agents.runio import plain, versions, write_csv
@@ -65,6 +71,8 @@ ARS_SEEDS = range(0, 9000)
 CONSTANT_STD = 1e-2
 #: The variance given to a constant entry: it then normalises to about 0, whatever it does later.
 IGNORED_VAR = 1e18
+#: The ARS checkpoint, in the run folder's checkpoints/ (module docstring).
+STATE_FILE = "ars_state.json"
 
 
 @dataclass
@@ -288,8 +296,16 @@ def _normalizer(obs_space: Any, act_space: Any, mean: npt.NDArray[np.float64], v
     return vn
 
 
-def train(args: ARSArgs) -> pathlib.Path:
-    """Run ARS (module docstring) into ``args.run_dir()``; returns the run folder."""
+def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
+    """Run ARS (module docstring) into ``args.run_dir()``; returns the run folder.
+
+    Args:
+        args: The settings.
+        resume: Continue the run from its checkpoint (``checkpoints/ars_state.json``) instead of starting it.
+
+    Raises:
+        FileNotFoundError: ``resume`` and the run folder has no checkpoint.
+    """
     from agents.ars_policy import make_model
 
     args.validate()
@@ -300,44 +316,99 @@ def train(args: ARSArgs) -> pathlib.Path:
     policy = ResidualPolicy("unused.zip", args.prior, args.residual_scale, env_kwargs, algo="ars",
                             prior_config=args.prior_config, level=args.level)
     rng = np.random.default_rng(args.seed)
-    draws = rng.choice(len(ARS_SEEDS), args.stats_episodes, replace=False)
-    stats_seeds = [int(ARS_SEEDS[i]) for i in draws]
     obs_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (policy.feature_dim,), np.float32)
     act_space = spaces.Box(-1.0, 1.0, (ACTION_DIMS[args.level],), np.float32)
-    probe = _Bank(ACTION_DIMS[args.level])
-    policy._model = probe
-    mean, var, steps = _statistics(policy, probe, env_kwargs, stats_seeds)
+    rows: list[dict[str, Any]] = []
+    done, earlier_s = 0, 0.0  # iterations and wall time [s] before this call
+    state: dict[str, Any] = {}
+    if resume:
+        state = read_state(run_dir)
+        mean, var = np.array(state["mean"]), np.array(state["var"])
+        steps, done, earlier_s, rows = int(state["env_steps"]), int(state["iteration"]), float(state["train_s"]), \
+            list(state["rows"])
+        rng.bit_generator.state = state["rng"]
+    else:
+        draws = rng.choice(len(ARS_SEEDS), args.stats_episodes, replace=False)
+        probe = _Bank(ACTION_DIMS[args.level])
+        policy._model = probe
+        mean, var, steps = _statistics(policy, probe, env_kwargs, [int(ARS_SEEDS[i]) for i in draws])
     vn = _normalizer(obs_space, act_space, mean, var, float(args.clip_obs))
     clock_std = float(np.sqrt(var[-1] + vn.epsilon))
     model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed, args.knots,
                        float(args.knot_dt), float(args.knot_scale), args.plain, float(args.feedback_bound))
     bank = _Bank(ACTION_DIMS[args.level], model.policy, vn)
     policy._model = bank
-    weights = np.zeros((ACTION_DIMS[args.level], model.policy.features_dim))
-    config = _config(args, env_kwargs, model.policy.features_dim)
-    (run_dir / "config.yml").write_text(yaml.safe_dump(plain(config), sort_keys=False))
-    rows: list[dict[str, Any]] = []
-    for it in range(args.iterations):
-        seeds = [int(ARS_SEEDS[i]) for i in rng.choice(len(ARS_SEEDS), args.episodes, replace=False)]
-        deltas = rng.standard_normal((args.directions, *weights.shape))
-        cands = np.concatenate([weights + args.noise * deltas, weights - args.noise * deltas])
-        bank.weights, bank.rows_per = cands.astype(np.float32), len(seeds)
-        logs = rollout_batch(policy, seeds * len(cands), env_kwargs, batch_size=len(seeds) * len(cands))
-        steps += sum(len(log["t"]) - 1 for log in logs)
-        r = candidate_returns(logs, len(cands), args)
-        weights = ars_update(weights, deltas, r[:args.directions], r[args.directions:], args.top, args.step_size)
-        rows.append({"iteration": it + 1, "env_steps": steps, "mean_return": float(r.mean()),
-                     "best_return": float(r.max()), "weight_norm": float(np.linalg.norm(weights)),
-                     "wall_s": time.perf_counter() - t_start})
-        write_csv(run_dir / "progress.csv", rows)  # every iteration, so a long run can be watched
-        if args.snapshot_every and (it + 1) % args.snapshot_every == 0:
-            _save(model, vn, weights, run_dir / "snapshots" / str(steps))
+    weights = np.array(state["weights"]) if resume else np.zeros((ACTION_DIMS[args.level],
+                                                                  model.policy.features_dim))
+    if not resume:
+        config = _config(args, env_kwargs, model.policy.features_dim)
+        (run_dir / "config.yml").write_text(yaml.safe_dump(plain(config), sort_keys=False))
+    with StopOnSignal() as stop:
+        for it in range(done, args.iterations):
+            seeds = [int(ARS_SEEDS[i]) for i in rng.choice(len(ARS_SEEDS), args.episodes, replace=False)]
+            deltas = rng.standard_normal((args.directions, *weights.shape))
+            cands = np.concatenate([weights + args.noise * deltas, weights - args.noise * deltas])
+            bank.weights, bank.rows_per = cands.astype(np.float32), len(seeds)
+            logs = rollout_batch(policy, seeds * len(cands), env_kwargs, batch_size=len(seeds) * len(cands))
+            steps += sum(len(log["t"]) - 1 for log in logs)
+            r = candidate_returns(logs, len(cands), args)
+            weights = ars_update(weights, deltas, r[:args.directions], r[args.directions:], args.top, args.step_size)
+            wall_s = earlier_s + time.perf_counter() - t_start
+            rows.append({"iteration": it + 1, "env_steps": steps, "mean_return": float(r.mean()),
+                         "best_return": float(r.max()), "weight_norm": float(np.linalg.norm(weights)),
+                         "wall_s": wall_s})
+            write_csv(run_dir / "progress.csv", rows)  # every iteration, so a long run can be watched
+            if args.snapshot_every and (it + 1) % args.snapshot_every == 0:
+                _save(model, vn, weights, run_dir / "snapshots" / str(steps))
+            done = it + 1
+            _save_state(run_dir, {"iteration": done, "env_steps": steps, "train_s": wall_s, "weights": weights.tolist(),
+                                  "rng": rng.bit_generator.state, "mean": mean.tolist(), "var": var.tolist(),
+                                  "rows": rows, "reason": stop.requested or "periodic"})
+            if stop.requested:
+                return run_dir
     _save(model, vn, weights, run_dir)
-    train_s = time.perf_counter() - t_start
+    train_s = earlier_s + time.perf_counter() - t_start
     (run_dir / "timing.json").write_text(json.dumps({"train_s": train_s, "train_steps": float(steps),
                                                      "train_steps_per_s": steps / train_s, "total_s": train_s},
                                                     indent=2))
     return run_dir
+
+
+def read_state(run_dir: str | pathlib.Path) -> dict[str, Any]:
+    """The ARS checkpoint of a run folder (module docstring).
+
+    Raises:
+        FileNotFoundError: There is none, naming the file looked for.
+    """
+    path = pathlib.Path(run_dir) / CHECKPOINT_DIR / STATE_FILE
+    if not path.is_file():
+        raise FileNotFoundError(f"no ARS checkpoint {path} (written after each iteration of python train.py ars)")
+    state: dict[str, Any] = json.loads(path.read_text())
+    return state
+
+
+def resume_args(run_dir: str | pathlib.Path) -> ARSArgs:
+    """The :class:`ARSArgs` of the run in ``run_dir`` (its config.yml), to continue it with ``train(.., resume=True)``.
+
+    Raises:
+        FileNotFoundError: No config.yml or no checkpoint.
+    """
+    path = pathlib.Path(run_dir) / "config.yml"
+    if not path.is_file():
+        raise FileNotFoundError(f"no run folder with a config.yml at {run_dir}")
+    read_state(run_dir)
+    saved = yaml.safe_load(path.read_text())["args"]
+    fields = {f.name: saved[f.name] for f in dataclasses.fields(ARSArgs) if f.name in saved}
+    fields["taus"] = tuple(fields.get("taus", ()))
+    fields["out"] = str(run_dir)  # the run continues where it is (its folder may have moved since)
+    return ARSArgs(**fields).validate()
+
+
+def _save_state(run_dir: pathlib.Path, state: dict[str, Any]) -> None:
+    """Write the checkpoint atomically (floats as their repr, so W and the statistics come back bit for bit)."""
+    folder = run_dir / CHECKPOINT_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    atomic_write(folder / STATE_FILE, lambda tmp: tmp.write_text(json.dumps(plain(state))))
 
 
 def _save(model: Any, vn: Any, weights: npt.NDArray[np.float64], folder: pathlib.Path) -> None:

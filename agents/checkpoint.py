@@ -88,16 +88,16 @@ def save_checkpoint(model: Any, run_dir: str | pathlib.Path, replay_buffer: bool
     folder = checkpoint_dir(run_dir)
     folder.mkdir(parents=True, exist_ok=True)
     files = ["model.zip"]
-    _atomic(folder / "model.zip", lambda p: model.save(p))
+    atomic_write(folder / "model.zip", lambda p: model.save(p))
     vn = find_vecnormalize(model.get_env())
     if vn is not None:
-        _atomic(folder / "vecnormalize.pkl", lambda p: vn.save(str(p)))
+        atomic_write(folder / "vecnormalize.pkl", lambda p: vn.save(str(p)))
         files.append("vecnormalize.pkl")
     if replay_buffer and getattr(model, "replay_buffer", None) is not None:
-        _atomic(folder / "replay_buffer.pkl", lambda p: model.save_replay_buffer(p))
+        atomic_write(folder / "replay_buffer.pkl", lambda p: model.save_replay_buffer(p))
         files.append("replay_buffer.pkl")
     index = {"num_timesteps": int(model.num_timesteps), "files": files, "reason": reason, "time": time.time()}
-    _atomic(folder / INDEX, lambda p: pathlib.Path(p).write_text(json.dumps(index, indent=2)))
+    atomic_write(folder / INDEX, lambda p: pathlib.Path(p).write_text(json.dumps(index, indent=2)))
     return folder
 
 
@@ -243,7 +243,7 @@ def snapshots(run_dir: str | pathlib.Path) -> list[tuple[int, pathlib.Path]]:
     return sorted(found)
 
 
-def _atomic(path: pathlib.Path, write: Any) -> None:
+def atomic_write(path: pathlib.Path, write: Any) -> None:
     """``write(tmp)`` then rename onto ``path`` (SB3 appends .zip to a name without it, so keep the suffix)."""
     tmp = path.with_name(f".tmp-{os.getpid()}-{path.name}")
     write(tmp)

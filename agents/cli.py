@@ -178,6 +178,10 @@ def _add_episode_s(p: argparse.ArgumentParser, help_text: str = "episode length 
     p.add_argument("--episode-s", type=_positive_float, default=None, help=help_text)
 
 
+def _add_resume(p: argparse.ArgumentParser, help_text: str) -> None:
+    p.add_argument("--resume", default=None, metavar="RUN", help=help_text)
+
+
 def _add_seed(p: argparse.ArgumentParser, default: int | None, help_text: str) -> None:
     p.add_argument("--seed", type=_nonneg_int, default=default, help=help_text)
 
@@ -497,20 +501,35 @@ def _search(args: argparse.Namespace) -> int:
 
 
 def _ars(args: argparse.Namespace) -> int:
-    fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(ars.ARSArgs)
-              if f.name not in ("prior_config", "env_kwargs", "taus")}
-    with _flag("--taus"):
-        try:
-            taus = tuple(float(t) for t in args.taus.split(",") if t.strip())
-        except ValueError:
-            raise ValueError(f"expected comma-separated time constants [s] like 0.5,2 (or ''), got {args.taus!r}") \
-                from None
-    with _config_flag():
-        given = {"prior_config": args.prior_json} if args.prior_json is not None else {}
-        config = ars.ARSArgs(env_kwargs=_env_kwargs(args), taus=taus, **given, **fields).validate()
+    if args.resume is not None:
+        defaults = vars(build_parser().parse_args(["ars"]))
+        given = [d for d, v in vars(args).items() if d not in ("func", "command", "resume") and v != defaults.get(d)]
+        if given:
+            flag = "--" + given[0].replace("_", "-")
+            raise UserError(f"{flag}: cannot be combined with --resume (a resume continues the run as configured)")
+        with _flag("--resume"):
+            config = ars.resume_args(args.resume)
+        resume = True
+    else:
+        fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(ars.ARSArgs)
+                  if f.name not in ("prior_config", "env_kwargs", "taus")}
+        with _flag("--taus"):
+            try:
+                taus = tuple(float(t) for t in args.taus.split(",") if t.strip())
+            except ValueError:
+                raise ValueError(f"expected comma-separated time constants [s] like 0.5,2 (or ''), got "
+                                 f"{args.taus!r}") from None
+        with _config_flag():
+            given_prior = {"prior_config": args.prior_json} if args.prior_json is not None else {}
+            config = ars.ARSArgs(env_kwargs=_env_kwargs(args), taus=taus, **given_prior, **fields).validate()
+        resume = False
     with single_threaded():
-        run = ars.train(config)
-    print(f"wrote {run} (python train.py eval --policies {run} flies it)")
+        run = ars.train(config, resume=resume)
+    done = ars.read_state(run)["iteration"]
+    if done < config.iterations:
+        print(f"stopped after iteration {done} of {config.iterations}; python train.py ars --resume {run} continues it")
+    else:
+        print(f"wrote {run} (python train.py eval --policies {run} flies it)")
     return 0
 
 
@@ -690,8 +709,8 @@ def _add_train_arguments(ap: argparse.ArgumentParser) -> None:
     ap.add_argument("--save-replay-buffer", action="store_true", help=d["save_replay_buffer"])
     ap.add_argument("--snapshot-every", type=_nonneg_int, default=defaults.snapshot_every, metavar="STEPS",
                     help=d["snapshot_every"])
-    ap.add_argument("--resume", default=None, metavar="RUN", help=d["resume"] + " Other options may be left out; "
-                    "one that conflicts with the saved config is an error.")
+    _add_resume(ap, d["resume"] + " Other options may be left out; one that conflicts with the saved config is an "
+                "error.")
     ap.add_argument("--no-observe-prior", dest="observe_prior", action="store_false", help=d["observe_prior"]
                     + " (this flag turns it off)")
     _add_budget(ap, None, d["total_timesteps"], d["n_envs"])
@@ -860,6 +879,8 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
     _add_prior_json(ar, docs["prior_config"] + f" As a JSON object; default {json.dumps(ad.prior_config)}.")
     _add_scenario(ar)
     _add_env_overrides(ar)
+    _add_resume(ar, "continue a stopped run (SIGINT/SIGTERM) from its checkpoint, as configured in its config.yml; "
+                "no other option")
     ar.set_defaults(func=_ars)
 
     tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")

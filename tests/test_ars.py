@@ -175,6 +175,57 @@ def test_the_tail_term_adds_the_worst_peak_error_of_each_candidate():
     assert np.allclose(mean, -j.reshape(2, 2).mean(axis=1) - 0.5 * peaks.reshape(2, 2).mean(axis=1))
 
 
+def test_a_stopped_run_resumes_to_the_same_weights_bit_for_bit(tmp_path, monkeypatch, capsys):
+    import os
+    import signal
+
+    from agents import cli
+
+    three = {**TINY, "iterations": 3}
+    full = ars.train(ars.ARSArgs(seed=3, out=str(tmp_path / "full"), **three))
+    real = ars.write_csv
+
+    def stop_after_the_first(path, rows, *a, **k):  # SIGINT as the first iteration ends, as a user would send it
+        out = real(path, rows, *a, **k)
+        if len(rows) == 1:
+            os.kill(os.getpid(), signal.SIGINT)
+        return out
+
+    monkeypatch.setattr(ars, "write_csv", stop_after_the_first)
+    part = ars.train(ars.ARSArgs(seed=3, out=str(tmp_path / "part"), **three))
+    monkeypatch.undo()
+    state = ars.read_state(part)
+    assert state["iteration"] == 1 and state["reason"] == "SIGINT" and not (part / "model.zip").exists()
+    assert len((part / "progress.csv").read_text().splitlines()) == 2
+    assert cli.main(["ars", "--resume", str(part)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    a, b = ev.load_agent(full), ev.load_agent(part)
+    assert np.array_equal(a.target.model.model.policy.weights, b.target.model.model.policy.weights)
+    assert ars.read_state(part)["weights"] == ars.read_state(full)["weights"]  # float64, bit for bit
+
+    def progress(run):  # without the wall time
+        return [line.rsplit(",", 1)[0] for line in (run / "progress.csv").read_text().splitlines()]
+
+    assert progress(part) == progress(full) and len(progress(part)) == 4
+    assert sorted(p.name for p in (part / "snapshots").iterdir()) == \
+        sorted(p.name for p in (full / "snapshots").iterdir())
+    assert (part / "timing.json").is_file()
+
+
+def test_resume_needs_a_checkpoint_and_no_other_option(tmp_path, capsys):
+    from agents import cli
+
+    for argv, match in ((["--resume", str(tmp_path)], "--resume: no run folder with a config.yml"),
+                        (["--resume", str(tmp_path), "--noise", "0.1"], "--noise: cannot be combined with --resume")):
+        with pytest.raises(SystemExit) as exc:
+            cli.main(["ars", *argv])
+        err = capsys.readouterr().err.strip().splitlines()
+        assert exc.value.code == 2 and len(err) == 1 and match in err[0], err
+    (tmp_path / "config.yml").write_text("args: {}\n")
+    with pytest.raises(FileNotFoundError, match="no ARS checkpoint"):
+        ars.resume_args(tmp_path)
+
+
 @pytest.mark.parametrize(("change", "match"), [
     ({"top": 3, "directions": 2}, "top must be at most directions"),
     ({"noise": 0.0}, "noise must be a positive number"),
