@@ -158,13 +158,11 @@ class ARSArgs:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name} must be an integer >= 1, got {v!r}")
-        q = self.tail_fraction
-        if isinstance(q, bool) or not isinstance(q, (int, float)) or not 0 < q <= 1:
-            raise ValueError(f"tail_fraction must be a fraction in (0, 1], got {q!r}")
-        b = self.feedback_bound
-        if isinstance(b, bool) or not isinstance(b, (int, float)) or not 0 < b <= 1:
-            raise ValueError(f"feedback_bound must be a fraction in (0, 1] of residual_scale, got {b!r}")
-        if b < 1 and not self.knots:
+        for name, of in (("tail_fraction", ""), ("feedback_bound", " of residual_scale")):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v <= 1:
+                raise ValueError(f"{name} must be a fraction in (0, 1]{of}, got {v!r}")
+        if self.feedback_bound < 1 and not self.knots:
             raise ValueError("feedback_bound < 1 needs knots: without a time basis it only lowers residual_scale")
         if self.top > self.directions:
             raise ValueError(f"top must be at most directions ({self.directions}), got {self.top}")

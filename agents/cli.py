@@ -502,10 +502,9 @@ def _search(args: argparse.Namespace) -> int:
 
 def _ars(args: argparse.Namespace) -> int:
     if args.resume is not None:
-        defaults = vars(build_parser().parse_args(["ars"]))
-        given = [d for d, v in vars(args).items() if d not in ("func", "command", "resume") and v != defaults.get(d)]
-        if given:
-            flag = "--" + given[0].replace("_", "-")
+        given = _given_dests(args, "ars")
+        if given:  # a switch that defaults to on is given as --no-NAME (build_parser)
+            flag = ("--no-" if getattr(ars.ARSArgs(), given[0], None) is True else "--") + given[0].replace("_", "-")
             raise UserError(f"{flag}: cannot be combined with --resume (a resume continues the run as configured)")
         with _flag("--resume"):
             config = ars.resume_args(args.resume)
@@ -545,6 +544,12 @@ _ENV_DESTS = ("env_json", "episode_s", "ctrl_dt", "preset")
 _FANOUT_DESTS = ("seeds", "backend", "ray_address")
 
 
+def _given_dests(ns: argparse.Namespace, command: str) -> list[str]:
+    """The options of ``command`` given with another value than their default (dest names), besides --resume."""
+    defaults = vars(build_parser().parse_args([command]))
+    return [d for d, v in vars(ns).items() if d not in ("func", "command", "resume") and v != defaults.get(d)]
+
+
 def _resume_args(ns: argparse.Namespace) -> TrainArgs:
     """The TrainArgs of ``--resume RUN``: the saved run's, with the options given checked against them.
 
@@ -555,11 +560,9 @@ def _resume_args(ns: argparse.Namespace) -> TrainArgs:
     with _flag("--resume"):
         saved = read_run_config(run)["args"]
         checkpoint.read_checkpoint(run)
-    defaults = vars(build_parser().parse_args(["train"]))
     free: dict[str, Any] = {}
-    for dest, value in vars(ns).items():
-        if dest in ("func", "command", "resume") or value == defaults.get(dest):
-            continue
+    for dest in _given_dests(ns, "train"):
+        value = getattr(ns, dest)
         flag = _TRAIN_DEST_FLAGS.get(dest, "--" + dest.replace("_", "-"))
         if dest in _FANOUT_DESTS:
             raise UserError(f"{flag}: cannot be combined with --resume (a resume continues one run)")

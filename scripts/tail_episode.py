@@ -61,6 +61,7 @@ def main(argv: list[str] | None = None) -> None:
     from agents.report import markdown_head
     from agents.rollout import rollout_batch
     from agents.seeds import check_train_seed
+    from quav_gym import metrics
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", default=DEFAULT_RUN, help="a shipped acceleration-level agent (run folder)")
@@ -88,8 +89,8 @@ def main(argv: list[str] | None = None) -> None:
              "The controllers hold the nominal parameters. Position error is 3-D; the z error is positive above "
              "the reference; thrust is the applied collective u1 over m g; tilt is max(|roll|, |pitch|).", ""]
     for name, log, res in (("agent", agent, residual), ("nlimc@tuned", prior, None)):
-        e = np.asarray(log["pos"]) - np.asarray(log["ref_pos"])
-        rmse = float(np.sqrt(np.mean(np.sum(e[:int(log["steps"])] ** 2, axis=1))))
+        n = int(log["steps"])
+        rmse = metrics.rmse_3d(log["pos"][:n], log["ref_pos"][:n])
         lines += [f"## {name}: RMSE {rmse:.4f} m over the episode", "",
                   head + (" residual [m/s^2] |" if res is not None else ""),
                   "|---" * (7 if res is not None else 6) + "|"]

@@ -216,7 +216,8 @@ def test_resume_needs_a_checkpoint_and_no_other_option(tmp_path, capsys):
     from agents import cli
 
     for argv, match in ((["--resume", str(tmp_path)], "--resume: no run folder with a config.yml"),
-                        (["--resume", str(tmp_path), "--noise", "0.1"], "--noise: cannot be combined with --resume")):
+                        (["--resume", str(tmp_path), "--noise", "0.1"], "--noise: cannot be combined with --resume"),
+                        (["--resume", str(tmp_path), "--no-plain"], "--no-plain: cannot be combined with --resume")):
         with pytest.raises(SystemExit) as exc:
             cli.main(["ars", *argv])
         err = capsys.readouterr().err.strip().splitlines()
