@@ -341,6 +341,8 @@ def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
     if not resume:
         config = _config(args, env_kwargs, model.policy.features_dim)
         (run_dir / "config.yml").write_text(yaml.safe_dump(plain(config), sort_keys=False))
+    else:
+        _record_iterations(run_dir, args.iterations)
     with StopOnSignal() as stop:
         for it in range(done, args.iterations):
             seeds = [int(ARS_SEEDS[i]) for i in rng.choice(len(ARS_SEEDS), args.episodes, replace=False)]
@@ -385,21 +387,46 @@ def read_state(run_dir: str | pathlib.Path) -> dict[str, Any]:
     return state
 
 
-def resume_args(run_dir: str | pathlib.Path) -> ARSArgs:
+def resume_args(run_dir: str | pathlib.Path, iterations: int | None = None) -> ARSArgs:
     """The :class:`ARSArgs` of the run in ``run_dir`` (its config.yml), to continue it with ``train(.., resume=True)``.
+
+    Args:
+        run_dir: The run folder.
+        iterations: Iterations in all, instead of the configured number (None: as configured). More than the
+            configured number extends the run, a finished one too: nothing in an iteration depends on how many
+            follow it, so the result is the run that was configured with ``iterations`` from the start, bit for
+            bit. It may not be fewer than the iterations already done.
 
     Raises:
         FileNotFoundError: No config.yml or no checkpoint.
+        ValueError: ``iterations`` is not an integer >= 1 or is below the iterations done (naming it).
     """
     path = pathlib.Path(run_dir) / "config.yml"
     if not path.is_file():
         raise FileNotFoundError(f"no run folder with a config.yml at {run_dir}")
-    read_state(run_dir)
+    done = int(read_state(run_dir)["iteration"])
     saved = yaml.safe_load(path.read_text())["args"]
     fields = {f.name: saved[f.name] for f in dataclasses.fields(ARSArgs) if f.name in saved}
     fields["taus"] = tuple(fields.get("taus", ()))
     fields["out"] = str(run_dir)  # the run continues where it is (its folder may have moved since)
-    return ARSArgs(**fields).validate()
+    if iterations is not None:
+        fields["iterations"] = iterations
+    args = ARSArgs(**fields).validate()
+    if args.iterations < done:
+        raise ValueError(f"iterations must be at least the {done} the run has done, got {args.iterations}")
+    return args
+
+
+def _record_iterations(run_dir: pathlib.Path, iterations: int) -> None:
+    """Set the iterations of a resumed run's config.yml to ``iterations`` if they differ, noting the command."""
+    path = run_dir / "config.yml"
+    config = yaml.safe_load(path.read_text())
+    if config["args"].get("iterations") == iterations:
+        return
+    config["args"]["iterations"] = iterations
+    config["hyperparams"]["iterations"] = iterations
+    config.setdefault("extended_by", []).append(" ".join(sys.argv))
+    atomic_write(path, lambda tmp: tmp.write_text(yaml.safe_dump(config, sort_keys=False)))
 
 
 def _save_state(run_dir: pathlib.Path, state: dict[str, Any]) -> None:

@@ -502,14 +502,19 @@ def _search(args: argparse.Namespace) -> int:
 
 def _ars(args: argparse.Namespace) -> int:
     if args.resume is not None:
-        given = _given_dests(args, "ars")
+        given = [d for d in _given_dests(args, "ars") if d != "iterations"]
         if given:  # a switch that defaults to on is given as --no-NAME (build_parser)
             flag = ("--no-" if getattr(ars.ARSArgs(), given[0], None) is True else "--") + given[0].replace("_", "-")
-            raise UserError(f"{flag}: cannot be combined with --resume (a resume continues the run as configured)")
+            raise UserError(f"{flag}: cannot be combined with --resume (a resume continues the run as configured; "
+                            "only --iterations may change)")
         with _flag("--resume"):
-            config = ars.resume_args(args.resume)
+            ars.resume_args(args.resume)  # the run folder first: its errors name --resume
+        with _flag("--iterations"):
+            config = ars.resume_args(args.resume, args.iterations)
         resume = True
     else:
+        if args.iterations is None:  # None only tells a resume whether --iterations was given
+            args.iterations = ars.ARSArgs.iterations
         fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(ars.ARSArgs)
                   if f.name not in ("prior_config", "env_kwargs", "taus")}
         with _flag("--taus"):
@@ -879,11 +884,13 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
         kind = float if isinstance(value, float) else int if isinstance(value, int) else str
         ar.add_argument("--" + f.name.replace("_", "-"), type=kind, default=value, help=docs[f.name]
                         + (f" Default {value}." if value is not None else ""))
+    ar.set_defaults(iterations=None)  # a resume must see whether it was given (help: the default above)
     _add_prior_json(ar, docs["prior_config"] + f" As a JSON object; default {json.dumps(ad.prior_config)}.")
     _add_scenario(ar)
     _add_env_overrides(ar)
     _add_resume(ar, "continue a stopped run (SIGINT/SIGTERM) from its checkpoint, as configured in its config.yml; "
-                "no other option")
+                "with --iterations N, continue a run (a finished one too) to N iterations in all, the same run as one "
+                "configured with N from the start; no other option")
     ar.set_defaults(func=_ars)
 
     tr = sub.add_parser("train", help="train an SB3 agent (optionally residual on a controller) and evaluate it")

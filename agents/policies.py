@@ -97,6 +97,19 @@ class ControllerPolicy:
             self._steps = np.zeros(n, dtype=np.int64)
         return self._ctrl
 
+    def shadow(self) -> ControllerPolicy:
+        """A copy to call ``predict`` on without advancing this policy (the residual's zero-residual preview).
+
+        It is ``copy.deepcopy(self)`` except that what no call changes in place is shared: the prototype, the
+        nominal parameters and the controller's :meth:`~baselines.base.ControllerBase.read_only_parts`. Its calls
+        give the same results as the deep copy's, bit for bit (tested for every controller).
+        """
+        memo: dict[int, Any] = {id(self._proto): self._proto, id(self.nominal): self.nominal}
+        parts = getattr(self._ctrl, "read_only_parts", None)
+        if parts is not None:
+            memo.update(parts())
+        return copy.deepcopy(self, memo)
+
     def reset(self, index: int | None = None) -> None:
         """Restart one env's row (or every row) of the controller and its clock."""
         ctrl = self._ensure(max(self.n, 1))
@@ -222,6 +235,11 @@ class _RowDiagnostics(Sequence[dict[str, Any]]):
 
     def __len__(self) -> int:
         return self._n
+
+    @property
+    def batched(self) -> dict[str, Any]:
+        """The batched dict itself (values with leading axis n), for readers that take every row at once."""
+        return self._diag
 
     def __getitem__(self, i: int) -> dict[str, Any]:  # type: ignore[override]
         if not -self._n <= i < self._n:

@@ -134,7 +134,7 @@ class _Prior:
     def preview(self, obs: npt.ArrayLike) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
         """(zero-residual action, augmented observation) for ``obs``, computed on a copy: the prior does not advance."""
         shadow = copy.copy(self)
-        shadow.policy = copy.deepcopy(self.policy)
+        shadow.policy = self.policy.shadow()
         a = shadow.act(obs)
         return a, shadow.features(obs, a)
 
@@ -485,7 +485,7 @@ class ResidualPolicy:
         acc = getattr(self, "level", "wrench") == "acceleration"
         if acc:
             fit_batch(prior, batch)
-        seen = copy.deepcopy(prior) if acc else prior  # at the acceleration level the features come from a copy
+        seen = prior.shadow() if acc else prior  # at the acceleration level the features come from a copy
         prior_action, _ = seen.predict(batch, episode_start=start, deterministic=True)
         prior_action = np.asarray(prior_action, dtype=np.float32).reshape(n, 4)
         self._clock = clock = np.where(start, 1, clock + 1)

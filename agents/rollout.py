@@ -204,7 +204,8 @@ def attitude_refs(policy: Any, n: int, ref_yaw: npt.ArrayLike) -> tuple[npt.NDAr
     The diagnostics are read in either form: a dict of batched values (``diagnostics["att_ref"][i]``), or a
     sequence of per-env dicts (``diagnostics[i]["att_ref"]``). A policy with a ``batch_controller`` (the batched
     :class:`~agents.policies.ControllerPolicy`) is read through that controller's own ``diagnostics``, a dict
-    of (n, ...) arrays, which costs nothing per row; otherwise ``policy.diagnostics`` is read. Rows without
+    of (n, ...) arrays, which costs nothing per row; otherwise ``policy.diagnostics`` is read, through its batched
+    dict when it is a per-row view of one (a residual policy's prior). Rows without
     ``att_ref`` get (0, 0, psi_ref); without ``att_ref_raw`` the raw reference is the filtered one. A policy
     without diagnostics gets (0, 0, psi_ref) for both.
 
@@ -245,7 +246,12 @@ def _diagnostics(policy: Any) -> Any:
     """The batched controller's dict of diagnostics when the policy has one, else ``policy.diagnostics``."""
     ctrl = getattr(policy, "batch_controller", None)
     diags = getattr(ctrl, "diagnostics", None) if ctrl is not None else None
-    return diags if isinstance(diags, Mapping) else getattr(policy, "diagnostics", None)
+    if isinstance(diags, Mapping):
+        return diags
+    diags = getattr(policy, "diagnostics", None)
+    # A per-row view of one batched dict (a residual policy's prior): read the dict, not n dicts built per step.
+    batched = getattr(diags, "batched", None)
+    return batched if isinstance(batched, Mapping) else diags
 
 
 def _batched(value: Any, n: int, default: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:

@@ -213,6 +213,20 @@ class ControllerBase:
         """The controller's memory, (n, k) (k = 0 here)."""
         return np.zeros((self.n, 0))
 
+    def read_only_parts(self) -> dict[int, Any]:
+        """``copy.deepcopy`` memo entries under which a copy shares what no call changes in place.
+
+        The configuration, the nominal parameters and the reset snapshot are only read by calls (a reset replaces
+        them), and the last diagnostics are replaced key by key, so a shallow copy of them will do. A deepcopy
+        with this memo is therefore a copy whose calls leave this controller as it is, at a fraction of the cost
+        of a full one (the snapshot and the diagnostics are most of the controller's arrays).
+        """
+        memo: dict[int, Any] = {id(self.diagnostics): dict(self.diagnostics)}
+        for part in (self.config, self.params, self._fresh):
+            if part is not None:
+                memo[id(part)] = part
+        return memo
+
     # Subclass hooks --------------------------------------------------------------------------------------
     def _reset(self) -> None:
         raise NotImplementedError

@@ -7,6 +7,7 @@ import dataclasses
 import gymnasium as gym
 import numpy as np
 import pytest
+import yaml
 from gymnasium import spaces
 
 import quav_gym  # noqa: F401
@@ -210,6 +211,27 @@ def test_a_stopped_run_resumes_to_the_same_weights_bit_for_bit(tmp_path, monkeyp
     assert sorted(p.name for p in (part / "snapshots").iterdir()) == \
         sorted(p.name for p in (full / "snapshots").iterdir())
     assert (part / "timing.json").is_file()
+
+
+def test_iterations_extend_a_finished_run_to_the_longer_run_bit_for_bit(tmp_path, capsys):
+    from agents import cli
+
+    full = ars.train(ars.ARSArgs(seed=5, out=str(tmp_path / "full"), **{**TINY, "iterations": 3}))
+    short = ars.train(ars.ARSArgs(seed=5, out=str(tmp_path / "short"), **{**TINY, "iterations": 1}))
+    assert (short / "model.zip").exists() and ars.read_state(short)["iteration"] == 1
+    assert cli.main(["ars", "--resume", str(short), "--iterations", "3"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    assert ars.read_state(short)["weights"] == ars.read_state(full)["weights"]  # float64, bit for bit
+    a, b = ev.load_agent(full), ev.load_agent(short)
+    assert np.array_equal(a.target.model.model.policy.weights, b.target.model.model.policy.weights)
+    config = yaml.safe_load((short / "config.yml").read_text())
+    assert config["args"]["iterations"] == config["hyperparams"]["iterations"] == 3
+    assert len(config["extended_by"]) == 1
+    assert ars.resume_args(short).iterations == 3  # a later resume continues the extended run
+    with pytest.raises(SystemExit) as exc:  # fewer than done
+        cli.main(["ars", "--resume", str(short), "--iterations", "2"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 2 and len(err) == 1 and "--iterations: iterations must be at least the 3" in err[0], err
 
 
 def test_resume_needs_a_checkpoint_and_no_other_option(tmp_path, capsys):

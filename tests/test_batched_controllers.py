@@ -143,3 +143,31 @@ def test_policy_batch_equals_single_policies(cid, preset, action_mode):
     assert batched.internal_state().shape[0] == 2
     for e in envs:
         e.close()
+
+
+@pytest.mark.parametrize("cid", baselines.names())
+def test_shadow_calls_equal_a_deep_copys_and_leave_the_policy_as_it_was(cid, envs):
+    # The residual's zero-residual preview runs on ControllerPolicy.shadow() instead of a deep copy: it must
+    # act as the deep copy does, bit for bit, through a row restart, and never touch the policy it came from.
+    policy = ControllerPolicy(cid, envs[0])
+    obs = np.stack([e.reset(seed=40 + i)[0] for i, e in enumerate(envs)])
+    start = np.ones(N, dtype=bool)
+    for _ in range(20):
+        action, _ = policy.predict(obs, episode_start=start)
+        obs = np.stack([e.step(a)[0] for e, a in zip(envs, action, strict=True)])
+        start = np.zeros(N, dtype=bool)
+    before = internal_states(policy.batch_controller).copy()
+    untouched, deep, shadow = copy.deepcopy(policy), copy.deepcopy(policy), policy.shadow()
+    restart = np.array([False, True, False])
+    for k in range(3):
+        a, _ = deep.predict(obs, episode_start=restart if k == 1 else start)
+        b, _ = shadow.predict(obs, episode_start=restart if k == 1 else start)
+        assert np.array_equal(a, b)
+        assert np.array_equal(internal_states(deep.batch_controller), internal_states(shadow.batch_controller))
+        da, db = deep.batch_controller.diagnostics, shadow.batch_controller.diagnostics
+        assert da.keys() == db.keys() and all(np.array_equal(da[k], db[k]) for k in da)
+    assert np.array_equal(internal_states(policy.batch_controller), before)
+    after, _ = policy.predict(obs, episode_start=start)  # and it acts as a copy taken before the shadow's calls
+    first, _ = untouched.predict(obs, episode_start=start)
+    assert np.array_equal(after, first)
+    assert np.array_equal(internal_states(policy.batch_controller), internal_states(untouched.batch_controller))
