@@ -219,6 +219,16 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                                        "env_kwargs": {"randomize_ranges": {"m": 0.4}}}},
                               "ARS residual as ars-acc-ff30-fade, trained with the mass randomised +-40 % instead of "
                               "+-30 %"),
+    # Its ablation without any feedback: no feature but the 11 hat functions of the clock (no taus, no plain copy),
+    # so the residual is one open-loop correction of the catch-up, the same in every episode. One-seed pilot on
+    # training seeds 9000..9249 (results/pilots_m40_structure.md): -22.0 % against NLIMC (median -9.6 %), where
+    # ars-acc-ff30-fade-m40's seed 0 is at -16.2 % (median -13.2 %).
+    "ars-acc-ffonly-m40": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
+                            "ars": {"taus": (), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0,
+                                    "knots": 11, "knot_dt": 0.1, "knot_scale": 30.0, "plain": False,
+                                    "env_kwargs": {"randomize_ranges": {"m": 0.4}}}},
+                           "ARS open-loop feedforward alone (11 knots over the first second, no feedback), trained "
+                           "as ars-acc-ff30-fade-m40"),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
     # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds

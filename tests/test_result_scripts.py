@@ -1,5 +1,5 @@
-"""The scripts behind results/ tables: light_seeds, ablation_table, catchup_feedforward, residual_magnitude and
-tail_episode."""
+"""The scripts behind results/ tables: light_seeds, ablation_table, catchup_feedforward, residual_magnitude,
+tail_episode and pilot_score."""
 
 from __future__ import annotations
 
@@ -106,4 +106,37 @@ def test_tail_episode_rows_and_bad_arguments(tmp_path, capsys):
     for argv, match in ((["--seed", "10000"], "--seed:"), (["--run", str(tmp_path)], "--run: no run folder")):
         with pytest.raises(SystemExit) as exc:
             te.main([*argv, "--out", str(tmp_path / "x.md")])
+        assert exc.value.code == 2 and match in capsys.readouterr().err
+
+
+def test_pilot_score_writes_a_row_per_run_and_refuses_evaluation_seeds(tmp_path, capsys):
+    from scripts import pilot_score as ps
+
+    run = ps.ROOT / "results" / "agents" / "ars-acc-ff30-fade-m40"
+    out = tmp_path / "p.md"
+    ps.main([str(run), "--seeds", "9000-9001", "--jobs", "1", "--out", str(out)])
+    rows = [r for r in out.read_text().splitlines() if r.startswith("| `")]
+    assert [r.split("|")[1].strip() for r in rows] == ["`nlimc@tuned`", "`ars-acc-ff30-fade-m40`"]
+    assert rows[1].count("|") == 10 and " % |" in rows[1]
+    for argv, match in ((["--seeds", "9999-10000"], "--seeds:"), ([], "is not a finished run folder")):
+        with pytest.raises(SystemExit) as exc:
+            ps.main([str(tmp_path if not argv else run), *argv, "--out", str(out)])
+        assert exc.value.code == 2 and match in capsys.readouterr().err
+
+
+def test_catchup_oracle_fits_each_seed_and_checks_its_arguments(tmp_path, capsys):
+    from scripts import catchup_oracle as co
+
+    out = tmp_path / "o.md"
+    co.main(["--seeds", "9250-9250", "--evals", "40", "--out", str(out)])
+    text = out.read_text()
+    rows = [r for r in text.splitlines() if r.startswith("| ") and not r.startswith("| policy")
+            and not r.startswith("| seed")]
+    assert [r.split("|")[1].strip() for r in rows[:2]] == ["NLIMC", "clairvoyant fit"]
+    fit = co.clairvoyant(9250, 40, 2.0)
+    assert fit["fit_after"] <= fit["fit_before"] and np.all(np.abs(fit["knots"]) <= 2.0)  # Powell never worsens
+    for argv, match in ((["--seeds", "10000-10001"], "--seeds:"), (["--bound", "7"], "--bound must lie"),
+                        (["--agent", str(tmp_path)], "--agent:")):
+        with pytest.raises(SystemExit) as exc:
+            co.main([*argv, "--out", str(out)])
         assert exc.value.code == 2 and match in capsys.readouterr().err
