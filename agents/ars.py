@@ -328,14 +328,14 @@ def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
     else:
         draws = rng.choice(len(ARS_SEEDS), args.stats_episodes, replace=False)
         probe = _Bank(ACTION_DIMS[args.level])
-        policy._model = probe
+        policy.model = probe
         mean, var, steps = _statistics(policy, probe, env_kwargs, [int(ARS_SEEDS[i]) for i in draws])
     vn = _normalizer(obs_space, act_space, mean, var, float(args.clip_obs))
     clock_std = float(np.sqrt(var[-1] + vn.epsilon))
     model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed, args.knots,
                        float(args.knot_dt), float(args.knot_scale), args.plain, float(args.feedback_bound))
     bank = _Bank(ACTION_DIMS[args.level], model.policy, vn)
-    policy._model = bank
+    policy.model = bank
     weights = np.array(state["weights"]) if resume else np.zeros((ACTION_DIMS[args.level],
                                                                   model.policy.features_dim))
     if not resume:

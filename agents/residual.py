@@ -431,6 +431,15 @@ class ResidualPolicy:
             self._model = view(loaded) if view is not None else loaded
         return self._model
 
+    @model.setter
+    def model(self, value: Any) -> None:
+        """Fly ``value`` (anything with SB3's ``predict`` on the augmented observation) instead of the saved model.
+
+        ARS's trainer sets its bank of candidates this way. Like a loaded model it is not pickled (an unpickled
+        policy loads ``model_path``), and :meth:`reset` drops it when there is a ``model_view``.
+        """
+        self._model = value
+
     @property
     def feature_dim(self) -> int:
         """Length of the augmented observation the model gets (before any ``model_view``)."""

@@ -401,6 +401,6 @@ def test_residual_policy_pickles_without_the_model(tmp_path):
     import pickle
 
     p = ResidualPolicy(tmp_path / "missing.zip", "st-smc", 0.2, {"episode_s": 0.5}, algo="sac")
-    p._model = object()  # a loaded model is not part of the pickled state
+    p.model = object()  # a loaded model is not part of the pickled state
     q = pickle.loads(pickle.dumps(p))
     assert q._model is None and q.prior_name == "st-smc" and q.name == "sac+st-smc"

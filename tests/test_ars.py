@@ -153,7 +153,7 @@ def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
                         level="acceleration")
     bank = ars._Bank(3, model.policy, vn)
     bank.weights, bank.rows_per = model.policy.weights[None], 2
-    rp._model = bank
+    rp.model = bank
     for x, y in zip(flown, rollout_batch(rp, [9000, 9001], kw), strict=True):
         assert np.array_equal(x["pos"], y["pos"]) and np.array_equal(x["action"], y["action"])
     rows = (a / "progress.csv").read_text().splitlines()

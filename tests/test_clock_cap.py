@@ -53,7 +53,7 @@ def test_wrapper_vec_and_policy_see_the_same_capped_clock():
     feats = venv.reset()
     rp = ResidualPolicy("unused.zip", "nlimc", None, KW, algo="ppo", level="acceleration", clock_cap_s=CAP)
     rec = _Recorder()
-    rp._model = rec
+    rp.model = rec
     rollout_batch(rp, [seed + i for i in range(n)], KW)
     for k in range(9):  # the policy is asked on steps 1..10; the 10th observation of the wrapper ends the episode
         assert np.array_equal(feats, np.stack(w_obs)) and np.array_equal(feats, rec.seen[k])

@@ -190,7 +190,7 @@ def test_residual_policy_with_a_zero_residual_flies_the_prior(level, dim):
 
     kw = {"episode_s": 0.3}
     rp = ResidualPolicy("unused.zip", "st-smc", None, kw, algo="sac", level=level)
-    rp._model = _ZeroModel(dim)
+    rp.model = _ZeroModel(dim)
     assert rp.scale == DEFAULT_SCALES[level]
     got = rollout_batch(rp, [3, 4], kw)
     want = rollout_batch(ControllerPolicy("st-smc", gym.make("QuavWind-v0", **kw)), [3, 4], kw)
@@ -220,7 +220,7 @@ def test_residual_policy_reports_the_residual_it_applied(level, raw):
 
     kw = {"episode_s": 0.1}
     rp = ResidualPolicy("unused.zip", "st-smc", 0.5, kw, algo="sac", level=level)
-    rp._model = _ConstModel(raw)
+    rp.model = _ConstModel(raw)
     assert rp.last_residual is None
     env = gym.make("QuavWind-v0", **kw)
     obs, _ = env.reset(seed=1)
