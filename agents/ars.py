@@ -34,7 +34,8 @@ and the progress rows) is small, so it is written after every iteration to ``che
 (atomically, as :mod:`agents.checkpoint` writes SB3 checkpoints). SIGINT or SIGTERM ends the run cleanly after the
 iteration in flight, without ``model.zip``, and ``python train.py ars --resume RUN`` (:func:`resume_args`, then
 :func:`train` with ``resume=True``) continues it from its config.yml to the same iterations: the resumed run ends
-with the same weights, bit for bit, as one that was never stopped (tested).
+with the same weights, bit for bit, as one that was never stopped (tested). ``--resume RUN --iterations N`` continues
+it, a finished run too, to N iterations in all: the run configured with N from the start, bit for bit (tested).
 """
 
 from __future__ import annotations

@@ -310,6 +310,15 @@ def rows_by(ev: Any, policy: str, key: str) -> np.ndarray:
     return np.array([float(r[key]) for r in rows])
 
 
+def snapshot_spec(run: pathlib.Path, steps: int, folder: pathlib.Path) -> Any:
+    """The agent spec of one snapshot of ``run``, named ``<run>@<env steps>``."""
+    from agents.evaluate import load_agent
+
+    # A snapshot folder plus its run's config.yml is a run folder load_agent understands.
+    shutil.copy2(run / "config.yml", folder / "config.yml")
+    return dataclasses.replace(load_agent(folder), name=f"{run.name}@{steps}")
+
+
 def _tv(ev: Any, policy: str) -> np.ndarray:
     return sum(rows_by(ev, policy, f"tv_u{i}") for i in (2, 3, 4))  # type: ignore[return-value]
 
@@ -389,11 +398,7 @@ def cmd_report(ns: argparse.Namespace) -> None:
             # Every other snapshot (4 points per run): each snapshot is one batched rollout whose cost is per step,
             # not per seed, so the points, not the seeds, set the report's wall time.
             snaps = snapshots(run)[1::2]
-            snap_specs = []
-            for steps, folder in snaps:
-                # A snapshot folder plus its run's config.yml is a run folder load_agent understands.
-                shutil.copy2(run / "config.yml", folder / "config.yml")
-                snap_specs.append(dataclasses.replace(load_agent(folder), name=f"{run.name}@{steps}"))
+            snap_specs = [snapshot_spec(run, steps, folder) for steps, folder in snaps]
             if snap_specs:
                 cev = evaluate(snap_specs, EvalConfig(seeds=ns.curve_seeds, jobs=ns.jobs, save_logs=False,
                                                       progress=False))

@@ -30,6 +30,11 @@ from scripts.agents_experiment import CONFIGS, RUNS, rows_by  # noqa: E402
 PRIOR = "nlimc@tuned"
 
 
+def blow_ups(rmse: np.ndarray, prior: np.ndarray, seeds: list[int]) -> list[str]:
+    """``"seed (RMSE, prior's RMSE)"`` [m] of each episode whose RMSE is above twice the prior's plus 1 cm."""
+    return [f"{seeds[j]} ({rmse[j]:.3f}, {prior[j]:.3f})" for j in np.flatnonzero(rmse > 2 * prior + 0.01)]
+
+
 def table(configs: list[str], seeds: list[int], jobs: int, allow_train: bool) -> list[str]:
     """One row per agent (and NLIMC) on ``seeds``."""
     from agents.evaluate import EvalConfig, evaluate, load_agent
@@ -50,7 +55,7 @@ def table(configs: list[str], seeds: list[int], jobs: int, allow_train: bool) ->
     for s in specs:
         a = rows_by(ev, s.name, "rmse_3d")
         d = describe(a)
-        bad = [f"{order[j]} ({a[j]:.3f}, {prior[j]:.3f})" for j in np.flatnonzero(a > 2 * prior + 0.01)]
+        bad = blow_ups(a, prior, order)
         lines.append(f"| `{s.name}` | {d['mean']:.4f} | {np.median(a):.4f} | {d['iqm']:.4f} | "
                      f"{100 * (d['mean'] / p['mean'] - 1):+.1f} % | {np.mean(a < prior):.2f} | "
                      f"{rows_by(ev, s.name, 'crashed').mean():.2f} | {', '.join(bad) or 'none'} |")

@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -28,7 +27,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from scripts.agents_experiment import rows_by  # noqa: E402
+from scripts.agents_experiment import rows_by, snapshot_spec  # noqa: E402
+from scripts.ars_tail import blow_ups  # noqa: E402
 
 PRIOR = "nlimc@tuned"
 
@@ -41,10 +41,7 @@ def specs_of(runs: list[Path], with_snapshots: bool) -> list[Any]:
     specs = []
     for run in runs:
         if with_snapshots:
-            for steps, folder in snapshots(run):
-                # A snapshot folder plus its run's config.yml is a run folder load_agent understands.
-                shutil.copy2(run / "config.yml", folder / "config.yml")
-                specs.append(dataclasses.replace(load_agent(folder), name=f"{run.name}@{steps}"))
+            specs += [snapshot_spec(run, steps, folder) for steps, folder in snapshots(run)]
         specs.append(dataclasses.replace(load_agent(run), name=run.name))
     return specs
 
@@ -66,8 +63,7 @@ def table(specs: list[Any], seeds: list[int], jobs: int) -> list[str]:
         d = paired_difference(a["rmse_3d"], prior["rmse_3d"])
         rel = {k: 100 * (np.nanmean(a[k]) / np.nanmean(prior[k]) - 1) for k in ("rmse_3d", "rmse_start",
                                                                                 "rmse_settled")}
-        bad = [f"{order[j]} ({a['rmse_3d'][j]:.3f}, {prior['rmse_3d'][j]:.3f})"
-               for j in np.flatnonzero(a["rmse_3d"] > 2 * prior["rmse_3d"] + 0.01)]
+        bad = blow_ups(a["rmse_3d"], prior["rmse_3d"], order)
         lines.append(f"| `{s.name}` | {a['rmse_3d'].mean():.4f} | {d['diff_mean']:+.4f} [{d['diff_lo']:+.4f}, "
                      f"{d['diff_hi']:+.4f}] | {rel['rmse_3d']:+.1f} % | "
                      f"{100 * np.median(a['rmse_3d'] / prior['rmse_3d'] - 1):+.1f} % | {rel['rmse_start']:+.1f} % | "
