@@ -24,7 +24,8 @@ The observation statistics (VecNormalize, fixed for the run) come from ``stats_e
 alone. Entries that hardly vary there (std below 1 % of the statistics' own scale) are given a huge variance, so
 the policy ignores them. The run folder has what :func:`agents.evaluate.load_agent` reads: ``model.zip`` (an
 ``sb3_contrib.ARS`` model), ``vecnormalize.pkl`` and ``config.yml`` (algorithm ``ars``). It also has
-``timing.json``, ``progress.csv`` (one row per iteration) and ``snapshots/<env steps>/``. So
+``timing.json``, ``progress.csv`` (one row per iteration), ``snapshots/<env steps>/`` and, with ``select_seeds``,
+``best/``: the snapshot (or final weights) with the lowest J on held-out training seeds (SELECT_SEEDS). So
 ``python train.py eval --policies RUN`` and the agents report work on it unchanged.
 
 ``python train.py ars --seed 0 --out runs/ars/seed0`` trains one run (``--help`` for the settings).
@@ -68,6 +69,11 @@ from quav_gym.env import OBS_BOUND
 
 #: Training seeds ARS draws its episodes from: below the validation seeds 9000.. (reports, searches).
 ARS_SEEDS = range(0, 9000)
+#: Training seeds of the selection of the best snapshot (``select_seeds``): the first N of them. Disjoint from
+#: ARS_SEEDS and from the seeds reports and pilots score on (9000..9249), and below the evaluation seeds.
+SELECT_SEEDS = range(9500, 10000)
+#: The best snapshot's folder in the run folder, and the record of its score.
+BEST_DIR = "best"
 #: Std below which an observation entry counts as constant in the statistics (units of that entry).
 CONSTANT_STD = 1e-2
 #: The variance given to a constant entry: it then normalises to about 0, whatever it does later.
@@ -98,6 +104,13 @@ class ARSArgs:
     knot_scale: float = 5.0
     """Height of the hat functions: a weight perturbation moves the feedforward that many times as far as it
     moves the feedback on a feature of unit size."""
+    knot_inputs: tuple[int, ...] = ()
+    """Entries of the residual observation (0-based indices, agents.residual) whose normalised values times each hat
+    function are features too: a feedback on them whose gains vary with time through the catch-up, so the
+    correction can depend on what the episode has shown so far (empty: none; needs knots)."""
+    knot_input_scale: float = 1.0
+    """Height of those products: a weight perturbation moves their part of the residual that many times as far as it
+    moves the feedback on a feature of unit size (as knot_scale does for the time basis)."""
     plain: bool = True
     """Whether the normalised observation itself is a feature. False: only its clock-modulated copies and the time
     basis are, so the residual fades out with the clock and the agent flies as its prior after the catch-up."""
@@ -137,6 +150,10 @@ class ARSArgs:
     """Further gym.make keywords of training."""
     snapshot_every: int = 10
     """Iterations between snapshots (for learning curves); 0: none."""
+    select_seeds: int = 0
+    """Training seeds (the first N of 9500..9999) on which every snapshot and the final weights are scored with J,
+    on the scenario itself (without env_kwargs); the best so far is kept in best/ of the run folder, as SB3's
+    EvalCallback keeps best_model (0: none; needs snapshots)."""
     out: str | None = None
     """Run folder; None: runs/ars/<prior>-seed<seed>."""
 
@@ -147,7 +164,8 @@ class ARSArgs:
         if self.level not in LEVELS:
             raise ValueError(f"level must be one of {', '.join(LEVELS)}, got {self.level!r}")
         check_prior_level(baselines.REGISTRY[self.prior], self.level)
-        for name in ("residual_scale", "noise", "step_size", "clip_obs", "knot_dt", "knot_scale"):
+        for name in ("residual_scale", "noise", "step_size", "clip_obs", "knot_dt", "knot_scale",
+                     "knot_input_scale"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and v > 0):
                 raise ValueError(f"{name} must be a positive number, got {v!r}")
@@ -167,16 +185,28 @@ class ARSArgs:
             raise ValueError("feedback_bound < 1 needs knots: without a time basis it only lowers residual_scale")
         if self.top > self.directions:
             raise ValueError(f"top must be at most directions ({self.directions}), got {self.top}")
-        for name, zero in (("knots", "no time basis"), ("snapshot_every", "none")):
+        for name, zero in (("knots", "no time basis"), ("snapshot_every", "none"), ("select_seeds", "none")):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"{name} must be an integer >= 0 (0: {zero}), got {v!r}")
+        if self.select_seeds > len(SELECT_SEEDS):
+            raise ValueError(f"select_seeds must be at most {len(SELECT_SEEDS)} (seeds {SELECT_SEEDS.start}.."
+                             f"{SELECT_SEEDS.stop - 1}), got {self.select_seeds}")
+        if self.select_seeds and not self.snapshot_every:
+            raise ValueError("select_seeds needs snapshots (snapshot_every >= 1): the candidates are the snapshots")
         if not isinstance(self.plain, bool):
             raise TypeError(f"plain must be True or False, got {self.plain!r}")
         self.taus = tuple(self.taus)
         if not all(isinstance(t, (int, float)) and not isinstance(t, bool) and math.isfinite(t) and t > 0
                    for t in self.taus):
             raise ValueError(f"taus must be positive time constants [s], got {self.taus!r}")
+        self.knot_inputs = tuple(self.knot_inputs)
+        if not all(isinstance(i, int) and not isinstance(i, bool) and i >= 0 for i in self.knot_inputs) \
+                or len(set(self.knot_inputs)) != len(self.knot_inputs):
+            raise ValueError(f"knot_inputs must be distinct indices >= 0 into the residual observation, got "
+                             f"{self.knot_inputs!r}")
+        if self.knot_inputs and not self.knots:
+            raise ValueError("knot_inputs need knots: they are multiplied by the hat functions")
         if not (self.plain or self.taus or self.knots):
             raise ValueError("plain=False needs taus or knots: the policy would have no features")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
@@ -295,6 +325,24 @@ def _normalizer(obs_space: Any, act_space: Any, mean: npt.NDArray[np.float64], v
     return vn
 
 
+def check_knot_inputs(args: ARSArgs, feature_dim: int | None = None) -> None:
+    """ValueError naming knot_inputs if one indexes past the prior's residual observation.
+
+    Args:
+        args: The settings (validated).
+        feature_dim: Length of that observation; None: built from ``args`` (the prior's internal state sets it).
+    """
+    if not args.knot_inputs:
+        return
+    if feature_dim is None:
+        feature_dim = ResidualPolicy("unused.zip", args.prior, args.residual_scale,
+                                     {"scenario": args.scenario, **args.env_kwargs}, algo="ars",
+                                     prior_config=args.prior_config, level=args.level).feature_dim
+    if max(args.knot_inputs) >= feature_dim:
+        raise ValueError(f"knot_inputs must index the residual observation of {args.prior} (0..{feature_dim - 1}), "
+                         f"got {list(args.knot_inputs)}")
+
+
 def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
     """Run ARS (module docstring) into ``args.run_dir()``; returns the run folder.
 
@@ -310,16 +358,18 @@ def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
     args.validate()
     t_start = time.perf_counter()
     run_dir = args.run_dir()
-    run_dir.mkdir(parents=True, exist_ok=True)
     env_kwargs = {"scenario": args.scenario, **args.env_kwargs}
     policy = ResidualPolicy("unused.zip", args.prior, args.residual_scale, env_kwargs, algo="ars",
                             prior_config=args.prior_config, level=args.level)
     rng = np.random.default_rng(args.seed)
     obs_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (policy.feature_dim,), np.float32)
+    check_knot_inputs(args, policy.feature_dim)
+    run_dir.mkdir(parents=True, exist_ok=True)
     act_space = spaces.Box(-1.0, 1.0, (ACTION_DIMS[args.level],), np.float32)
     rows: list[dict[str, Any]] = []
     done, earlier_s = 0, 0.0  # iterations and wall time [s] before this call
     state: dict[str, Any] = {}
+    select = [int(s) for s in SELECT_SEEDS[:args.select_seeds]]
     if resume:
         state = read_state(run_dir)
         mean, var = np.array(state["mean"]), np.array(state["var"])
@@ -334,7 +384,8 @@ def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
     vn = _normalizer(obs_space, act_space, mean, var, float(args.clip_obs))
     clock_std = float(np.sqrt(var[-1] + vn.epsilon))
     model = make_model(obs_space, act_space, args.taus, float(mean[-1]), clock_std, args.seed, args.knots,
-                       float(args.knot_dt), float(args.knot_scale), args.plain, float(args.feedback_bound))
+                       float(args.knot_dt), float(args.knot_scale), args.plain, float(args.feedback_bound),
+                       args.knot_inputs, float(args.knot_input_scale))
     bank = _Bank(ACTION_DIMS[args.level], model.policy, vn)
     policy.model = bank
     weights = np.array(state["weights"]) if resume else np.zeros((ACTION_DIMS[args.level],
@@ -359,12 +410,18 @@ def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
                          "best_return": float(r.max()), "weight_norm": float(np.linalg.norm(weights)),
                          "wall_s": wall_s})
             write_csv(run_dir / "progress.csv", rows)  # every iteration, so a long run can be watched
-            if args.snapshot_every and (it + 1) % args.snapshot_every == 0:
+            snapshot = args.snapshot_every and (it + 1) % args.snapshot_every == 0
+            if snapshot:
                 _save(model, vn, weights, run_dir / "snapshots" / str(steps))
+            if select and (snapshot or it + 1 == args.iterations):
+                state["best"] = _select(policy, bank, weights, select, {"scenario": args.scenario}, args,
+                                        state.get("best"),
+                                        {"iteration": it + 1, "env_steps": steps}, (model, vn, run_dir))
             done = it + 1
             _save_state(run_dir, {"iteration": done, "env_steps": steps, "train_s": wall_s, "weights": weights.tolist(),
                                   "rng": rng.bit_generator.state, "mean": mean.tolist(), "var": var.tolist(),
-                                  "rows": rows, "reason": stop.requested or "periodic"})
+                                  "rows": rows, "reason": stop.requested or "periodic",
+                                  **({"best": state["best"]} if "best" in state else {})})
             if stop.requested:
                 return run_dir
     _save(model, vn, weights, run_dir)
@@ -409,6 +466,7 @@ def resume_args(run_dir: str | pathlib.Path, iterations: int | None = None) -> A
     saved = yaml.safe_load(path.read_text())["args"]
     fields = {f.name: saved[f.name] for f in dataclasses.fields(ARSArgs) if f.name in saved}
     fields["taus"] = tuple(fields.get("taus", ()))
+    fields["knot_inputs"] = tuple(fields.get("knot_inputs", ()))
     fields["out"] = str(run_dir)  # the run continues where it is (its folder may have moved since)
     if iterations is not None:
         fields["iterations"] = iterations
@@ -435,6 +493,33 @@ def _save_state(run_dir: pathlib.Path, state: dict[str, Any]) -> None:
     folder = run_dir / CHECKPOINT_DIR
     folder.mkdir(parents=True, exist_ok=True)
     atomic_write(folder / STATE_FILE, lambda tmp: tmp.write_text(json.dumps(plain(state))))
+
+
+def _select(policy: ResidualPolicy, bank: _Bank, weights: npt.NDArray[np.float64], seeds: list[int],
+            env_kwargs: dict[str, Any], args: ARSArgs, best: dict[str, Any] | None, at: dict[str, int],
+            saving: tuple[Any, Any, pathlib.Path]) -> dict[str, Any]:
+    """Score ``weights`` by mean J on ``seeds``; if below ``best``'s, write them to best/ and return the new record.
+
+    ``env_kwargs`` is the task itself (the scenario without the training keywords of ``args.env_kwargs``): a run
+    trained on wider plants than the task's is still chosen for the task.
+
+    The record (also best/best.json) holds the iteration and env steps ``at`` which the weights were reached and
+    their J [m]. A tie keeps the earlier weights. The flights use no draw of the run's generator, so a run with
+    selection trains the same weights as one without.
+    """
+    bank.weights, bank.rows_per = weights[None].astype(np.float32), len(seeds)
+    logs = rollout_batch(policy, seeds, env_kwargs, batch_size=len(seeds))
+    value = float(episode_objective(logs, args.crash_penalty, args.chatter_weight).mean())
+    if best is not None and not value < best["objective"]:
+        return best
+    model, vn, run_dir = saving
+    folder = run_dir / BEST_DIR
+    _save(model, vn, weights, folder)
+    (folder / "config.yml").write_text((run_dir / "config.yml").read_text())  # a run folder load_agent takes
+    record = {**at, "objective": value, "seeds": f"{seeds[0]}..{seeds[-1]}"}
+    text = json.dumps(record, indent=2)
+    atomic_write(folder / "best.json", lambda tmp: tmp.write_text(text))
+    return record
 
 
 def _save(model: Any, vn: Any, weights: npt.NDArray[np.float64], folder: pathlib.Path) -> None:

@@ -3,7 +3,8 @@
 The agent's residual is a linear map, without bias, of its normalised observation z, of copies of z modulated
 by the time since reset, and optionally of an open-loop basis of that time:
 
-    features = [z, z * exp(-t / tau_1), ..., z * exp(-t / tau_k), s * h_0(t), ..., s * h_(m-1)(t)],
+    features = [z, z * exp(-t / tau_1), ..., z * exp(-t / tau_k), h_j(t) * z_i for each knot j and input i,
+                s * h_0(t), ..., s * h_(m-1)(t)],
     residual = clip(W @ features, -1, 1)
 
 or, with a feedback bound b < 1, ``clip(clip(W_fb @ features_fb, -b, b) + W_ff @ features_ff, -1, 1)``: the
@@ -14,6 +15,12 @@ h_j is the hat function of width dt centred at j * dt (1 there, 0 from one knot 
 W @ features is a piecewise-linear function of time through the first (m - 1) * dt seconds and zero from m * dt
 on: a feedforward the same for every episode, through the catch-up. Its height s sets how fast random search
 moves it (the same weight perturbation moves the residual s times as much).
+
+The products h_j(t) * z_i over a chosen set of inputs i (``knot_inputs``, indices into z; none by default) make the
+feedback on those inputs time-varying: its gain on z_i is a piecewise-linear function of time through the catch-up,
+zero from m * dt on. They let the correction of the catch-up depend on what the episode has shown so far (the
+errors, the prior's disturbance estimates), where the basis alone is the same correction in every episode. They
+count as feedback for the feedback bound. Their height ``knot_input_scale`` plays the part s plays for the basis.
 
 Without the plain copy z (``plain=False``) every feature fades with the clock, so the agent becomes its prior once
 the catch-up is over.
@@ -49,9 +56,10 @@ from agents.residual import CLOCK_SCALE
 
 
 class ClockModulated(BaseFeaturesExtractor):
-    """Features ``[z, z * exp(-t / tau) for each tau, knot_scale * h_j(t) for each knot]`` (module docstring).
+    """The policy's features of a normalised observation z (module docstring).
 
-    z is a normalised observation whose last entry is the clock.
+    In order: ``z`` (if plain), ``z * exp(-t / tau)`` for each tau, ``h_j(t) * z_i`` for each knot j and knot input i,
+    ``knot_scale * h_j(t)`` for each knot. z is a normalised observation whose last entry is the clock.
 
     Args:
         observation_space: The (normalised) observation space; its last entry is the prior's clock.
@@ -62,13 +70,25 @@ class ClockModulated(BaseFeaturesExtractor):
         knot_dt: Their spacing and half-width [s].
         knot_scale: Their height.
         plain: Whether z itself is a feature (False: only its modulated copies and the basis).
+        knot_inputs: Indices into z of the inputs whose products with each hat function are features (needs knots).
+        knot_input_scale: Height of those products (their weights' step size, as knot_scale for the basis).
+
+    Raises:
+        ValueError: A knot input outside z, repeated, or given without knots.
     """
 
     def __init__(self, observation_space: spaces.Box, taus: Sequence[float] = (), clock_mean: float = 0.0,
                  clock_std: float = 1.0, knots: int = 0, knot_dt: float = 0.1, knot_scale: float = 1.0,
-                 plain: bool = True) -> None:
+                 plain: bool = True, knot_inputs: Sequence[int] = (), knot_input_scale: float = 1.0) -> None:
         dim = int(observation_space.shape[0])
-        super().__init__(observation_space, features_dim=dim * (int(plain) + len(taus)) + int(knots))
+        inputs = tuple(int(i) for i in knot_inputs)
+        if inputs and not knots:
+            raise ValueError("knot_inputs need knots: they are multiplied by the hat functions")
+        if len(set(inputs)) != len(inputs) or not all(0 <= i < dim for i in inputs):
+            raise ValueError(f"knot_inputs must be distinct indices into the residual observation (0..{dim - 1}), "
+                             f"got {list(inputs)}")
+        super().__init__(observation_space,
+                         features_dim=dim * (int(plain) + len(taus)) + int(knots) * (1 + len(inputs)))
         self.plain = bool(plain)
         self.taus = tuple(float(t) for t in taus)
         self.clock_mean = float(clock_mean)
@@ -76,6 +96,8 @@ class ClockModulated(BaseFeaturesExtractor):
         self.knots = int(knots)
         self.knot_dt = float(knot_dt)
         self.knot_scale = float(knot_scale)
+        self.knot_inputs = inputs
+        self.knot_input_scale = float(knot_input_scale)
 
     def forward(self, observations: th.Tensor) -> th.Tensor:
         """The features of a batch of normalised observations (n, dim) -> (n, features_dim)."""
@@ -86,7 +108,12 @@ class ClockModulated(BaseFeaturesExtractor):
         parts += [observations * th.exp(-t / tau) for tau in self.taus]
         if self.knots:
             centres = th.arange(self.knots, dtype=observations.dtype) * self.knot_dt  # s
-            parts.append(self.knot_scale * th.clamp(1.0 - th.abs(t - centres) / self.knot_dt, min=0.0))
+            hats = th.clamp(1.0 - th.abs(t - centres) / self.knot_dt, min=0.0)  # (n, knots)
+            if self.knot_inputs:  # knot-major: h_0 * z_i for every input, then h_1 * z_i, ...
+                inputs = observations[:, list(self.knot_inputs)]
+                products = (hats[:, :, None] * inputs[:, None, :]).reshape(len(observations), -1)
+                parts.append(products if self.knot_input_scale == 1.0 else self.knot_input_scale * products)
+            parts.append(self.knot_scale * hats)
         return th.cat(parts, dim=1)
 
 
@@ -119,14 +146,17 @@ class ClockModulatedARSPolicy(ARSPolicy):
         knot_scale: As :class:`ClockModulated`.
         plain: As :class:`ClockModulated`.
         feedback_bound: Bound of the feedback part of the output, in (0, 1] of the box (1: none; module docstring).
+        knot_inputs: As :class:`ClockModulated`.
+        knot_input_scale: As :class:`ClockModulated`.
     """
 
     def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float] = (),
                  clock_mean: float = 0.0, clock_std: float = 1.0, knots: int = 0, knot_dt: float = 0.1,
-                 knot_scale: float = 1.0, plain: bool = True, feedback_bound: float = 1.0) -> None:
+                 knot_scale: float = 1.0, plain: bool = True, feedback_bound: float = 1.0,
+                 knot_inputs: Sequence[int] = (), knot_input_scale: float = 1.0) -> None:
         super().__init__(observation_space, action_space, net_arch=[], with_bias=False, squash_output=False)
         self.features_extractor = ClockModulated(observation_space, taus, clock_mean, clock_std, knots, knot_dt,
-                                                 knot_scale, plain)
+                                                 knot_scale, plain, knot_inputs, knot_input_scale)
         self.features_dim = self.features_extractor.features_dim
         linear = nn.Linear(self.features_dim, int(action_space.shape[0]), bias=False)
         nn.init.zeros_(linear.weight)
@@ -148,7 +178,8 @@ class ClockModulatedARSPolicy(ARSPolicy):
         assert isinstance(fx, ClockModulated)
         return {"observation_space": self.observation_space, "action_space": self.action_space, "taus": fx.taus,
                 "clock_mean": fx.clock_mean, "clock_std": fx.clock_std, "knots": fx.knots, "knot_dt": fx.knot_dt,
-                "knot_scale": fx.knot_scale, "plain": fx.plain, "feedback_bound": self.feedback_bound}
+                "knot_scale": fx.knot_scale, "plain": fx.plain, "feedback_bound": self.feedback_bound,
+                "knot_inputs": fx.knot_inputs, "knot_input_scale": fx.knot_input_scale}
 
     def _linear(self) -> nn.Linear:
         layer = self.action_net[0]
@@ -200,7 +231,8 @@ class SpacesEnv(gym.Env):  # type: ignore[type-arg]
 
 def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Sequence[float], clock_mean: float,
                clock_std: float, seed: int, knots: int = 0, knot_dt: float = 0.1, knot_scale: float = 1.0,
-               plain: bool = True, feedback_bound: float = 1.0) -> Any:
+               plain: bool = True, feedback_bound: float = 1.0, knot_inputs: Sequence[int] = (),
+               knot_input_scale: float = 1.0) -> Any:
     """A fresh ``sb3_contrib.ARS`` model (zero weights) of :class:`ClockModulatedARSPolicy` on these spaces.
 
     The model is only a container: :mod:`agents.ars` trains its weights on the batched engine and saves it.
@@ -208,4 +240,6 @@ def make_model(observation_space: spaces.Box, action_space: spaces.Box, taus: Se
     return ARS(ClockModulatedARSPolicy, SpacesEnv(observation_space, action_space), seed=seed, device="cpu",
                policy_kwargs={"taus": tuple(taus), "clock_mean": float(clock_mean), "clock_std": float(clock_std),
                               "knots": int(knots), "knot_dt": float(knot_dt), "knot_scale": float(knot_scale),
-                              "plain": bool(plain), "feedback_bound": float(feedback_bound)})
+                              "plain": bool(plain), "feedback_bound": float(feedback_bound),
+                              "knot_inputs": tuple(int(i) for i in knot_inputs),
+                              "knot_input_scale": float(knot_input_scale)})

@@ -500,6 +500,21 @@ def _search(args: argparse.Namespace) -> int:
     return search.main_from_args(fields, seeds)
 
 
+def _indices(text: str) -> tuple[int, ...]:
+    """Comma-separated indices and half-open ranges, ``38:41,3`` -> (38, 39, 40, 3); '' -> ()."""
+    out: list[int] = []
+    try:
+        for part in (p.strip() for p in text.split(",")):
+            if ":" in part:
+                lo, hi = (int(x) for x in part.split(":"))
+                out += range(lo, hi)
+            elif part:
+                out.append(int(part))
+    except ValueError:
+        raise ValueError(f"expected comma-separated indices or ranges like 38:41,3 (or ''), got {text!r}") from None
+    return tuple(out)
+
+
 def _ars(args: argparse.Namespace) -> int:
     if args.resume is not None:
         given = [d for d in _given_dests(args, "ars") if d != "iterations"]
@@ -516,17 +531,21 @@ def _ars(args: argparse.Namespace) -> int:
         if args.iterations is None:  # None only tells a resume whether --iterations was given
             args.iterations = ars.ARSArgs.iterations
         fields = {f.name: getattr(args, f.name) for f in dataclasses.fields(ars.ARSArgs)
-                  if f.name not in ("prior_config", "env_kwargs", "taus")}
+                  if f.name not in ("prior_config", "env_kwargs", "taus", "knot_inputs")}
         with _flag("--taus"):
             try:
                 taus = tuple(float(t) for t in args.taus.split(",") if t.strip())
             except ValueError:
                 raise ValueError(f"expected comma-separated time constants [s] like 0.5,2 (or ''), got "
                                  f"{args.taus!r}") from None
+        with _flag("--knot-inputs"):
+            fields["knot_inputs"] = _indices(args.knot_inputs)
         with _config_flag():
             given_prior = {"prior_config": args.prior_json} if args.prior_json is not None else {}
             config = ars.ARSArgs(env_kwargs=_env_kwargs(args), taus=taus, **given_prior, **fields).validate()
         resume = False
+    with _flag("--knot-inputs"):  # an index beyond the prior's observation is only known once it is built
+        ars.check_knot_inputs(config)
     with single_threaded():
         run = ars.train(config, resume=resume)
     done = ars.read_state(run)["iteration"]
@@ -875,6 +894,10 @@ def build_parser(prog: str | None = None) -> argparse.ArgumentParser:
         if f.name == "taus":
             ar.add_argument("--taus", default=",".join(f"{t:g}" for t in value), help=docs["taus"]
                             + " Comma-separated; '' for none.")
+            continue
+        if f.name == "knot_inputs":
+            ar.add_argument("--knot-inputs", default=",".join(str(i) for i in value), help=docs["knot_inputs"]
+                            + " Comma-separated indices or half-open ranges, e.g. 38:41,3:6; '' for none.")
             continue
         if isinstance(value, bool):  # a switch: --no-NAME turns a default-on setting off, --NAME the reverse
             flag = ("--no-" if value else "--") + f.name.replace("_", "-")

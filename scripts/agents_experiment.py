@@ -229,6 +229,18 @@ CONFIGS: dict[str, tuple[dict[str, Any], str]] = {
                                     "env_kwargs": {"randomize_ranges": {"m": 0.4}}}},
                            "ARS open-loop feedforward alone (11 knots over the first second, no feedback), trained "
                            "as ars-acc-ff30-fade-m40"),
+    # ars-acc-ff30-fade-m40 with the best snapshot kept (select_seeds: every 10th iteration and the last scored by J
+    # on training seeds 9500..9699, agents.ars). The selection draws nothing from the run's generator, so the runs
+    # train the same weights as ars-acc-ff30-fade-m40's. Chosen on training seeds: on 9000..9249 the five
+    # selected snapshots of ars-acc-ff30-fade-m40's runs are -23.3 % against NLIMC on average where their final
+    # weights are -18.1 % (fewer blow-ups), but -10.0 % against -12.3 % by the median (snapshots scored offline with
+    # one axis's torque TV in J; the runs, scoring all three, kept the same five snapshots).
+    "ars-acc-ff30-fade-m40-sel": ({"algo": "ars", "level": "acceleration", "residual_scale": 2.0,
+                                   "ars": {"taus": (0.5,), "iterations": 60, "snapshot_every": 10, "clip_obs": 3.0,
+                                           "knots": 11, "knot_dt": 0.1, "knot_scale": 30.0, "plain": False,
+                                           "env_kwargs": {"randomize_ranges": {"m": 0.4}}, "select_seeds": 200}},
+                                  "ARS residual as ars-acc-ff30-fade-m40, the snapshot with the lowest J on 200 "
+                                  "training seeds kept"),
     # The algorithm axis of the ablation (off-policy, below): SAC, TD3, TQC, CrossQ.
     **{f"{algo}-acc": _off_policy(algo) for algo in ("sac", "td3", "tqc", "crossq")},
     # TD3 with the hyperparameters and residual scale of its Optuna search (100k-step trials, validation seeds
@@ -280,6 +292,8 @@ def ars_args(name: str, seed: int) -> Any:
 
     kw, _ = CONFIGS[name]
     prior = _prior(kw)
+    if prior is None:  # an ARS agent is a residual: CONFIGS never names one from scratch
+        raise ValueError(f"ARS configuration {name} has no prior")
     return ARSArgs(prior=prior, prior_config={"gains": "tuned"}, level=kw["level"],
                    residual_scale=kw["residual_scale"], seed=seed, out=str(RUNS / name / f"seed{seed}"), **kw["ars"])
 
@@ -296,12 +310,27 @@ def cmd_train(ns: argparse.Namespace) -> None:
             if CONFIGS[name][0]["algo"] == "ars":
                 with single_threaded():
                     run = train_ars(ars_args(name, seed))
+                if not (run / "timing.json").is_file():  # stopped by SIGINT/SIGTERM after a checkpoint
+                    raise SystemExit(f"{name} seed {seed} stopped; python train.py ars --resume {run} continues it")
                 steps = json.loads((run / "timing.json").read_text())["train_steps"]
                 print(f"{name} seed {seed}: {steps:.0f} steps in {time.perf_counter() - t0:.0f} s", flush=True)
                 continue
             res = train(train_args(name, seed, ns.timesteps))
             print(f"{name} seed {seed}: {res.timing['train_steps']:.0f} steps in {time.perf_counter() - t0:.0f} s "
                   f"({res.timing['train_steps_per_s']:.0f} steps/s)", flush=True)
+
+
+def agent_folders(name: str) -> list[tuple[pathlib.Path, pathlib.Path]]:
+    """(run folder, agent folder) of each finished seed of a configuration, in seed order.
+
+    The agent is the run's final weights, or its best/ folder (the snapshot chosen on training seeds
+    9500.., agents.ars) for an ARS configuration with ``select_seeds``.
+    """
+    from agents.ars import BEST_DIR
+
+    best = CONFIGS[name][0].get("ars", {}).get("select_seeds", 0) > 0
+    runs = sorted((RUNS / name).glob("seed*"), key=lambda p: int(p.name[4:]))
+    return [(r, r / BEST_DIR if best else r) for r in runs if (r / "model.zip").exists()]
 
 
 def rows_by(ev: Any, policy: str, key: str) -> np.ndarray:
@@ -335,12 +364,12 @@ def cmd_report(ns: argparse.Namespace) -> None:
     table: list[dict[str, Any]] = []
     curves: dict[str, dict[int, list[float]]] = {}
     for name in ns.configs:
-        runs = sorted((RUNS / name).glob("seed*"), key=lambda p: int(p.name[4:]))
-        runs = [r for r in runs if (r / "model.zip").exists()]
+        folders = agent_folders(name)
+        runs = [r for r, _ in folders]
         if not runs:
             print(f"{name}: no trained runs, skipped")
             continue
-        specs = [dataclasses.replace(load_agent(r), name=f"{name}/{r.name}") for r in runs]
+        specs = [dataclasses.replace(load_agent(f), name=f"{name}/{r.name}") for r, f in folders]
         # Selection of the shipped seed on training seeds (validation), never on evaluation seeds.
         # The configuration's own prior (the best baseline for a from-scratch agent) and the best tuned baseline.
         own = train_args(name, 0, 1).prior or prior_id
@@ -389,7 +418,7 @@ def cmd_report(ns: argparse.Namespace) -> None:
                       "prior_sat": float(np.mean(rows_by(ev, own, "sat_frac"))),
                       "steps": json.loads((runs[0] / "timing.json").read_text()).get("train_steps"),
                       "train_s": [json.loads((r / "timing.json").read_text())["train_s"] for r in runs]})
-        ship(runs[[s.name for s in specs].index(chosen)], name, table[-1])
+        ship(*folders[[s.name for s in specs].index(chosen)], name, table[-1])
         # Learning curves: every snapshot of every seed on the first curve seeds (reporting only).
         # Points by snapshot index, at the mean step count over the seeds: PPO's seeds snapshot at the same steps,
         # ARS's at slightly different ones (an episode that crashes is shorter).
@@ -412,18 +441,19 @@ def cmd_report(ns: argparse.Namespace) -> None:
     write_markdown(table, prior_id, prov, seeds_eval, lines, RESULTS / ns.out, ns.curves)
 
 
-def ship(run: pathlib.Path, name: str, row: dict[str, Any]) -> None:
-    """Copy the chosen run's model, statistics and config under results/agents/<name>/ with a summary."""
+def ship(run: pathlib.Path, folder: pathlib.Path, name: str, row: dict[str, Any]) -> None:
+    """Copy the chosen agent (``folder``: the run or its best/) under results/agents/<name>/ with a summary."""
     dest = RESULTS / "agents" / name
     if dest.exists():
         shutil.rmtree(dest)
     dest.mkdir(parents=True)
-    for f in ("model.zip", "vecnormalize.pkl", "config.yml"):
-        if (run / f).exists():
-            shutil.copy2(run / f, dest / f)
+    for f in ("model.zip", "vecnormalize.pkl", "config.yml", "best.json"):
+        if (folder / f).exists():
+            shutil.copy2(folder / f, dest / f)
     d = row["rmse"]
     (dest / "summary.md").write_text(
-        f"# {name}: {row['desc']}\n\nShipped run: `{run.relative_to(ROOT)}` (seed {run.name[4:]}), chosen as the best "
+        f"# {name}: {row['desc']}\n\nShipped run: `{folder.relative_to(ROOT)}` (seed {run.name[4:]}), chosen as the "
+        "best "
         f"of {row['n_agents']} training seeds on the validation seeds 9000..9049 (training range; mean RMSE "
         f"{row['val'][row['chosen']]:.4f} m).\n\nThe configuration (mean of its {row['n_agents']} agents) on the "
         f"evaluation seeds: RMSE {d['mean']:.4f} m [{d['mean_lo']:.4f}, {d['mean_hi']:.4f}]; see "

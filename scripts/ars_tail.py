@@ -18,6 +18,7 @@ import argparse
 import dataclasses
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from scripts.agents_experiment import CONFIGS, RUNS, rows_by  # noqa: E402
+from scripts.agents_experiment import CONFIGS, RUNS, agent_folders, rows_by  # noqa: E402
 
 PRIOR = "nlimc@tuned"
 
@@ -35,15 +36,15 @@ def blow_ups(rmse: np.ndarray, prior: np.ndarray, seeds: list[int]) -> list[str]
     return [f"{seeds[j]} ({rmse[j]:.3f}, {prior[j]:.3f})" for j in np.flatnonzero(rmse > 2 * prior + 0.01)]
 
 
-def table(configs: list[str], seeds: list[int], jobs: int, allow_train: bool) -> list[str]:
+def table(configs: list[str], seeds: Sequence[int], jobs: int, allow_train: bool) -> list[str]:
     """One row per agent (and NLIMC) on ``seeds``."""
     from agents.evaluate import EvalConfig, evaluate, load_agent
     from agents.stats import describe
 
     specs = []
     for name in configs:
-        for run in sorted((RUNS / name).glob("seed*"), key=lambda p: int(p.name[4:])):
-            specs.append(dataclasses.replace(load_agent(run), name=f"{name}/{run.name}"))
+        for run, folder in agent_folders(name):
+            specs.append(dataclasses.replace(load_agent(folder), name=f"{name}/{run.name}"))
     ev = evaluate([*specs, PRIOR], EvalConfig(seeds=seeds, allow_train_seeds=allow_train, jobs=jobs,
                                               save_logs=False, progress=False))
     prior, order = rows_by(ev, PRIOR, "rmse_3d"), sorted(seeds)

@@ -150,15 +150,17 @@ def fly_many(knots: Array, env_kwargs: dict[str, Any], seeds: list[int],
     return [_scores(log) for log in rollout_batch(policy, seeds, env_kwargs)]
 
 
-def optimise(budget: int, train_seeds: list[int] | None = None, bound: float = SCALE) -> tuple[Array, float, float]:
+def optimise(budget: int, train_seeds: list[int] | None = None, bound: float = SCALE,
+             fit_kwargs: dict[str, Any] | None = None) -> tuple[Array, float, float]:
     """Knots within +-``bound`` [m/s^2] minimising the start MSE over 2-s episodes; (knots, start RMSE before, after).
 
     ``train_seeds`` None: the one calm nominal episode (no draw at all); else the mean over these training seeds
-    of the default task (randomised plant, wind and turbulence).
+    of the default task (randomised plant, wind and turbulence), with ``fit_kwargs`` (gym.make keywords) on top:
+    e.g. calm air, so that the fit knows the seeds' plants but not their wind.
     """
     from scipy.optimize import minimize
 
-    kw = {**(CALM_NOMINAL if train_seeds is None else {}), "episode_s": SETTLE_AFTER_S}
+    kw = {**(CALM_NOMINAL if train_seeds is None else {}), **(fit_kwargs or {}), "episode_s": SETTLE_AFTER_S}
     n = 3 * knots_times().size
 
     def cost(x: Array) -> float:

@@ -12,6 +12,11 @@ and flies the whole 20-s episode with it. No policy can know this much, so what 
 residual of that form and bound on NLIMC can gain on that episode (Powell's method finds a good fit, not
 necessarily the best).
 
+``--knows plant`` fits each seed's episode in calm air instead (the same plant: the env draws plant, wind and
+turbulence from separate streams) and ``--knows wind`` on the nominal plant (the same wind and turbulence); either
+fit is then flown on the real episode. What each gains splits the clairvoyant bound between adapting to the plant
+and adapting to the wind.
+
 The seeds are training seeds, 9250..9269 by default: ARS draws its episodes from 0..8999, the agents are chosen on
 9000..9049 and their tails are read on 9050..9249, so no agent has flown these. With ``--agent`` the agent flies
 them too, for comparison. Per seed and on average (paired, 95 % bootstrap CI): NLIMC's RMSE
@@ -37,11 +42,14 @@ sys.path.insert(0, str(ROOT))
 from scripts.catchup_feedforward import fly_many, knots_times, optimise  # noqa: E402
 
 PRIOR = "nlimc@tuned"
+#: What a fit knows of its episode: gym.make keywords of the episodes it is fitted on (``--knows``).
+KNOWS: dict[str, dict[str, Any]] = {"all": {}, "plant": {"turbulence": "none", "wind_mean": 0.0},
+                                    "wind": {"randomize": False}}
 
 
-def clairvoyant(seed: int, evals: int, bound: float) -> dict[str, Any]:
-    """The fit to one episode and the scores of the whole episode without and with it."""
-    knots, before, after = optimise(evals, [seed], bound=bound)
+def clairvoyant(seed: int, evals: int, bound: float, knows: str = "all") -> dict[str, Any]:
+    """The fit to one episode (knowing what ``knows`` says) and the scores of the whole episode without and with it."""
+    knots, before, after = optimise(evals, [seed], bound=bound, fit_kwargs=KNOWS[knows])
     base, fitted = (fly_many(x, {}, [seed], bound)[0] for x in (np.zeros_like(knots), knots))
     return {"seed": seed, "knots": knots, "fit_before": before, "fit_after": after, "nlimc": base, "fit": fitted}
 
@@ -68,6 +76,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--evals", type=int, default=800, help="Powell's budget of 2-s episodes per seed")
     ap.add_argument("--bound", type=float, default=2.0, help="bound of the correction per axis [m/s^2]")
     ap.add_argument("--agent", type=Path, default=None, help="a run folder to fly on the same seeds")
+    ap.add_argument("--knows", choices=list(KNOWS), default="all",
+                    help="what each fit knows of its episode: all, its plant (fitted in calm air) or its wind "
+                         "(fitted on the nominal plant)")
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--out", type=Path, default=ROOT / "results" / "catchup_oracle.md")
     ns = ap.parse_args(argv)
@@ -82,7 +93,7 @@ def main(argv: list[str] | None = None) -> None:
     if ns.agent is not None and not (ns.agent / "model.zip").is_file():
         ap.error(f"--agent: {ns.agent} is not a finished run folder (config.yml and model.zip)")
     t0 = time.perf_counter()
-    fits = [clairvoyant(s, ns.evals, ns.bound) for s in seeds]
+    fits = [clairvoyant(s, ns.evals, ns.bound, ns.knows) for s in seeds]
     agent = agent_scores(ns.agent, seeds, ns.jobs) if ns.agent is not None else {}
     wall = time.perf_counter() - t0
     keys = ("rmse", "start", "crashed")
@@ -94,7 +105,8 @@ def main(argv: list[str] | None = None) -> None:
     lines = [*markdown_head("A clairvoyant correction of the catch-up: what a residual could gain per episode", cmd),
              (__doc__ or "").split("\n\n", 2)[2].rsplit("\n\n", 1)[0].replace("\n", " "), "",
              f"{len(seeds)} seeds, {3 * knots_times().size} knots within +-{ns.bound:g} m/s^2, at most {ns.evals} "
-             f"episodes per fit; {wall:.0f} s wall.", "",
+             f"episodes per fit, each fit knowing {'its whole episode' if ns.knows == 'all' else 'its ' + ns.knows}; "
+             f"{wall:.0f} s wall.", "",
              "| policy | RMSE before 2 s [m] | vs NLIMC [95 % CI] | relative | RMSE, whole episode [m] | vs NLIMC "
              "[95 % CI] | relative | crash |", "|---|---|---|---|---|---|---|---|"]
     base = cols["NLIMC"]

@@ -71,6 +71,42 @@ def test_the_time_basis_is_hat_functions_of_the_clock_and_survives_a_save(tmp_pa
     assert np.allclose(f[:, :5], z * np.exp(-t / 0.5)[:, None], rtol=1e-5) and np.allclose(f[:, 5:], want, atol=1e-5)
 
 
+def test_knot_inputs_are_the_hat_functions_times_those_inputs_and_survive_a_save(tmp_path):
+    import torch as th
+    from sb3_contrib import ARS
+
+    from agents.ars_policy import batch_residuals
+
+    m = _model(knots=3, knot_dt=0.1, knot_scale=5.0, plain=False, knot_inputs=(2, 0), feedback_bound=0.5)
+    assert m.policy.features_dim == 5 + 3 * 2 + 3
+    t = np.array([0.0, 0.05, 0.25, 2.0])  # s
+    z = np.random.default_rng(0).normal(size=(len(t), 5)).astype(np.float32)
+    z[:, -1] = (t / CLOCK_SCALE - 0.1) / 0.05
+    hats = np.array([[1, 0, 0], [0.5, 0.5, 0], [0, 0, 0.5], [0, 0, 0]])
+    f = m.policy.features_extractor(th.as_tensor(z)).numpy()
+    # Knot-major: h_0 z_2, h_0 z_0, h_1 z_2, h_1 z_0, h_2 z_2, h_2 z_0; then the basis, last (the feedforward part).
+    want = (hats[:, :, None] * z[:, None, [2, 0]]).reshape(len(t), 6)
+    assert np.allclose(f[:, 5:11], want, atol=1e-5) and np.allclose(f[:, 11:], 5.0 * hats, atol=1e-5)
+    w = np.random.default_rng(1).normal(size=(3, 14)).astype(np.float32)
+    m.policy.set_weights(w)
+    # The products are feedback: held to the bound with the faded copies, the basis added after.
+    ff = np.clip(np.clip(f[:, :11] @ w[:, :11].T, -0.5, 0.5) + f[:, 11:] @ w[:, 11:].T, -1.0, 1.0)
+    assert np.allclose(m.predict(z, deterministic=True)[0], ff, atol=1e-6)
+    m.save(tmp_path / "model.zip")
+    loaded = ARS.load(tmp_path / "model.zip", device="cpu")
+    assert loaded.policy.features_extractor.knot_inputs == (2, 0)
+    assert np.array_equal(loaded.predict(z, deterministic=True)[0], batch_residuals(m.policy, z, w[None], 4))
+    tall = _model(knots=3, knot_dt=0.1, knot_scale=5.0, plain=False, knot_inputs=(2, 0), knot_input_scale=4.0)
+    assert np.allclose(tall.policy.features_extractor(th.as_tensor(z)).numpy()[:, 5:11], 4.0 * want, atol=1e-5)
+    tall.save(tmp_path / "tall.zip")
+    assert ARS.load(tmp_path / "tall.zip", device="cpu").policy.features_extractor.knot_input_scale == 4.0
+    for kwargs, match in (({"knot_inputs": (1,)}, "knot_inputs need knots"),
+                          ({"knots": 2, "knot_inputs": (1, 1)}, "distinct indices into the residual observation"),
+                          ({"knots": 2, "knot_inputs": (5,)}, r"\(0\.\.4\), got \[5\]")):
+        with pytest.raises(ValueError, match=match):
+            _model(**kwargs)
+
+
 def test_a_fresh_policy_is_zero_and_batched_rows_equal_the_saved_policy(tmp_path):
     from sb3_contrib import ARS
 
@@ -160,6 +196,27 @@ def test_a_tiny_run_is_deterministic_loads_and_flies_as_it_trained(tmp_path):
     assert rows[0].startswith("iteration,env_steps") and len(rows) == 3
 
 
+def test_selection_keeps_the_best_snapshot_and_changes_nothing_else(tmp_path):
+    import json
+
+    from sb3_contrib import ARS
+
+    plain_run = ars.train(ars.ARSArgs(seed=3, out=str(tmp_path / "plain"), **{**TINY, "iterations": 3}))
+    run = ars.train(ars.ARSArgs(seed=3, out=str(tmp_path / "sel"), select_seeds=2, **{**TINY, "iterations": 3}))
+    assert ars.read_state(run)["weights"] == ars.read_state(plain_run)["weights"]  # no draw of the generator
+    best = json.loads((run / "best" / "best.json").read_text())
+    assert best["seeds"] == "9500..9501" and best["iteration"] in (1, 2, 3)
+    assert ars.read_state(run)["best"] == best
+    # best/ is a run folder: its agent flies the snapshot it names, and its J on those seeds is the recorded one.
+    spec = ev.load_agent(run / "best")
+    snaps = {int(p.name): p for p in (run / "snapshots").iterdir()}
+    snap = ARS.load(snaps[best["env_steps"]] / "model.zip", device="cpu")
+    assert np.array_equal(spec.target.model.model.policy.weights, snap.policy.weights)
+    logs = rollout_batch(spec.target, [9500, 9501], {"scenario": "default"})  # the task: no training keywords
+    args = ars.ARSArgs()
+    assert ars.episode_objective(logs, args.crash_penalty, args.chatter_weight).mean() == best["objective"]
+
+
 def test_the_tail_term_adds_the_worst_peak_error_of_each_candidate():
     kw = {"scenario": "default", "episode_s": 0.5}
     logs = rollout_batch(build_policy(ev.parse_policy("nlimc@tuned"), gym.make("QuavWind-v0", **kw)), [1, 2, 3, 4], kw)
@@ -216,8 +273,9 @@ def test_a_stopped_run_resumes_to_the_same_weights_bit_for_bit(tmp_path, monkeyp
 def test_iterations_extend_a_finished_run_to_the_longer_run_bit_for_bit(tmp_path, capsys):
     from agents import cli
 
-    full = ars.train(ars.ARSArgs(seed=5, out=str(tmp_path / "full"), **{**TINY, "iterations": 3}))
-    short = ars.train(ars.ARSArgs(seed=5, out=str(tmp_path / "short"), **{**TINY, "iterations": 1}))
+    kw = {**TINY, "knot_inputs": (38, 54)}  # time-varying feedback on x's error and NLIMC's x disturbance estimate
+    full = ars.train(ars.ARSArgs(seed=5, out=str(tmp_path / "full"), **{**kw, "iterations": 3}))
+    short = ars.train(ars.ARSArgs(seed=5, out=str(tmp_path / "short"), **{**kw, "iterations": 1}))
     assert (short / "model.zip").exists() and ars.read_state(short)["iteration"] == 1
     assert cli.main(["ars", "--resume", str(short), "--iterations", "3"]) == 0
     assert "wrote" in capsys.readouterr().out
@@ -228,6 +286,7 @@ def test_iterations_extend_a_finished_run_to_the_longer_run_bit_for_bit(tmp_path
     assert config["args"]["iterations"] == config["hyperparams"]["iterations"] == 3
     assert len(config["extended_by"]) == 1
     assert ars.resume_args(short).iterations == 3  # a later resume continues the extended run
+    assert ars.resume_args(short).knot_inputs == (38, 54)
     with pytest.raises(SystemExit) as exc:  # fewer than done
         cli.main(["ars", "--resume", str(short), "--iterations", "2"])
     err = capsys.readouterr().err.strip().splitlines()
@@ -258,9 +317,15 @@ def test_resume_needs_a_checkpoint_and_no_other_option(tmp_path, capsys):
     ({"plain": False, "taus": ()}, "plain=False needs taus or knots"),
     ({"knot_dt": 0.0}, "knot_dt must be a positive number"),
     ({"knot_scale": float("nan")}, "knot_scale must be a positive number"),
+    ({"knot_input_scale": 0.0}, "knot_input_scale must be a positive number"),
+    ({"select_seeds": 501}, "select_seeds must be at most 500"),
+    ({"select_seeds": 8, "snapshot_every": 0}, "select_seeds needs snapshots"),
     ({"tail_weight": -0.1}, "tail_weight must be a number >= 0"),
     ({"feedback_bound": 0.0}, "feedback_bound must be a fraction in \\(0, 1\\] of residual_scale"),
     ({"feedback_bound": 0.5}, "feedback_bound < 1 needs knots"),
+    ({"knot_inputs": (38,)}, "knot_inputs need knots"),
+    ({"knots": 2, "knot_inputs": (3, 3)}, "knot_inputs must be distinct indices >= 0"),
+    ({"knots": 2, "knot_inputs": (-1,)}, "knot_inputs must be distinct indices >= 0"),
     ({"tail_fraction": 0.0}, "tail_fraction must be a fraction in \\(0, 1\\]"),
     ({"tail_fraction": 1.5}, "tail_fraction must be a fraction in \\(0, 1\\]"),
     ({"level": "torque"}, "level must be one of wrench, acceleration"),
@@ -281,6 +346,10 @@ def test_bad_ars_settings_name_the_setting(change, match):
     (["--knots", "-1"], "--knots: knots must be an integer >= 0"),
     (["--no-plain", "--taus", ""], "plain=False needs taus or knots"),
     (["--tail-fraction", "2"], "--tail-fraction: tail_fraction must be a fraction in (0, 1], got 2.0"),
+    (["--knot-inputs", "38:a"], "--knot-inputs: expected comma-separated indices or ranges like 38:41,3"),
+    (["--knot-inputs", "38"], "--knot-inputs: knot_inputs need knots"),
+    (["--knots", "2", "--knot-inputs", "60:70"], "--knot-inputs: knot_inputs must index the residual observation "
+     "of nlimc (0..64), got [60, 61, 62, 63, 64, 65, 66, 67, 68, 69]"),
 ])
 def test_the_ars_command_rejects_bad_options_in_one_line(argv, match, capsys):
     from agents import cli

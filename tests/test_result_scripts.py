@@ -135,8 +135,26 @@ def test_catchup_oracle_fits_each_seed_and_checks_its_arguments(tmp_path, capsys
     assert [r.split("|")[1].strip() for r in rows[:2]] == ["NLIMC", "clairvoyant fit"]
     fit = co.clairvoyant(9250, 40, 2.0)
     assert fit["fit_after"] <= fit["fit_before"] and np.all(np.abs(fit["knots"]) <= 2.0)  # Powell never worsens
+    # Fitted in calm air it knows the plant only: the episode it is fitted on is not the one it is scored on.
+    plant = co.clairvoyant(9250, 40, 2.0, "plant")
+    assert plant["nlimc"] == fit["nlimc"] and plant["fit_before"] != fit["fit_before"]
     for argv, match in ((["--seeds", "10000-10001"], "--seeds:"), (["--bound", "7"], "--bound must lie"),
-                        (["--agent", str(tmp_path)], "--agent:")):
+                        (["--agent", str(tmp_path)], "--agent:"), (["--knows", "turbulence"], "--knows")):
         with pytest.raises(SystemExit) as exc:
             co.main([*argv, "--out", str(out)])
         assert exc.value.code == 2 and match in capsys.readouterr().err
+
+
+def test_a_selecting_configuration_is_scored_by_its_best_snapshot(tmp_path, monkeypatch):
+    from scripts import agents_experiment as ae
+
+    monkeypatch.setattr(ae, "RUNS", tmp_path)
+    for name in ("ars-acc-ff30-fade-m40", "ars-acc-ff30-fade-m40-sel"):
+        for seed in (1, 0, 2):
+            (tmp_path / name / f"seed{seed}").mkdir(parents=True)
+            if seed != 2:  # seed 2 has not finished: no model.zip
+                (tmp_path / name / f"seed{seed}" / "model.zip").write_bytes(b"")
+    plain = ae.agent_folders("ars-acc-ff30-fade-m40")
+    assert [(r.name, f.name) for r, f in plain] == [("seed0", "seed0"), ("seed1", "seed1")]
+    best = ae.agent_folders("ars-acc-ff30-fade-m40-sel")
+    assert [(r.name, f.relative_to(r).as_posix()) for r, f in best] == [("seed0", "best"), ("seed1", "best")]
