@@ -414,14 +414,12 @@ def train(args: ARSArgs, resume: bool = False) -> pathlib.Path:
             if snapshot:
                 _save(model, vn, weights, run_dir / "snapshots" / str(steps))
             if select and (snapshot or it + 1 == args.iterations):
-                state["best"] = _select(policy, bank, weights, select, {"scenario": args.scenario}, args,
-                                        state.get("best"),
+                state["best"] = _select(policy, bank, weights, select, args, state.get("best"),
                                         {"iteration": it + 1, "env_steps": steps}, (model, vn, run_dir))
             done = it + 1
             _save_state(run_dir, {"iteration": done, "env_steps": steps, "train_s": wall_s, "weights": weights.tolist(),
                                   "rng": rng.bit_generator.state, "mean": mean.tolist(), "var": var.tolist(),
-                                  "rows": rows, "reason": stop.requested or "periodic",
-                                  **({"best": state["best"]} if "best" in state else {})})
+                                  "rows": rows, "reason": stop.requested or "periodic", "best": state.get("best")})
             if stop.requested:
                 return run_dir
     _save(model, vn, weights, run_dir)
@@ -495,12 +493,11 @@ def _save_state(run_dir: pathlib.Path, state: dict[str, Any]) -> None:
     atomic_write(folder / STATE_FILE, lambda tmp: tmp.write_text(json.dumps(plain(state))))
 
 
-def _select(policy: ResidualPolicy, bank: _Bank, weights: npt.NDArray[np.float64], seeds: list[int],
-            env_kwargs: dict[str, Any], args: ARSArgs, best: dict[str, Any] | None, at: dict[str, int],
-            saving: tuple[Any, Any, pathlib.Path]) -> dict[str, Any]:
+def _select(policy: ResidualPolicy, bank: _Bank, weights: npt.NDArray[np.float64], seeds: list[int], args: ARSArgs,
+            best: dict[str, Any] | None, at: dict[str, int], saving: tuple[Any, Any, pathlib.Path]) -> dict[str, Any]:
     """Score ``weights`` by mean J on ``seeds``; if below ``best``'s, write them to best/ and return the new record.
 
-    ``env_kwargs`` is the task itself (the scenario without the training keywords of ``args.env_kwargs``): a run
+    The episodes are the task itself (``args.scenario`` without the training keywords of ``args.env_kwargs``): a run
     trained on wider plants than the task's is still chosen for the task.
 
     The record (also best/best.json) holds the iteration and env steps ``at`` which the weights were reached and
@@ -508,7 +505,7 @@ def _select(policy: ResidualPolicy, bank: _Bank, weights: npt.NDArray[np.float64
     selection trains the same weights as one without.
     """
     bank.weights, bank.rows_per = weights[None].astype(np.float32), len(seeds)
-    logs = rollout_batch(policy, seeds, env_kwargs, batch_size=len(seeds))
+    logs = rollout_batch(policy, seeds, {"scenario": args.scenario}, batch_size=len(seeds))
     value = float(episode_objective(logs, args.crash_penalty, args.chatter_weight).mean())
     if best is not None and not value < best["objective"]:
         return best

@@ -112,7 +112,7 @@ class ClockModulated(BaseFeaturesExtractor):
             if self.knot_inputs:  # knot-major: h_0 * z_i for every input, then h_1 * z_i, ...
                 inputs = observations[:, list(self.knot_inputs)]
                 products = (hats[:, :, None] * inputs[:, None, :]).reshape(len(observations), -1)
-                parts.append(products if self.knot_input_scale == 1.0 else self.knot_input_scale * products)
+                parts.append(self.knot_input_scale * products)
             parts.append(self.knot_scale * hats)
         return th.cat(parts, dim=1)
 
